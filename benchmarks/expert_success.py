@@ -1,0 +1,58 @@
+"""Expert success per arm and depth: how good the demonstrations can possibly be.
+
+    python benchmarks/expert_success.py --arms all --episodes 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from policies.expert import DLSExpert  # noqa: E402
+from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv  # noqa: E402
+
+
+def expert_success(arm: str, depth: int, n_episodes: int, seed: int = 0) -> float:
+    """Fraction of ``n_episodes`` (seeds ``seed``, ``seed + 1``, ...) the expert solves."""
+    env = SeqReachEnv(arm, depth)
+    expert = DLSExpert(env)
+    successes = 0
+    for episode in range(n_episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(expert.predict(obs)[0])
+            done = terminated or truncated
+        successes += bool(info["is_success"])
+    return successes / n_episodes
+
+
+def expert_success_table(arms: list[str], depths: tuple[int, ...], n_episodes: int, seed: int = 0) -> str:
+    """A Markdown table of expert success, one row per arm."""
+    header = "| arm | source | " + " | ".join(f"K={k}" for k in depths) + " |"
+    lines = [header, "|" + "---|" * (len(depths) + 2)]
+    for arm in arms:
+        cells = [f"{expert_success(arm, k, n_episodes, seed):.2f}" for k in depths]
+        lines.append(f"| {arm} | {'yes' if ARMS[arm].source else 'no'} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--arms", default="source", help="'source', 'all' or a comma-separated list")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    arms = {"source": list(SOURCE_ARMS), "all": list(ARMS)}.get(args.arms, args.arms.split(","))
+    start = time.perf_counter()
+    print(f"Expert (DLS IK) success over {args.episodes} episodes per cell, seeds {args.seed}..")
+    print(expert_success_table(arms, REGISTERED_DEPTHS, args.episodes, args.seed))
+    print(f"({time.perf_counter() - start:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,107 @@
+"""Expert demonstrations: recorded through imitation's rollout API, stored without pickle."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from imitation.data import rollout
+from imitation.data.types import DictObs, Trajectory
+from imitation.data.wrappers import RolloutInfoWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import seqreach_gym  # noqa: F401  (registers the ids)
+from policies.expert import DLSExpert
+from seqreach_gym.errors import DemoFormatError
+
+DEMO_FORMAT_VERSION = 1
+
+
+def make_rollout_venv(env_id: str, n_envs: int = 1, **env_kwargs) -> DummyVecEnv:
+    """A ``DummyVecEnv`` whose sub-envs record their own (wrapped) observations for imitation."""
+    return DummyVecEnv([lambda: RolloutInfoWrapper(gym.make(env_id, **env_kwargs)) for _ in range(n_envs)])
+
+
+def collect_demos(env_id: str, n_episodes: int, *, seed: int, **env_kwargs) -> list[Trajectory]:
+    """``n_episodes`` successful DLS-expert episodes of ``env_id``, in its observation space.
+
+    Failed episodes are dropped and replaced, so ``n_episodes`` counts kept
+    episodes. The same seed gives the same demonstrations.
+    """
+    if not isinstance(n_episodes, int) or n_episodes < 1:
+        raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
+    venv = make_rollout_venv(env_id, **env_kwargs)
+    venv.seed(seed)
+    expert = DLSExpert(venv)
+    rng = np.random.default_rng(seed)
+    kept: list[Trajectory] = []
+    for _ in range(20):  # a bounded number of rounds: an expert failing this often is a bug
+        missing = n_episodes - len(kept)
+        trajectories = rollout.rollout(
+            expert, venv, rollout.make_min_episodes(missing), rng, exclude_infos=False, verbose=False
+        )
+        for traj in trajectories:
+            if traj.infos[-1].get("is_success", False):
+                kept.append(Trajectory(obs=traj.obs, acts=traj.acts, infos=None, terminal=traj.terminal))
+        if len(kept) >= n_episodes:
+            venv.close()
+            return kept[:n_episodes]
+    venv.close()
+    raise RuntimeError(f"the expert kept only {len(kept)} of {n_episodes} episodes on {env_id}")
+
+
+def _obs_arrays(prefix: str, obs) -> dict[str, np.ndarray]:
+    if isinstance(obs, DictObs):
+        return {f"{prefix}obs/{key}": np.asarray(value) for key, value in obs.items()}
+    return {f"{prefix}obs": np.asarray(obs)}
+
+
+def save_demos(trajectories: Sequence[Trajectory], path: str | os.PathLike, *, env_id: str) -> Path:
+    """Writes ``trajectories`` to an ``.npz`` atomically (a temp file, then a rename)."""
+    path = Path(path)
+    arrays: dict[str, np.ndarray] = {}
+    for i, traj in enumerate(trajectories):
+        arrays.update(_obs_arrays(f"{i}/", traj.obs))
+        arrays[f"{i}/acts"] = np.asarray(traj.acts)
+        arrays[f"{i}/terminal"] = np.asarray(traj.terminal)
+    meta = {"format": DEMO_FORMAT_VERSION, "env_id": env_id, "n_trajectories": len(trajectories)}
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return path
+
+
+def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], str]:
+    """Reads ``(trajectories, env_id)`` written by :func:`save_demos`; never unpickles."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            files = {name: npz[name] for name in npz.files}
+        meta = json.loads(files.pop("meta").tobytes().decode())
+        if meta.get("format") != DEMO_FORMAT_VERSION:
+            raise DemoFormatError(f"{path}: demo format {meta.get('format')!r}, expected {DEMO_FORMAT_VERSION}")
+        trajectories = []
+        for i in range(int(meta["n_trajectories"])):
+            dict_keys = sorted(k[len(f"{i}/obs/"):] for k in files if k.startswith(f"{i}/obs/"))
+            obs = DictObs({k: files[f"{i}/obs/{k}"] for k in dict_keys}) if dict_keys else files[f"{i}/obs"]
+            trajectories.append(
+                Trajectory(obs=obs, acts=files[f"{i}/acts"], infos=None, terminal=bool(files[f"{i}/terminal"]))
+            )
+    except DemoFormatError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise DemoFormatError(f"{path}: not a readable SeqReach demo file ({type(exc).__name__}: {exc})") from exc
+    return trajectories, meta["env_id"]

@@ -1,0 +1,319 @@
+"""The depth-K sequential-reach task on a Menagerie arm."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium_robotics.core import GoalEnv
+
+from seqreach_gym.arms import ARMS
+from seqreach_gym.errors import InvalidActionError, InvalidDepthError
+from seqreach_gym.models import ArmModel, load_arm_model
+from seqreach_gym.workspace import TargetSampler
+
+DEFAULT_SUCCESS_THRESHOLD = 0.05
+STEPS_PER_SUBGOAL = 90
+# Finite observation bounds (the env checkers reject infinite ones): loose but true.
+POSITION_BOUND = 10.0  # m, any Cartesian position
+VELOCITY_BOUND = 1.0e3  # rad/s
+JOINT_SLACK = 0.5  # rad beyond a joint limit (limits are soft constraints)
+UNLIMITED_JOINT_BOUND = 64.0  # rad, for continuous joints
+
+_ACTIVE_RGBA = np.array([0.9, 0.15, 0.1, 0.9], dtype=np.float32)
+_PENDING_RGBA = np.array([0.2, 0.4, 0.9, 0.5], dtype=np.float32)
+_REACHED_RGBA = np.array([0.2, 0.8, 0.3, 0.5], dtype=np.float32)
+
+
+def validate_depth(depth: object) -> int:
+    """``depth`` as an int, or :class:`InvalidDepthError` unless it is an int >= 1."""
+    if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)) or depth < 1:
+        raise InvalidDepthError(depth)
+    return int(depth)
+
+
+def _as_index(indices: np.ndarray) -> slice | np.ndarray:
+    """A slice where ``indices`` are contiguous: slicing is a view, several times faster in ``step``."""
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
+
+
+def goal_distance(achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+    """Euclidean distance over the last axis; the one distance every success test uses."""
+    return np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+
+
+class SeqReachEnv(GoalEnv):
+    """Reach K targets in order with the end effector of a Menagerie arm.
+
+    ## Description
+    An episode samples K target positions in the arm's own reachable workspace
+    (end-effector positions of collision-free configurations near home, each at
+    least ``min_separation`` from the one before). The active subgoal is the first
+    target not yet reached; the env advances it when the end effector comes
+    within ``success_threshold`` of it. The episode succeeds when all K are
+    reached in order.
+
+    ## Action Space
+    ``Box(-1, 1, (n,), float32)``, one entry per driven joint: a normalized joint
+    position delta. The position actuators are commanded to
+    ``qpos + action * max_joint_delta`` (clipped to their control range) and the
+    physics runs ``frame_skip`` steps per control step of ``control_dt`` seconds.
+    Grippers, where a model has them, are held at home. NaN/inf actions and
+    actions of the wrong shape or dtype raise :class:`InvalidActionError`; finite
+    actions are clipped to [-1, 1].
+
+    ## Observation Space
+    A ``Dict`` following the goal-env convention (float64 everywhere):
+
+    ==============  ========  ==============================================
+    key             shape     content
+    ==============  ========  ==============================================
+    observation     (2n+3,)   joint positions (n), joint velocities (n),
+                              end-effector position (3)
+    achieved_goal   (3,)      end-effector position
+    desired_goal    (3,)      the active target
+    targets         (3K,)     all K targets, in order, flattened
+    active_index    (1,)      index of the active subgoal (stays K-1 at the end)
+    ==============  ========  ==============================================
+
+    The active-target error is ``desired_goal - achieved_goal``.
+
+    ## Rewards
+    Dense, for RL: ``-distance(end effector, active target) + subgoal_bonus`` on
+    the step that reaches a subgoal, measured against the target that was active
+    during the step. ``compute_reward(achieved_goal, desired_goal, info)``
+    evaluates the same formula for any goal (so HER can relabel), and the terms
+    are in ``info["reward_distance"]`` and ``info["reward_subgoal"]``.
+
+    ## Starting State
+    The arm's home configuration, each driven joint perturbed by
+    ``U(-reset_noise_scale, reset_noise_scale)``, at rest.
+
+    ## Episode End
+    Terminates with ``info["is_success"] = True`` when all K subgoals are reached;
+    truncates after ``90 * K`` control steps.
+
+    ## Arguments
+    ``arm`` (a name of :data:`seqreach_gym.arms.ARMS`), ``depth`` (K >= 1),
+    ``success_threshold`` (m, default 0.05), ``max_joint_delta`` (rad, 0.05),
+    ``control_dt`` (s, 0.04), ``min_separation`` (m, 0.1), ``subgoal_bonus``
+    (1.0), ``reset_noise_scale`` (rad, 0.02), ``render_mode`` (``"rgb_array"`` or
+    ``"human"``; frames are :data:`seqreach_gym.models.RENDER_SIZE`).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        arm: str = "panda",
+        depth: int = 1,
+        *,
+        success_threshold: float = DEFAULT_SUCCESS_THRESHOLD,
+        max_joint_delta: float = 0.05,
+        control_dt: float = 0.04,
+        min_separation: float = 0.1,
+        subgoal_bonus: float = 1.0,
+        reset_noise_scale: float = 0.02,
+        render_mode: str | None = None,
+    ):
+        self.depth = validate_depth(depth)
+        self.arm_model: ArmModel = load_arm_model(arm)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.arm = arm
+        self.success_threshold = float(success_threshold)
+        self.max_joint_delta = float(max_joint_delta)
+        self.subgoal_bonus = float(subgoal_bonus)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.render_mode = render_mode
+        self.max_episode_steps = STEPS_PER_SUBGOAL * self.depth
+
+        self.model = self.arm_model.model
+        self.data = mujoco.MjData(self.model)
+        self.frame_skip = max(1, round(control_dt / self.model.opt.timestep))
+        self.control_dt = self.frame_skip * self.model.opt.timestep
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.control_dt))}
+        self.sampler = TargetSampler(self.arm_model, min_separation=min_separation)
+        self._qpos_index = _as_index(self.arm_model.qpos_adr)
+        self._qvel_index = _as_index(self.arm_model.dof_adr)
+        self._ctrl_index = _as_index(self.arm_model.actuator_ids)
+        self._ctrl_clipped = bool(np.isfinite(self.arm_model.ctrl_low).any() or np.isfinite(self.arm_model.ctrl_high).any())
+
+        n = self.arm_model.n_joints
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self.observation_space = spaces.Dict(
+            {
+                "observation": self._proprioception_space(),
+                "achieved_goal": self._position_space(1),
+                "desired_goal": self._position_space(1),
+                "targets": self._position_space(self.depth),
+                "active_index": spaces.Box(0, self.depth, (1,), dtype=np.int64),  # values < K; K keeps K=1 non-degenerate
+            }
+        )
+
+        self.targets = np.zeros((self.depth, 3))
+        self.active_index = 0
+        self.subgoals_reached = 0
+        self.elapsed_steps = 0
+        self._renderer = None
+
+    def _proprioception_space(self) -> spaces.Box:
+        am = self.arm_model
+        q_low = np.where(np.isfinite(am.joint_low), am.joint_low - JOINT_SLACK, -UNLIMITED_JOINT_BOUND)
+        q_high = np.where(np.isfinite(am.joint_high), am.joint_high + JOINT_SLACK, UNLIMITED_JOINT_BOUND)
+        v = np.full(am.n_joints, VELOCITY_BOUND)
+        p = np.full(3, POSITION_BOUND)
+        return spaces.Box(np.concatenate((q_low, -v, -p)), np.concatenate((q_high, v, p)), dtype=np.float64)
+
+    @staticmethod
+    def _position_space(count: int) -> spaces.Box:
+        return spaces.Box(-POSITION_BOUND, POSITION_BOUND, (3 * count,), dtype=np.float64)
+
+    # ----------------------------------------------------------------- state
+    @property
+    def ee_pos(self) -> np.ndarray:
+        """End-effector position in the world frame (a view into ``data``)."""
+        return self.data.site_xpos[self.arm_model.ee_site_id]
+
+    @property
+    def active_target(self) -> np.ndarray:
+        return self.targets[self.active_index]
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        data = self.data
+        ee = self.ee_pos.copy()
+        return {
+            "observation": np.concatenate((data.qpos[self._qpos_index], data.qvel[self._qvel_index], ee)),
+            "achieved_goal": ee,
+            "desired_goal": self.active_target.copy(),
+            "targets": self.targets.ravel().copy(),
+            "active_index": np.array([self.active_index], dtype=np.int64),
+        }
+
+    def _get_info(self, distance: float) -> dict[str, Any]:
+        return {
+            "is_success": self.subgoals_reached == self.depth,
+            "subgoals_reached": self.subgoals_reached,
+            "active_index": self.active_index,
+            "distance": distance,
+        }
+
+    # ------------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        am, model, data = self.arm_model, self.model, self.data
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] = am.home_qpos
+        noise = self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, am.n_joints)
+        data.qpos[am.qpos_adr] = np.clip(am.home_qpos[am.qpos_adr] + noise, am.joint_low, am.joint_high)
+        data.ctrl[:] = am.home_ctrl
+        data.ctrl[am.actuator_ids] = np.clip(data.qpos[am.qpos_adr], am.ctrl_low, am.ctrl_high)
+        mujoco.mj_forward(model, data)
+
+        self.targets = self.sampler.sample(self.np_random, self.depth, self.ee_pos)
+        self.active_index = 0
+        self.subgoals_reached = 0
+        self.elapsed_steps = 0
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), self._get_info(float(goal_distance(self.ee_pos, self.active_target)))
+
+    def _validated_action(self, action: Any) -> np.ndarray:
+        array = np.asarray(action)
+        if array.dtype.kind not in "fiu":
+            raise InvalidActionError(f"action dtype must be a real number type (float32 expected), got {array.dtype}")
+        if array.shape != self.action_space.shape:
+            raise InvalidActionError(f"action shape must be {self.action_space.shape} for arm {self.arm!r}, got {array.shape}")
+        low, high = array.min(), array.max()  # NaN propagates through both
+        if not (-np.inf < low and high < np.inf):
+            raise InvalidActionError(f"action must be finite, got {array.tolist()}")
+        return np.clip(array, -1.0, 1.0) if low < -1.0 or high > 1.0 else array
+
+    def step(self, action):
+        action = self._validated_action(action)
+        am, model, data = self.arm_model, self.model, self.data
+        command = data.qpos[self._qpos_index] + action * self.max_joint_delta
+        if self._ctrl_clipped:
+            command = np.clip(command, am.ctrl_low, am.ctrl_high)
+        data.ctrl[self._ctrl_index] = command
+        mujoco.mj_step(model, data, nstep=self.frame_skip)
+        mujoco.mj_kinematics(model, data)  # positions of the new state, not of the last substep
+        self.elapsed_steps += 1
+
+        offset = self.ee_pos - self.active_target
+        distance = float(np.sqrt(offset @ offset))  # goal_distance, without its generality
+        reached = distance < self.success_threshold
+        if reached:
+            self.subgoals_reached += 1
+            self.active_index = min(self.subgoals_reached, self.depth - 1)
+        reward_distance = -distance
+        reward_subgoal = self.subgoal_bonus * reached
+        terminated = self.subgoals_reached == self.depth
+        truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
+
+        info = self._get_info(distance)
+        info["reward_distance"] = reward_distance
+        info["reward_subgoal"] = reward_subgoal
+        info["subgoal_reached"] = bool(reached)
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), float(reward_distance + reward_subgoal), bool(terminated), bool(truncated), info
+
+    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
+        """Dense reward for any goal: ``-distance + subgoal_bonus * (distance < threshold)``."""
+        distance = goal_distance(achieved_goal, desired_goal)
+        reward = -distance + self.subgoal_bonus * (distance < self.success_threshold)
+        return reward if np.ndim(reward) else float(reward)
+
+    def compute_terminated(self, achieved_goal, desired_goal, info) -> bool:
+        """Whether reaching ``desired_goal`` would end the episode: only on the last subgoal."""
+        last = self.subgoals_reached >= self.depth - 1
+        return bool(last and goal_distance(achieved_goal, desired_goal) < self.success_threshold)
+
+    def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:
+        return self.elapsed_steps >= self.max_episode_steps
+
+    # ------------------------------------------------------------- rendering
+    def _default_camera(self) -> dict[str, Any]:
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.arm_model.home_qpos
+        mujoco.mj_kinematics(self.model, data)
+        home_ee = data.site_xpos[self.arm_model.ee_site_id]
+        reach = float(np.linalg.norm(home_ee))
+        return {
+            "lookat": np.array([home_ee[0] * 0.5, home_ee[1] * 0.5, home_ee[2] * 0.6]),
+            "distance": 2.2 * reach + 0.2,
+            "azimuth": 135.0,
+            "elevation": -25.0,
+        }
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
+        viewer = self._renderer._get_viewer(self.render_mode)
+        viewer._markers.clear()  # the offscreen viewer never clears its markers itself
+        radius = self.success_threshold
+        for k, target in enumerate(self.targets):
+            rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
+            if k == self.active_index and self.subgoals_reached < self.depth:
+                rgba = _ACTIVE_RGBA
+            viewer.add_marker(
+                pos=target, size=np.full(3, radius), rgba=rgba, type=mujoco.mjtGeom.mjGEOM_SPHERE, label=""
+            )
+        return self._renderer.render(self.render_mode)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+__all__ = ["ARMS", "SeqReachEnv", "goal_distance", "validate_depth"]

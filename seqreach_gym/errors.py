@@ -1,0 +1,45 @@
+"""Typed errors: every failure a user can cause names the bad value and the accepted ones."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class SeqReachError(Exception):
+    """Base class of every error this suite raises on purpose."""
+
+
+class UnknownArmError(SeqReachError, KeyError):
+    """An arm name that is not in the arm table."""
+
+    def __init__(self, name: object, known: Iterable[str]):
+        self.name = name
+        self.known = tuple(known)
+        super().__init__(f"unknown arm {name!r}; known arms: {', '.join(self.known)}")
+
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return self.args[0]
+
+
+class InvalidDepthError(SeqReachError, ValueError):
+    """A task depth K that is not an int >= 1."""
+
+    def __init__(self, depth: object):
+        self.depth = depth
+        super().__init__(f"depth K must be an int >= 1, got {depth!r} ({type(depth).__name__})")
+
+
+class InvalidActionError(SeqReachError, ValueError):
+    """An action of the wrong shape or dtype, or with NaN/inf entries."""
+
+
+class ModelNotFoundError(SeqReachError, FileNotFoundError):
+    """A Menagerie model that could be neither found offline nor downloaded."""
+
+
+class WorkspaceSamplingError(SeqReachError, RuntimeError):
+    """Target sampling could not satisfy the task's constraints for an arm."""
+
+
+class DemoFormatError(SeqReachError, ValueError):
+    """A demonstration file that is corrupt, truncated or of the wrong format."""

@@ -1,0 +1,150 @@
+"""Compiling an arm's task model from its Menagerie entry, once per process.
+
+The task model is the arm's robot XML plus what the task adds uniformly to every
+arm: a floor, a light, an end-effector site where the model has none, the spec's
+contact excludes, and gravity compensation on every body (the arms' vendor
+controllers compensate gravity, so a zero joint-delta action holds the pose).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from seqreach_gym.arms import ArmSpec, get_arm
+from seqreach_gym.errors import ModelNotFoundError
+
+EE_SITE_NAME = "seqreach_ee"
+RENDER_SIZE = (480, 480)  # (width, height) of rgb_array frames; Gymnasium reads it off the model
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """A compiled task model and the indices the task needs into it.
+
+    Arrays are per driven joint (length ``n``) unless noted.
+
+    Attributes:
+        spec: The arm's spec.
+        model: The compiled model; shared read-only by every env of this arm.
+        qpos_adr: Addresses of the driven joints in ``qpos``.
+        dof_adr: Addresses of the driven joints in ``qvel``.
+        actuator_ids: The position actuator driving each joint.
+        ee_site_id: Site whose position is the end effector.
+        home_qpos: Full home ``qpos`` (length ``nq``).
+        home_ctrl: Full home ``ctrl`` (length ``nu``); grippers stay at theirs.
+        ctrl_low, ctrl_high: Command limits of the driven actuators (inf where unlimited).
+        joint_low, joint_high: Joint limits of the driven joints (inf where unlimited).
+    """
+
+    spec: ArmSpec
+    model: mujoco.MjModel
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    actuator_ids: np.ndarray
+    ee_site_id: int
+    home_qpos: np.ndarray
+    home_ctrl: np.ndarray
+    ctrl_low: np.ndarray
+    ctrl_high: np.ndarray
+    joint_low: np.ndarray
+    joint_high: np.ndarray
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.qpos_adr)
+
+
+def _load_menagerie_spec(spec: ArmSpec) -> mujoco.MjSpec:
+    import mujoco_menagerie
+
+    try:
+        return mujoco_menagerie.get(spec.menagerie).spec(spec.entry)
+    except (mujoco_menagerie.MenagerieError, OSError, ValueError) as exc:
+        root = os.environ.get("MENAGERIE_ROOT")
+        where = f"MENAGERIE_ROOT={root}" if root else "the mujoco-menagerie download cache"
+        raise ModelNotFoundError(
+            f"cannot load Menagerie model {spec.menagerie!r} (entry {spec.entry!r}) for arm "
+            f"{spec.name!r} from {where}: {exc}. On a machine with internet, unset "
+            "MENAGERIE_ROOT and mujoco-menagerie downloads it; offline, point MENAGERIE_ROOT "
+            "at a folder holding <robot>/<entry>.xml (e.g. MENAGERIE_ROOT=../shared/menagerie)."
+        ) from exc
+
+
+def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
+    mj_spec.visual.global_.offwidth, mj_spec.visual.global_.offheight = RENDER_SIZE
+    world = mj_spec.worldbody
+    world.add_geom(
+        name="seqreach_floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        rgba=[0.82, 0.84, 0.86, 1],
+    )
+    world.add_light(name="seqreach_light", pos=[0, 0, 3], dir=[0, 0, -1], type=int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL))
+    if spec.ee_body is not None:
+        mj_spec.body(spec.ee_body).add_site(name=EE_SITE_NAME, size=[0.01, 0.01, 0.01])
+    for body1, body2 in spec.contact_excludes:
+        mj_spec.add_exclude(bodyname1=body1, bodyname2=body2)
+    for body in mj_spec.bodies:
+        body.gravcomp = 1.0
+
+
+def _index_model(spec: ArmSpec, model: mujoco.MjModel) -> ArmModel:
+    joint_ids = [model.joint(name).id for name in spec.joints]
+    actuator_ids = []
+    for name, jid in zip(spec.joints, joint_ids):
+        matches = [
+            a
+            for a in range(model.nu)
+            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+            and int(model.actuator_trnid[a, 0]) == jid
+        ]
+        if len(matches) != 1:
+            raise ValueError(f"{spec.name}: joint {name!r} needs exactly one actuator, found {len(matches)}")
+        actuator_ids.append(matches[0])
+    actuator_ids = np.asarray(actuator_ids)
+
+    site_name = spec.ee_site or EE_SITE_NAME
+    ee_site_id = model.site(site_name).id
+
+    data = mujoco.MjData(model)
+    if spec.home_key is not None:
+        mujoco.mj_resetDataKeyframe(model, data, model.key(spec.home_key).id)
+    qpos_adr = model.jnt_qposadr[joint_ids].copy()
+    if spec.home_qpos is not None:
+        data.qpos[qpos_adr] = spec.home_qpos
+    home_ctrl = data.ctrl.copy()
+    home_ctrl[actuator_ids] = data.qpos[qpos_adr]
+
+    ctrl_limited = model.actuator_ctrllimited[actuator_ids].astype(bool)
+    ctrl_range = model.actuator_ctrlrange[actuator_ids]
+    jnt_limited = model.jnt_limited[joint_ids].astype(bool)
+    jnt_range = model.jnt_range[joint_ids]
+    return ArmModel(
+        spec=spec,
+        model=model,
+        qpos_adr=qpos_adr,
+        dof_adr=model.jnt_dofadr[joint_ids].copy(),
+        actuator_ids=actuator_ids,
+        ee_site_id=ee_site_id,
+        home_qpos=data.qpos.copy(),
+        home_ctrl=home_ctrl,
+        ctrl_low=np.where(ctrl_limited, ctrl_range[:, 0], -np.inf),
+        ctrl_high=np.where(ctrl_limited, ctrl_range[:, 1], np.inf),
+        joint_low=np.where(jnt_limited, jnt_range[:, 0], -np.inf),
+        joint_high=np.where(jnt_limited, jnt_range[:, 1], np.inf),
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def load_arm_model(arm: str) -> ArmModel:
+    """The compiled task model of ``arm``, built once per process and then shared."""
+    spec = get_arm(arm)
+    mj_spec = _load_menagerie_spec(spec)
+    _add_task_elements(mj_spec, spec)
+    model = mj_spec.compile()
+    return _index_model(spec, model)

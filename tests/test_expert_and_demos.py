@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from policies.demos import collect_demos, load_demos, save_demos
+from policies.expert import DLSExpert
+from seqreach_gym import SOURCE_ARMS, SeqReachEnv, env_id
+from seqreach_gym.errors import DemoFormatError
+
+
+def _expert_success(arm: str, depth: int, n: int) -> float:
+    env = SeqReachEnv(arm, depth)
+    expert = DLSExpert(env)
+    successes = 0
+    for seed in range(n):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(expert.predict(obs)[0])
+            done = terminated or truncated
+        successes += info["is_success"]
+    return successes / n
+
+
+@pytest.mark.parametrize("depth", [1, 2])
+@pytest.mark.parametrize("arm", SOURCE_ARMS)
+def test_expert_solves_source_arms(arm, depth):
+    assert _expert_success(arm, depth, n=10) >= 0.9
+
+
+def test_demos_are_successful_deterministic_and_round_trip(tmp_path):
+    demos = collect_demos(env_id("panda", 2), 4, seed=11)
+    assert len(demos) == 4
+    for traj in demos:
+        assert traj.terminal and len(traj) < 180
+        assert traj.obs.get("active_index")[-2, 0] == 1  # the last step is on the second subgoal
+    again = collect_demos(env_id("panda", 2), 4, seed=11)
+    assert all(a == b for a, b in zip(demos, again))
+    path = save_demos(demos, tmp_path / "demos.npz", env_id=env_id("panda", 2))
+    loaded, name = load_demos(path)
+    assert name == env_id("panda", 2)
+    assert all(a == b for a, b in zip(demos, loaded))
+    assert not list(tmp_path.glob("*.tmp")), "no temp file is left behind"
+
+
+def test_corrupt_and_pickled_demo_files_are_refused(tmp_path):
+    truncated = tmp_path / "truncated.npz"
+    save_demos(collect_demos(env_id("panda", 1), 1, seed=0), truncated, env_id="x")
+    truncated.write_bytes(truncated.read_bytes()[:100])
+    with pytest.raises(DemoFormatError):
+        load_demos(truncated)
+    pickled = tmp_path / "pickled.npz"
+    np.savez(pickled, meta=np.array([{"evil": object()}], dtype=object))
+    with pytest.raises(DemoFormatError):
+        load_demos(pickled)
