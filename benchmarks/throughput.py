@@ -62,7 +62,7 @@ def _env_rate(env: gym.Env, actions: np.ndarray) -> float:
     return len(actions) / (time.perf_counter() - start)
 
 
-def throughput_table(arms: list[str], depth: int, n_steps: int, repeats: int = 3) -> str:
+def throughput_table(arms: list[str], depth: int, n_steps: int, repeats: int = 5) -> str:
     """Markdown table: control steps/s of raw physics, bare env and ``gym.make`` env; best of ``repeats``."""
     lines = [
         "| arm | frame_skip | raw physics (steps/s) | env.step (steps/s) | ratio | gym.make env (steps/s) | ratio |",
@@ -84,14 +84,59 @@ def throughput_table(arms: list[str], depth: int, n_steps: int, repeats: int = 3
     return "\n".join(lines)
 
 
+def _record_bare_observations(env: SeqReachEnv, actions: np.ndarray) -> list[dict]:
+    env.reset(seed=0)
+    observations = []
+    for action in actions:
+        obs, _, terminated, truncated, _ = env.step(action)
+        observations.append(obs)
+        if terminated or truncated:
+            env.reset()
+    return observations
+
+
+def wrapper_overhead_table(arms: list[str], depth: int, n_steps: int, repeats: int = 5) -> str:
+    """Markdown table: each agent wrapper's own work per step relative to the bare env step.
+
+    A wrapper's work (plan update, coding, the flat float32 vector) is timed on
+    observations recorded from the bare env, in the same run as the bare env
+    step; subtracting two noisy env timings instead would drown a few
+    microseconds in physics jitter.
+    """
+    from wrappers import WRAPPERS, make_wrapped_env
+
+    lines = ["| arm | bare env step (us) | " + " | ".join(WRAPPERS) + " |", "|---" * (len(WRAPPERS) + 2) + "|"]
+    for arm in arms:
+        bare = SeqReachEnv(arm, depth)
+        actions = _random_actions(bare, n_steps)
+        recorded = _record_bare_observations(bare, actions)
+        step_time = 1.0 / max(_env_rate(bare, actions) for _ in range(repeats))
+        cells = []
+        for name in WRAPPERS:
+            wrapper = make_wrapped_env(arm, depth, name)
+            wrapper.reset(seed=0)
+            work = getattr(wrapper, "advance_and_observe", None) or wrapper.observation
+            best = np.inf
+            for _ in range(repeats):
+                start = time.perf_counter()
+                for obs in recorded:
+                    work(obs)
+                best = min(best, (time.perf_counter() - start) / len(recorded))
+            cells.append(f"{best * 1e6:.1f} us ({best / step_time:.1%})")
+        lines.append(f"| {arm} | {step_time * 1e6:.0f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--arms", default=",".join(SOURCE_ARMS))
     parser.add_argument("--depth", type=int, default=3)
     parser.add_argument("--steps", type=int, default=3000)
     args = parser.parse_args(argv)
-    print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 3:")
+    print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 5:")
     print(throughput_table(args.arms.split(","), args.depth, args.steps))
+    print(f"\nAgent-wrapper overhead per step relative to the bare env step (K={args.depth}):")
+    print(wrapper_overhead_table(args.arms.split(","), args.depth, args.steps))
 
 
 if __name__ == "__main__":

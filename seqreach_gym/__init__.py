@@ -20,11 +20,12 @@ from seqreach_gym.errors import (
     SeqReachError,
     UnknownArmError,
 )
-from seqreach_gym.registration import REGISTERED_DEPTHS, base_env_ids, env_id, register_envs
+from seqreach_gym.registration import REGISTERED_DEPTHS, base_env_ids, env_id, register_envs, wrapped_env_ids
 
 _LAZY = {
     "SeqReachEnv": "seqreach_gym.env",
-    "goal_distance": "seqreach_gym.env",
+    "SeqReachGoalEnv": "seqreach_gym.env",
+    "goal_distance": "seqreach_gym.distance",
     "ArmModel": "seqreach_gym.models",
     "load_arm_model": "seqreach_gym.models",
 }
@@ -52,5 +53,6 @@ __all__ = [
     "env_id",
     "get_arm",
     "register_envs",
+    "wrapped_env_ids",
     *_LAZY,
 ]

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium_robotics.core import GoalEnv
 
 from seqreach_gym.arms import ARMS
+from seqreach_gym.distance import point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidDepthError
 from seqreach_gym.models import ArmModel, load_arm_model
 from seqreach_gym.workspace import TargetSampler
@@ -41,12 +43,7 @@ def _as_index(indices: np.ndarray) -> slice | np.ndarray:
     return indices
 
 
-def goal_distance(achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
-    """Euclidean distance over the last axis; the one distance every success test uses."""
-    return np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
-
-
-class SeqReachEnv(GoalEnv):
+class SeqReachEnv(gym.Env):
     """Reach K targets in order with the end effector of a Menagerie arm.
 
     ## Description
@@ -83,11 +80,12 @@ class SeqReachEnv(GoalEnv):
     The active-target error is ``desired_goal - achieved_goal``.
 
     ## Rewards
-    Dense, for RL: ``-distance(end effector, active target) + subgoal_bonus`` on
-    the step that reaches a subgoal, measured against the target that was active
-    during the step. ``compute_reward(achieved_goal, desired_goal, info)``
-    evaluates the same formula for any goal (so HER can relabel), and the terms
-    are in ``info["reward_distance"]`` and ``info["reward_subgoal"]``.
+    Dense, for RL: ``-distance(end effector, active target) + subgoal_bonus *
+    subgoals_reached``, both after the step. Each reached subgoal raises every
+    later reward by ``subgoal_bonus`` (1.0, more than any target-to-target
+    distance, so reaching always pays). The terms are in
+    ``info["reward_distance"]`` and ``info["reward_subgoal"]``. The registered
+    bare ids are :class:`SeqReachGoalEnv`, which adds the goal-env API for HER.
 
     ## Starting State
     The arm's home configuration, each driven joint perturbed by
@@ -220,7 +218,7 @@ class SeqReachEnv(GoalEnv):
         self.elapsed_steps = 0
         if self.render_mode == "human":
             self.render()
-        return self._get_obs(), self._get_info(float(goal_distance(self.ee_pos, self.active_target)))
+        return self._get_obs(), self._get_info(point_distance(self.ee_pos, self.active_target))
 
     def _validated_action(self, action: Any) -> np.ndarray:
         array = np.asarray(action)
@@ -244,14 +242,14 @@ class SeqReachEnv(GoalEnv):
         mujoco.mj_kinematics(model, data)  # positions of the new state, not of the last substep
         self.elapsed_steps += 1
 
-        offset = self.ee_pos - self.active_target
-        distance = float(np.sqrt(offset @ offset))  # goal_distance, without its generality
+        distance = point_distance(self.ee_pos, self.active_target)
         reached = distance < self.success_threshold
         if reached:
             self.subgoals_reached += 1
             self.active_index = min(self.subgoals_reached, self.depth - 1)
+            distance = point_distance(self.ee_pos, self.active_target)
         reward_distance = -distance
-        reward_subgoal = self.subgoal_bonus * reached
+        reward_subgoal = self.subgoal_bonus * self.subgoals_reached
         terminated = self.subgoals_reached == self.depth
         truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
 
@@ -262,20 +260,6 @@ class SeqReachEnv(GoalEnv):
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), float(reward_distance + reward_subgoal), bool(terminated), bool(truncated), info
-
-    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
-        """Dense reward for any goal: ``-distance + subgoal_bonus * (distance < threshold)``."""
-        distance = goal_distance(achieved_goal, desired_goal)
-        reward = -distance + self.subgoal_bonus * (distance < self.success_threshold)
-        return reward if np.ndim(reward) else float(reward)
-
-    def compute_terminated(self, achieved_goal, desired_goal, info) -> bool:
-        """Whether reaching ``desired_goal`` would end the episode: only on the last subgoal."""
-        last = self.subgoals_reached >= self.depth - 1
-        return bool(last and goal_distance(achieved_goal, desired_goal) < self.success_threshold)
-
-    def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:
-        return self.elapsed_steps >= self.max_episode_steps
 
     # ------------------------------------------------------------- rendering
     def _default_camera(self) -> dict[str, Any]:
@@ -316,4 +300,36 @@ class SeqReachEnv(GoalEnv):
             self._renderer = None
 
 
-__all__ = ["ARMS", "SeqReachEnv", "goal_distance", "validate_depth"]
+from seqreach_gym.distance import goal_distance  # noqa: E402  (the batch form, for the goal-env API)
+
+
+class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
+    """:class:`SeqReachEnv` with gymnasium-robotics' goal-env API, so SB3's HER can relabel goals.
+
+    ``compute_reward(achieved_goal, desired_goal, info)`` is the dense reward
+    for any goal, ``-distance + subgoal_bonus * info["subgoals_reached"]``; for
+    the step's own goals it equals the step reward. The progress term comes from
+    ``info``, so HER relabels only the distance term. ``info`` may be one dict or
+    an array of them (SB3 passes a batch). The agent wrappers wrap the plain
+    :class:`SeqReachEnv`: their flat views are not goal envs.
+    """
+
+    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
+        distance = goal_distance(achieved_goal, desired_goal)
+        if isinstance(info, dict):
+            reached = info.get("subgoals_reached", 0)
+        else:
+            reached = np.array([i.get("subgoals_reached", 0) for i in info], dtype=np.float64)
+        reward = -distance + self.subgoal_bonus * np.asarray(reached, dtype=np.float64)
+        return reward if np.ndim(reward) else float(reward)
+
+    def compute_terminated(self, achieved_goal, desired_goal, info) -> bool:
+        """Whether reaching ``desired_goal`` would end the episode: only on the last subgoal."""
+        last = self.subgoals_reached >= self.depth - 1
+        return bool(last and goal_distance(achieved_goal, desired_goal) < self.success_threshold)
+
+    def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:
+        return self.elapsed_steps >= self.max_episode_steps
+
+
+__all__ = ["ARMS", "SeqReachEnv", "SeqReachGoalEnv", "goal_distance", "validate_depth"]

@@ -43,3 +43,23 @@ class WorkspaceSamplingError(SeqReachError, RuntimeError):
 
 class DemoFormatError(SeqReachError, ValueError):
     """A demonstration file that is corrupt, truncated or of the wrong format."""
+
+
+class UnknownWrapperError(SeqReachError, KeyError):
+    """A wrapper name that is not in the wrapper table."""
+
+    def __init__(self, name: object, known: Iterable[str]):
+        self.name = name
+        self.known = tuple(known)
+        super().__init__(f"unknown wrapper {name!r}; known wrappers: {', '.join(self.known)}")
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class PlanMismatchError(SeqReachError, ValueError):
+    """A plan whose subgoals do not match the task it is used on."""
+
+
+class CodebookError(SeqReachError, ValueError):
+    """Latent centroids or token bins of the wrong shape or value."""

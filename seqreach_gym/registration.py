@@ -1,21 +1,29 @@
-"""Gymnasium ids for every arm of the arm table and every depth, made in one loop."""
+"""Gymnasium ids for every arm of the arm table, depth and agent wrapper, made in one loop."""
 
 from __future__ import annotations
 
 from seqreach_gym.arms import ARMS
 
 REGISTERED_DEPTHS: tuple[int, ...] = (1, 2, 3, 4)
-ENV_ENTRY_POINT = "seqreach_gym.env:SeqReachEnv"
+ENV_ENTRY_POINT = "seqreach_gym.env:SeqReachGoalEnv"
+WRAPPED_ENTRY_POINT = "wrappers.table:make_wrapped_env"
 
 
-def env_id(arm: str, depth: int) -> str:
-    """The id of the bare task, e.g. ``SeqReach-panda-K3-v0``."""
-    return f"SeqReach-{arm}-K{depth}-v0"
+def env_id(arm: str, depth: int, wrapper: str | None = None) -> str:
+    """The id of the bare task (``SeqReach-panda-K3-v0``) or of an agent's view (``...-K3-NoHint-v0``)."""
+    return f"SeqReach-{arm}-K{depth}-v0" if wrapper is None else f"SeqReach-{arm}-K{depth}-{wrapper}-v0"
 
 
 def base_env_ids() -> list[str]:
     """Every bare-task id: arms x depths."""
     return [env_id(arm, depth) for arm in ARMS for depth in REGISTERED_DEPTHS]
+
+
+def wrapped_env_ids() -> list[str]:
+    """Every agent-view id: arms x depths x wrappers."""
+    from wrappers.table import WRAPPERS
+
+    return [env_id(arm, depth, w) for arm in ARMS for depth in REGISTERED_DEPTHS for w in WRAPPERS]
 
 
 def register_envs() -> None:
@@ -24,9 +32,17 @@ def register_envs() -> None:
     # ``import gymnasium`` is still running, possibly from inside ``import seqreach_gym``.
     from gymnasium.envs.registration import register, registry
 
+    from wrappers.table import WRAPPERS
+
+    # The env truncates itself at 90 K steps, so no TimeLimit is stacked on top.
     for arm in ARMS:
         for depth in REGISTERED_DEPTHS:
-            name = env_id(arm, depth)
-            if name not in registry:
-                # The env truncates itself at 90 K steps, so no TimeLimit is stacked on top.
-                register(id=name, entry_point=ENV_ENTRY_POINT, kwargs={"arm": arm, "depth": depth})
+            task = {"arm": arm, "depth": depth}
+            for wrapper in (None, *WRAPPERS):
+                name = env_id(arm, depth, wrapper)
+                if name in registry:
+                    continue
+                if wrapper is None:
+                    register(id=name, entry_point=ENV_ENTRY_POINT, kwargs=task)
+                else:
+                    register(id=name, entry_point=WRAPPED_ENTRY_POINT, kwargs={**task, "wrapper": wrapper})

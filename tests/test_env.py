@@ -3,7 +3,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from seqreach_gym import SeqReachEnv, env_id
+from seqreach_gym import SeqReachEnv, SeqReachGoalEnv, env_id
 from seqreach_gym.errors import InvalidActionError, InvalidDepthError, ModelNotFoundError, UnknownArmError
 
 
@@ -67,17 +67,19 @@ def test_observation_layout_and_subgoal_advance():
     np.testing.assert_array_equal(obs["desired_goal"], env.targets[1])
     assert info["reward_subgoal"] == env.subgoal_bonus
     assert reward == pytest.approx(info["reward_distance"] + info["reward_subgoal"])
+    assert reward == SeqReachGoalEnv.compute_reward(env, obs["achieved_goal"], obs["desired_goal"], info)
     assert not terminated
 
 
 def test_compute_reward_matches_step_reward_and_batches():
-    env = SeqReachEnv("panda", 1)
+    env = SeqReachGoalEnv("panda", 1)
+    assert isinstance(gym.make(env_id("panda", 1)).unwrapped, SeqReachGoalEnv)
     obs, _ = env.reset(seed=0)
-    target = obs["desired_goal"].copy()
-    obs, reward, *_ = env.step(np.zeros(7, dtype=np.float32))
-    assert reward == pytest.approx(env.compute_reward(obs["achieved_goal"], target, {}))
-    batch = env.compute_reward(np.zeros((5, 3)), np.ones((5, 3)), {})
-    assert batch.shape == (5,)
+    obs, reward, _, _, info = env.step(np.zeros(7, dtype=np.float32))
+    assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+    infos = np.array([{"subgoals_reached": k} for k in range(5)])
+    batch = env.compute_reward(np.zeros((5, 3)), np.zeros((5, 3)), infos)
+    np.testing.assert_array_equal(batch, np.arange(5.0))
 
 
 def test_truncates_at_90_steps_per_subgoal():
@@ -147,3 +149,21 @@ def test_missing_model_says_how_to_get_it(monkeypatch, tmp_path):
             models.load_arm_model("panda")
     finally:
         models.load_arm_model.cache_clear()
+
+
+def test_sb3_her_learns_on_the_goal_env():
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    env = gym.make(env_id("panda", 1))
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=100,  # HER samples only from finished episodes (at most 90 steps at K=1)
+        batch_size=32,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+    )
+    model.learn(200)
+    assert model.replay_buffer.size() == 200

@@ -1,0 +1,184 @@
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from policies.demos import collect_demos
+from policies.expert import DLSExpert
+from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv, env_id, wrapped_env_ids
+from seqreach_gym.errors import CodebookError, PlanMismatchError, UnknownWrapperError
+from wrappers import WRAPPERS, get_wrapper_class, make_wrapped_env
+from wrappers.coding import TOKEN_DIRECTIONS, decode_token, encode_token, token_index
+from wrappers.plan import ReachPlan
+from wrappers.skill import AgentPointerObservation, LatentObservation, TokenObservation
+
+
+def test_wrapped_ids_are_arms_times_depths_times_wrappers():
+    expected = {f"SeqReach-{a}-K{k}-{w}-v0" for a in ARMS for k in REGISTERED_DEPTHS for w in WRAPPERS}
+    registered = {i for i in gym.registry if i.startswith("SeqReach-") and i.count("-") == 4}
+    assert registered == expected == set(wrapped_env_ids())
+    assert set(WRAPPERS) == {"Hint", "NoHint", "AgentPointer", "Token", "Latent"}
+
+
+@pytest.mark.parametrize("name", wrapped_env_ids())
+def test_wrapped_env_checkers_pass(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # The two warnings Gymnasium 0.29's checker gives any wrapper for being one: that it
+        # is not the unwrapped env, and its own probe of a deprecated ``env.seed`` attribute.
+        warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
+        warnings.filterwarnings("ignore", message=".*env.seed to get variables from other wrappers")
+        env = gym.make(name).env.env  # below OrderEnforcing and PassiveEnvChecker: the agent wrapper itself
+        gym_check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=True)
+
+
+def _layout_and_obs(name: str, seed: int = 0):
+    env = gym.make(name)
+    obs, info = env.reset(seed=seed)
+    return env, env.get_wrapper_attr("layout"), obs, info
+
+
+@pytest.mark.parametrize("depth", [1, 3])
+def test_layouts_match_documented_slices(depth):
+    n = 7
+    sizes = {
+        "Hint": 2 * n + 3 + 3 * depth + 4,
+        "NoHint": 2 * n + 3 + 3 * depth,
+        "AgentPointer": 2 * n + 9,
+        "Token": 2 * n + 3 + 78,
+        "Latent": 2 * n + 3 + 8,
+    }
+    bare = SeqReachEnv("panda", depth)
+    raw, _ = bare.reset(seed=4)
+    for wrapper, size in sizes.items():
+        env, layout, obs, _ = _layout_and_obs(env_id("panda", depth, wrapper), seed=4)
+        assert obs.shape == (size,) == env.observation_space.shape and layout.size == size
+        assert obs.dtype == np.float32
+        np.testing.assert_allclose(obs[layout["qpos"]], raw["observation"][:n], rtol=1e-6)
+        np.testing.assert_allclose(obs[layout["ee_pos"]], raw["achieved_goal"], rtol=1e-6)
+        if "targets" in layout.names:
+            np.testing.assert_allclose(obs[layout["targets"]], raw["targets"], rtol=1e-6)
+        if "active_error" in layout.names:
+            np.testing.assert_allclose(obs[layout["active_error"]], raw["desired_goal"] - raw["achieved_goal"], rtol=1e-5)
+        if wrapper == "Hint":
+            assert obs[layout["subgoal_index"]][0] == 0.0
+
+
+def test_nohint_aliases_states_that_differ_only_in_progress():
+    env = gym.make(env_id("kinova_gen3", 3, "NoHint"))
+    hint = gym.make(env_id("kinova_gen3", 3, "Hint"))
+    for e in (env, hint):
+        e.reset(seed=2)
+    first_nohint = env.unwrapped._get_obs()
+    views = []
+    for e in (env, hint):
+        wrapper = e.env.env  # the agent wrapper
+        raw = e.unwrapped._get_obs()
+        advanced = dict(raw, active_index=np.array([1]), desired_goal=e.unwrapped.targets[1].copy())
+        views.append((wrapper.observation(raw), wrapper.observation(advanced)))
+    np.testing.assert_array_equal(views[0][0], views[0][1])
+    assert not np.array_equal(views[1][0], views[1][1]), "the Hint view does reveal progress"
+    assert first_nohint is not None
+
+
+def test_token_rows_are_one_hots_with_the_offsets_direction():
+    rng = np.random.default_rng(0)
+    for offset in rng.normal(size=(200, 3)) * 0.2:
+        one_hot = encode_token(offset)
+        assert one_hot.shape == (78,) and one_hot.sum() == 1.0 and set(np.unique(one_hot)) == {0.0, 1.0}
+        direction, magnitude = decode_token(int(np.argmax(one_hot)))
+        cosines = TOKEN_DIRECTIONS @ (offset / np.linalg.norm(offset))
+        assert direction @ (offset / np.linalg.norm(offset)) == pytest.approx(cosines.max())
+        assert magnitude == int(np.linalg.norm(offset) >= 0.1) + int(np.linalg.norm(offset) >= 0.25)
+    assert token_index(np.array([0.0, 0.0, 0.05])) == token_index(np.array([0.0, 0.0, 0.09]))
+
+
+def test_latent_codes_are_deterministic_probability_vectors():
+    env, layout, obs, _ = _layout_and_obs(env_id("sawyer", 2, "Latent"), seed=1)
+    again = gym.make(env_id("sawyer", 2, "Latent")).reset(seed=1)[0]
+    code = obs[layout["latent"]]
+    assert code.shape == (8,) and np.all(code >= 0) and code.sum() == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_array_equal(obs, again)
+
+
+def test_latent_takes_centroids_and_checks_their_shape():
+    centroids = np.eye(8, 3) * 0.1
+    env = gym.make(env_id("panda", 1, "Latent"), centroids=centroids, temperature=0.01)
+    np.testing.assert_array_equal(env.get_wrapper_attr("codebook").centroids, centroids)
+    with pytest.raises(CodebookError, match=r"\(8, 3\)"):
+        gym.make(env_id("panda", 1, "Latent"), centroids=np.zeros((4, 3)))
+
+
+def test_token_checks_magnitude_edges():
+    with pytest.raises(CodebookError, match="increasing"):
+        TokenObservation(SeqReachEnv("panda", 1), magnitude_edges=(0.3, 0.1))
+
+
+def test_unknown_wrapper_lists_the_known_ones():
+    with pytest.raises(UnknownWrapperError, match="known wrappers: Hint, NoHint, AgentPointer, Token, Latent"):
+        make_wrapped_env("panda", 1, "Pointer")
+    assert get_wrapper_class("Token") is TokenObservation
+
+
+def test_plan_built_for_another_depth_is_refused():
+    with pytest.raises(PlanMismatchError, match="K=2"):
+        gym.make(env_id("panda", 3, "Token"), plan_depth=2)
+    with pytest.raises(PlanMismatchError):
+        LatentObservation(SeqReachEnv("panda", 3), plan_depth=4)
+    with pytest.raises(PlanMismatchError):
+        ReachPlan.from_targets(np.zeros(9), 0.05, depth=2)
+
+
+def test_wrapping_twice_is_refused():
+    with pytest.raises(TypeError, match="bare SeqReach env"):
+        AgentPointerObservation(gym.make(env_id("panda", 2, "NoHint")))
+
+
+def test_plan_steps_without_any_env():
+    plan = ReachPlan.from_targets(np.array([[0.0, 0.0, 0.5], [0.3, 0.0, 0.5]]), threshold=0.05)
+    assert plan.active_index == 0 and not plan.done
+    assert not plan.update(np.array([0.0, 0.0, 0.3]))
+    assert plan.update(np.array([0.0, 0.01, 0.5]))
+    assert plan.active_index == 1
+    assert not plan.update(np.array([0.0, 0.0, 0.5])), "an already reached subgoal does not count again"
+    assert plan.update(np.array([0.29, 0.0, 0.5])) and plan.done and plan.active_index == 1
+
+
+@pytest.mark.parametrize("arm", SOURCE_ARMS)
+def test_agent_pointer_equals_env_index_on_expert_rollouts(arm):
+    """The paper's 72 cells: 6 arms x K = 1..4 x 3 seeds, every step."""
+    for depth in REGISTERED_DEPTHS:
+        env = gym.make(env_id(arm, depth, "AgentPointer"))
+        expert = DLSExpert(env)
+        for seed in range(3):
+            obs, info = env.reset(seed=seed)
+            assert info["agent_pointer"] == env.unwrapped.active_index
+            done = False
+            while not done:
+                obs, _, terminated, truncated, info = env.step(expert.predict(obs)[0])
+                assert info["agent_pointer"] == info["active_index"]
+                done = terminated or truncated
+            assert info["is_success"]
+
+
+def test_demos_record_the_wrapped_observations():
+    name = env_id("ur10e", 2, "Token")
+    demos = collect_demos(name, 2, seed=0)
+    space = gym.make(name).observation_space
+    for traj in demos:
+        obs = np.asarray(traj.obs)
+        assert obs.shape == (len(traj) + 1, *space.shape) and obs.dtype == np.float32
+        assert all(o in space for o in obs)
+
+
+def test_point_distance_is_bit_identical_to_the_batch_distance():
+    from seqreach_gym.distance import goal_distance, point_distance
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(1000, 3)), rng.normal(size=(1000, 3))
+    batch = goal_distance(a, b)
+    assert all(point_distance(x, y) == d for x, y, d in zip(a, b, batch))

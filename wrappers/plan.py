@@ -1,0 +1,76 @@
+"""The symbolic plan: an ordered list of reach subgoals with a pointer.
+
+The plan knows nothing about bodies or environments: it is stepped with an
+end-effector position and advances its pointer when the active subgoal is
+satisfied, using the task's public success threshold. That is what lets one
+plan serve every arm, and what a deliberative agent's skill is sequenced by.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from seqreach_gym.distance import point_distance
+from seqreach_gym.errors import PlanMismatchError
+
+
+@dataclass(frozen=True)
+class ReachSubgoal:
+    """Bring the end effector within ``threshold`` (m) of ``target`` (world frame, shape (3,))."""
+
+    target: np.ndarray
+    threshold: float
+
+    def is_satisfied(self, ee_pos: np.ndarray) -> bool:
+        return point_distance(np.asarray(ee_pos, dtype=np.float64), self.target) < self.threshold
+
+
+@dataclass
+class ReachPlan:
+    """Reach ``subgoals`` in order.
+
+    Attributes:
+        subgoals: The ordered subgoals.
+        completed: How many subgoals are done; the pointer.
+    """
+
+    subgoals: tuple[ReachSubgoal, ...]
+    completed: int = field(default=0)
+
+    @classmethod
+    def from_targets(cls, targets: np.ndarray, threshold: float, *, depth: int | None = None) -> "ReachPlan":
+        """A plan over ``targets`` (shape (K, 3) or flat (3K,)); checks K against ``depth``."""
+        targets = np.asarray(targets, dtype=np.float64)
+        if targets.ndim == 1 and targets.size % 3 == 0:
+            targets = targets.reshape(-1, 3)
+        if targets.ndim != 2 or targets.shape[1] != 3 or len(targets) == 0:
+            raise PlanMismatchError(f"targets must have shape (K, 3) or (3K,) with K >= 1, got {targets.shape}")
+        if depth is not None and len(targets) != depth:
+            raise PlanMismatchError(f"the plan is built for K={depth} but the task has {len(targets)} targets")
+        return cls(tuple(ReachSubgoal(t.copy(), float(threshold)) for t in targets))
+
+    @property
+    def depth(self) -> int:
+        return len(self.subgoals)
+
+    @property
+    def done(self) -> bool:
+        return self.completed >= self.depth
+
+    @property
+    def active_index(self) -> int:
+        """The active subgoal; stays on the last one once the plan is done, as the env does."""
+        return min(self.completed, self.depth - 1)
+
+    @property
+    def active_target(self) -> np.ndarray:
+        return self.subgoals[self.active_index].target
+
+    def update(self, ee_pos: np.ndarray) -> bool:
+        """Advance past the active subgoal if ``ee_pos`` satisfies it; returns whether it did."""
+        if self.done or not self.subgoals[self.completed].is_satisfied(ee_pos):
+            return False
+        self.completed += 1
+        return True

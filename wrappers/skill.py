@@ -1,0 +1,169 @@
+"""The deliberative agent's interface: a plan picks the active subgoal for one depth-1 skill.
+
+The wrappers keep a :class:`~wrappers.plan.ReachPlan` over the task's targets and
+advance its pointer from the agent's own observation (end-effector position and
+targets) with the task's public success threshold; they never read the env's
+active index. The skill sees its own configuration and the plan's active
+subgoal, coded three ways that differ only in precision:
+
+* :class:`AgentPointerObservation` (V1, structured): target and offset as coordinates;
+* :class:`TokenObservation` (V2): the offset as a 78-way direction-magnitude one-hot;
+* :class:`LatentObservation` (V3): the offset as an 8-centroid softmax.
+
+The observation's shape does not depend on K, so one skill serves every depth.
+The pointer is ``info["agent_pointer"]``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from seqreach_gym.errors import PlanMismatchError
+from wrappers._dict_obs import as_float32_box, check_seqreach_space, proprioception_fields
+from wrappers.coding import (
+    DEFAULT_MAGNITUDE_EDGES,
+    LatentCodebook,
+    N_LATENTS,
+    TOKEN_DIRECTIONS,
+    default_latent_codebook,
+    encode_token,
+)
+from wrappers.layout import ObservationLayout
+from wrappers.plan import ReachPlan
+
+
+class PlanObservation(gym.Wrapper):
+    """Base of the plan-driven skill observations; subclasses code the channel.
+
+    Args:
+        env: A bare SeqReach env.
+        plan_depth: The depth the plan is built for; defaults to the env's K, and
+            a mismatch raises :class:`PlanMismatchError`.
+    """
+
+    def __init__(self, env: gym.Env, plan_depth: int | None = None):
+        super().__init__(env)
+        space = check_seqreach_space(env)
+        depth = space["targets"].shape[0] // 3
+        if plan_depth is not None and plan_depth != depth:
+            raise PlanMismatchError(f"the plan is built for K={plan_depth} but {env.spec.id if env.spec else env} has K={depth}")
+        self.plan_depth = depth
+        self.success_threshold = float(env.unwrapped.success_threshold)  # public task parameter
+        n_joints = (space["observation"].shape[0] - 3) // 2
+        channel_fields, channel_low, channel_high = self._channel_space(space)
+        self.layout = ObservationLayout.of([*proprioception_fields(n_joints), *channel_fields])
+        self.observation_space = as_float32_box(
+            [space["observation"].low, *channel_low], [space["observation"].high, *channel_high]
+        )
+        self.plan: ReachPlan | None = None
+
+    def _channel_space(self, space) -> tuple[list[tuple[str, int]], list[np.ndarray], list[np.ndarray]]:
+        raise NotImplementedError
+
+    def encode_channel(self, target: np.ndarray, ee_pos: np.ndarray) -> np.ndarray:
+        """The skill's view of the active subgoal."""
+        raise NotImplementedError
+
+    def _observe(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        channel = self.encode_channel(self.plan.active_target, observation["achieved_goal"])
+        return np.concatenate((observation["observation"], channel), dtype=np.float32)
+
+    def reset(self, **kwargs) -> tuple[np.ndarray, dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        self.plan = ReachPlan.from_targets(observation["targets"], self.success_threshold, depth=self.plan_depth)
+        info["agent_pointer"] = self.plan.active_index
+        return self._observe(observation), info
+
+    def advance_and_observe(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """Step the plan on a bare observation and return the skill's view of it."""
+        self.plan.update(observation["achieved_goal"])
+        return self._observe(observation)
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        skill_observation = self.advance_and_observe(observation)
+        info["agent_pointer"] = self.plan.active_index
+        return skill_observation, reward, terminated, truncated, info
+
+
+class AgentPointerObservation(PlanObservation):
+    """Structured coding V1: the plan's active target and its offset, as coordinates.
+
+    Layout (float32, length ``2n + 9`` for every K; also ``self.layout``):
+    ``qpos`` (n), ``qvel`` (n), ``ee_pos`` (3), ``active_target`` (3),
+    ``active_error`` (3, active target minus end effector).
+    """
+
+    def _channel_space(self, space):
+        span = space["desired_goal"].high - space["achieved_goal"].low
+        return (
+            [("active_target", 3), ("active_error", 3)],
+            [space["desired_goal"].low, -span],
+            [space["desired_goal"].high, span],
+        )
+
+    def encode_channel(self, target, ee_pos):
+        return np.concatenate((target, target - ee_pos))
+
+
+class TokenObservation(PlanObservation):
+    """Token coding V2: the offset as a 78-way one-hot (26 directions x 3 magnitudes).
+
+    Layout (float32, length ``2n + 3 + 78``; also ``self.layout``):
+    ``qpos`` (n), ``qvel`` (n), ``ee_pos`` (3), ``token`` (78; index
+    ``direction * 3 + magnitude``, see :mod:`wrappers.coding`).
+
+    Args:
+        magnitude_edges: Two increasing offset lengths (m) bounding the 3 magnitude bins.
+    """
+
+    def __init__(self, env: gym.Env, plan_depth: int | None = None, magnitude_edges=DEFAULT_MAGNITUDE_EDGES):
+        edges = tuple(float(e) for e in magnitude_edges)
+        if len(edges) != 2 or not 0 < edges[0] < edges[1]:
+            from seqreach_gym.errors import CodebookError
+
+            raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}")
+        self.magnitude_edges = edges
+        super().__init__(env, plan_depth)
+
+    def _channel_space(self, space):
+        n = len(TOKEN_DIRECTIONS) * 3
+        return [("token", n)], [np.zeros(n)], [np.ones(n)]
+
+    def encode_channel(self, target, ee_pos):
+        return encode_token(target - ee_pos, self.magnitude_edges)
+
+
+class LatentObservation(PlanObservation):
+    """Latent coding V3: the offset as a softmax over 8 centroids.
+
+    Layout (float32, length ``2n + 3 + 8``; also ``self.layout``):
+    ``qpos`` (n), ``qvel`` (n), ``ee_pos`` (3), ``latent`` (8, a probability vector).
+
+    Args:
+        centroids: (8, 3) offset centroids (m); default: the shipped codebook.
+        temperature: Softmax temperature (m^2); default: the shipped codebook's.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        plan_depth: int | None = None,
+        centroids: np.ndarray | None = None,
+        temperature: float | None = None,
+    ):
+        default = default_latent_codebook()
+        self.codebook = LatentCodebook(
+            default.centroids if centroids is None else np.asarray(centroids, dtype=np.float64),
+            default.temperature if temperature is None else float(temperature),
+        )
+        super().__init__(env, plan_depth)
+
+    def _channel_space(self, space):
+        return [("latent", N_LATENTS)], [np.zeros(N_LATENTS)], [np.ones(N_LATENTS)]
+
+    def encode_channel(self, target, ee_pos):
+        return self.codebook.encode(target - ee_pos)
