@@ -21,6 +21,9 @@ from policies.expert import DLSExpert
 from seqreach_gym.errors import DemoFormatError
 
 DEMO_FORMAT_VERSION = 1
+# The per-step info kept with each demonstration: small ints, enough to split
+# multi-step rollouts into per-subgoal segments.
+KEPT_INFO_KEYS = ("active_index", "agent_pointer")
 
 
 def make_rollout_venv(env_id: str, n_envs: int = 1, **env_kwargs) -> DummyVecEnv:
@@ -48,12 +51,41 @@ def collect_demos(env_id: str, n_episodes: int, *, seed: int, **env_kwargs) -> l
         )
         for traj in trajectories:
             if traj.infos[-1].get("is_success", False):
-                kept.append(Trajectory(obs=traj.obs, acts=traj.acts, infos=None, terminal=traj.terminal))
+                infos = np.array([{k: int(i[k]) for k in KEPT_INFO_KEYS if k in i} for i in traj.infos])
+                kept.append(Trajectory(obs=traj.obs, acts=traj.acts, infos=infos, terminal=traj.terminal))
         if len(kept) >= n_episodes:
             venv.close()
             return kept[:n_episodes]
     venv.close()
     raise RuntimeError(f"the expert kept only {len(kept)} of {n_episodes} episodes on {env_id}")
+
+
+def split_at_pointer_advances(trajectory: Trajectory) -> list[Trajectory]:
+    """The depth-1 reach segments of a multi-step plan-wrapper rollout.
+
+    A segment ends with the action whose step advanced ``info["agent_pointer"]``
+    (its last observation already shows the next subgoal and is never a BC
+    input); the next segment starts from that mid-trajectory pose.
+    """
+    if trajectory.infos is None or "agent_pointer" not in trajectory.infos[0]:
+        raise ValueError("segments need per-step info['agent_pointer']: record demos on a plan-wrapper id")
+    pointers = np.array([info["agent_pointer"] for info in trajectory.infos])
+    previous = np.concatenate(([0], pointers[:-1]))
+    ends = list(np.flatnonzero(pointers != previous)) + [len(pointers) - 1]
+    segments, start = [], 0
+    for end in sorted(set(int(e) for e in ends)):
+        if end < start:
+            continue
+        segments.append(
+            Trajectory(
+                obs=trajectory.obs[start : end + 2],
+                acts=trajectory.acts[start : end + 1],
+                infos=trajectory.infos[start : end + 1],
+                terminal=True,
+            )
+        )
+        start = end + 1
+    return segments
 
 
 def _obs_arrays(prefix: str, obs) -> dict[str, np.ndarray]:
@@ -70,6 +102,10 @@ def save_demos(trajectories: Sequence[Trajectory], path: str | os.PathLike, *, e
         arrays.update(_obs_arrays(f"{i}/", traj.obs))
         arrays[f"{i}/acts"] = np.asarray(traj.acts)
         arrays[f"{i}/terminal"] = np.asarray(traj.terminal)
+        if traj.infos is not None:
+            for key in KEPT_INFO_KEYS:
+                if key in traj.infos[0]:
+                    arrays[f"{i}/info/{key}"] = np.array([info[key] for info in traj.infos], dtype=np.int64)
     meta = {"format": DEMO_FORMAT_VERSION, "env_id": env_id, "n_trajectories": len(trajectories)}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -97,8 +133,13 @@ def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], str]:
         for i in range(int(meta["n_trajectories"])):
             dict_keys = sorted(k[len(f"{i}/obs/"):] for k in files if k.startswith(f"{i}/obs/"))
             obs = DictObs({k: files[f"{i}/obs/{k}"] for k in dict_keys}) if dict_keys else files[f"{i}/obs"]
+            info_keys = [k for k in KEPT_INFO_KEYS if f"{i}/info/{k}" in files]
+            infos = None
+            if info_keys:
+                columns = {k: files[f"{i}/info/{k}"] for k in info_keys}
+                infos = np.array([{k: int(columns[k][t]) for k in info_keys} for t in range(len(files[f"{i}/acts"]))])
             trajectories.append(
-                Trajectory(obs=obs, acts=files[f"{i}/acts"], infos=None, terminal=bool(files[f"{i}/terminal"]))
+                Trajectory(obs=obs, acts=files[f"{i}/acts"], infos=infos, terminal=bool(files[f"{i}/terminal"]))
             )
     except DemoFormatError:
         raise

@@ -20,7 +20,14 @@ from seqreach_gym.errors import (
     SeqReachError,
     UnknownArmError,
 )
-from seqreach_gym.registration import REGISTERED_DEPTHS, base_env_ids, env_id, register_envs, wrapped_env_ids
+from seqreach_gym.registration import (
+    REGISTERED_DEPTHS,
+    base_env_ids,
+    env_id,
+    parse_env_id,
+    register_envs,
+    wrapped_env_ids,
+)
 
 _LAZY = {
     "SeqReachEnv": "seqreach_gym.env",
@@ -52,6 +59,7 @@ __all__ = [
     "base_env_ids",
     "env_id",
     "get_arm",
+    "parse_env_id",
     "register_envs",
     "wrapped_env_ids",
     *_LAZY,

@@ -63,3 +63,15 @@ class PlanMismatchError(SeqReachError, ValueError):
 
 class CodebookError(SeqReachError, ValueError):
     """Latent centroids or token bins of the wrong shape or value."""
+
+
+class DemoMismatchError(SeqReachError, ValueError):
+    """Demonstrations that do not fit the env id they are used with (or none at all)."""
+
+
+class AgentEnvMismatchError(SeqReachError, ValueError):
+    """An agent asked to act in an env (arm, depth or observation view) it cannot serve."""
+
+
+class CheckpointError(SeqReachError, ValueError):
+    """A checkpoint that is corrupt, truncated, not ours, or of another agent kind or arm."""

@@ -46,3 +46,14 @@ def register_envs() -> None:
                     register(id=name, entry_point=ENV_ENTRY_POINT, kwargs=task)
                 else:
                     register(id=name, entry_point=WRAPPED_ENTRY_POINT, kwargs={**task, "wrapper": wrapper})
+
+
+def parse_env_id(name: str) -> tuple[str, int, str | None]:
+    """``(arm, depth, wrapper or None)`` of a registered SeqReach id."""
+    from gymnasium.envs.registration import registry
+
+    spec = registry.get(name)
+    if spec is None or not name.startswith("SeqReach-"):
+        raise KeyError(f"{name!r} is not a registered SeqReach id (e.g. {env_id('panda', 3, 'NoHint')!r})")
+    kwargs = spec.kwargs
+    return kwargs["arm"], int(kwargs["depth"]), kwargs.get("wrapper")

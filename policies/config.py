@@ -1,0 +1,48 @@
+"""The one configuration every behavior-cloned agent shares."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Architecture, optimizer, batch size and epoch budget, identical for every agent.
+
+    Attributes:
+        encoder_dim: Width of the per-morphology encoder (observation -> embedding).
+        trunk_sizes: Hidden sizes of the shared, morphology-invariant trunk.
+        critic_sizes: Hidden sizes of the per-morphology critic (RL only; BC ignores it).
+        activation: ``"relu"`` or ``"tanh"``.
+        learning_rate: Adam learning rate.
+        batch_size: BC minibatch size.
+        n_epochs: Passes over the demonstrations.
+        ent_weight: imitation BC's entropy bonus weight.
+        l2_weight: imitation BC's L2 penalty weight (0 keeps a frozen trunk bit-identical).
+    """
+
+    encoder_dim: int = 256
+    trunk_sizes: tuple[int, ...] = (256, 256)
+    critic_sizes: tuple[int, ...] = (256,)
+    activation: str = "relu"
+    learning_rate: float = 1e-3
+    batch_size: int = 256
+    n_epochs: int = 60
+    ent_weight: float = 1e-3
+    l2_weight: float = 0.0
+    extra: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.activation not in ("relu", "tanh"):
+            raise ValueError(f"activation must be 'relu' or 'tanh', got {self.activation!r}")
+        object.__setattr__(self, "trunk_sizes", tuple(int(s) for s in self.trunk_sizes))
+        object.__setattr__(self, "critic_sizes", tuple(int(s) for s in self.critic_sizes))
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out.pop("extra")
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "AgentConfig":
+        return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__ and k != "extra"})

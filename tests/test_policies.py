@@ -1,0 +1,209 @@
+import functools
+
+import numpy as np
+import pytest
+import torch as th
+
+from policies import (
+    AgentConfig,
+    DeliberativeAgent,
+    DLSExpert,
+    collect_demos,
+    evaluate,
+    load,
+    save,
+    split_at_pointer_advances,
+    to_ppo,
+    to_recurrent_ppo,
+    train_bc,
+    train_recurrent_bc,
+    transfer,
+)
+from policies.recurrent import pad_sequences, sequence_log_prob
+from seqreach_gym import env_id
+from seqreach_gym.errors import AgentEnvMismatchError, CheckpointError, DemoMismatchError
+
+FAST = AgentConfig(n_epochs=40)
+EVAL_SEED = 10_000  # never a demo seed
+
+
+@functools.lru_cache(maxsize=None)
+def demos(name: str, n: int, seed: int = 0):
+    return tuple(collect_demos(name, n, seed=seed))
+
+
+@functools.lru_cache(maxsize=None)
+def trained(name: str, n: int = 40, seed: int = 0):
+    return train_bc(name, demos(name, n), seed=seed, config=FAST)
+
+
+@pytest.mark.parametrize("wrapper", ["Hint", "NoHint", "AgentPointer"])
+def test_bc_reaches_clear_success_at_depth_1(wrapper):
+    name = env_id("panda", 1, wrapper)
+    result = evaluate(trained(name), name, n_episodes=30, seed=EVAL_SEED)
+    assert result.success_rate >= 0.4, result.success_rate
+
+
+def test_one_skill_serves_every_depth_without_retraining():
+    skill = trained(env_id("panda", 3, "AgentPointer"))
+    agent = DeliberativeAgent(skill)
+    for depth in (2, 3):
+        result = evaluate(agent, agent.env_id(depth), n_episodes=30, seed=EVAL_SEED)
+        assert result.success_rate >= 0.3, (depth, result.success_rate)
+    with pytest.raises(AgentEnvMismatchError, match="view"):
+        evaluate(agent, env_id("panda", 2, "NoHint"), n_episodes=2, seed=0)
+
+
+def test_flat_agent_refuses_other_depths_and_arms():
+    flat = trained(env_id("panda", 1, "NoHint"))
+    with pytest.raises(AgentEnvMismatchError, match="K=2"):
+        flat.check_serves(env_id("panda", 2, "NoHint"))
+    with pytest.raises(AgentEnvMismatchError, match="transfer"):
+        flat.check_serves(env_id("sawyer", 1, "NoHint"))
+    with pytest.raises(AgentEnvMismatchError, match="skill"):
+        DeliberativeAgent(flat)
+
+
+def test_segments_split_at_pointer_advances():
+    traj = demos(env_id("panda", 3, "Token"), 1)[0]
+    segments = split_at_pointer_advances(traj)
+    assert len(segments) == 3
+    assert sum(len(s) for s in segments) == len(traj)
+    for k, segment in enumerate(segments):
+        pointers = [info["agent_pointer"] for info in segment.infos]
+        assert pointers[0] == k and len(segment.obs) == len(segment) + 1
+    with pytest.raises(ValueError, match="agent_pointer"):
+        split_at_pointer_advances(demos(env_id("panda", 2, "NoHint"), 1)[0])
+
+
+def test_bad_demos_are_refused():
+    with pytest.raises(DemoMismatchError, match="no demonstrations"):
+        train_bc(env_id("panda", 1, "NoHint"), [], seed=0)
+    with pytest.raises(DemoMismatchError, match="does not match"):
+        train_bc(env_id("panda", 2, "NoHint"), demos(env_id("panda", 1, "NoHint"), 2), seed=0)
+    with pytest.raises(DemoMismatchError, match="bare task"):
+        train_bc(env_id("panda", 1), demos(env_id("panda", 1, "NoHint"), 2), seed=0)
+
+
+def test_same_seed_same_weights_and_same_evaluation():
+    name = env_id("kinova_gen3", 1, "Hint")
+    config = AgentConfig(n_epochs=3)
+    a = train_bc(name, demos(name, 5), seed=3, config=config)
+    b = train_bc(name, demos(name, 5), seed=3, config=config)
+    c = train_bc(name, demos(name, 5), seed=4, config=config)
+    for (key, x), y in zip(a.policy.state_dict().items(), b.policy.state_dict().values()):
+        assert th.equal(x, y), key
+    assert not all(th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), c.policy.state_dict().values()))
+    r1, r2 = (evaluate(a, name, n_episodes=8, seed=EVAL_SEED) for _ in range(2))
+    np.testing.assert_array_equal(r1.lengths, r2.lengths)
+    np.testing.assert_array_equal(r1.subgoals_reached, r2.subgoals_reached)
+
+
+def test_evaluate_runs_the_expert_and_reports_per_episode():
+    result = evaluate(DLSExpert, env_id("sawyer", 2, "NoHint"), n_episodes=6, seed=EVAL_SEED)
+    assert result.success_rate == 1.0 and result.n_episodes == 6
+    assert np.all(result.subgoals_reached == 2) and np.all(result.lengths < 180)
+
+
+def test_transfer_freezes_the_trunk_bit_identically():
+    source = trained(env_id("panda", 1, "AgentPointer"))
+    before = {k: v.clone() for k, v in source.policy.trunk.state_dict().items()}
+    target_id = env_id("ur10e", 1, "AgentPointer")
+    adapted = transfer(source, target_id, demos(target_id, 5), seed=1)
+    for key, value in adapted.policy.trunk.state_dict().items():
+        assert th.equal(value, before[key]), key
+        assert th.equal(source.policy.trunk.state_dict()[key], before[key])
+    assert adapted.arm == "ur10e" and adapted.policy.action_space.shape == (6,)
+    adapted.check_serves(target_id)
+    # the encoder and head did train
+    fresh = train_bc(target_id, demos(target_id, 5), seed=1, config=AgentConfig(n_epochs=0))
+    assert not th.equal(adapted.policy.action_net.weight, fresh.policy.action_net.weight)
+
+
+def test_recurrent_loss_equals_step_by_step_unroll_and_resets():
+    name = env_id("panda", 2, "NoHint")
+    batch = list(demos(name, 3))
+    obs, acts, mask = pad_sequences(batch)
+    for cell in ("gru", "lstm"):
+        agent = train_recurrent_bc(name, batch, cell=cell, hidden_size=16, epochs=1, seed=0)
+        with th.no_grad():
+            sequence_ll = sequence_log_prob(agent.module, cell, obs, acts, mask).item()
+        # the same quantity, one step at a time through predict's state
+        total, count = 0.0, 0
+        for traj in batch:
+            state, start = None, np.array([True])
+            means = []
+            for t in range(len(traj)):
+                action, state = agent.predict(traj.obs[t][None], state, start)
+                start = np.array([False])
+                means.append(_mean_action(agent, traj.obs[: t + 1]))
+            means = th.as_tensor(np.array(means))
+            log_std = agent.module.log_std if cell == "gru" else agent.module.log_std
+            dist = th.distributions.Normal(means, log_std.detach().exp())
+            total += dist.log_prob(th.as_tensor(traj.acts)).sum().item()
+            count += len(traj)
+        assert sequence_ll == pytest.approx(total / count, rel=1e-4)
+        # a reset: the first step after episode_start=True ignores the old state
+        first, _ = agent.predict(batch[0].obs[0][None], None, np.array([True]))
+        _, warm = agent.predict(batch[1].obs[:1], None, np.array([True]))
+        after, _ = agent.predict(batch[0].obs[0][None], warm, np.array([True]))
+        np.testing.assert_allclose(first, after, rtol=1e-6)
+
+
+def _mean_action(agent, observations):
+    """The unclipped mean action after feeding ``observations`` from a fresh state."""
+    obs = th.as_tensor(np.asarray(observations, dtype=np.float32))[None]
+    with th.no_grad():
+        if agent.cell == "gru":
+            means, _ = agent.module.forward_sequence(obs, agent.module.initial_state(1))
+            return means[0, -1].numpy()
+        policy = agent.module
+        features = policy.extract_features(obs[0], policy.pi_features_extractor)
+        zeros = th.zeros(policy.lstm_actor.num_layers, 1, policy.lstm_actor.hidden_size)
+        latent, _ = policy._process_sequence(features, (zeros, zeros.clone()), th.zeros(len(obs[0])), policy.lstm_actor)
+        latent = policy.mlp_extractor.forward_actor(latent)
+        return policy.action_net(latent)[-1].numpy()
+
+
+def test_lstm_loads_into_recurrent_ppo_and_learns():
+    name = env_id("panda", 1, "NoHint")
+    agent = train_recurrent_bc(name, list(demos(name, 3)), cell="lstm", hidden_size=16, epochs=1, seed=0)
+    model = to_recurrent_ppo(agent, name, n_steps=32, batch_size=16, n_epochs=1, seed=0)
+    for key, value in agent.module.state_dict().items():
+        assert th.equal(model.policy.state_dict()[key], value)
+    model.learn(64)
+
+
+def test_feedforward_agent_continues_with_ppo():
+    name = env_id("panda", 1, "Hint")
+    model = to_ppo(trained(name), name, n_steps=32, batch_size=16, n_epochs=1, seed=0)
+    model.learn(64)
+
+
+def test_save_load_gives_identical_actions_and_refuses_bad_files(tmp_path):
+    name = env_id("panda", 3, "AgentPointer")
+    obs = np.asarray(demos(name, 40)[0].obs[:10])
+    agents = {
+        "skill": trained(name),
+        "deliberative": DeliberativeAgent(trained(name)),
+        "flat": trained(env_id("panda", 1, "NoHint")),
+        "recurrent": train_recurrent_bc(env_id("panda", 1, "NoHint"), list(demos(env_id("panda", 1, "NoHint"), 3)), hidden_size=16, epochs=1, seed=0),
+    }
+    for kind, agent in agents.items():
+        path = save(agent, tmp_path / f"{kind}.safetensors")
+        loaded = load(path, kind=kind)
+        o = obs if kind in ("skill", "deliberative") else np.asarray(demos(env_id("panda", 1, "NoHint"), 3)[0].obs[:10])
+        np.testing.assert_array_equal(agent.predict(o)[0], loaded.predict(o)[0])
+    assert not list(tmp_path.glob("*.tmp"))
+    with pytest.raises(CheckpointError, match="not 'flat'"):
+        load(tmp_path / "skill.safetensors", kind="flat")
+    with pytest.raises(CheckpointError, match="arm"):
+        load(tmp_path / "skill.safetensors", arm="sawyer")
+    truncated = tmp_path / "truncated.safetensors"
+    truncated.write_bytes((tmp_path / "flat.safetensors").read_bytes()[:200])
+    with pytest.raises(CheckpointError):
+        load(truncated)
+    crafted = tmp_path / "crafted.safetensors"
+    th.save({"policy": agents["flat"].policy.state_dict(), "evil": print}, crafted)  # a pickle
+    with pytest.raises(CheckpointError):
+        load(crafted)
