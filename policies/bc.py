@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -66,7 +67,9 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
         custom_logger=imit_logger.configure(format_strs=[]),
     )
     if config.n_epochs > 0:  # imitation's loop fails on an empty budget
-        trainer.train(n_epochs=config.n_epochs, progress_bar=False, log_interval=10**9)
+        with warnings.catch_warnings():  # imitation 1.0.0 logs its loss tensors with float(); harmless
+            warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True")
+            trainer.train(n_epochs=config.n_epochs, progress_bar=False, log_interval=10**9)
     policy.set_training_mode(False)
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,6 @@ class AgentConfig:
     n_epochs: int = 60
     ent_weight: float = 1e-3
     l2_weight: float = 0.0
-    extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.activation not in ("relu", "tanh"):
@@ -39,10 +38,8 @@ class AgentConfig:
         object.__setattr__(self, "critic_sizes", tuple(int(s) for s in self.critic_sizes))
 
     def to_dict(self) -> dict:
-        out = asdict(self)
-        out.pop("extra")
-        return out
+        return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict) -> "AgentConfig":
-        return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__ and k != "extra"})
+        return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__})

@@ -224,7 +224,7 @@ def tune_recurrent_bc(
 ) -> tuple[RecurrentAgent, TunedRecurrentConfig]:
     """Grid-search hidden size x learning rate, selecting the checkpoint by rollout success.
 
-    Checkpoints every ``select_every`` epochs are scored on ``n_val_episodes``
+    Checkpoints every ``select_every`` epochs (and the last) are scored on ``n_val_episodes``
     episodes from ``val_seed``, which must not be the test seed; ties keep the
     earlier (smaller, faster) candidate.
     """
@@ -236,7 +236,7 @@ def tune_recurrent_bc(
     for hidden_size in hidden_sizes:
         for lr in lrs:
             def select(epoch: int, agent: RecurrentAgent, hidden_size=hidden_size, lr=lr) -> None:
-                if (epoch + 1) % select_every:
+                if (epoch + 1) % select_every and epoch + 1 != epochs:
                     return
                 score = evaluate(agent, env_id, n_episodes=n_val_episodes, seed=val_seed).success_rate
                 if score > best["score"]:

@@ -1,0 +1,182 @@
+"""Statistics over independent units (arms): bootstrap CIs, paired differences, the exact
+sign-flip test, rliable aggregates, and the acceptance gate.
+
+Every resampling takes an explicit seed, so the same inputs give the same CIs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import warnings
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+N_BOOTSTRAP = 10_000
+CONFIDENCE = 0.95
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean over units with its percentile-bootstrap CI."""
+
+    mean: float
+    low: float
+    high: float
+    n_units: int
+
+    def excludes_zero(self) -> bool:
+        return self.low > 0 or self.high < 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def bootstrap_mean_ci(
+    values, *, seed: int = 0, n_resamples: int = N_BOOTSTRAP, confidence: float = CONFIDENCE
+) -> Estimate:
+    """Mean of ``values`` (one per unit) with a percentile-bootstrap CI, units resampled with replacement."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 1 or len(values) == 0:
+        raise ValueError(f"need a non-empty 1-D array of per-unit values, got shape {values.shape}")
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, len(values), size=(n_resamples, len(values)))].mean(axis=1)
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(means, [alpha, 1 - alpha])
+    return Estimate(float(values.mean()), float(low), float(high), len(values))
+
+
+def paired_difference(a, b, *, seed: int = 0, n_resamples: int = N_BOOTSTRAP) -> Estimate:
+    """Mean of ``a - b`` over paired units, with its bootstrap CI (units resampled jointly)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.shape != b.shape:
+        raise ValueError(f"paired values need equal shapes, got {a.shape} and {b.shape}")
+    return bootstrap_mean_ci(a - b, seed=seed, n_resamples=n_resamples)
+
+
+def sign_flip_test(differences) -> float:
+    """Exact two-sided p of the sign-flip (paired permutation) test on the mean difference.
+
+    All ``2^n`` sign patterns are enumerated; ``p`` is the fraction whose
+    absolute mean is at least the observed one (a small tolerance keeps ties).
+    """
+    d = np.asarray(differences, dtype=np.float64)
+    if d.ndim != 1 or not 0 < len(d) <= 20:
+        raise ValueError(f"need 1..20 paired differences for exact enumeration, got shape {d.shape}")
+    signs = np.array(list(itertools.product((1.0, -1.0), repeat=len(d))))
+    stats = np.abs(signs @ d) / len(d)
+    observed = abs(d.mean())
+    return float(np.mean(stats >= observed - 1e-12))
+
+
+@contextlib.contextmanager
+def _seeded_rliable(seed: int):
+    """rliable resamples from NumPy's global RandomState (and hands arch a deprecated
+    ``random_state``): seed the global state for the call and put it back afterwards."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+            yield
+    finally:
+        np.random.set_state(saved)
+
+
+def rliable_aggregates(scores: Mapping[str, np.ndarray], *, seed: int = 0, reps: int = 2000) -> dict:
+    """rliable's IQM (stratified bootstrap CI) per agent; ``scores[agent]`` is (n_runs, n_tasks)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    with _seeded_rliable(seed):
+        point, intervals = rly.get_interval_estimates(
+            {k: np.asarray(v, dtype=np.float64) for k, v in scores.items()},
+            lambda x: np.array([metrics.aggregate_iqm(x)]),
+            reps=reps,
+            random_state=np.random.RandomState(seed),
+        )
+    return {k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])} for k in point}
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray, *, seed: int = 0, reps: int = 2000) -> dict:
+    """rliable's P(X > Y) with a stratified-bootstrap CI; arrays are (n_runs, n_tasks)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    pair = {"x,y": (np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))}
+    with _seeded_rliable(seed):
+        point, intervals = rly.get_interval_estimates(
+            pair, metrics.probability_of_improvement, reps=reps, random_state=np.random.RandomState(seed)
+        )
+    low, high = np.ravel(intervals["x,y"])[:2]
+    return {"probability": float(np.ravel(point["x,y"])[0]), "low": float(low), "high": float(high)}
+
+
+def performance_profile(scores: Mapping[str, np.ndarray], taus: np.ndarray, *, seed: int = 0, reps: int = 500) -> dict:
+    """rliable's score-distribution performance profile: fraction of runs with score > tau."""
+    from rliable import library as rly
+
+    with _seeded_rliable(seed):
+        profiles, cis = rly.create_performance_profile(
+            {k: np.asarray(v, dtype=np.float64) for k, v in scores.items()}, taus, reps=reps
+        )
+    return {k: {"tau": np.asarray(taus).tolist(), "fraction": profiles[k].tolist(), "low": cis[k][0].tolist(), "high": cis[k][1].tolist()} for k in profiles}
+
+
+@dataclass(frozen=True)
+class GateRow:
+    """One claim put through the acceptance gate.
+
+    The claim passes only if it beats its strongest baseline with a paired
+    bootstrap CI excluding zero on independent units, and its pre-registered
+    control holds.
+    """
+
+    claim: str
+    claim_mean: float
+    baseline: str
+    baseline_mean: float
+    gap: Estimate
+    p_sign_flip: float
+    control: str
+    control_value: float | None
+    control_holds: bool
+
+    @property
+    def passed(self) -> bool:
+        return self.gap.low > 0 and self.control_holds
+
+    def to_dict(self) -> dict:
+        return {**asdict(self), "gap": self.gap.to_dict(), "passed": self.passed}
+
+
+def acceptance_gate(
+    claim: str,
+    claim_values,
+    baselines: Mapping[str, np.ndarray],
+    *,
+    control: str,
+    control_value: float | None,
+    control_holds: bool,
+    seed: int = 0,
+) -> GateRow:
+    """Gate ``claim`` (per-unit values) against the strongest of ``baselines`` (same units)."""
+    if not baselines:
+        raise ValueError("the gate needs at least one baseline")
+    claim_values = np.asarray(claim_values, dtype=np.float64)
+    strongest = max(baselines, key=lambda k: float(np.mean(baselines[k])))
+    base = np.asarray(baselines[strongest], dtype=np.float64)
+    gap = paired_difference(claim_values, base, seed=seed)
+    return GateRow(
+        claim=claim,
+        claim_mean=float(claim_values.mean()),
+        baseline=strongest,
+        baseline_mean=float(base.mean()),
+        gap=gap,
+        p_sign_flip=sign_flip_test(claim_values - base),
+        control=control,
+        control_value=control_value,
+        control_holds=bool(control_holds),
+    )

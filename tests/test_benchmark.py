@@ -1,0 +1,89 @@
+"""The benchmark end to end on a tiny run: every experiment, every output, resume, report-only."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from benchmarks.cells import CellStore
+from benchmarks.experiments import PROFILES, make_cells
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = [
+    "--experiments", "within,cross,recurrent,budget,coding",
+    "--arms", "panda,ur10e", "--depths", "1,2", "--seeds", "0",
+    "--episodes", "3", "--demos", "3", "--budgets", "3,5", "--epochs", "2",
+    "--tune-grid", "16:0.001:2", "--workers", "2",
+]
+OUTPUTS = ("summary.json", "tables.md", "gate.md", "fig1a.png", "fig1b.png", "fig2.png")
+
+
+def _run(out: Path, *extra: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *TINY, "--out", str(out), *extra],
+        capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+    )
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    result = _run(out)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return out
+
+
+def test_tiny_run_produces_every_output(tiny_run):
+    for name in OUTPUTS:
+        assert (tiny_run / name).is_file() and (tiny_run / name).stat().st_size > 0, name
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    experiments = {c["experiment"] for c in summary["cells"]}
+    assert experiments == {"within", "cross", "recurrent", "budget", "coding"}
+    for cell in summary["cells"]:
+        assert set(cell) >= {"experiment", "agent", "arm", "depth", "seed", "budget", "success", "n_episodes"}
+        assert 0.0 <= cell["success"] <= 1.0 and cell["n_episodes"] == 3
+    assert len(summary["gate"]) == 2 and all("passed" in row for row in summary["gate"])
+    tables = (tiny_run / "tables.md").read_text()
+    for title in ("Table 1 (upper)", "Table 1 (lower)", "Table 2", "Table 3", "Table 4"):
+        assert title in tables
+    assert "0.631" in tables, "the paper's values sit beside ours"
+
+
+def test_report_only_rebuilds_identical_tables(tiny_run):
+    before = {name: (tiny_run / name).read_bytes() for name in ("tables.md", "gate.md", "summary.json")}
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--report-only", "--out", str(tiny_run)],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    for name, content in before.items():
+        assert (tiny_run / name).read_bytes() == content, name
+
+
+def test_killed_run_resumes_without_recomputing(tiny_run, tmp_path):
+    store = CellStore(tiny_run)
+    records = sorted(store.cells.glob("*.json"))
+    # a resumed run over an out folder with every cell done computes nothing
+    stamps = {p: p.stat().st_mtime_ns for p in records}
+    result = _run(tiny_run, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert {p: p.stat().st_mtime_ns for p in records} == stamps
+    # remove two cells ("killed" before they finished): exactly those are recomputed, with the same result
+    lost = records[:2]
+    saved = {p: json.loads(p.read_text())["success"] for p in lost}
+    for p in lost:
+        p.unlink()
+    result = _run(tiny_run, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert {p: p.stat().st_mtime_ns for p in records if p not in lost} == {p: s for p, s in stamps.items() if p not in lost}
+    assert {p: json.loads(p.read_text())["success"] for p in lost} == saved
+
+
+def test_cell_keys_are_unique_and_stable():
+    cells = make_cells(PROFILES["paper"])
+    keys = [c.key for c in cells]
+    assert len(set(keys)) == len(keys)
+    assert keys == [c.key for c in make_cells(PROFILES["paper"])]
+    assert {c.experiment for c in cells} == {"within", "cross", "recurrent", "budget", "coding"}

@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+from scipy import stats as scipy_stats
+
+from benchmarks.stats import (
+    acceptance_gate,
+    bootstrap_mean_ci,
+    paired_difference,
+    probability_of_improvement,
+    rliable_aggregates,
+    sign_flip_test,
+)
+
+
+def test_all_six_positive_gives_exact_p_2_over_64():
+    assert sign_flip_test([0.5, 0.2, 0.3, 0.1, 0.7, 0.4]) == pytest.approx(2 / 64) == 0.03125
+
+
+def test_sign_flip_agrees_with_scipy_permutation_test():
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        d = rng.normal(0.1, 0.3, size=7)
+        ref = scipy_stats.permutation_test(
+            (d,), np.mean, permutation_type="samples", alternative="two-sided", n_resamples=np.inf
+        )
+        assert sign_flip_test(d) == pytest.approx(ref.pvalue)
+
+
+def test_bootstrap_agrees_with_scipy_percentile_bootstrap():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(size=12)
+    ours = bootstrap_mean_ci(x, seed=0, n_resamples=20_000)
+    ref = scipy_stats.bootstrap((x,), np.mean, method="percentile", n_resamples=20_000, random_state=0)
+    assert ours.mean == pytest.approx(x.mean())
+    assert ours.low == pytest.approx(ref.confidence_interval.low, abs=0.01)
+    assert ours.high == pytest.approx(ref.confidence_interval.high, abs=0.01)
+
+
+def test_fixed_seed_gives_identical_cis():
+    x = np.random.default_rng(3).uniform(size=6)
+    assert bootstrap_mean_ci(x, seed=5) == bootstrap_mean_ci(x, seed=5)
+    assert bootstrap_mean_ci(x, seed=5) != bootstrap_mean_ci(x, seed=6)
+    a, b = x, x[::-1]
+    assert paired_difference(a, b, seed=1) == paired_difference(a, b, seed=1)
+
+
+def test_gate_passes_and_fails_on_constructed_cases():
+    claim = np.array([0.6, 0.7, 0.5, 0.8, 0.6, 0.7])
+    weak = np.array([0.0, 0.1, 0.0, 0.05, 0.0, 0.02])
+    strong = claim - np.array([0.01, -0.02, 0.03, -0.01, 0.0, 0.01])
+    row = acceptance_gate("d", claim, {"reactive": weak}, control="depth-1 gap", control_value=0.0, control_holds=True)
+    assert row.passed and row.baseline == "reactive" and row.p_sign_flip == pytest.approx(2 / 64)
+    # the strongest baseline is the one the claim must beat
+    row = acceptance_gate("d", claim, {"reactive": weak, "oracle": strong}, control="c", control_value=0.0, control_holds=True)
+    assert row.baseline == "oracle" and not row.passed
+    # a failed control fails the claim however large its gap
+    row = acceptance_gate("d", claim, {"reactive": weak}, control="c", control_value=0.3, control_holds=False)
+    assert row.gap.low > 0 and not row.passed
+
+
+def test_rliable_aggregates_are_seeded():
+    rng = np.random.default_rng(0)
+    scores = {"a": rng.uniform(size=(6, 4)), "b": rng.uniform(size=(6, 4)) * 0.5}
+    first = rliable_aggregates(scores, seed=0, reps=200)
+    assert first == rliable_aggregates(scores, seed=0, reps=200)
+    assert first["a"]["low"] <= first["a"]["iqm"] <= first["a"]["high"]
+    poi = probability_of_improvement(scores["a"], scores["b"], seed=0, reps=200)
+    assert 0.5 < poi["probability"] <= 1.0
