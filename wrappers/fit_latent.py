@@ -4,8 +4,8 @@ Procedure: for each chosen arm, record ``--episodes`` successful DLS-expert
 episodes of ``SeqReach-<arm>-K<depth>-AgentPointer-v0`` (seed ``--seed``), take the
 active-target offset of every observation, pool them and run seeded k-means++
 into 8 centroids; the temperature is the mean squared distance to the nearest
-centroid. The paper fits on five of the six source arms; the default leaves out
-franka_fr3.
+centroid. The paper fits on five of the six source arms; the default holds out
+the last source arm of the arm table (franka_fr3).
 
     python -m wrappers.fit_latent                       # rewrites wrappers/latent_centroids.json
     python -m wrappers.fit_latent --arms panda,sawyer --out my_codebook.json
@@ -21,7 +21,7 @@ import numpy as np
 from seqreach_gym import SOURCE_ARMS, env_id
 from wrappers.coding import DEFAULT_CODEBOOK_FILE, LatentCodebook, fit_latent_codebook, write_codebook
 
-DEFAULT_FIT_ARMS: tuple[str, ...] = tuple(a for a in SOURCE_ARMS if a != "franka_fr3")
+DEFAULT_FIT_ARMS: tuple[str, ...] = SOURCE_ARMS[:-1]  # five of the six: the last source arm is held out
 
 
 def expert_offsets(arms: tuple[str, ...], *, depth: int, episodes: int, seed: int) -> np.ndarray:
