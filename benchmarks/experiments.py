@@ -94,7 +94,8 @@ def make_cells(profile: Profile) -> list[Cell]:
                     for agent in ("gru_matched", "gru_tuned"):
                         for depth in profile.depths:
                             add(experiment, agent, arm, depth, seed, profile.n_demos)
-    order = {e: i for i, e in enumerate(("within", "budget", "cross", "coding", "recurrent"))}
+    # the gate rows need within, cross and coding: run those first, the costly recurrent tuning last
+    order = {e: i for i, e in enumerate(("within", "cross", "coding", "budget", "recurrent"))}
     return sorted(cells, key=lambda c: order[c.experiment])
 
 
