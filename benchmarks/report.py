@@ -264,6 +264,13 @@ def rliable_section(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), out
 
 
+def _legend(ax) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
+    else:  # an experiment this run did not include
+        ax.text(0.5, 0.5, "no cells in this run", ha="center", va="center", transform=ax.transAxes)
+
+
 def figures(results: Results, out: Path) -> list[Path]:
     import matplotlib
 
@@ -286,7 +293,7 @@ def figures(results: Results, out: Path) -> list[Path]:
             ax.plot(x, [e.mean for _, e in ests], marker=marker, color=color, label=agent.replace("_", " "))
             ax.fill_between(x, [e.low for _, e in ests], [e.high for _, e in ests], color=color, alpha=0.15)
         ax.set(xlabel="depth K", ylabel="success", title=title, ylim=(-0.02, 1.02), xticks=[1, 2, 3, 4])
-        ax.legend()
+        _legend(ax)
 
     for name, experiment, agents, title in (
         ("fig1a.png", "within", ("deliberative", "oracle", "reactive", "gru_tuned"), "Fig. 1a: within morphology"),
@@ -317,7 +324,7 @@ def figures(results: Results, out: Path) -> list[Path]:
     ax.set(xscale="log", xlabel="expert rollouts", ylabel="success at K = 3", title="Fig. 2: data efficiency", ylim=(-0.02, 1.02))
     if budgets:
         ax.set_xticks(budgets, [str(b) for b in budgets])
-    ax.legend()
+    _legend(ax)
     fig.tight_layout()
     fig.savefig(out / "fig2.png", dpi=120)
     plt.close(fig)
