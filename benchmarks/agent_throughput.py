@@ -20,10 +20,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
 
 from policies import AgentConfig, collect_demos, evaluate, train_bc  # noqa: E402
-from policies.evaluation import make_eval_venv  # noqa: E402
 from seqreach_gym import SeqReachEnv, env_id  # noqa: E402
 
 

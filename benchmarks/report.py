@@ -7,7 +7,6 @@ bootstrap over arms.
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from pathlib import Path
 
