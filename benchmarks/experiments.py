@@ -7,6 +7,7 @@ a lock, so cells stay independent tasks that any executor can run in any order.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -202,7 +203,5 @@ class CellRunner:
 
 
 def _config_tag(config: AgentConfig | dict) -> str:
-    import hashlib
-
     data = config if isinstance(config, dict) else config.to_dict()
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]

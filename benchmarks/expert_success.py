@@ -12,23 +12,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from policies.evaluation import evaluate  # noqa: E402
 from policies.expert import DLSExpert  # noqa: E402
-from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv  # noqa: E402
+from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, env_id  # noqa: E402
 
 
 def expert_success(arm: str, depth: int, n_episodes: int, seed: int = 0) -> float:
     """Fraction of ``n_episodes`` (seeds ``seed``, ``seed + 1``, ...) the expert solves."""
-    env = SeqReachEnv(arm, depth)
-    expert = DLSExpert(env)
-    successes = 0
-    for episode in range(n_episodes):
-        obs, _ = env.reset(seed=seed + episode)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(expert.predict(obs)[0])
-            done = terminated or truncated
-        successes += bool(info["is_success"])
-    return successes / n_episodes
+    return evaluate(DLSExpert, env_id(arm, depth), n_episodes=n_episodes, seed=seed).success_rate
 
 
 def expert_success_table(arms: list[str], depths: tuple[int, ...], n_episodes: int, seed: int = 0) -> str:

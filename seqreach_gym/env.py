@@ -11,7 +11,7 @@ from gymnasium import spaces
 from gymnasium_robotics.core import GoalEnv
 
 from seqreach_gym.arms import ARMS
-from seqreach_gym.distance import point_distance
+from seqreach_gym.distance import goal_distance, point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidDepthError
 from seqreach_gym.models import ArmModel, load_arm_model
 from seqreach_gym.workspace import TargetSampler
@@ -298,9 +298,6 @@ class SeqReachEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-from seqreach_gym.distance import goal_distance  # noqa: E402  (the batch form, for the goal-env API)
 
 
 class SeqReachGoalEnv(SeqReachEnv, GoalEnv):

@@ -2,29 +2,16 @@ import numpy as np
 import pytest
 
 from policies.demos import collect_demos, load_demos, save_demos
+from policies.evaluation import evaluate
 from policies.expert import DLSExpert
-from seqreach_gym import SOURCE_ARMS, SeqReachEnv, env_id
+from seqreach_gym import SOURCE_ARMS, env_id
 from seqreach_gym.errors import DemoFormatError
-
-
-def _expert_success(arm: str, depth: int, n: int) -> float:
-    env = SeqReachEnv(arm, depth)
-    expert = DLSExpert(env)
-    successes = 0
-    for seed in range(n):
-        obs, _ = env.reset(seed=seed)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(expert.predict(obs)[0])
-            done = terminated or truncated
-        successes += info["is_success"]
-    return successes / n
 
 
 @pytest.mark.parametrize("depth", [1, 2])
 @pytest.mark.parametrize("arm", SOURCE_ARMS)
 def test_expert_solves_source_arms(arm, depth):
-    assert _expert_success(arm, depth, n=10) >= 0.9
+    assert evaluate(DLSExpert, env_id(arm, depth), n_episodes=10, seed=0).success_rate >= 0.9
 
 
 def test_demos_are_successful_deterministic_and_round_trip(tmp_path):

@@ -21,7 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from seqreach_gym.errors import PlanMismatchError
+from seqreach_gym.errors import CodebookError, PlanMismatchError
 from wrappers._dict_obs import as_float32_box, check_seqreach_space, proprioception_fields
 from wrappers.coding import (
     DEFAULT_MAGNITUDE_EDGES,
@@ -123,8 +123,6 @@ class TokenObservation(PlanObservation):
     def __init__(self, env: gym.Env, plan_depth: int | None = None, magnitude_edges=DEFAULT_MAGNITUDE_EDGES):
         edges = tuple(float(e) for e in magnitude_edges)
         if len(edges) != 2 or not 0 < edges[0] < edges[1]:
-            from seqreach_gym.errors import CodebookError
-
             raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}")
         self.magnitude_edges = edges
         super().__init__(env, plan_depth)
