@@ -283,21 +283,37 @@ class SeqReachEnv(gym.Env):
 
             self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
         viewer = self._renderer._get_viewer(self.render_mode)
+        # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
+        # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
+        # mjv_initGeom initializes every field.
+        viewer._add_marker_to_scene = lambda marker: _add_sphere(viewer.scn, **marker)
         viewer._markers.clear()  # the offscreen viewer never clears its markers itself
-        radius = self.success_threshold
         for k, target in enumerate(self.targets):
             rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
             if k == self.active_index and self.subgoals_reached < self.depth:
                 rgba = _ACTIVE_RGBA
-            viewer.add_marker(
-                pos=target, size=np.full(3, radius), rgba=rgba, type=mujoco.mjtGeom.mjGEOM_SPHERE, label=""
-            )
+            viewer.add_marker(pos=target, radius=self.success_threshold, rgba=rgba)
         return self._renderer.render(self.render_mode)
 
     def close(self):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _add_sphere(scene: mujoco.MjvScene, *, pos: np.ndarray, radius: float, rgba: np.ndarray) -> None:
+    """Append a decorative sphere to ``scene`` with every geom field initialized."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom],
+        int(mujoco.mjtGeom.mjGEOM_SPHERE),
+        np.full(3, radius),
+        np.asarray(pos, dtype=np.float64),
+        np.eye(3).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
+    scene.ngeom += 1
 
 
 class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
