@@ -67,7 +67,7 @@ PROFILES = {
 
 
 def make_cells(profile: Profile) -> list[Cell]:
-    """Every cell of ``profile``, cheapest experiments first."""
+    """Every cell of ``profile``, in the order :func:`_schedule_key` gives."""
     config = tuple(sorted(profile.config.to_dict().items()))
     cells = []
 
@@ -95,9 +95,20 @@ def make_cells(profile: Profile) -> list[Cell]:
                     for agent in ("gru_matched", "gru_tuned"):
                         for depth in profile.depths:
                             add(experiment, agent, arm, depth, seed, profile.n_demos)
-    # the gate rows need within, cross and coding: run those first, the costly recurrent tuning last
-    order = {e: i for i, e in enumerate(("within", "cross", "coding", "budget", "recurrent"))}
-    return sorted(cells, key=lambda c: order[c.experiment])
+    return sorted(cells, key=_schedule_key(profile))
+
+
+def _schedule_key(profile: Profile):
+    """Run order: experiments the gate needs first, recurrent tuning last; arms innermost.
+
+    Neighbouring cells then belong to different arms, so two workers rarely
+    wait on the same shared artifact (a skill serving every depth, or one
+    arm's GRU tuning) while a core idles. Order never changes a result.
+    """
+    experiments = {e: i for i, e in enumerate(("within", "cross", "coding", "budget", "recurrent"))}
+    agents = {a: i for i, a in enumerate(("deliberative", "oracle", "reactive", *CODING_VIEWS, "gru_matched", "gru_tuned"))}
+    arms = {a: i for i, a in enumerate(profile.arms)}
+    return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms[c.arm])
 
 
 class CellRunner:
@@ -198,6 +209,8 @@ class CellRunner:
             "episodes": result.to_dict(),
             "seconds": time.perf_counter() - start,
         }
+        if cell.agent == "gru_tuned":  # the report lists what each arm's tuning chose
+            record["tuned_config"] = self.tuned_gru_config(cell.arm, cell.budget, dict(cell.tuning))
         self.store.write(cell, record)
         return record
 

@@ -48,6 +48,12 @@ class Results:
         budgets = self.budgets(experiment)
         return max(budgets) if budgets else None
 
+    def coverage(self, experiment: str, agent: str) -> str:
+        """``"6 arms x 3 seeds"``: what a column averages, so a partial run says so."""
+        cells = [r["cell"] for r in self.records if r["cell"]["experiment"] == experiment and r["cell"]["agent"] == agent]
+        arms, seeds = {c["arm"] for c in cells}, sorted({c["seed"] for c in cells})
+        return f"{len(arms)} arms x seeds {seeds} ({len(cells)} cells)" if cells else "no cells"
+
     def units(self, experiment: str, agent: str, depth: int, budget: int | None = None) -> dict[str, float]:
         """Per-arm success (mean over seeds)."""
         budget = self.main_budget(experiment) if budget is None else budget
@@ -133,6 +139,15 @@ def table2(results: Results) -> tuple[str, dict]:
             f"{_fmt(d, True)} | {paper.TABLE2['delib-tuned'][i]} |"
         )
         aggregates[f"K{k}"] = {"gru_matched": matched and matched.to_dict(), "gru_tuned": tuned and tuned.to_dict(), "delib-tuned": d and d.to_dict()}
+    lines += [
+        "",
+        f"GRU (matched): {results.coverage('recurrent', 'gru_matched')}; "
+        f"GRU (tuned): {results.coverage('recurrent', 'gru_tuned')}.",
+    ]
+    chosen = {r["cell"]["arm"]: r["tuned_config"] for r in results.records if "tuned_config" in r}
+    if chosen:
+        lines += ["", "| arm | tuned hidden | lr | epochs | validation success (K=1) |", "|---|---|---|---|---|"]
+        lines += [f"| {arm} | {c['hidden_size']} | {c['lr']:g} | {c['epochs']} | {c['val_success']:.2f} |" for arm, c in sorted(chosen.items())]
     return "\n".join(lines), aggregates
 
 

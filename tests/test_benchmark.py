@@ -49,6 +49,8 @@ def test_tiny_run_produces_every_output(tiny_run):
     for title in ("Table 1 (upper)", "Table 1 (lower)", "Table 2", "Table 3", "Table 4"):
         assert title in tables
     assert "0.631" in tables, "the paper's values sit beside ours"
+    assert "GRU (tuned): 2 arms x seeds [0] (4 cells)" in tables
+    assert "| panda | 16 | 0.001 | 2 |" in tables, "each arm's tuned configuration is listed"
 
 
 def test_report_only_rebuilds_identical_tables(tiny_run):
@@ -87,3 +89,12 @@ def test_cell_keys_are_unique_and_stable():
     assert len(set(keys)) == len(keys)
     assert keys == [c.key for c in make_cells(PROFILES["paper"])]
     assert {c.experiment for c in cells} == {"within", "cross", "recurrent", "budget", "coding"}
+
+
+def test_neighbouring_cells_use_different_arms():
+    """Two workers should not both wait on one arm's shared skill or GRU tuning."""
+    cells = make_cells(PROFILES["paper"])
+    same_arm = sum(a.arm == b.arm for a, b in zip(cells, cells[1:]))
+    assert same_arm < len(cells) // 20
+    tuned = [c for c in cells if c.agent == "gru_tuned"]
+    assert cells[-len(tuned):] == tuned, "the costly tuned GRU runs last"
