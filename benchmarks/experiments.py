@@ -58,6 +58,8 @@ class Profile:
     budgets: tuple[int, ...] = BUDGETS
     config: AgentConfig = AgentConfig()
     tuned_grid: tuple = tuple(sorted(TUNED_GRID.items()))  # (name, value) pairs of TUNED_GRID's keys
+    # The paper trains the tuned GRU's chosen config once per depth; the tuning itself uses seed 0.
+    tuned_seeds: tuple[int, ...] = (0,)
 
 
 PROFILES = {
@@ -93,6 +95,8 @@ def make_cells(profile: Profile) -> list[Cell]:
                             add(experiment, agent, arm, BUDGET_DEPTH, seed, budget)
                 elif experiment == "recurrent":
                     for agent in ("gru_matched", "gru_tuned"):
+                        if agent == "gru_tuned" and seed not in profile.tuned_seeds:
+                            continue
                         for depth in profile.depths:
                             add(experiment, agent, arm, depth, seed, profile.n_demos)
     return sorted(cells, key=_schedule_key(profile))

@@ -89,6 +89,8 @@ def profile_from_args(args: argparse.Namespace) -> Profile:
         changes["budgets"] = tuple(int(b) for b in args.budgets.split(","))
     if args.epochs:
         changes["config"] = dataclasses.replace(AgentConfig(), n_epochs=args.epochs)
+    if args.tuned_seeds:
+        changes["tuned_seeds"] = tuple(int(s) for s in args.tuned_seeds.split(","))
     if args.tune_grid:
         hidden, lrs, epochs = args.tune_grid.split(":")
         changes["tuned_grid"] = tuple(sorted({
@@ -111,6 +113,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--budgets", help="comma-separated rollout budgets of the budget experiment")
     parser.add_argument("--epochs", type=int, help="BC epoch budget (shared by every agent)")
     parser.add_argument("--tune-grid", help="tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS (default 128,256,512:0.001,0.0003:200)")
+    parser.add_argument("--tuned-seeds", help="which of --seeds the tuned GRU trains on (default 0: the paper trains its chosen config once per depth)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--out", type=Path, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")

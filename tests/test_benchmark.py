@@ -98,3 +98,13 @@ def test_neighbouring_cells_use_different_arms():
     assert same_arm < len(cells) // 20
     tuned = [c for c in cells if c.agent == "gru_tuned"]
     assert cells[-len(tuned):] == tuned, "the costly tuned GRU runs last"
+
+
+def test_tuned_gru_trains_on_its_own_seeds():
+    import dataclasses
+
+    paper = PROFILES["paper"]
+    assert {c.seed for c in make_cells(paper) if c.agent == "gru_tuned"} == {0}
+    assert {c.seed for c in make_cells(paper) if c.agent == "gru_matched"} == {0, 1, 2}
+    wider = dataclasses.replace(paper, tuned_seeds=(0, 2))
+    assert {c.seed for c in make_cells(wider) if c.agent == "gru_tuned"} == {0, 2}
