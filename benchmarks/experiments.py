@@ -42,6 +42,9 @@ VAL_SEED_BASE = 2_000_000  # recurrent checkpoint selection; never the evaluatio
 CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:] + SOURCE_ARMS[:1])}
 CODING_VIEWS = {"V1": "AgentPointer", "V2": "Token", "V3": "Latent"}
 FLAT_VIEWS = {"oracle": "Hint", "reactive": "NoHint"}
+AGENTS = ("deliberative", *FLAT_VIEWS)  # the three agents of Tables 1 and 3
+RECURRENT_AGENTS = ("gru_matched", "gru_tuned")
+RUN_ORDER = ("within", "cross", "coding", "budget", "recurrent")  # the gate's experiments first
 TUNED_GRID = {"hidden_sizes": (128, 256, 512), "lrs": (1e-3, 3e-4), "epochs": 200}
 
 
@@ -82,7 +85,7 @@ def make_cells(profile: Profile) -> list[Cell]:
             for arm in profile.arms:
                 source = CROSS_PAIRS.get(arm, profile.arms[0]) if experiment in ("cross", "coding") else None
                 if experiment in ("within", "cross"):
-                    for agent in ("deliberative", "oracle", "reactive"):
+                    for agent in AGENTS:
                         for depth in profile.depths:
                             add(experiment, agent, arm, depth, seed, profile.n_demos, source)
                 elif experiment == "coding":
@@ -91,10 +94,10 @@ def make_cells(profile: Profile) -> list[Cell]:
                             add(experiment, agent, arm, depth, seed, profile.n_demos, source)
                 elif experiment == "budget":
                     for budget in profile.budgets:
-                        for agent in ("deliberative", "oracle", "reactive"):
+                        for agent in AGENTS:
                             add(experiment, agent, arm, BUDGET_DEPTH, seed, budget)
                 elif experiment == "recurrent":
-                    for agent in ("gru_matched", "gru_tuned"):
+                    for agent in RECURRENT_AGENTS:
                         if agent == "gru_tuned" and seed not in profile.tuned_seeds:
                             continue
                         for depth in profile.depths:
@@ -109,8 +112,8 @@ def _schedule_key(profile: Profile):
     wait on the same shared artifact (a skill serving every depth, or one
     arm's GRU tuning) while a core idles. Order never changes a result.
     """
-    experiments = {e: i for i, e in enumerate(("within", "cross", "coding", "budget", "recurrent"))}
-    agents = {a: i for i, a in enumerate(("deliberative", "oracle", "reactive", *CODING_VIEWS, "gru_matched", "gru_tuned"))}
+    experiments = {e: i for i, e in enumerate(RUN_ORDER)}
+    agents = {a: i for i, a in enumerate((*AGENTS, *CODING_VIEWS, *RECURRENT_AGENTS))}
     arms = {a: i for i, a in enumerate(profile.arms)}
     return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms[c.arm])
 

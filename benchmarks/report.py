@@ -49,7 +49,7 @@ class Results:
         return max(budgets) if budgets else None
 
     def coverage(self, experiment: str, agent: str) -> str:
-        """``"6 arms x 3 seeds"``: what a column averages, so a partial run says so."""
+        """``"6 arms x seeds [0, 1, 2] (72 cells)"``: what a column averages, so a partial run says so."""
         cells = [r["cell"] for r in self.records if r["cell"]["experiment"] == experiment and r["cell"]["agent"] == agent]
         arms, seeds = {c["arm"] for c in cells}, sorted({c["seed"] for c in cells})
         return f"{len(arms)} arms x seeds {seeds} ({len(cells)} cells)" if cells else "no cells"
