@@ -17,7 +17,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# Run as a script, this folder would come first on sys.path and its modules could shadow the
+# standard library; the project root takes its place.
+sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 import mujoco  # noqa: E402
 

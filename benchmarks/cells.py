@@ -11,10 +11,10 @@ import contextlib
 import fcntl
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+from policies.io import write_json_atomic
 
 
 @dataclass(frozen=True)
@@ -22,16 +22,15 @@ class Cell:
     """One benchmark task.
 
     Attributes:
-        experiment: ``within``, ``cross``, ``recurrent``, ``budget`` or ``coding``.
-        agent: ``deliberative``, ``oracle``, ``reactive``, ``gru_matched``,
-            ``gru_tuned``, ``V1``, ``V2`` or ``V3``.
+        experiment: A name of the experiment registry (``within``, ``cross``, ...).
+        agent: One of that experiment's agents (``deliberative``, ``gru_tuned``, ``V2``, ...).
         arm: The arm evaluated on (the target arm under transfer).
         depth: Task depth K evaluated.
         seed: Training seed (demos and weights); evaluation uses a held-out seed.
         budget: Expert rollouts given to the agent (per arm it trains on).
         n_episodes: Evaluation episodes.
         source: The source arm under transfer, else None.
-        config: The shared ``AgentConfig`` as a dict (part of the key).
+        config: The shared ``AgentConfig`` as sorted (name, value) pairs (part of the key).
         tuning: The recurrent tuning grid, for ``gru_tuned`` cells (part of the key).
     """
 
@@ -56,19 +55,6 @@ class Cell:
     def key(self) -> str:
         digest = hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
         return f"{self.experiment}-{self.agent}-{self.arm}-K{self.depth}-s{self.seed}-n{self.budget}-{digest}"
-
-
-def write_json_atomic(path: Path, payload: dict) -> None:
-    """Write ``payload`` to ``path`` so that readers see the old file or the whole new one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(payload, f, indent=1, sort_keys=True)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 class CellStore:

@@ -114,17 +114,6 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, *, seed: int = 0, r
     return {"probability": float(np.ravel(point["x,y"])[0]), "low": float(low), "high": float(high)}
 
 
-def performance_profile(scores: Mapping[str, np.ndarray], taus: np.ndarray, *, seed: int = 0, reps: int = 500) -> dict:
-    """rliable's score-distribution performance profile: fraction of runs with score > tau."""
-    from rliable import library as rly
-
-    with _seeded_rliable(seed):
-        profiles, cis = rly.create_performance_profile(
-            {k: np.asarray(v, dtype=np.float64) for k, v in scores.items()}, taus, reps=reps
-        )
-    return {k: {"tau": np.asarray(taus).tolist(), "fraction": profiles[k].tolist(), "low": cis[k][0].tolist(), "high": cis[k][1].tolist()} for k in profiles}
-
-
 @dataclass(frozen=True)
 class GateRow:
     """One claim put through the acceptance gate.

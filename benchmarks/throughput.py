@@ -16,13 +16,16 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# Run as a script, this folder would come first on sys.path and its modules could shadow the
+# standard library; the project root takes its place.
+sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from seqreach_gym import SOURCE_ARMS, SeqReachEnv, env_id  # noqa: E402
+from wrappers import WRAPPERS, make_wrapped_env  # noqa: E402
 
 
 def _random_actions(env: gym.Env, n_steps: int, seed: int = 0) -> np.ndarray:
@@ -103,8 +106,6 @@ def wrapper_overhead_table(arms: list[str], depth: int, n_steps: int, repeats: i
     step; subtracting two noisy env timings instead would drown a few
     microseconds in physics jitter.
     """
-    from wrappers import WRAPPERS, make_wrapped_env
-
     lines = ["| arm | bare env step (us) | " + " | ".join(WRAPPERS) + " |", "|---" * (len(WRAPPERS) + 2) + "|"]
     for arm in arms:
         bare = SeqReachEnv(arm, depth)

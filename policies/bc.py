@@ -13,32 +13,34 @@ from imitation.data import rollout
 from imitation.data.types import Trajectory
 from imitation.util import logger as imit_logger
 
-from policies.agents import SKILL_WRAPPERS, BCAgent
+from policies.agents import BCAgent
 from policies.config import AgentConfig
 from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
 from seqreach_gym.errors import DemoMismatchError
-from seqreach_gym.registration import parse_env_id
+from seqreach_gym.keys import TaskKey
+from seqreach_gym.registration import make
+from wrappers.table import get_wrapper_spec
 
 
-def check_demos(env_id: str, demos: Sequence[Trajectory], env: gym.Env) -> None:
+def check_demos(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) -> None:
     """:class:`DemoMismatchError` unless ``demos`` are non-empty and in ``env``'s spaces."""
     if len(demos) == 0:
-        raise DemoMismatchError(f"no demonstrations given for {env_id}")
+        raise DemoMismatchError(f"no demonstrations given for {key}")
     obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
     for i, traj in enumerate(demos):
         obs = traj.obs
         if not isinstance(obs, np.ndarray) or obs.shape[1:] != obs_shape or traj.acts.shape[1:] != act_shape:
             got = getattr(obs, "shape", type(obs).__name__)
             raise DemoMismatchError(
-                f"demo {i} does not match {env_id}: observations {got} / actions {traj.acts.shape}, expected "
-                f"(T+1, *{obs_shape}) / (T, *{act_shape}); record demos with collect_demos({env_id!r}, ...)"
+                f"demo {i} does not match {key}: observations {got} / actions {traj.acts.shape}, expected "
+                f"(T+1, *{obs_shape}) / (T, *{act_shape}); record demos with collect_demos({str(key)!r}, ...)"
             )
 
 
-def training_trajectories(wrapper: str, demos: Sequence[Trajectory]) -> list[Trajectory]:
-    """What BC trains on: the rollouts, or for a skill their per-subgoal reach segments."""
-    if wrapper in SKILL_WRAPPERS:
+def training_trajectories(view: str, demos: Sequence[Trajectory]) -> list[Trajectory]:
+    """What BC trains on: the rollouts, or for a plan-driven view their per-subgoal reach segments."""
+    if get_wrapper_spec(view).plan_driven:
         return [segment for traj in demos for segment in split_at_pointer_advances(traj)]
     return list(demos)
 
@@ -73,20 +75,20 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
     policy.set_training_mode(False)
 
 
-def train_bc(env_id: str, demos: Sequence[Trajectory], *, seed: int, config: AgentConfig | None = None) -> BCAgent:
-    """Behavior-clone the agent whose view is ``env_id`` (a ``...-<Wrapper>-v0`` id).
+def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, config: AgentConfig | None = None) -> BCAgent:
+    """Behavior-clone the agent whose view is ``key`` (a key with a view, or its env id).
 
     Flat views (Hint = oracle-flat, NoHint = reactive) train on whole rollouts;
-    skill views (AgentPointer, Token, Latent) train the deliberative agent's
-    depth-1 reach skill on the rollouts' per-subgoal segments.
+    plan-driven views (AgentPointer, Token, Latent) train the deliberative
+    agent's depth-1 reach skill on the rollouts' per-subgoal segments.
     """
     config = config or AgentConfig()
-    arm, depth, wrapper = parse_env_id(env_id)
-    if wrapper is None:
-        raise DemoMismatchError(f"{env_id} is the bare task; train on an agent view such as {env_id[:-3]}-NoHint-v0")
-    env = gym.make(env_id)
-    check_demos(env_id, demos, env)
+    key = TaskKey.coerce(key)
+    if key.view is None:
+        raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")
+    env = make(key)
+    check_demos(key, demos, env)
     policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
-    fit_bc(policy, env, training_trajectories(wrapper, demos), config, seed=seed)
+    fit_bc(policy, env, training_trajectories(key.view, demos), config, seed=seed)
     env.close()
-    return BCAgent(policy=policy, arm=arm, depth=depth, wrapper=wrapper, config=config)
+    return BCAgent(policy=policy, key=key, config=config)

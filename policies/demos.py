@@ -4,21 +4,21 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 from imitation.data import rollout
 from imitation.data.types import DictObs, Trajectory
 from imitation.data.wrappers import RolloutInfoWrapper
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import seqreach_gym  # noqa: F401  (registers the ids)
 from policies.expert import DLSExpert
+from policies.io import atomic_path
 from seqreach_gym.errors import DemoFormatError
+from seqreach_gym.keys import TaskKey
+from seqreach_gym.registration import make
 
 DEMO_FORMAT_VERSION = 1
 # The per-step info kept with each demonstration: small ints, enough to split
@@ -26,20 +26,21 @@ DEMO_FORMAT_VERSION = 1
 KEPT_INFO_KEYS = ("active_index", "agent_pointer")
 
 
-def make_rollout_venv(env_id: str, n_envs: int = 1, **env_kwargs) -> DummyVecEnv:
+def make_rollout_venv(key: TaskKey, n_envs: int = 1, **env_kwargs) -> DummyVecEnv:
     """A ``DummyVecEnv`` whose sub-envs record their own (wrapped) observations for imitation."""
-    return DummyVecEnv([lambda: RolloutInfoWrapper(gym.make(env_id, **env_kwargs)) for _ in range(n_envs)])
+    return DummyVecEnv([lambda: RolloutInfoWrapper(make(key, **env_kwargs)) for _ in range(n_envs)])
 
 
-def collect_demos(env_id: str, n_episodes: int, *, seed: int, **env_kwargs) -> list[Trajectory]:
-    """``n_episodes`` successful DLS-expert episodes of ``env_id``, in its observation space.
+def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, **env_kwargs) -> list[Trajectory]:
+    """``n_episodes`` successful DLS-expert episodes of ``key``, in its observation space.
 
     Failed episodes are dropped and replaced, so ``n_episodes`` counts kept
     episodes. The same seed gives the same demonstrations.
     """
     if not isinstance(n_episodes, int) or n_episodes < 1:
         raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
-    venv = make_rollout_venv(env_id, **env_kwargs)
+    key = TaskKey.coerce(key)
+    venv = make_rollout_venv(key, **env_kwargs)
     venv.seed(seed)
     expert = DLSExpert(venv)
     rng = np.random.default_rng(seed)
@@ -57,7 +58,7 @@ def collect_demos(env_id: str, n_episodes: int, *, seed: int, **env_kwargs) -> l
             venv.close()
             return kept[:n_episodes]
     venv.close()
-    raise RuntimeError(f"the expert kept only {len(kept)} of {n_episodes} episodes on {env_id}")
+    raise RuntimeError(f"the expert kept only {len(kept)} of {n_episodes} episodes on {key}")
 
 
 def split_at_pointer_advances(trajectory: Trajectory) -> list[Trajectory]:
@@ -94,8 +95,8 @@ def _obs_arrays(prefix: str, obs) -> dict[str, np.ndarray]:
     return {f"{prefix}obs": np.asarray(obs)}
 
 
-def save_demos(trajectories: Sequence[Trajectory], path: str | os.PathLike, *, env_id: str) -> Path:
-    """Writes ``trajectories`` to an ``.npz`` atomically (a temp file, then a rename)."""
+def save_demos(trajectories: Sequence[Trajectory], path: str | os.PathLike, *, key: TaskKey | str) -> Path:
+    """Writes ``trajectories`` of task ``key`` to an ``.npz`` atomically (a temp file, then a rename)."""
     path = Path(path)
     arrays: dict[str, np.ndarray] = {}
     for i, traj in enumerate(trajectories):
@@ -103,25 +104,18 @@ def save_demos(trajectories: Sequence[Trajectory], path: str | os.PathLike, *, e
         arrays[f"{i}/acts"] = np.asarray(traj.acts)
         arrays[f"{i}/terminal"] = np.asarray(traj.terminal)
         if traj.infos is not None:
-            for key in KEPT_INFO_KEYS:
-                if key in traj.infos[0]:
-                    arrays[f"{i}/info/{key}"] = np.array([info[key] for info in traj.infos], dtype=np.int64)
-    meta = {"format": DEMO_FORMAT_VERSION, "env_id": env_id, "n_trajectories": len(trajectories)}
+            for name in KEPT_INFO_KEYS:
+                if name in traj.infos[0]:
+                    arrays[f"{i}/info/{name}"] = np.array([info[name] for info in traj.infos], dtype=np.int64)
+    meta = {"format": DEMO_FORMAT_VERSION, "env_id": TaskKey.coerce(key).env_id(), "n_trajectories": len(trajectories)}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
     return path
 
 
-def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], str]:
-    """Reads ``(trajectories, env_id)`` written by :func:`save_demos`; never unpickles."""
+def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], TaskKey]:
+    """Reads ``(trajectories, key)`` written by :func:`save_demos`; never unpickles."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as npz:
@@ -145,4 +139,4 @@ def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], str]:
         raise
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
         raise DemoFormatError(f"{path}: not a readable SeqReach demo file ({type(exc).__name__}: {exc})") from exc
-    return trajectories, meta["env_id"]
+    return trajectories, TaskKey.parse(meta["env_id"])

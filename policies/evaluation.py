@@ -5,11 +5,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from policies.agents import check_agent_serves
+from seqreach_gym.keys import TaskKey
+from seqreach_gym.registration import make
 
 
 @dataclass(frozen=True)
@@ -17,14 +18,14 @@ class EvalResult:
     """Per-episode outcomes of one evaluation; arrays have shape ``(n_episodes,)``.
 
     Attributes:
-        env_id: Where the agent was evaluated.
+        key: Where the agent was evaluated.
         seed: Episode ``i`` was reset with seed ``seed + i``.
         success: Whether each episode reached all K subgoals.
         subgoals_reached: Subgoals reached in each episode.
         lengths: Control steps of each episode.
     """
 
-    env_id: str
+    key: TaskKey
     seed: int
     success: np.ndarray
     subgoals_reached: np.ndarray
@@ -45,7 +46,7 @@ class EvalResult:
 
     def to_dict(self) -> dict:
         return {
-            "env_id": self.env_id,
+            "env_id": self.key.env_id(),
             "seed": self.seed,
             "success_rate": self.success_rate,
             "n_episodes": self.n_episodes,
@@ -55,23 +56,24 @@ class EvalResult:
         }
 
 
-def make_eval_venv(env_id: str, n_envs: int) -> DummyVecEnv:
-    return DummyVecEnv([lambda: gym.make(env_id) for _ in range(n_envs)])
+def make_eval_venv(key: TaskKey, n_envs: int) -> DummyVecEnv:
+    return DummyVecEnv([lambda: make(key) for _ in range(n_envs)])
 
 
-def evaluate(agent, env_id: str, *, n_episodes: int = 60, seed: int) -> EvalResult:
-    """Run ``n_episodes`` episodes of ``env_id`` (seeds ``seed .. seed + n - 1``) side by side.
+def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int) -> EvalResult:
+    """Run ``n_episodes`` episodes of ``key`` (seeds ``seed .. seed + n - 1``) side by side.
 
     ``agent`` is anything with SB3's ``predict``, or a factory that builds one
     from the vector env (``DLSExpert`` itself, for the expert). Recurrent
     agents get their state back each step and ``episode_start`` at resets.
     """
+    key = TaskKey.coerce(key)
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    venv = make_eval_venv(env_id, n_episodes)
+    venv = make_eval_venv(key, n_episodes)
     if isinstance(agent, type) or not hasattr(agent, "predict"):
         agent = _build_from_venv(agent, venv)
-    check_agent_serves(agent, env_id)
+    check_agent_serves(agent, key)
     venv.seed(seed)
     obs = venv.reset()
     finished = np.zeros(n_episodes, dtype=bool)
@@ -89,7 +91,7 @@ def evaluate(agent, env_id: str, *, n_episodes: int = 60, seed: int) -> EvalResu
         finished |= dones
         episode_start = dones
     venv.close()
-    return EvalResult(env_id, seed, success, reached, lengths)
+    return EvalResult(key, seed, success, reached, lengths)
 
 
 def _build_from_venv(factory: Callable[[VecEnv], object], venv: VecEnv):

@@ -1,10 +1,10 @@
 """SeqReach: the depth-K sequential-reach task on MuJoCo Menagerie arms.
 
-Importing the package registers ``SeqReach-<arm>-K<n>-v0`` for every arm of
-:data:`ARMS` and K in 1..4; Gymnasium 0.29 also registers them on ``import
-gymnasium`` through the ``gymnasium.envs`` entry point. The env and model
-modules load lazily, since the plugin hook runs while Gymnasium itself is
-still importing.
+Importing the package registers ``SeqReach-<arm>-K<n>-v0`` (and the agent-view
+ids) for every arm of :data:`ARMS` and K in 1..4; Gymnasium 0.29 also registers
+them on ``import gymnasium`` through the ``gymnasium.envs`` entry point, which
+imports only the arm table, the keys and the registration module. The env and
+model modules load lazily.
 """
 
 from __future__ import annotations
@@ -19,13 +19,17 @@ from seqreach_gym.errors import (
     ModelNotFoundError,
     SeqReachError,
     UnknownArmError,
+    UnknownEnvIdError,
+    UnknownWrapperError,
 )
+from seqreach_gym.keys import MAX_DEPTH, REGISTERED_DEPTHS, VIEW_NAMES, TaskKey, env_id
 from seqreach_gym.registration import (
-    REGISTERED_DEPTHS,
     base_env_ids,
-    env_id,
-    parse_env_id,
+    generic_env_id,
+    generic_env_ids,
+    make,
     register_envs,
+    register_key,
     wrapped_env_ids,
 )
 
@@ -48,19 +52,27 @@ register_envs()
 
 __all__ = [
     "ARMS",
+    "MAX_DEPTH",
     "REGISTERED_DEPTHS",
     "SOURCE_ARMS",
+    "VIEW_NAMES",
     "ArmSpec",
     "InvalidActionError",
     "InvalidDepthError",
     "ModelNotFoundError",
     "SeqReachError",
+    "TaskKey",
     "UnknownArmError",
+    "UnknownEnvIdError",
+    "UnknownWrapperError",
     "base_env_ids",
     "env_id",
+    "generic_env_id",
+    "generic_env_ids",
     "get_arm",
-    "parse_env_id",
+    "make",
     "register_envs",
+    "register_key",
     "wrapped_env_ids",
     *_LAZY,
 ]

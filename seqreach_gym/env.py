@@ -12,12 +12,13 @@ from gymnasium_robotics.core import GoalEnv
 
 from seqreach_gym.arms import ARMS
 from seqreach_gym.distance import goal_distance, point_distance
-from seqreach_gym.errors import InvalidActionError, InvalidDepthError
+from seqreach_gym.errors import InvalidActionError
+from seqreach_gym.keys import validate_depth
 from seqreach_gym.models import ArmModel, load_arm_model
+from seqreach_gym.registration import max_episode_steps
 from seqreach_gym.workspace import TargetSampler
 
 DEFAULT_SUCCESS_THRESHOLD = 0.05
-STEPS_PER_SUBGOAL = 90
 # Finite observation bounds (the env checkers reject infinite ones): loose but true.
 POSITION_BOUND = 10.0  # m, any Cartesian position
 VELOCITY_BOUND = 1.0e3  # rad/s
@@ -27,13 +28,6 @@ UNLIMITED_JOINT_BOUND = 64.0  # rad, for continuous joints
 _ACTIVE_RGBA = np.array([0.9, 0.15, 0.1, 0.9], dtype=np.float32)
 _PENDING_RGBA = np.array([0.2, 0.4, 0.9, 0.5], dtype=np.float32)
 _REACHED_RGBA = np.array([0.2, 0.8, 0.3, 0.5], dtype=np.float32)
-
-
-def validate_depth(depth: object) -> int:
-    """``depth`` as an int, or :class:`InvalidDepthError` unless it is an int >= 1."""
-    if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)) or depth < 1:
-        raise InvalidDepthError(depth)
-    return int(depth)
 
 
 def _as_index(indices: np.ndarray) -> slice | np.ndarray:
@@ -128,7 +122,7 @@ class SeqReachEnv(gym.Env):
         self.subgoal_bonus = float(subgoal_bonus)
         self.reset_noise_scale = float(reset_noise_scale)
         self.render_mode = render_mode
-        self.max_episode_steps = STEPS_PER_SUBGOAL * self.depth
+        self.max_episode_steps = max_episode_steps(self.depth)
 
         self.model = self.arm_model.model
         self.data = mujoco.MjData(self.model)

@@ -22,11 +22,15 @@ class UnknownArmError(SeqReachError, KeyError):
 
 
 class InvalidDepthError(SeqReachError, ValueError):
-    """A task depth K that is not an int >= 1."""
+    """A task depth K that is not an int in 1..MAX_DEPTH."""
 
-    def __init__(self, depth: object):
+    def __init__(self, depth: object, max_depth: int):
         self.depth = depth
-        super().__init__(f"depth K must be an int >= 1, got {depth!r} ({type(depth).__name__})")
+        super().__init__(f"depth K must be an int >= 1 and <= {max_depth}, got {depth!r} ({type(depth).__name__})")
+
+
+class RegisteredDepthError(SeqReachError, ValueError):
+    """A ``depth=`` keyword that contradicts the depth (and TimeLimit) an id is registered for."""
 
 
 class InvalidActionError(SeqReachError, ValueError):
@@ -46,12 +50,19 @@ class DemoFormatError(SeqReachError, ValueError):
 
 
 class UnknownWrapperError(SeqReachError, KeyError):
-    """A wrapper name that is not in the wrapper table."""
+    """An agent-view (wrapper) name that is not in the wrapper table."""
 
     def __init__(self, name: object, known: Iterable[str]):
         self.name = name
         self.known = tuple(known)
         super().__init__(f"unknown wrapper {name!r}; known wrappers: {', '.join(self.known)}")
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class UnknownEnvIdError(SeqReachError, KeyError):
+    """A string that is not a SeqReach env id (``SeqReach-<arm>-K<n>[-<view>]-v0``)."""
 
     def __str__(self) -> str:
         return self.args[0]

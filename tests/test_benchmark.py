@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from benchmarks.cells import CellStore
-from benchmarks.experiments import PROFILES, make_cells
+from benchmarks.experiments import EXPERIMENTS, make_cells
+from benchmarks.profiles import PROFILES
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
@@ -94,7 +95,7 @@ def test_cell_keys_are_unique_and_stable():
 def test_neighbouring_cells_use_different_arms():
     """Two workers should not both wait on one arm's shared skill or GRU tuning."""
     cells = make_cells(PROFILES["paper"])
-    same_arm = sum(a.arm == b.arm for a, b in zip(cells, cells[1:]))
+    same_arm = sum(a.arm == b.arm for a, b in zip(cells[:-1], cells[1:], strict=True))
     assert same_arm < len(cells) // 20
     tuned = [c for c in cells if c.agent == "gru_tuned"]
     assert cells[-len(tuned):] == tuned, "the costly tuned GRU runs last"
@@ -108,3 +109,42 @@ def test_tuned_gru_trains_on_its_own_seeds():
     assert {c.seed for c in make_cells(paper) if c.agent == "gru_matched"} == {0, 1, 2}
     wider = dataclasses.replace(paper, tuned_seeds=(0, 2))
     assert {c.seed for c in make_cells(wider) if c.agent == "gru_tuned"} == {0, 2}
+
+
+def test_paper_profile_cell_keys_are_pinned():
+    """The cells (and so the cached results) of the paper profile change only on purpose."""
+    import hashlib
+
+    keys = "\n".join(c.key for c in make_cells(PROFILES["paper"]))
+    assert len(make_cells(PROFILES["paper"])) == 960
+    assert hashlib.sha256(keys.encode()).hexdigest()[:16] == "f81837eee768a4d0"
+
+
+def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():
+    assert set(PROFILES["paper"].experiments) == set(EXPERIMENTS)
+    cells = make_cells(PROFILES["paper"])
+    for name, experiment in EXPERIMENTS.items():
+        agents = {c.agent for c in cells if c.experiment == name}
+        assert agents == set(experiment.builders), name
+
+
+def test_cli_flags_derive_from_the_profile_fields():
+    import dataclasses
+
+    from benchmarks.profiles import Profile
+    from benchmarks.run import build_parser
+
+    flags = {a.dest for a in build_parser()._actions}
+    assert {f"profile_{f.name}" for f in dataclasses.fields(Profile)} <= flags
+
+
+@pytest.mark.slow
+def test_results_do_not_depend_on_the_worker_count(tmp_path):
+    """The same tiny run with one worker and with two gives identical cells."""
+    outs = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}"
+        result = _run(out, "--workers", workers)
+        assert result.returncode == 0, result.stderr[-2000:]
+        outs[workers] = {p.name: json.loads(p.read_text())["episodes"] for p in sorted((out / "cells").glob("*.json"))}
+    assert outs["1"] == outs["2"] and len(outs["1"]) == 56

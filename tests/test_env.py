@@ -110,7 +110,7 @@ def test_bad_depth(depth):
 
 
 def test_any_depth_kwarg():
-    env = gym.make(env_id("panda", 1), depth=6)
+    env = gym.make("SeqReach-panda-v0", depth=6)
     obs, _ = env.reset(seed=0)
     assert obs["targets"].shape == (18,) and env.unwrapped.max_episode_steps == 540
 

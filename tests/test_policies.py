@@ -19,7 +19,7 @@ from policies import (
     train_recurrent_bc,
     transfer,
 )
-from policies.recurrent import pad_sequences, sequence_log_prob
+from policies.recurrent import pad_sequences
 from seqreach_gym import env_id
 from seqreach_gym.errors import AgentEnvMismatchError, CheckpointError, DemoMismatchError
 
@@ -48,7 +48,7 @@ def test_one_skill_serves_every_depth_without_retraining():
     skill = trained(env_id("panda", 3, "AgentPointer"))
     agent = DeliberativeAgent(skill)
     for depth in (2, 3):
-        result = evaluate(agent, agent.env_id(depth), n_episodes=30, seed=EVAL_SEED)
+        result = evaluate(agent, agent.key_for(depth), n_episodes=30, seed=EVAL_SEED)
         assert result.success_rate >= 0.3, (depth, result.success_rate)
     with pytest.raises(AgentEnvMismatchError, match="view"):
         evaluate(agent, env_id("panda", 2, "NoHint"), n_episodes=2, seed=0)
@@ -91,9 +91,9 @@ def test_same_seed_same_weights_and_same_evaluation():
     a = train_bc(name, demos(name, 5), seed=3, config=config)
     b = train_bc(name, demos(name, 5), seed=3, config=config)
     c = train_bc(name, demos(name, 5), seed=4, config=config)
-    for (key, x), y in zip(a.policy.state_dict().items(), b.policy.state_dict().values()):
+    for (key, x), y in zip(a.policy.state_dict().items(), b.policy.state_dict().values(), strict=True):
         assert th.equal(x, y), key
-    assert not all(th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), c.policy.state_dict().values()))
+    assert not all(th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), c.policy.state_dict().values(), strict=True))
     r1, r2 = (evaluate(a, name, n_episodes=8, seed=EVAL_SEED) for _ in range(2))
     np.testing.assert_array_equal(r1.lengths, r2.lengths)
     np.testing.assert_array_equal(r1.subgoals_reached, r2.subgoals_reached)
@@ -127,26 +127,32 @@ def test_recurrent_loss_equals_step_by_step_unroll_and_resets():
     for cell in ("gru", "lstm"):
         agent = train_recurrent_bc(name, batch, cell=cell, hidden_size=16, epochs=1, seed=0)
         with th.no_grad():
-            sequence_ll = sequence_log_prob(agent.module, cell, obs, acts, mask).item()
-        # the same quantity, one step at a time through predict's state
+            sequence_ll = agent.module.sequence_log_prob(obs, acts, mask).item()
+        # the same quantity, one step at a time through predict's own returned state
         total, count = 0.0, 0
         for traj in batch:
             state, start = None, np.array([True])
             means = []
             for t in range(len(traj)):
-                action, state = agent.predict(traj.obs[t][None], state, start)
+                action, state = agent.predict(traj.obs[t][None], state, start, deterministic=True)
                 start = np.array([False])
-                means.append(_mean_action(agent, traj.obs[: t + 1]))
+                mean = _mean_action(agent, traj.obs[: t + 1])
+                # predict's action is the clipped mean after the whole prefix: it carried its memory
+                np.testing.assert_allclose(action[0], np.clip(mean, -1, 1), atol=1e-5)
+                means.append(mean)
             means = th.as_tensor(np.array(means))
-            log_std = agent.module.log_std if cell == "gru" else agent.module.log_std
-            dist = th.distributions.Normal(means, log_std.detach().exp())
+            dist = th.distributions.Normal(means, agent.module.log_std.detach().exp())
             total += dist.log_prob(th.as_tensor(traj.acts)).sum().item()
             count += len(traj)
         assert sequence_ll == pytest.approx(total / count, rel=1e-4)
+        # a memoryless step (no state fed back) gives another action after the first step
+        first, warm = agent.predict(batch[0].obs[0][None], None, np.array([True]), deterministic=True)
+        second, _ = agent.predict(batch[0].obs[1][None], warm, np.array([False]), deterministic=True)
+        forgetful, _ = agent.predict(batch[0].obs[1][None], None, np.array([True]), deterministic=True)
+        assert not np.allclose(second, forgetful)
         # a reset: the first step after episode_start=True ignores the old state
-        first, _ = agent.predict(batch[0].obs[0][None], None, np.array([True]))
-        _, warm = agent.predict(batch[1].obs[:1], None, np.array([True]))
-        after, _ = agent.predict(batch[0].obs[0][None], warm, np.array([True]))
+        _, warm = agent.predict(batch[1].obs[:1], None, np.array([True]), deterministic=True)
+        after, _ = agent.predict(batch[0].obs[0][None], warm, np.array([True]), deterministic=True)
         np.testing.assert_allclose(first, after, rtol=1e-6)
 
 
@@ -155,7 +161,7 @@ def _mean_action(agent, observations):
     obs = th.as_tensor(np.asarray(observations, dtype=np.float32))[None]
     with th.no_grad():
         if agent.cell == "gru":
-            means, _ = agent.module.forward_sequence(obs, agent.module.initial_state(1))
+            means, _ = agent.module.forward_sequence(obs, th.zeros(1, 1, agent.hidden_size))
             return means[0, -1].numpy()
         policy = agent.module
         features = policy.extract_features(obs[0], policy.pi_features_extractor)
@@ -193,7 +199,7 @@ def test_save_load_gives_identical_actions_and_refuses_bad_files(tmp_path):
         path = save(agent, tmp_path / f"{kind}.safetensors")
         loaded = load(path, kind=kind)
         o = obs if kind in ("skill", "deliberative") else np.asarray(demos(env_id("panda", 1, "NoHint"), 3)[0].obs[:10])
-        np.testing.assert_array_equal(agent.predict(o)[0], loaded.predict(o)[0])
+        np.testing.assert_array_equal(agent.predict(o, deterministic=True)[0], loaded.predict(o, deterministic=True)[0])
     assert not list(tmp_path.glob("*.tmp"))
     with pytest.raises(CheckpointError, match="not 'flat'"):
         load(tmp_path / "skill.safetensors", kind="flat")

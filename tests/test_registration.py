@@ -1,7 +1,9 @@
+import ast
 import os
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import pytest
@@ -9,11 +11,22 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import seqreach_gym
-from seqreach_gym import ARMS, REGISTERED_DEPTHS, base_env_ids, env_id
+from seqreach_gym import ARMS, MAX_DEPTH, REGISTERED_DEPTHS, VIEW_NAMES, TaskKey, base_env_ids, env_id, generic_env_ids
+from seqreach_gym.errors import (
+    InvalidDepthError,
+    RegisteredDepthError,
+    SeqReachError,
+    UnknownArmError,
+    UnknownEnvIdError,
+    UnknownWrapperError,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = ("seqreach_gym", "wrappers", "policies", "benchmarks")  # each may import only those before it
 
 
 def test_registered_ids_are_arms_times_depths():
-    registered = {i for i in gym.registry if i.startswith("SeqReach-") and i.count("-") == 3}
+    registered = {i for i in gym.registry if i.startswith("SeqReach-") and "-K" in i and i.count("-") == 3}
     expected = {f"SeqReach-{arm}-K{k}-v0" for arm in ARMS for k in (1, 2, 3, 4)}
     assert registered == expected == set(base_env_ids())
     assert REGISTERED_DEPTHS == (1, 2, 3, 4)
@@ -35,13 +48,116 @@ def test_env_checkers_pass(name):
         env.close()
 
 
-def test_plain_gymnasium_import_finds_ids():
+def test_time_limit_is_registered_as_90_steps_per_subgoal():
+    for name in base_env_ids():
+        key = TaskKey.parse(name)
+        assert gym.spec(name).max_episode_steps == 90 * key.depth
+        assert gym.spec(key.with_view("NoHint").env_id()).max_episode_steps == 90 * key.depth
+
+
+def test_generic_ids_take_any_depth():
+    assert len(generic_env_ids()) == len(ARMS) * (1 + len(VIEW_NAMES))
+    env = gym.make("SeqReach-panda-v0", depth=6)
+    obs, _ = env.reset(seed=0)
+    assert obs["targets"].shape == (18,) and env.unwrapped.max_episode_steps == 540
+    env = gym.make("SeqReach-kinova_gen3-NoHint-v0", depth=5)
+    assert env.reset(seed=0)[0].shape == (2 * 7 + 3 + 15,)
+
+
+def test_a_registered_depth_cannot_be_overridden():
+    with pytest.raises(RegisteredDepthError, match=r"SeqReach-panda-v0', depth=6"):
+        gym.make(env_id("panda", 1), depth=6)
+    with pytest.raises(RegisteredDepthError, match="registered for K=2"):
+        gym.make(env_id("panda", 2, "Hint"), depth=3)
+
+
+def test_keys_reach_any_depth_through_make():
+    key = TaskKey("ur10e", 7, "AgentPointer")
+    env = seqreach_gym.make(key)
+    assert env.spec.id == key.env_id() == "SeqReach-ur10e-K7-AgentPointer-v0"
+    assert env.spec.max_episode_steps == 630 and env.unwrapped.depth == 7
+    assert TaskKey.parse(key.env_id()) == key
+    assert TaskKey.coerce(key.env_id()) is not key and TaskKey.coerce(key) is key
+
+
+@pytest.mark.parametrize(
+    "bad, error, message",
+    [
+        ("SeqReach-pandaa-K3-v0", UnknownArmError, "known arms: panda, kinova_gen3"),
+        ("SeqReach-panda-K3-Pointer-v0", UnknownWrapperError, "known wrappers: Hint, NoHint, AgentPointer"),
+        ("SeqReach-panda-K0-v0", InvalidDepthError, f"<= {MAX_DEPTH}"),
+        ("SeqReach-panda-K65-NoHint-v0", InvalidDepthError, "got 65"),
+        ("CartPole-v1", UnknownEnvIdError, r"SeqReach-<arm>-K<depth>\[-<view>\]-v0"),
+        ("SeqReach-panda-v0", UnknownEnvIdError, "view one of Hint, NoHint"),
+        (None, UnknownEnvIdError, "not a SeqReach env id"),
+    ],
+)
+def test_unknown_ids_raise_typed_errors_naming_the_accepted_values(bad, error, message):
+    with pytest.raises(error, match=message) as info:
+        TaskKey.parse(bad)
+    assert isinstance(info.value, SeqReachError)
+
+
+def test_keys_validate_their_fields():
+    with pytest.raises(UnknownArmError):
+        TaskKey("ur11", 1)
+    with pytest.raises(InvalidDepthError):
+        TaskKey("panda", 2.0)
+    with pytest.raises(UnknownWrapperError):
+        TaskKey("panda", 1, "hint")
+    assert TaskKey("panda", 3, "NoHint").bare == TaskKey("panda", 3)
+
+
+def test_view_name_list_equals_the_wrapper_table():
+    from wrappers.table import WRAPPER_SPECS
+
+    assert VIEW_NAMES == tuple(WRAPPER_SPECS)
+
+
+def test_plain_gymnasium_import_finds_ids_and_imports_nothing_above_the_task():
     code = (
-        "import warnings; warnings.simplefilter('error');"
+        "import sys, warnings; warnings.simplefilter('error');"
         "import gymnasium as gym;"
+        "assert not {'wrappers', 'policies', 'benchmarks'} & set(sys.modules), sorted(sys.modules);"
+        "assert 'seqreach_gym.env' not in sys.modules;"
         f"env = gym.make({env_id('panda', 3)!r}); obs, info = env.reset(seed=0);"
         "assert env.unwrapped.depth == 3; print('ok')"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().endswith("ok")
+
+
+def test_import_gymnasium_beside_a_users_own_wrappers_and_policies(tmp_path):
+    (tmp_path / "wrappers.py").write_text("raise RuntimeError('the user\\'s own wrappers.py was imported')\n")
+    (tmp_path / "policies.py").write_text("raise RuntimeError('the user\\'s own policies.py was imported')\n")
+    (tmp_path / "script.py").write_text(
+        "import gymnasium as gym\n"
+        f"env = gym.make({env_id('sawyer', 2)!r})\n"
+        "env.reset(seed=0)\n"
+        "print('ok')\n"
+    )
+    result = subprocess.run([sys.executable, "script.py"], capture_output=True, text=True, cwd=tmp_path, env=os.environ, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().endswith("ok")
+
+
+def _imported_layers(path: Path) -> set[str]:
+    """Our top-level packages that ``path`` imports anywhere, functions included."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        found |= {n.split(".")[0] for n in names} & set(LAYERS)
+    return found
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_imports_run_one_way(layer):
+    """task <- wrappers <- policies <- benchmarks: no module imports a package above its own, even in a function."""
+    above = set(LAYERS[LAYERS.index(layer) + 1 :])
+    offenders = {
+        str(path.relative_to(ROOT)): sorted(_imported_layers(path) & above) for path in (ROOT / layer).rglob("*.py")
+    }
+    assert {p: up for p, up in offenders.items() if up} == {}

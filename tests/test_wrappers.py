@@ -10,7 +10,8 @@ from policies.demos import collect_demos
 from policies.expert import DLSExpert
 from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv, env_id, wrapped_env_ids
 from seqreach_gym.errors import CodebookError, PlanMismatchError, UnknownWrapperError
-from wrappers import WRAPPERS, get_wrapper_class, make_wrapped_env
+from seqreach_gym import TaskKey
+from wrappers import PLAN_VIEWS, WRAPPER_SPECS, WRAPPERS, PlanObservation, get_wrapper_class, make_wrapped_env
 from wrappers.coding import TOKEN_DIRECTIONS, decode_token, encode_token, token_index
 from wrappers.plan import ReachPlan
 from wrappers.skill import AgentPointerObservation, LatentObservation, TokenObservation
@@ -19,6 +20,7 @@ from wrappers.skill import AgentPointerObservation, LatentObservation, TokenObse
 def test_wrapped_ids_are_arms_times_depths_times_wrappers():
     expected = {f"SeqReach-{a}-K{k}-{w}-v0" for a in ARMS for k in REGISTERED_DEPTHS for w in WRAPPERS}
     registered = {i for i in gym.registry if i.startswith("SeqReach-") and i.count("-") == 4}
+    registered = {i for i in registered if TaskKey.parse(i).depth in REGISTERED_DEPTHS}  # not ids made on demand
     assert registered == expected == set(wrapped_env_ids())
     assert set(WRAPPERS) == {"Hint", "NoHint", "AgentPointer", "Token", "Latent"}
 
@@ -31,9 +33,18 @@ def test_wrapped_env_checkers_pass(name):
         # is not the unwrapped env, and its own probe of a deprecated ``env.seed`` attribute.
         warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
         warnings.filterwarnings("ignore", message=".*env.seed to get variables from other wrappers")
-        env = gym.make(name).env.env  # below OrderEnforcing and PassiveEnvChecker: the agent wrapper itself
+        key = TaskKey.parse(name)
+        env = make_wrapped_env(key.arm, key.depth, key.view)  # the agent wrapper itself, on the bare env
         gym_check_env(env, skip_render_check=True)
         sb3_check_env(env, warn=True)
+
+
+def _agent_wrapper(env: gym.Env) -> gym.Wrapper:
+    """The agent-view wrapper inside a ``gym.make`` stack (below TimeLimit, OrderEnforcing, the checker)."""
+    classes = tuple(spec.wrapper_class for spec in WRAPPER_SPECS.values())
+    while not isinstance(env, classes):
+        env = env.env
+    return env
 
 
 def _layout_and_obs(name: str, seed: int = 0):
@@ -73,16 +84,39 @@ def test_nohint_aliases_states_that_differ_only_in_progress():
     hint = gym.make(env_id("kinova_gen3", 3, "Hint"))
     for e in (env, hint):
         e.reset(seed=2)
-    first_nohint = env.unwrapped._get_obs()
     views = []
     for e in (env, hint):
-        wrapper = e.env.env  # the agent wrapper
+        wrapper = _agent_wrapper(e)
         raw = e.unwrapped._get_obs()
         advanced = dict(raw, active_index=np.array([1]), desired_goal=e.unwrapped.targets[1].copy())
         views.append((wrapper.observation(raw), wrapper.observation(advanced)))
     np.testing.assert_array_equal(views[0][0], views[0][1])
     assert not np.array_equal(views[1][0], views[1][1]), "the Hint view does reveal progress"
-    assert first_nohint is not None
+
+
+@pytest.mark.parametrize("view", PLAN_VIEWS)
+def test_plan_pointer_ignores_the_envs_progress_state(view):
+    """Tampering with the env's active index and desired goal moves neither the agent's pointer nor its view."""
+    honest, tampered = gym.make(env_id("panda", 3, view)), gym.make(env_id("panda", 3, view))
+    obs_a, info_a = honest.reset(seed=5)
+    obs_b, info_b = tampered.reset(seed=5)
+    bare = tampered.unwrapped
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        bare.active_index = 2  # the env now claims the last subgoal is active (desired_goal follows it)
+        bare.subgoals_reached = 0
+        action = rng.uniform(-1, 1, 7).astype(np.float32)
+        obs_a, _, _, _, info_a = honest.step(action)
+        obs_b, _, _, _, info_b = tampered.step(action)
+        assert info_b["active_index"] == 2 != info_a["active_index"]
+        assert info_b["agent_pointer"] == info_a["agent_pointer"] == honest.unwrapped.active_index
+        np.testing.assert_array_equal(obs_a, obs_b)
+
+
+def test_plan_driven_is_read_off_the_wrapper_class():
+    assert PLAN_VIEWS == ("AgentPointer", "Token", "Latent")
+    for spec in WRAPPER_SPECS.values():
+        assert spec.plan_driven == issubclass(spec.wrapper_class, PlanObservation)
 
 
 def test_token_rows_are_one_hots_with_the_offsets_direction():
@@ -181,4 +215,4 @@ def test_point_distance_is_bit_identical_to_the_batch_distance():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(1000, 3)), rng.normal(size=(1000, 3))
     batch = goal_distance(a, b)
-    assert all(point_distance(x, y) == d for x, y, d in zip(a, b, batch))
+    assert all(point_distance(x, y) == d for x, y, d in zip(a, b, batch, strict=True))

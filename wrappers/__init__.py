@@ -1,34 +1,43 @@
 """Observation wrappers that define the agents (Hint, NoHint, AgentPointer, Token, Latent).
 
-Each is registered as ``SeqReach-<arm>-K<n>-<Wrapper>-v0``. Classes load lazily:
-the table is read during ``import gymnasium``'s plugin hook.
+Each is registered as ``SeqReach-<arm>-K<n>-<Wrapper>-v0``; :data:`WRAPPER_SPECS`
+says which agent each view defines and whether a plan drives it.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from wrappers.coding import LatentCodebook
+from wrappers.flat import HintObservation, NoHintObservation
+from wrappers.layout import ObservationLayout, get_layout
+from wrappers.plan import ReachPlan, ReachSubgoal
+from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation
+from wrappers.table import (
+    PLAN_VIEWS,
+    WRAPPER_SPECS,
+    WRAPPERS,
+    WrapperSpec,
+    get_wrapper_class,
+    get_wrapper_spec,
+    make_wrapped_env,
+)
 
-from wrappers.table import WRAPPERS, get_wrapper_class, make_wrapped_env
-
-_LAZY = {
-    "HintObservation": "wrappers.flat",
-    "NoHintObservation": "wrappers.flat",
-    "PlanObservation": "wrappers.skill",
-    "AgentPointerObservation": "wrappers.skill",
-    "TokenObservation": "wrappers.skill",
-    "LatentObservation": "wrappers.skill",
-    "ReachPlan": "wrappers.plan",
-    "ReachSubgoal": "wrappers.plan",
-    "ObservationLayout": "wrappers.layout",
-    "LatentCodebook": "wrappers.coding",
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'wrappers' has no attribute {name!r}")
-
-
-__all__ = ["WRAPPERS", "get_wrapper_class", "make_wrapped_env", *_LAZY]
+__all__ = [
+    "PLAN_VIEWS",
+    "WRAPPERS",
+    "WRAPPER_SPECS",
+    "AgentPointerObservation",
+    "HintObservation",
+    "LatentCodebook",
+    "LatentObservation",
+    "NoHintObservation",
+    "ObservationLayout",
+    "PlanObservation",
+    "ReachPlan",
+    "ReachSubgoal",
+    "TokenObservation",
+    "WrapperSpec",
+    "get_layout",
+    "get_wrapper_class",
+    "get_wrapper_spec",
+    "make_wrapped_env",
+]

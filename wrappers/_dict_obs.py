@@ -1,6 +1,8 @@
-"""Reading the bare env's Dict observation: the one place that knows its keys."""
+"""Reading the bare env's Dict observation: the one place that knows its keys and shapes."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -9,27 +11,42 @@ from gymnasium import spaces
 REQUIRED_KEYS = ("observation", "achieved_goal", "desired_goal", "targets", "active_index")
 
 
-def check_seqreach_space(env: gym.Env) -> spaces.Dict:
-    """The env's Dict observation space, or TypeError if it is not a bare SeqReach observation."""
-    space = env.observation_space
-    if not isinstance(space, spaces.Dict) or any(k not in space.spaces for k in REQUIRED_KEYS):
-        raise TypeError(
-            f"SeqReach observation wrappers wrap a bare SeqReach env (Dict with keys {REQUIRED_KEYS}); "
-            f"got {space}. Apply one agent wrapper per env."
-        )
-    return space
+@dataclass(frozen=True)
+class DictObs:
+    """The bare SeqReach observation space of an env, and the sizes the views derive from it.
 
+    Attributes:
+        space: The env's Dict observation space.
+        n_joints: Driven joints n (``observation`` holds qpos, qvel, ee_pos: 2n + 3).
+        depth: Task depth K (``targets`` holds 3K coordinates).
+    """
 
-def proprioception_bounds(space: spaces.Dict) -> tuple[np.ndarray, np.ndarray]:
-    box = space["observation"]
-    return box.low, box.high
+    space: spaces.Dict
+    n_joints: int
+    depth: int
 
+    @classmethod
+    def of(cls, env: gym.Env) -> "DictObs":
+        """The env's Dict space, or TypeError if it is not a bare SeqReach observation."""
+        space = env.observation_space
+        if not isinstance(space, spaces.Dict) or any(k not in space.spaces for k in REQUIRED_KEYS):
+            raise TypeError(
+                f"SeqReach observation wrappers wrap a bare SeqReach env (Dict with keys {REQUIRED_KEYS}); "
+                f"got {space}. Apply one agent wrapper per env."
+            )
+        return cls(space, (space["observation"].shape[0] - 3) // 2, space["targets"].shape[0] // 3)
 
-def as_float32_box(lows: list[np.ndarray], highs: list[np.ndarray]) -> spaces.Box:
-    low = np.concatenate([np.asarray(x, dtype=np.float64).ravel() for x in lows]).astype(np.float32)
-    high = np.concatenate([np.asarray(x, dtype=np.float64).ravel() for x in highs]).astype(np.float32)
-    return spaces.Box(low, high, dtype=np.float32)
+    def proprioception_fields(self) -> list[tuple[str, int]]:
+        return [("qpos", self.n_joints), ("qvel", self.n_joints), ("ee_pos", 3)]
 
+    @property
+    def offset_span(self) -> np.ndarray:
+        """Bound on any target-minus-end-effector offset."""
+        return self.space["desired_goal"].high - self.space["achieved_goal"].low
 
-def proprioception_fields(n_joints: int) -> list[tuple[str, int]]:
-    return [("qpos", n_joints), ("qvel", n_joints), ("ee_pos", 3)]
+    def box(self, *extra: tuple[np.ndarray, np.ndarray]) -> spaces.Box:
+        """float32 Box of the proprioception followed by ``extra`` (low, high) blocks."""
+        blocks = [(self.space["observation"].low, self.space["observation"].high), *extra]
+        low = np.concatenate([np.asarray(lo, dtype=np.float64).ravel() for lo, _ in blocks]).astype(np.float32)
+        high = np.concatenate([np.asarray(hi, dtype=np.float64).ravel() for _, hi in blocks]).astype(np.float32)
+        return spaces.Box(low, high, dtype=np.float32)

@@ -95,7 +95,7 @@ DEFAULT_CODEBOOK_FILE = "latent_centroids.json"
 
 
 def default_latent_codebook() -> LatentCodebook:
-    """The codebook shipped with the package (regenerate with ``python -m wrappers.fit_latent``)."""
+    """The codebook shipped with the package (regenerate with ``python benchmarks/fit_latent.py``)."""
     return LatentCodebook.from_json(resources.files("wrappers").joinpath(DEFAULT_CODEBOOK_FILE).read_text())
 
 

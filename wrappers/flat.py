@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from wrappers._dict_obs import as_float32_box, check_seqreach_space, proprioception_fields
+from wrappers._dict_obs import DictObs
 from wrappers.layout import ObservationLayout
 
 
@@ -28,19 +28,15 @@ class NoHintObservation(gym.ObservationWrapper):
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
-        space = check_seqreach_space(env)
-        n_joints = (space["observation"].shape[0] - 3) // 2
-        depth = space["targets"].shape[0] // 3
-        self.layout = ObservationLayout.of([*proprioception_fields(n_joints), *self._extra_fields(depth)])
-        lows, highs = [space["observation"].low, space["targets"].low], [space["observation"].high, space["targets"].high]
-        extra_low, extra_high = self._extra_bounds(space)
-        self.observation_space = as_float32_box(lows + extra_low, highs + extra_high)
-        self._depth = depth
+        dict_obs = DictObs.of(env)
+        self._depth = dict_obs.depth
+        targets = dict_obs.space["targets"]
+        fields, bounds = self._extra(dict_obs)
+        self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), ("targets", 3 * dict_obs.depth), *fields])
+        self.observation_space = dict_obs.box((targets.low, targets.high), *bounds)
 
-    def _extra_fields(self, depth: int) -> list[tuple[str, int]]:
-        return [("targets", 3 * depth)]
-
-    def _extra_bounds(self, space) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    def _extra(self, dict_obs: DictObs) -> tuple[list[tuple[str, int]], list[tuple[np.ndarray, np.ndarray]]]:
+        """Fields and (low, high) bounds after the targets: none for the reactive view."""
         return [], []
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -56,12 +52,9 @@ class HintObservation(NoHintObservation):
     (1, the env's active index divided by K).
     """
 
-    def _extra_fields(self, depth: int) -> list[tuple[str, int]]:
-        return [("targets", 3 * depth), ("active_error", 3), ("subgoal_index", 1)]
-
-    def _extra_bounds(self, space) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        span = space["desired_goal"].high - space["achieved_goal"].low
-        return [-span, np.zeros(1)], [span, np.ones(1)]
+    def _extra(self, dict_obs):
+        span = dict_obs.offset_span
+        return [("active_error", 3), ("subgoal_index", 1)], [(-span, span), (np.zeros(1), np.ones(1))]
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         error = observation["desired_goal"] - observation["achieved_goal"]

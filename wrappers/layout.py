@@ -47,3 +47,18 @@ class ObservationLayout:
     def split(self, vector: np.ndarray) -> dict[str, np.ndarray]:
         """The fields of ``vector`` (last axis) by name."""
         return {name: vector[..., s] for name, s in self.slices.items()}
+
+
+def get_layout(env) -> ObservationLayout:
+    """The layout of a made env's agent view, the sanctioned way through Gymnasium's wrapper stack.
+
+    ``env.layout`` on a ``gym.make`` env works but warns (Gymnasium 0.29
+    deprecates reaching wrapper attributes through other wrappers); this is
+    ``env.get_wrapper_attr("layout")``.
+
+    Example:
+        >>> env = gym.make("SeqReach-panda-K3-Hint-v0")
+        >>> get_layout(env)["active_error"]
+        slice(32, 35, None)
+    """
+    return env.get_wrapper_attr("layout")

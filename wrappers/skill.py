@@ -22,12 +22,12 @@ import gymnasium as gym
 import numpy as np
 
 from seqreach_gym.errors import CodebookError, PlanMismatchError
-from wrappers._dict_obs import as_float32_box, check_seqreach_space, proprioception_fields
+from wrappers._dict_obs import DictObs
 from wrappers.coding import (
     DEFAULT_MAGNITUDE_EDGES,
-    LatentCodebook,
     N_LATENTS,
-    TOKEN_DIRECTIONS,
+    N_TOKENS,
+    LatentCodebook,
     default_latent_codebook,
     encode_token,
 )
@@ -46,21 +46,20 @@ class PlanObservation(gym.Wrapper):
 
     def __init__(self, env: gym.Env, plan_depth: int | None = None):
         super().__init__(env)
-        space = check_seqreach_space(env)
-        depth = space["targets"].shape[0] // 3
-        if plan_depth is not None and plan_depth != depth:
-            raise PlanMismatchError(f"the plan is built for K={plan_depth} but {env.spec.id if env.spec else env} has K={depth}")
-        self.plan_depth = depth
+        dict_obs = DictObs.of(env)
+        if plan_depth is not None and plan_depth != dict_obs.depth:
+            raise PlanMismatchError(
+                f"the plan is built for K={plan_depth} but {env.spec.id if env.spec else env} has K={dict_obs.depth}"
+            )
+        self.plan_depth = dict_obs.depth
         self.success_threshold = float(env.unwrapped.success_threshold)  # public task parameter
-        n_joints = (space["observation"].shape[0] - 3) // 2
-        channel_fields, channel_low, channel_high = self._channel_space(space)
-        self.layout = ObservationLayout.of([*proprioception_fields(n_joints), *channel_fields])
-        self.observation_space = as_float32_box(
-            [space["observation"].low, *channel_low], [space["observation"].high, *channel_high]
-        )
+        fields, bounds = self._channel_space(dict_obs)
+        self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), *fields])
+        self.observation_space = dict_obs.box(*bounds)
         self.plan: ReachPlan | None = None
 
-    def _channel_space(self, space) -> tuple[list[tuple[str, int]], list[np.ndarray], list[np.ndarray]]:
+    def _channel_space(self, dict_obs: DictObs) -> tuple[list[tuple[str, int]], list[tuple[np.ndarray, np.ndarray]]]:
+        """The channel's fields and their (low, high) bounds."""
         raise NotImplementedError
 
     def encode_channel(self, target: np.ndarray, ee_pos: np.ndarray) -> np.ndarray:
@@ -97,13 +96,9 @@ class AgentPointerObservation(PlanObservation):
     ``active_error`` (3, active target minus end effector).
     """
 
-    def _channel_space(self, space):
-        span = space["desired_goal"].high - space["achieved_goal"].low
-        return (
-            [("active_target", 3), ("active_error", 3)],
-            [space["desired_goal"].low, -span],
-            [space["desired_goal"].high, span],
-        )
+    def _channel_space(self, dict_obs):
+        goal, span = dict_obs.space["desired_goal"], dict_obs.offset_span
+        return [("active_target", 3), ("active_error", 3)], [(goal.low, goal.high), (-span, span)]
 
     def encode_channel(self, target, ee_pos):
         return np.concatenate((target, target - ee_pos))
@@ -127,9 +122,8 @@ class TokenObservation(PlanObservation):
         self.magnitude_edges = edges
         super().__init__(env, plan_depth)
 
-    def _channel_space(self, space):
-        n = len(TOKEN_DIRECTIONS) * 3
-        return [("token", n)], [np.zeros(n)], [np.ones(n)]
+    def _channel_space(self, dict_obs):
+        return [("token", N_TOKENS)], [(np.zeros(N_TOKENS), np.ones(N_TOKENS))]
 
     def encode_channel(self, target, ee_pos):
         return encode_token(target - ee_pos, self.magnitude_edges)
@@ -160,8 +154,8 @@ class LatentObservation(PlanObservation):
         )
         super().__init__(env, plan_depth)
 
-    def _channel_space(self, space):
-        return [("latent", N_LATENTS)], [np.zeros(N_LATENTS)], [np.ones(N_LATENTS)]
+    def _channel_space(self, dict_obs):
+        return [("latent", N_LATENTS)], [(np.zeros(N_LATENTS), np.ones(N_LATENTS))]
 
     def encode_channel(self, target, ee_pos):
         return self.codebook.encode(target - ee_pos)

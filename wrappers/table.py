@@ -1,39 +1,79 @@
-"""The wrapper table and the factory that registered wrapped ids call.
+"""The wrapper table: every agent view, which wrapper makes it, and which agent it defines.
 
-Data only at import time (names and dotted paths), because registration runs
-inside Gymnasium's own import; classes are resolved when an env is made.
+This table is the only place that says whether a view is plan-driven (a skill
+view: the plan picks the subgoal, one skill serves every depth) or flat (one
+policy per depth); agents, training and the benchmark read it from here.
 """
 
 from __future__ import annotations
 
-import importlib
 import inspect
+from dataclasses import dataclass
 
-WRAPPERS: dict[str, str] = {
-    "Hint": "wrappers.flat:HintObservation",  # oracle-flat agent
-    "NoHint": "wrappers.flat:NoHintObservation",  # reactive agent
-    "AgentPointer": "wrappers.skill:AgentPointerObservation",  # deliberative skill, coding V1
-    "Token": "wrappers.skill:TokenObservation",  # coding V2
-    "Latent": "wrappers.skill:LatentObservation",  # coding V3
+import gymnasium as gym
+
+from seqreach_gym.env import SeqReachEnv
+from seqreach_gym.errors import UnknownWrapperError
+from wrappers.flat import HintObservation, NoHintObservation
+from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation
+
+
+@dataclass(frozen=True)
+class WrapperSpec:
+    """One agent view.
+
+    Attributes:
+        name: The view's name in env ids (``SeqReach-<arm>-K<n>-<name>-v0``).
+        wrapper_class: The observation wrapper that makes it from the bare task.
+        agent: The agent it defines, in the paper's words.
+    """
+
+    name: str
+    wrapper_class: type[gym.Wrapper]
+    agent: str
+
+    @property
+    def plan_driven(self) -> bool:
+        """Whether a plan feeds this view (a depth-1 skill serving every K), read off the class."""
+        return issubclass(self.wrapper_class, PlanObservation)
+
+    def wrap(self, env: gym.Env, **kwargs) -> gym.Wrapper:
+        return self.wrapper_class(env, **kwargs)
+
+    def wrapper_kwargs(self) -> set[str]:
+        """The keyword arguments the wrapper (not the env) accepts."""
+        return set(inspect.signature(self.wrapper_class.__init__).parameters) - {"self", "env"}
+
+
+WRAPPER_SPECS: dict[str, WrapperSpec] = {
+    spec.name: spec
+    for spec in (
+        WrapperSpec("Hint", HintObservation, "oracle-flat"),
+        WrapperSpec("NoHint", NoHintObservation, "reactive"),
+        WrapperSpec("AgentPointer", AgentPointerObservation, "deliberative skill, coding V1 (structured)"),
+        WrapperSpec("Token", TokenObservation, "deliberative skill, coding V2 (token)"),
+        WrapperSpec("Latent", LatentObservation, "deliberative skill, coding V3 (latent)"),
+    )
 }
+WRAPPERS: tuple[str, ...] = tuple(WRAPPER_SPECS)
+PLAN_VIEWS: tuple[str, ...] = tuple(name for name, spec in WRAPPER_SPECS.items() if spec.plan_driven)
 
 
-def get_wrapper_class(name: str) -> type:
-    """The wrapper class registered as ``name``; :class:`UnknownWrapperError` lists the names."""
-    from seqreach_gym.errors import UnknownWrapperError  # not at import: seqreach_gym imports this module
-
+def get_wrapper_spec(name: str) -> WrapperSpec:
+    """The spec of view ``name``; :class:`UnknownWrapperError` lists the names."""
     try:
-        module, attr = WRAPPERS[name].split(":")
+        return WRAPPER_SPECS[name]
     except (KeyError, TypeError):
         raise UnknownWrapperError(name, WRAPPERS) from None
-    return getattr(importlib.import_module(module), attr)
 
 
-def make_wrapped_env(arm: str, depth: int, wrapper: str, **kwargs):
-    """A bare SeqReach env inside wrapper ``wrapper``; kwargs go to whichever accepts them."""
-    from seqreach_gym.env import SeqReachEnv
+def get_wrapper_class(name: str) -> type[gym.Wrapper]:
+    return get_wrapper_spec(name).wrapper_class
 
-    wrapper_cls = get_wrapper_class(wrapper)
-    accepted = set(inspect.signature(wrapper_cls.__init__).parameters) - {"self", "env"}
+
+def make_wrapped_env(arm: str, depth: int, wrapper: str, **kwargs) -> gym.Wrapper:
+    """A bare SeqReach env inside view ``wrapper``; kwargs go to whichever accepts them."""
+    spec = get_wrapper_spec(wrapper)
+    accepted = spec.wrapper_kwargs()
     wrapper_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in accepted}
-    return wrapper_cls(SeqReachEnv(arm, depth, **kwargs), **wrapper_kwargs)
+    return spec.wrap(SeqReachEnv(arm, depth, **kwargs), **wrapper_kwargs)

@@ -7,34 +7,39 @@ into 8 centroids; the temperature is the mean squared distance to the nearest
 centroid. The paper fits on five of the six source arms; the default holds out
 the last source arm of the arm table (franka_fr3).
 
-    python -m wrappers.fit_latent                       # rewrites wrappers/latent_centroids.json
-    python -m wrappers.fit_latent --arms panda,sawyer --out my_codebook.json
+    python benchmarks/fit_latent.py                     # rewrites wrappers/latent_centroids.json
+    python benchmarks/fit_latent.py --arms panda,sawyer --out my_codebook.json
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-import numpy as np
+# Run as a script, this folder would come first on sys.path and its modules could shadow the
+# standard library; the project root takes its place.
+sys.path[0] = str(Path(__file__).resolve().parents[1])
 
-from seqreach_gym import SOURCE_ARMS, env_id
-from wrappers.coding import DEFAULT_CODEBOOK_FILE, LatentCodebook, fit_latent_codebook, write_codebook
+import numpy as np  # noqa: E402
+
+import wrappers  # noqa: E402
+from policies.demos import collect_demos  # noqa: E402
+from seqreach_gym import SOURCE_ARMS, TaskKey, make  # noqa: E402
+from wrappers.coding import DEFAULT_CODEBOOK_FILE, LatentCodebook, fit_latent_codebook, write_codebook  # noqa: E402
+from wrappers.layout import get_layout  # noqa: E402
 
 DEFAULT_FIT_ARMS: tuple[str, ...] = SOURCE_ARMS[:-1]  # five of the six: the last source arm is held out
+DEFAULT_OUT = Path(wrappers.__file__).with_name(DEFAULT_CODEBOOK_FILE)
 
 
 def expert_offsets(arms: tuple[str, ...], *, depth: int, episodes: int, seed: int) -> np.ndarray:
     """Active-target offsets (N, 3) of every step of expert AgentPointer demos on ``arms``."""
-    import gymnasium as gym
-
-    from policies.demos import collect_demos
-
     offsets = []
     for arm in arms:
-        name = env_id(arm, depth, "AgentPointer")
-        layout = gym.make(name).get_wrapper_attr("layout")
-        for traj in collect_demos(name, episodes, seed=seed):
+        key = TaskKey(arm, depth, "AgentPointer")
+        layout = get_layout(make(key))
+        for traj in collect_demos(key, episodes, seed=seed):
             offsets.append(np.asarray(traj.obs)[:, layout["active_error"]])
     return np.concatenate(offsets).astype(np.float64)
 
@@ -49,7 +54,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--depth", type=int, default=2)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name(DEFAULT_CODEBOOK_FILE))
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
     arms = tuple(args.arms.split(","))
     codebook = fit_default(arms, depth=args.depth, episodes=args.episodes, seed=args.seed)

@@ -1,0 +1,61 @@
+"""The experiment registry: one record per paper experiment, in the paper's (report) order.
+
+Adding an experiment means adding one module with one :class:`Experiment` record
+and listing it here; the runner, the report and ``--experiments`` loop over
+:data:`EXPERIMENTS`.
+"""
+
+from __future__ import annotations
+
+from benchmarks.cells import Cell
+from benchmarks.experiments.base import Built, Experiment
+from benchmarks.experiments.budget import BUDGET
+from benchmarks.experiments.coding import CODING
+from benchmarks.experiments.cross import CROSS
+from benchmarks.experiments.recurrent import RECURRENT
+from benchmarks.experiments.within import WITHIN
+from benchmarks.profiles import Profile
+from seqreach_gym.errors import SeqReachError
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (WITHIN, CROSS, RECURRENT, BUDGET, CODING)}
+
+
+class UnknownExperimentError(SeqReachError, KeyError):
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def get_experiment(name: str) -> Experiment:
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        raise UnknownExperimentError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}") from None
+
+
+def run_order() -> list[Experiment]:
+    return sorted(EXPERIMENTS.values(), key=lambda e: e.run_order)
+
+
+def make_cells(profile: Profile) -> list[Cell]:
+    """Every cell of ``profile``, in the order :func:`schedule_key` gives."""
+    cells = [cell for name in profile.experiments for cell in get_experiment(name).cells(profile)]
+    return sorted(cells, key=schedule_key(profile))
+
+
+def schedule_key(profile: Profile):
+    """Run order: experiments the gate needs first, recurrent tuning last; arms innermost.
+
+    Neighbouring cells then belong to different arms, so two workers rarely
+    wait on the same shared artifact (a skill serving every depth, or one
+    arm's GRU tuning) while a core idles. Order never changes a result.
+    """
+    experiments = {e.name: i for i, e in enumerate(run_order())}
+    agents = {}
+    for experiment in run_order():
+        for agent in experiment.agents:
+            agents.setdefault(agent, len(agents))
+    arms = {a: i for i, a in enumerate(profile.arms)}
+    return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms[c.arm])
+
+
+__all__ = ["EXPERIMENTS", "Built", "Experiment", "get_experiment", "make_cells", "run_order", "schedule_key"]

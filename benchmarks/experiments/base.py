@@ -1,0 +1,115 @@
+"""The experiment record, and the agent builders several experiments share.
+
+An :class:`Experiment` is everything the benchmark knows about one paper
+experiment: which cells it needs, how each of its agents is built for a cell,
+its table, its figures, its gate rows and the paper's values. The runner, the
+report and the CLI are loops over the registry of these records
+(:data:`benchmarks.experiments.EXPERIMENTS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from benchmarks.cells import Cell
+from benchmarks.profiles import Profile
+from benchmarks.results import Results
+from policies import AgentConfig, DeliberativeAgent
+from seqreach_gym.arms import SOURCE_ARMS
+from seqreach_gym.keys import TaskKey
+
+if TYPE_CHECKING:
+    from benchmarks.runner import CellRunner
+
+EVAL_SEED_BASE = 1_000_000  # held-out evaluation episodes; demos use the training seed itself
+VAL_SEED_BASE = 2_000_000  # recurrent checkpoint selection; never the evaluation seed
+SKILL_DEPTH = 4  # the deliberative skill's segments come from depth-4 rollouts (the paper's accounting)
+# Cross-morphology pairing, fixed: each source arm transfers to the next one in the table.
+CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:] + SOURCE_ARMS[:1])}
+
+
+@dataclass(frozen=True)
+class Built:
+    """An agent built for a cell, the key it is evaluated in, and what else the cell records."""
+
+    agent: Any
+    key: TaskKey
+    extra: dict = field(default_factory=dict)
+
+
+Builder = Callable[["CellRunner", Cell, AgentConfig], Built]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One paper experiment, declared once.
+
+    Attributes:
+        name: The ``--experiments`` name and the cells' ``experiment`` field.
+        title: Its section heading in ``tables.md``.
+        builders: Agent name (a cell's ``agent``) to how that agent is built for a cell;
+            the order is the table's and the schedule's.
+        cells: Every cell a profile needs of this experiment.
+        table: ``(markdown, aggregates)`` from the results.
+        note: Text printed under the heading.
+        figures: File name to a function drawing it (None: nothing to draw in this run).
+        gate: The gate rows this experiment certifies.
+        paper: The paper's values its table and figures show beside ours.
+        run_order: Lower runs earlier (the gate's experiments first, the costly recurrent tuning last).
+    """
+
+    name: str
+    title: str
+    builders: Mapping[str, Builder]
+    cells: Callable[[Profile], Iterator[Cell]]
+    table: Callable[[Results], tuple[str, dict]]
+    note: str = ""
+    figures: Mapping[str, Callable[[Results], Any]] = field(default_factory=dict)
+    gate: Callable[[Results], list] | None = None
+    paper: Mapping[str, Any] = field(default_factory=dict)
+    run_order: int = 0
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        return tuple(self.builders)
+
+
+def make_cell(profile: Profile, experiment: str, agent: str, arm: str, depth: int, seed: int, budget: int,
+              source: str | None = None, tuning: tuple = ()) -> Cell:
+    """A cell of ``profile`` (its episodes and shared config are part of the cell's key)."""
+    config = tuple(sorted(profile.config.to_dict().items()))
+    return Cell(experiment, agent, arm, depth, seed, budget, profile.n_episodes, source, config, tuning)
+
+
+def deliberative(view: str) -> Builder:
+    """The plan plus one skill trained on ``view`` at depth 4 (transferred from the cell's source if it has one)."""
+
+    def build(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+        key = TaskKey(cell.arm, SKILL_DEPTH, view)
+        skill = runner.trained_for(cell, key, config)
+        agent = DeliberativeAgent(skill)
+        return Built(agent, agent.key_for(cell.depth))
+
+    return build
+
+
+def flat(view: str) -> Builder:
+    """A flat agent on ``view`` at the cell's depth (transferred from the cell's source if it has one)."""
+
+    def build(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+        key = TaskKey(cell.arm, cell.depth, view)
+        return Built(runner.trained_for(cell, key, config), key)
+
+    return build
+
+
+def agent_sweep(profile: Profile, experiment: str, agents: tuple[str, ...], *, transfer: bool) -> Iterator[Cell]:
+    """Every agent on every arm, depth and seed (the within, cross and coding layout)."""
+    for seed in profile.seeds:
+        for arm in profile.arms:
+            source = CROSS_PAIRS.get(arm, profile.arms[0]) if transfer else None
+            for agent in agents:
+                for depth in profile.depths:
+                    yield make_cell(profile, experiment, agent, arm, depth, seed, profile.n_demos, source)

@@ -1,0 +1,83 @@
+"""Interface codings (paper §4.5): Table 4 and the coding gate row.
+
+The deliberative skill's planner-to-skill channel coded three ways at identical
+upstream information (V1 structured coordinates, V2 78-way token, V3 8-centroid
+latent), each under the cross-morphology protocol.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.experiments.base import Experiment, agent_sweep, deliberative
+from benchmarks.results import Results, diff, estimate, fmt, paper_value
+from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
+
+VIEWS = {"V1": "AgentPointer", "V2": "Token", "V3": "Latent"}
+AGENTS = {name: deliberative(view) for name, view in VIEWS.items()}
+
+# Last entry: pooled K = 2..4.
+PAPER = {
+    "V1": (0.631, 0.608, 0.586, 0.574, 0.590),
+    "V2": (0.574, 0.506, 0.480, 0.455, 0.480),
+    "V3": (0.237, 0.145, 0.091, 0.069, 0.102),
+    "V1-V2": ("+0.057 [+0.010, +0.103]", "+0.102 [+0.017, +0.183]", "+0.106 [+0.042, +0.169]", "+0.119 [+0.056, +0.183]", "+0.109 [+0.041, +0.175]"),
+    "p": (0.0625, 0.0781, 0.0312, 0.0312, 0.0312),
+    "gate": "V1 0.590 vs V2 0.480, gap +0.109 [+0.041, +0.175], exact p = 0.031",
+}
+
+
+def table4(results: Results) -> tuple[str, dict]:
+    lines = [
+        "| K | V1 structured | paper | V2 token | paper | V3 latent | paper | Δ V1−V2 | paper | exact p | paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    aggregates = {}
+    rows = [(k, {v: results.units("coding", v, k) for v in VIEWS}) for k in results.depths("coding")]
+    if rows:
+        rows.append(("pooled 2–4", {v: results.pooled("coding", v) for v in VIEWS}))
+    for k, units in rows:
+        est = {v: estimate(u.values()) for v, u in units.items()}
+        arms = sorted(set(units["V1"]) & set(units["V2"]))
+        a, b = np.array([units["V1"][x] for x in arms]), np.array([units["V2"][x] for x in arms])
+        d = diff(a, b)
+        p = sign_flip_test(a - b) if len(arms) else None
+        j = 4 if isinstance(k, str) else (k - 1 if k <= 4 else None)
+        lines.append(
+            f"| {k} | {fmt(est['V1'])} | {paper_value(PAPER['V1'], j)} | {fmt(est['V2'])} | {paper_value(PAPER['V2'], j)} | "
+            f"{fmt(est['V3'])} | {paper_value(PAPER['V3'], j)} | {fmt(d, True)} | {paper_value(PAPER['V1-V2'], j)} | "
+            f"{'n/a' if p is None else f'{p:.4f}'} | {'–' if j is None else format(PAPER['p'][j], '.4f')} |"
+        )
+        aggregates[str(k)] = {**{v: e and e.to_dict() for v, e in est.items()}, "V1-V2": d and d.to_dict(), "p": p}
+    return "\n".join(lines), aggregates
+
+
+def gate(results: Results) -> list:
+    """V1 pooled K = 2..4 against the stronger of V2 and V3, with V2 clearing the cross reactive floor."""
+    v1, v2, v3 = (results.pooled("coding", v) for v in VIEWS)
+    reactive = results.pooled("cross", "reactive")
+    arms = sorted(set(v1) & set(v2) & set(v3))
+    if not arms:
+        return []
+    floor = [reactive.get(a) for a in arms]
+    v2_arr = np.array([v2[a] for a in arms])
+    holds = None not in floor and paired_difference(v2_arr, np.array(floor)).low > 0
+    return [acceptance_gate(
+        "structured coding V1, cross-morphology, pooled K=2..4",
+        [v1[a] for a in arms], {"V2 token": v2_arr, "V3 latent": np.array([v3[a] for a in arms])},
+        control="V2 clears the cross reactive floor (CI excludes 0)",
+        control_value=None if None in floor else float(np.mean(v2_arr - np.array(floor))),
+        control_holds=bool(holds),
+    )]
+
+
+CODING = Experiment(
+    name="coding",
+    title="Table 4: interface codings, cross-morphology",
+    builders=AGENTS,
+    cells=lambda profile: agent_sweep(profile, "coding", tuple(AGENTS), transfer=True),
+    table=table4,
+    gate=gate,
+    paper=PAPER,
+    run_order=2,
+)

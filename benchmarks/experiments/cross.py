@@ -1,0 +1,67 @@
+"""Cross-morphology transfer (paper §4.2): Table 1 lower block, Figure 1b and the headline gate row.
+
+Every agent is trained on a source arm and transferred to the held-out target
+arm (frozen trunk, new encoder and head trained on target demos).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.experiments.base import Experiment, agent_sweep
+from benchmarks.experiments.within import AGENTS, agents_table
+from benchmarks.results import Results, depth_sweep
+from benchmarks.stats import acceptance_gate
+
+CONTROL_MARGIN = 0.05  # our pre-registration: a depth-1 gap within this is "no gap"
+
+PAPER = {
+    "deliberative": (0.617, 0.583, 0.583, 0.564),
+    "oracle": (0.619, 0.594, 0.575, 0.558),
+    "reactive": (0.619, 0.056, 0.003, 0.000),
+    "delib-reactive": ("-0.003 [-0.03, +0.03]", "+0.528 [+0.33, +0.70]", "+0.581 [+0.32, +0.83]", "+0.564 [+0.28, +0.83]"),
+    "delib-oracle": ("-0.003 [-0.03, +0.02]", "-0.011 [-0.03, +0.00]", "+0.008 [-0.01, +0.02]", "+0.006 [-0.01, +0.02]"),
+    "gate": "deliberative 0.590 vs reactive 0.018, gap +0.571 [+0.337, +0.807]; depth-1 control gap -0.002",
+}
+
+
+def gate(results: Results) -> list:
+    """Cross pooled K = 2..4: deliberative against the reactive agent, with the depth-1 control."""
+    delib, reactive = results.pooled("cross", "deliberative"), results.pooled("cross", "reactive")
+    arms = sorted(set(delib) & set(reactive))
+    if not arms:
+        return []
+    c1, r1 = results.paired(("cross", "deliberative", 1), ("cross", "reactive", 1))
+    control = float(np.mean(c1 - r1)) if len(c1) else None
+    return [acceptance_gate(
+        "cross-morphology deliberative, pooled K=2..4",
+        [delib[a] for a in arms], {"reactive": np.array([reactive[a] for a in arms])},
+        control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN}", control_value=control,
+        control_holds=control is not None and abs(control) <= CONTROL_MARGIN,
+    )]
+
+
+def fig1b(results: Results):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    if not depth_sweep(ax, results, [("cross", a) for a in AGENTS], "Fig. 1b: cross-morphology transfer"):
+        plt.close(fig)
+        return None
+    ax.set_xticks(results.depths("cross"))
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+CROSS = Experiment(
+    name="cross",
+    title="Table 1 (lower): cross-morphology transfer",
+    builders=AGENTS,
+    cells=lambda profile: agent_sweep(profile, "cross", tuple(AGENTS), transfer=True),
+    table=lambda results: agents_table(results, "cross", PAPER),
+    figures={"fig1b.png": fig1b},
+    gate=gate,
+    paper=PAPER,
+    run_order=1,
+)

@@ -1,0 +1,117 @@
+"""Recurrent reactive controls (paper §4.3): Table 2, a matched-budget GRU and a per-arm tuned GRU."""
+
+from __future__ import annotations
+
+from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
+from benchmarks.results import Results, diff, estimate, fmt, paper_value
+from policies import AgentConfig, train_recurrent_bc, tune_recurrent_bc
+from seqreach_gym.keys import TaskKey
+
+TUNING_DEPTH = 1  # the paper tunes each arm's GRU at depth 1, then trains the chosen config at every depth
+
+PAPER = {
+    "gru_matched": (0.467, 0.003, 0.000, 0.000),
+    "gru_tuned": (0.606, 0.006, 0.000, 0.000),
+    "deliberative": (0.631, 0.592, 0.569, 0.558),
+    "delib-tuned": ("+0.025 [-0.01, +0.06]", "+0.586 [+0.36, +0.80]", "+0.569 [+0.31, +0.82]", "+0.558 [+0.28, +0.83]"),
+}
+
+
+def matched(runner, cell, config: AgentConfig) -> Built:
+    """The GRU under the shared budget: hidden = the trunk width, the shared lr and epochs."""
+    key = TaskKey(cell.arm, cell.depth, "NoHint")
+    agent = runner.cached_agent(
+        f"gru-matched-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
+        lambda: train_recurrent_bc(
+            key, runner.demos(key, cell.budget, cell.seed), cell="gru", hidden_size=config.trunk_sizes[0],
+            lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed,
+        ),
+    )
+    return Built(agent, key)
+
+
+def tuned_config(runner, arm: str, n: int, grid: dict) -> dict:
+    """Per-arm tuning at K = 1 on seed 0's demos, selected on a validation seed; cached as JSON."""
+    key = TaskKey(arm, TUNING_DEPTH, "NoHint")
+
+    def tune() -> dict:
+        _, chosen = tune_recurrent_bc(
+            key, runner.demos(key, n, 0), val_seed=VAL_SEED_BASE, seed=0,
+            hidden_sizes=grid["hidden_sizes"], lrs=grid["lrs"], epochs=grid["epochs"],
+        )
+        return chosen.__dict__
+
+    return runner.cached_json(f"tuning/gru-{arm}-n{n}-{runner.tag(grid)}", tune)
+
+
+def tuned(runner, cell, config: AgentConfig) -> Built:
+    """The GRU with its arm's tuned config, trained at the cell's depth."""
+    chosen = tuned_config(runner, cell.arm, cell.budget, dict(cell.tuning))
+    key = TaskKey(cell.arm, cell.depth, "NoHint")
+    agent = runner.cached_agent(
+        f"gru-tuned-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-h{chosen['hidden_size']}-lr{chosen['lr']}-e{chosen['epochs']}",
+        lambda: train_recurrent_bc(
+            key, runner.demos(key, cell.budget, cell.seed), cell="gru", hidden_size=chosen["hidden_size"],
+            lr=chosen["lr"], epochs=chosen["epochs"], seed=cell.seed,
+        ),
+    )
+    return Built(agent, key, {"tuned_config": chosen})  # the report lists what each arm's tuning chose
+
+
+AGENTS = {"gru_matched": matched, "gru_tuned": tuned}
+
+
+def cells(profile):
+    for seed in profile.seeds:
+        for arm in profile.arms:
+            for agent in AGENTS:
+                if agent == "gru_tuned" and seed not in profile.tuned_seeds:
+                    continue
+                tuning = profile.tuned_grid if agent == "gru_tuned" else ()
+                for depth in profile.depths:
+                    yield make_cell(profile, "recurrent", agent, arm, depth, seed, profile.n_demos, tuning=tuning)
+
+
+def table2(results: Results) -> tuple[str, dict]:
+    lines = [
+        "| K | GRU (matched) | paper | GRU (tuned) | paper | Delib. (within) | paper | Δ delib−tuned | paper |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    aggregates = {}
+    for k in results.depths("recurrent"):
+        est_matched = estimate(results.units("recurrent", "gru_matched", k).values())
+        est_tuned = estimate(results.units("recurrent", "gru_tuned", k).values())
+        delib = estimate(results.units("within", "deliberative", k).values())
+        d = diff(*results.paired(("within", "deliberative", k), ("recurrent", "gru_tuned", k)))
+        i = k - 1
+        lines.append(
+            f"| {k} | {fmt(est_matched)} | {paper_value(PAPER['gru_matched'], i)} | {fmt(est_tuned)} | "
+            f"{paper_value(PAPER['gru_tuned'], i)} | {fmt(delib)} | {paper_value(PAPER['deliberative'], i)} | "
+            f"{fmt(d, True)} | {paper_value(PAPER['delib-tuned'], i)} |"
+        )
+        aggregates[f"K{k}"] = {
+            "gru_matched": est_matched and est_matched.to_dict(),
+            "gru_tuned": est_tuned and est_tuned.to_dict(),
+            "delib-tuned": d and d.to_dict(),
+        }
+    lines += [
+        "",
+        f"GRU (matched): {results.coverage('recurrent', 'gru_matched')}; "
+        f"GRU (tuned): {results.coverage('recurrent', 'gru_tuned')}.",
+    ]
+    chosen = {r["cell"]["arm"]: r["tuned_config"] for r in results.records if "tuned_config" in r}
+    if chosen:
+        lines += ["", "| arm | tuned hidden | lr | epochs | validation success (K=1) |", "|---|---|---|---|---|"]
+        lines += [f"| {arm} | {c['hidden_size']} | {c['lr']:g} | {c['epochs']} | {c['val_success']:.2f} |" for arm, c in sorted(chosen.items())]
+    return "\n".join(lines), aggregates
+
+
+RECURRENT = Experiment(
+    name="recurrent",
+    title="Table 2: recurrent reactive controls",
+    builders=AGENTS,
+    cells=cells,
+    table=table2,
+    paper=PAPER,
+    run_order=4,
+)

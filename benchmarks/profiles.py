@@ -1,0 +1,151 @@
+"""How big a benchmark run is: the :class:`Profile` dataclass, its named presets, and its CLI flags.
+
+Every flag of ``benchmarks/run.py`` that changes the run is derived from a
+field of :class:`Profile` (its metadata says the flag, how to parse it and its
+help), so the flags and the profile cannot drift apart. A profile is
+validated as a whole before any work starts; every problem is one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from policies.config import AgentConfig
+from seqreach_gym.arms import ARMS, SOURCE_ARMS
+from seqreach_gym.errors import SeqReachError
+from seqreach_gym.keys import MAX_DEPTH
+
+DEPTHS = (1, 2, 3, 4)
+BUDGETS = (3, 10, 30, 100)
+TUNED_GRID = {"hidden_sizes": (128, 256, 512), "lrs": (1e-3, 3e-4), "epochs": 200}
+
+
+class ProfileError(SeqReachError, ValueError):
+    """A benchmark profile (or its flags) that cannot run; one line per problem."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+def _csv(cast: Callable[[str], Any]) -> Callable[[str], tuple]:
+    def parse(text: str) -> tuple:
+        return tuple(cast(part.strip()) for part in text.split(",") if part.strip())
+
+    return parse
+
+
+def _grid(text: str) -> tuple:
+    hidden, lrs, epochs = text.split(":")
+    grid = {
+        "hidden_sizes": tuple(int(h) for h in hidden.split(",")),
+        "lrs": tuple(float(x) for x in lrs.split(",")),
+        "epochs": int(epochs),
+    }
+    return tuple(sorted(grid.items()))
+
+
+def _flag(name: str, parse: Callable[[str], Any], help: str, apply: Callable[[Any, Any], Any] | None = None) -> dict:
+    """Field metadata: the CLI flag, its parser, its help, and how a parsed value becomes the field's value."""
+    return {"flag": name, "parse": parse, "help": help, "apply": apply}
+
+
+def _epochs_into_config(profile: "Profile", epochs: int) -> AgentConfig:
+    return dataclasses.replace(profile.config, n_epochs=epochs)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How big a run is; each field with a ``flag`` can be overridden from the command line."""
+
+    experiments: tuple[str, ...] = field(metadata=_flag("--experiments", _csv(str), "comma-separated experiments"))
+    arms: tuple[str, ...] = field(metadata=_flag("--arms", _csv(str), "comma-separated arms"))
+    depths: tuple[int, ...] = field(default=DEPTHS, metadata=_flag("--depths", _csv(int), "comma-separated depths K"))
+    seeds: tuple[int, ...] = field(default=(0,), metadata=_flag("--seeds", _csv(int), "comma-separated training seeds"))
+    n_episodes: int = field(default=30, metadata=_flag("--episodes", int, "evaluation episodes per cell"))
+    n_demos: int = field(default=50, metadata=_flag("--demos", int, "expert rollouts per agent (the budget experiment varies it)"))
+    budgets: tuple[int, ...] = field(default=BUDGETS, metadata=_flag("--budgets", _csv(int), "rollout budgets of the budget experiment"))
+    config: AgentConfig = field(
+        default=AgentConfig(),
+        metadata=_flag("--epochs", int, "BC epoch budget, shared by every agent", apply=_epochs_into_config),
+    )
+    tuned_grid: tuple = field(
+        default=tuple(sorted(TUNED_GRID.items())),
+        metadata=_flag("--tune-grid", _grid, "tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS (default 128,256,512:0.001,0.0003:200)"),
+    )
+    # The paper trains the tuned GRU's chosen config once per depth; the tuning itself uses seed 0.
+    tuned_seeds: tuple[int, ...] = field(
+        default=(0,), metadata=_flag("--tuned-seeds", _csv(int), "which of --seeds the tuned GRU trains on (default 0)")
+    )
+
+    def problems(self, known_experiments: tuple[str, ...]) -> list[str]:
+        """Everything that would stop this profile from running, one line each (empty: it can run)."""
+        out = []
+
+        def check(ok: bool, line: str) -> None:
+            if not ok:
+                out.append(line)
+
+        unknown = [e for e in self.experiments if e not in known_experiments]
+        check(not unknown, f"--experiments: unknown {', '.join(map(repr, unknown))}; choose from {', '.join(known_experiments)}")
+        check(bool(self.experiments), "--experiments: give at least one experiment")
+        unknown = [a for a in self.arms if a not in ARMS]
+        check(not unknown, f"--arms: unknown {', '.join(map(repr, unknown))}; known arms: {', '.join(ARMS)}")
+        check(bool(self.arms), "--arms: give at least one arm")
+        check(len(set(self.arms)) == len(self.arms), "--arms: an arm is listed twice")
+        check(bool(self.depths) and all(1 <= k <= MAX_DEPTH for k in self.depths), f"--depths: each K must be in 1..{MAX_DEPTH}, got {self.depths}")
+        check(bool(self.seeds) and all(s >= 0 for s in self.seeds), f"--seeds: seeds must be integers >= 0, got {self.seeds}")
+        check(self.n_episodes >= 1, f"--episodes: must be >= 1, got {self.n_episodes}")
+        check(self.n_demos >= 1, f"--demos: must be >= 1, got {self.n_demos}")
+        check(bool(self.budgets) and all(b >= 1 for b in self.budgets), f"--budgets: each budget must be >= 1, got {self.budgets}")
+        check(self.config.n_epochs >= 1, f"--epochs: must be >= 1, got {self.config.n_epochs}")
+        grid = dict(self.tuned_grid)
+        check(
+            all(h >= 1 for h in grid["hidden_sizes"]) and all(lr > 0 for lr in grid["lrs"]) and grid["epochs"] >= 1,
+            f"--tune-grid: hidden sizes and epochs must be >= 1 and learning rates > 0, got {grid}",
+        )
+        check(set(self.tuned_seeds) <= set(self.seeds), f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}")
+        return out
+
+
+def add_profile_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per overridable :class:`Profile` field."""
+    for f in dataclasses.fields(Profile):
+        meta = f.metadata
+        if "flag" in meta:
+            parser.add_argument(meta["flag"], dest=f"profile_{f.name}", metavar=f.name.upper(), help=meta["help"])
+
+
+def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments: tuple[str, ...]) -> Profile:
+    """``base`` with every flag given on the command line applied; :class:`ProfileError` lists all problems."""
+    changes, problems = {}, []
+    for f in dataclasses.fields(Profile):
+        text = getattr(args, f"profile_{f.name}", None)
+        if text is None:
+            continue
+        meta = f.metadata
+        try:
+            value = meta["parse"](text)
+        except (ValueError, TypeError):
+            problems.append(f"{meta['flag']}: cannot read {text!r} ({meta['help']})")
+            continue
+        changes[f.name] = meta["apply"](base, value) if meta["apply"] else value
+    if problems:
+        raise ProfileError(problems)
+    profile = dataclasses.replace(base, **changes)
+    problems = profile.problems(known_experiments)
+    if problems:
+        raise ProfileError(problems)
+    return profile
+
+
+PROFILES: dict[str, Profile] = {
+    "quick": Profile(("within",), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=30, n_demos=50),
+    "paper": Profile(
+        ("within", "cross", "recurrent", "budget", "coding"), SOURCE_ARMS, DEPTHS, (0, 1, 2), n_episodes=60, n_demos=100
+    ),
+}

@@ -1,0 +1,116 @@
+"""Cell records indexed for the tables, and the formatting and plotting the experiments share.
+
+Units are arms: each arm's value is its mean over seeds, and CIs bootstrap over arms.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+
+import numpy as np
+
+from benchmarks.stats import Estimate, bootstrap_mean_ci, paired_difference
+
+POOLED = (2, 3, 4)  # the depths where a progress state matters
+
+
+class Results:
+    """Cell records indexed by (experiment, agent, depth, budget) -> {arm: [success per seed]}."""
+
+    def __init__(self, records: list[dict]):
+        self.records = records
+        self.index: dict[tuple, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+        for r in records:
+            c = r["cell"]
+            self.index[(c["experiment"], c["agent"], c["depth"], c["budget"])][c["arm"]].append(r["success"])
+
+    def has(self, experiment: str) -> bool:
+        return any(k[0] == experiment for k in self.index)
+
+    def budgets(self, experiment: str) -> list[int]:
+        return sorted({k[3] for k in self.index if k[0] == experiment})
+
+    def depths(self, experiment: str) -> list[int]:
+        return sorted({k[2] for k in self.index if k[0] == experiment})
+
+    def main_budget(self, experiment: str) -> int | None:
+        budgets = self.budgets(experiment)
+        return max(budgets) if budgets else None
+
+    def coverage(self, experiment: str, agent: str) -> str:
+        """``"6 arms x seeds [0, 1, 2] (72 cells)"``: what a column averages, so a partial run says so."""
+        cells = [r["cell"] for r in self.records if r["cell"]["experiment"] == experiment and r["cell"]["agent"] == agent]
+        arms, seeds = {c["arm"] for c in cells}, sorted({c["seed"] for c in cells})
+        return f"{len(arms)} arms x seeds {seeds} ({len(cells)} cells)" if cells else "no cells"
+
+    def units(self, experiment: str, agent: str, depth: int, budget: int | None = None) -> dict[str, float]:
+        """Per-arm success (mean over seeds)."""
+        budget = self.main_budget(experiment) if budget is None else budget
+        cells = self.index.get((experiment, agent, depth, budget), {})
+        return {arm: float(np.mean(v)) for arm, v in sorted(cells.items())}
+
+    def paired(self, a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """Per-arm values of two (experiment, agent, depth[, budget]) series on their common arms."""
+        ua, ub = self.units(*a), self.units(*b)
+        arms = sorted(set(ua) & set(ub))
+        return np.array([ua[x] for x in arms]), np.array([ub[x] for x in arms])
+
+    def pooled(self, experiment: str, agent: str) -> dict[str, float]:
+        """Per-arm mean over the run's depths in K = 2..4 (the regime where progress matters)."""
+        depths = [d for d in self.depths(experiment) if d in POOLED]
+        per_depth = [self.units(experiment, agent, d) for d in depths]
+        arms = sorted(set.intersection(*(set(u) for u in per_depth))) if per_depth else []
+        return {arm: float(np.mean([u[arm] for u in per_depth])) for arm in arms}
+
+
+def fmt(e: Estimate | None, signed: bool = False) -> str:
+    if e is None:
+        return "n/a"
+    s = "+" if signed else ""
+    return f"{e.mean:{s}.3f} [{e.low:{s}.2f}, {e.high:{s}.2f}]"
+
+
+def estimate(values) -> Estimate | None:
+    values = np.asarray(list(values), dtype=np.float64)
+    return bootstrap_mean_ci(values) if len(values) else None
+
+
+def diff(a: np.ndarray, b: np.ndarray) -> Estimate | None:
+    return paired_difference(a, b) if len(a) else None
+
+
+def paper_value(values: Sequence, i: int | None) -> str:
+    """The paper's value at index ``i`` (e.g. depth K - 1), or a dash where the paper has none."""
+    if i is None or not 0 <= i < len(values):
+        return "–"
+    v = values[i]
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+
+AGENT_STYLES = {
+    "deliberative": ("tab:blue", "o"),
+    "oracle": ("tab:green", "s"),
+    "reactive": ("tab:red", "^"),
+    "gru_tuned": ("tab:purple", "d"),
+}
+
+
+def plot_series(ax, x: list, estimates: list[Estimate], agent: str, label: str | None = None) -> None:
+    """A mean line with its CI band, in the agent's colour."""
+    color, marker = AGENT_STYLES.get(agent, ("tab:gray", "x"))
+    ax.plot(x, [e.mean for e in estimates], marker=marker, color=color, label=label or agent.replace("_", " "))
+    ax.fill_between(x, [e.low for e in estimates], [e.high for e in estimates], color=color, alpha=0.15)
+
+
+def depth_sweep(ax, results: Results, series: Sequence[tuple[str, str]], title: str) -> bool:
+    """Success against depth for ``(experiment, agent)`` series; False if none has cells."""
+    drawn = False
+    for experiment, agent in series:
+        points = [(d, estimate(results.units(experiment, agent, d).values())) for d in results.depths(experiment)]
+        points = [(d, e) for d, e in points if e is not None]
+        if points:
+            plot_series(ax, [d for d, _ in points], [e for _, e in points], agent)
+            drawn = True
+    ax.set(xlabel="depth K", ylabel="success", title=title, ylim=(-0.02, 1.02))
+    return drawn

@@ -1,0 +1,14 @@
+"""Gymnasium entry point of the agent-view ids (its module name is their ``gym.pprint_registry()`` group)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from seqreach_gym.seqreach import check_registered_depth
+from wrappers.table import make_wrapped_env
+
+
+def make_view_env(arm: str, wrapper: str, depth: int = 1, *, registered_depth: int | None = None, **kwargs) -> gym.Wrapper:
+    """The agent view ``wrapper`` of a registered id."""
+    check_registered_depth(arm, depth, registered_depth, wrapper)
+    return make_wrapped_env(arm, depth, wrapper, **kwargs)
