@@ -2,16 +2,25 @@
 
 A cell's result is a JSON file under ``<out>/cells/``, named by a hash of the
 cell's full config and written atomically, so a rerun skips finished cells and
-a killed run loses only the cells in flight.
+a killed run loses only the cells in flight. A cell file that does not parse or
+does not match its cell is moved aside to ``<out>/corrupt/`` (never deleted) and
+the cell computed again. A run claims a cell before computing it, so two runs
+on one folder share the work instead of doing it twice.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+import math
+import os
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 from policies.io import write_json_atomic
@@ -53,8 +62,88 @@ class Cell:
 
     @property
     def key(self) -> str:
-        digest = hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
-        return f"{self.experiment}-{self.agent}-{self.arm}-K{self.depth}-s{self.seed}-n{self.budget}-{digest}"
+        return cell_key(self.to_dict())
+
+
+def cell_key(cell: dict) -> str:
+    """The file name of a cell, from its dict form: readable fields plus a hash of the whole config."""
+    digest = hashlib.sha256(json.dumps(cell, sort_keys=True).encode()).hexdigest()[:16]
+    return f"{cell['experiment']}-{cell['agent']}-{cell['arm']}-K{cell['depth']}-s{cell['seed']}-n{cell['budget']}-{digest}"
+
+
+CELL_FIELDS = tuple(f.name for f in fields(Cell))
+
+
+def record_problem(record: object, path: Path) -> str | None:
+    """Why ``record`` (a parsed cell file at ``path``) is not a finished cell, or None if it is one."""
+    if not isinstance(record, dict):
+        return f"a JSON {type(record).__name__}, not an object"
+    cell = record.get("cell")
+    if not isinstance(cell, dict) or set(cell) != set(CELL_FIELDS):
+        return "no cell description with the fields " + ", ".join(CELL_FIELDS)
+    try:
+        key = cell_key(cell)
+    except (TypeError, KeyError, ValueError):
+        return "a cell description that cannot be keyed"
+    if record.get("key") != key or path.stem != key:
+        return f"its key does not match its cell (expected {key})"
+    success, n = record.get("success"), record.get("n_episodes")
+    if not isinstance(success, (int, float)) or isinstance(success, bool) or not (math.isfinite(success) and 0 <= success <= 1):
+        return f"success must be a number in [0, 1], got {success!r}"
+    if not isinstance(n, int) or isinstance(n, bool) or n != cell.get("n_episodes"):
+        return f"n_episodes must equal the cell's {cell.get('n_episodes')!r}, got {n!r}"
+    return None
+
+
+class FileLock:
+    """An exclusive ``flock`` on ``path`` that leaves no file behind.
+
+    The lock file is unlinked while still held; a process that opened it just
+    before sees its inode gone from the path once it gets the lock, and tries
+    again on the new file, so two holders can never coexist.
+    """
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._fd: int | None = None
+
+    def acquire(self, block: bool = True) -> bool:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in (errno.EAGAIN, errno.EACCES):
+                    return False
+                raise
+            try:
+                if os.fstat(fd).st_ino == os.stat(self.path).st_ino:
+                    self._fd = fd
+                    return True
+            except FileNotFoundError:
+                pass
+            os.close(fd)  # the file was released (unlinked) while this process waited: retry on the new one
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.path)
+        os.close(self._fd)
+        self._fd = None
+
+
+@contextlib.contextmanager
+def file_lock(path: Path, block: bool = True) -> Iterator[bool]:
+    """``with file_lock(p) as held:``; ``held`` is False only when ``block`` is False and another holds it."""
+    lock = FileLock(path)
+    held = lock.acquire(block)
+    try:
+        yield held
+    finally:
+        lock.release()
 
 
 class CellStore:
@@ -64,29 +153,55 @@ class CellStore:
         self.root = Path(root)
         self.cells = self.root / "cells"
         self.cache = self.root / "cache"
+        self.locks = self.root / "locks"
+        self.corrupt = self.root / "corrupt"
 
     def path(self, cell: Cell) -> Path:
         return self.cells / f"{cell.key}.json"
 
+    def set_aside(self, path: Path, reason: str) -> Path:
+        """Move a bad file to ``<root>/corrupt/`` (never delete it) and say so on stderr."""
+        self.corrupt.mkdir(parents=True, exist_ok=True)
+        target = self.corrupt / f"{path.name}.{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+        os.replace(path, target)
+        print(f"warning: {path} is unusable ({reason}); moved to {target}, it will be rebuilt", file=sys.stderr)
+        return target
+
+    def _load(self, path: Path) -> dict | None:
+        """The record at ``path`` if it is a valid finished cell; a bad one is set aside."""
+        try:
+            record = json.loads(path.read_text())
+        except FileNotFoundError:
+            return None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            self.set_aside(path, f"not JSON: {exc}")
+            return None
+        problem = record_problem(record, path)
+        if problem:
+            self.set_aside(path, problem)
+            return None
+        return record
+
+    def read(self, cell: Cell) -> dict | None:
+        return self._load(self.path(cell))
+
     def is_done(self, cell: Cell) -> bool:
-        return self.path(cell).is_file()
+        return self.read(cell) is not None
 
     def write(self, cell: Cell, result: dict) -> None:
         write_json_atomic(self.path(cell), {"cell": cell.to_dict(), "key": cell.key, **result})
 
     def read_all(self) -> list[dict]:
-        """Every finished cell's record, in key order (so reports do not depend on completion order)."""
+        """Every valid finished cell's record, in key order (so reports do not depend on completion order)."""
         if not self.cells.is_dir():
             return []
-        return [json.loads(p.read_text()) for p in sorted(self.cells.glob("*.json"))]
+        records = (self._load(p) for p in sorted(self.cells.glob("*.json")))
+        return [r for r in records if r is not None]
 
-    @contextlib.contextmanager
+    def claim(self, cell: Cell, block: bool = True):
+        """A lock on computing ``cell``: ``with store.claim(cell, block=False) as mine:``."""
+        return file_lock(self.locks / f"cell-{cell.key}.lock", block)
+
     def lock(self, name: str):
         """An exclusive lock on a cache entry, so that two workers never build it twice."""
-        self.cache.mkdir(parents=True, exist_ok=True)
-        with open(self.cache / f"{name}.lock", "w") as handle:
-            fcntl.flock(handle, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(handle, fcntl.LOCK_UN)
+        return file_lock(self.locks / f"{name.replace('/', '-')}.lock")

@@ -3,18 +3,25 @@
     python benchmarks/run.py                       # quick: within, 3 agents, 3 arms, K=1..4, 1 seed
     python benchmarks/run.py --profile paper       # every experiment at the paper's scale
     python benchmarks/run.py --experiments within,cross --arms panda,ur10e --seeds 0,1
-    python benchmarks/run.py --report-only --out results/paper
+    python benchmarks/run.py --report-only --profile paper
 
 Each cell is computed once and saved under <out>/cells/; rerunning skips the
-finished ones, so a killed run resumes where it stopped. Outputs in <out>/:
-summary.json, tables.md, gate.md and each experiment's figures.
+finished ones, so a killed run resumes where it stopped (Ctrl-C stops it
+cleanly; workers never outlive the main process). Two runs on one folder share
+its cells. The report uses exactly the cells of the profile and flags given,
+whatever else the folder holds. Outputs in <out>/: summary.json, tables.md,
+gate.md and each experiment's figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
+import signal
 import sys
+import tempfile
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
@@ -27,78 +34,188 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 from benchmarks.cells import Cell, CellStore  # noqa: E402
 from benchmarks.experiments import EXPERIMENTS, make_cells  # noqa: E402
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args  # noqa: E402
-from benchmarks.report import build_report  # noqa: E402
-from benchmarks.runner import CellRunner  # noqa: E402
 
-_RUNNER: CellRunner | None = None
+_RUNNER = None
+_PR_SET_PDEATHSIG = 1
 
 
-def _init_worker(root: str) -> None:
+def _die_with_parent(parent: int) -> None:
+    """End this worker when the main process ends, however it ends (SIGKILL included)."""
+    try:  # Linux: the kernel sends SIGKILL when the parent goes
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:  # anywhere: the parent pid changes once the parent is gone
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
     import torch
 
+    from benchmarks.runner import CellRunner
+
+    if parent is not None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops the workers
+        _die_with_parent(parent)
     torch.set_num_threads(1)
     _RUNNER = CellRunner(CellStore(Path(root)))
 
 
-def _run_in_worker(cell: Cell) -> str:
-    _RUNNER.run(cell)
-    return cell.key
+def _run_in_worker(cell: Cell, block: bool) -> str:
+    """Compute ``cell`` unless it is done; ``"busy"`` if another run holds it and ``block`` is False."""
+    store = _RUNNER.store
+    with store.claim(cell, block) as mine:
+        if not mine:
+            return "busy"
+        if store.is_done(cell):  # another run finished it meanwhile
+            return "skipped"
+        _RUNNER.run(cell)
+    return "done"
 
 
-def run_cells(cells: list[Cell], store: CellStore, workers: int) -> None:
-    """Compute every unfinished cell, in a local process pool when ``workers > 1``."""
+class Interrupted(Exception):
+    pass
+
+
+def _raise_interrupted(signum, frame) -> None:
+    raise Interrupted(signal.Signals(signum).name)
+
+
+def run_cells(cells: list[Cell], store: CellStore, workers: int) -> dict[str, int]:
+    """Compute every unfinished cell, in a local process pool when ``workers > 1``.
+
+    Cells another run is computing are put off to the end and then waited for,
+    so concurrent runs on one folder share the work. Returns how many cells
+    this run computed (``done``) and found finished by another (``skipped``).
+    """
     from tqdm import tqdm
 
     todo = [c for c in cells if not store.is_done(c)]
     bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells", unit="cell", dynamic_ncols=True)
-    if workers <= 1:
-        _init_worker(str(store.root))
-        for cell in todo:
-            bar.set_postfix_str(cell.key[:40])
-            _run_in_worker(cell)
+    counts = {"done": 0, "skipped": 0}
+
+    def advance(outcome: str) -> str:
+        if outcome != "busy":
+            counts[outcome] += 1
             bar.update()
-    else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(str(store.root),)) as pool:
-            pending = {pool.submit(_run_in_worker, c) for c in todo}
+        return outcome
+
+    try:
+        if workers <= 1:
+            _init_worker(str(store.root))
+            busy = [c for c in todo if advance(_run_in_worker(c, False)) == "busy"]
+            for cell in busy:
+                advance(_run_in_worker(cell, True))
+            return counts
+        context = get_context("spawn")
+        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(str(store.root), os.getpid()))
+        try:
+            busy = []
+            pending = {pool.submit(_run_in_worker, c, False): c for c in todo}
             while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
-                    future.result()  # re-raise a worker's error here
-                    bar.update()
-    bar.close()
+                    cell = pending.pop(future)
+                    if advance(future.result()) == "busy":  # result() re-raises a worker's error here
+                        busy.append(cell)
+                if not pending and busy:
+                    pending, busy = {pool.submit(_run_in_worker, c, True): c for c in busy}, []
+        except BaseException:
+            for process in list(getattr(pool, "_processes", {}).values()):  # no public terminate before 3.14
+                process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        return counts
+    finally:
+        bar.close()
+
+
+def _check_out(out: Path) -> str | None:
+    """Why results cannot be written to ``out``, or None."""
+    if out.exists() and not out.is_dir():
+        return f"--out: {out} is a file, not a folder"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-check-"):
+            pass
+    except OSError as exc:
+        return f"--out: cannot write to {out} ({exc.strerror or exc})"
+    return None
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--profile", choices=sorted(PROFILES), default="quick")
     add_profile_flags(parser)
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (>= 1)")
     parser.add_argument("--out", type=Path, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
     return parser
 
 
+def _fail(lines: list[str]) -> int:
+    for line in lines:
+        print(f"error: {line}", file=sys.stderr)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
+    problems = []
     try:
         profile = profile_from_args(PROFILES[args.profile], args, tuple(EXPERIMENTS))
     except ProfileError as exc:
-        for line in exc.problems:
-            print(f"error: {line}", file=sys.stderr)
-        return 2
+        problems += exc.problems
+    if args.workers < 1:
+        problems.append(f"--workers: must be >= 1, got {args.workers}")
     out = args.out or Path("results") / args.profile
+    if args.report_only:
+        if not (out / "cells").is_dir():
+            problems.append(f"--report-only: {out} holds no cells; run without --report-only first")
+    elif (problem := _check_out(out)) is not None:
+        problems.append(problem)
+    if problems:
+        return _fail(problems)
+
     store = CellStore(out)
     start = time.perf_counter()
+    cells = make_cells(profile)
     if not args.report_only:
-        cells = make_cells(profile)
         print(f"{len(cells)} cells ({', '.join(profile.experiments)}; arms {', '.join(profile.arms)}; "
               f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} episodes) -> {out}")
-        run_cells(cells, store, args.workers)
-    summary = build_report(store.read_all(), out)
+        previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM,)}
+        try:
+            counts = run_cells(cells, store, args.workers)
+            print(f"computed {counts['done']} cells here; {counts['skipped']} were finished by another run meanwhile")
+        except (KeyboardInterrupt, Interrupted):
+            done = sum(store.is_done(c) for c in cells)
+            print(f"\ninterrupted: {done} of {len(cells)} cells are saved in {out / 'cells'}; "
+                  "run the same command again to resume", file=sys.stderr)
+            return 130
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    records = [r for r in (store.read(c) for c in cells) if r is not None]
+    if not records:
+        return _fail([f"--report-only: none of this profile's {len(cells)} cells is in {out}; "
+                      "give the flags of the run to report (e.g. --profile paper)"])
+    from benchmarks.report import build_report
+
+    others = len(store.read_all()) - len(records)
+    summary = build_report(records, out)
     print((out / "tables.md").read_text())
     print((out / "gate.md").read_text())
+    if len(records) < len(cells):
+        print(f"note: {len(records)} of this profile's {len(cells)} cells are done; the tables cover those")
+    if others:
+        print(f"note: {others} other cells in {out / 'cells'} belong to other configurations and are not in this report")
     print(f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} ({time.perf_counter() - start:.0f} s)")
     return 0
 

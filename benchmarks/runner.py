@@ -20,6 +20,7 @@ from benchmarks.experiments import get_experiment
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from policies import AgentConfig, collect_demos, evaluate, load, load_demos, save, save_demos, train_bc, transfer
 from policies.io import write_json_atomic
+from seqreach_gym.errors import CheckpointError, DemoFormatError
 from seqreach_gym.keys import TaskKey
 
 
@@ -36,26 +37,38 @@ class CellRunner:
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]
 
     # ------------------------------------------------------------ caches
+    def _cached(self, path, lock_name: str, build: Callable[[], None], read: Callable, unreadable: tuple):
+        """``read(path)``, building the file first if absent; an unreadable file is set aside and rebuilt."""
+        with self.store.lock(lock_name):
+            if path.is_file():
+                try:
+                    return read(path)
+                except unreadable as exc:
+                    self.store.set_aside(path, str(exc))
+            build()
+            return read(path)
+
     def demos(self, key: TaskKey, n: int, seed: int):
         path = self.store.cache / "demos" / f"{key.env_id()}-n{n}-s{seed}.npz"
-        with self.store.lock(path.stem):
-            if not path.is_file():
-                save_demos(collect_demos(key, n, seed=seed), path, key=key)
-        return load_demos(path)[0]
+        return self._cached(
+            path, path.stem, lambda: save_demos(collect_demos(key, n, seed=seed), path, key=key),
+            lambda p: load_demos(p)[0], (DemoFormatError,),
+        )
 
     def cached_agent(self, name: str, build: Callable):
         path = self.store.cache / "models" / f"{name}.safetensors"
-        with self.store.lock(name):
-            if not path.is_file():
-                save(build(), path)
-        return load(path)
+        return self._cached(path, name, lambda: save(build(), path), load, (CheckpointError,))
 
     def cached_json(self, name: str, build: Callable[[], dict]) -> dict:
         path = self.store.cache / f"{name}.json"
-        with self.store.lock(name.replace("/", "-")):
-            if not path.is_file():
-                write_json_atomic(path, build())
-        return json.loads(path.read_text())
+
+        def read(p):
+            data = json.loads(p.read_text())
+            if not isinstance(data, dict):
+                raise ValueError(f"a JSON {type(data).__name__}, not an object")
+            return data
+
+        return self._cached(path, name, lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))
 
     def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig):
         return self.cached_agent(

@@ -36,6 +36,8 @@ def check_demos(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) -> None
                 f"demo {i} does not match {key}: observations {got} / actions {traj.acts.shape}, expected "
                 f"(T+1, *{obs_shape}) / (T, *{act_shape}); record demos with collect_demos({str(key)!r}, ...)"
             )
+        if not (np.all(np.isfinite(obs)) and np.all(np.isfinite(traj.acts))):
+            raise DemoMismatchError(f"demo {i} for {key} holds NaN or inf observations or actions")
 
 
 def training_trajectories(view: str, demos: Sequence[Trajectory]) -> list[Trajectory]:

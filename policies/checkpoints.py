@@ -1,14 +1,22 @@
 """Saving and loading agents without pickle: safetensors weights, JSON metadata, atomic writes.
 
 One ``.safetensors`` file per agent: the state dict as tensors and, in the
-file's metadata header, what the agent is (kind, view it acts in, shape). The
-kind picks the class from :data:`AGENT_KINDS`, which rebuilds the agent from
-that metadata (:meth:`~policies.agents.Agent.from_checkpoint`); loading never
-executes code from the file, and spaces are rebuilt from the task key.
+file's metadata header, what the agent is (kind, view it acts in, shape) and a
+SHA-256 of the tensor data. The kind picks the class from :data:`AGENT_KINDS`,
+which rebuilds the agent from that metadata
+(:meth:`~policies.agents.Agent.from_checkpoint`); loading never executes code
+from the file, and spaces are rebuilt from the task key.
+
+Loading checks, in order and before allocating any weights: the header is
+ours and well formed; the agent the header describes, built on torch's
+``meta`` device (no memory), has exactly the stored tensor names and shapes;
+the tensor data matches its checksum. Any failure is a :class:`CheckpointError`
+naming the file and the problem.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -19,10 +27,11 @@ from safetensors.torch import load_file, save_file
 
 from policies.agents import BCAgent, DeliberativeAgent
 from policies.io import atomic_path
-from policies.recurrent import RecurrentAgent
-from seqreach_gym.errors import CheckpointError
+from policies.recurrent import RECURRENT_CELLS, RecurrentAgent
+from seqreach_gym.errors import CheckpointError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
+from wrappers.table import get_wrapper_spec
 
 FORMAT = "seqreach-agent"
 FORMAT_VERSION = 1
@@ -34,48 +43,124 @@ AGENT_KINDS: dict[str, type] = {
 }
 
 
+MAX_WIDTH = 8192  # widest layer a checkpoint may declare
+MAX_LAYERS = 16
+
+
+def tensor_digest(tensors: dict[str, th.Tensor]) -> str:
+    """SHA-256 over the tensors' names, dtypes, shapes and bytes, in name order."""
+    digest = hashlib.sha256()
+    for name in sorted(tensors):
+        t = tensors[name].detach().contiguous().cpu()
+        digest.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+        digest.update(t.reshape(-1).view(th.uint8).numpy().tobytes())
+    return digest.hexdigest()
+
+
 def save(agent, path: str | os.PathLike) -> Path:
     """Write ``agent`` to ``path`` atomically (temp file in the same folder, then rename)."""
     if getattr(agent, "kind", None) not in AGENT_KINDS or not hasattr(agent, "to_checkpoint"):
         raise TypeError(f"cannot save a {type(agent).__name__}; savable kinds: {', '.join(AGENT_KINDS)}")
     path = Path(path)
     meta, module = agent.to_checkpoint()
-    meta = {"format": FORMAT, "version": FORMAT_VERSION, **meta}
     tensors = {k: v.detach().contiguous().clone() for k, v in module.state_dict().items()}
+    meta = {"format": FORMAT, "version": FORMAT_VERSION, **meta, "sha256": tensor_digest(tensors)}
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata={"seqreach": json.dumps(meta)})
     return path
 
 
-def _read(path: Path) -> tuple[dict, dict[str, th.Tensor]]:
+def _int_in(value: object, low: int, high: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
+
+
+def check_header(meta: object) -> TaskKey:
+    """The key of a well-formed checkpoint header; a ValueError says what is wrong with it."""
+    if not isinstance(meta, dict):
+        raise ValueError(f"the header must be a JSON object, got {type(meta).__name__}")
+    if meta.get("format") != FORMAT or meta.get("version") != FORMAT_VERSION:
+        raise ValueError(f"unknown checkpoint format {meta.get('format')!r} v{meta.get('version')!r}")
+    kind = meta.get("kind")
+    if kind not in AGENT_KINDS:
+        raise ValueError(f"unknown agent kind {kind!r}; known kinds: {', '.join(AGENT_KINDS)}")
+    if not isinstance(meta.get("env_id"), str):
+        raise ValueError("the header has no env_id string")
+    key = TaskKey.parse(meta["env_id"])
+    if key.view is None:
+        raise ValueError(f"env_id {key} is the bare task; an agent acts in an agent view")
+    if not isinstance(meta.get("sha256"), str):
+        raise ValueError("the header has no sha256 of the tensor data")
+    if kind == "recurrent":
+        if meta.get("cell") not in RECURRENT_CELLS:
+            raise ValueError(f"recurrent cell {meta.get('cell')!r}; known cells: {', '.join(RECURRENT_CELLS)}")
+        if not _int_in(meta.get("hidden_size"), 1, MAX_WIDTH):
+            raise ValueError(f"hidden_size must be an int in 1..{MAX_WIDTH}, got {meta.get('hidden_size')!r}")
+        return key
+    config = meta.get("config")
+    if not isinstance(config, dict):
+        raise ValueError(f"config must be a JSON object, got {type(config).__name__}")
+    trunk, critic = config.get("trunk_sizes"), config.get("critic_sizes")
+    if not isinstance(trunk, list) or not isinstance(critic, list) or not trunk or len(trunk) + len(critic) > MAX_LAYERS:
+        raise ValueError(f"trunk_sizes and critic_sizes must be lists (a non-empty trunk, at most {MAX_LAYERS} layers)")
+    widths = [config.get("encoder_dim"), *trunk, *critic]
+    if not all(_int_in(w, 1, MAX_WIDTH) for w in widths):
+        raise ValueError(f"layer sizes must be ints in 1..{MAX_WIDTH}, got {widths}")
+    if (kind in ("skill", "deliberative")) != get_wrapper_spec(key.view).plan_driven:
+        raise ValueError(f"a {kind!r} agent cannot act in view {key.view!r}")
+    return key
+
+
+def _read_header(path: Path) -> tuple[dict, TaskKey, dict[str, tuple[int, ...]]]:
     try:
         with safe_open(str(path), framework="pt") as f:
             header = f.metadata() or {}
-        tensors = load_file(str(path))
+            shapes = {name: tuple(f.get_slice(name).get_shape()) for name in f.keys()}
         meta = json.loads(header["seqreach"])
     except (SafetensorError, OSError, KeyError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"{path}: not a readable SeqReach agent checkpoint ({type(exc).__name__}: {exc})") from exc
-    if meta.get("format") != FORMAT or meta.get("version") != FORMAT_VERSION or meta.get("kind") not in AGENT_KINDS:
-        raise CheckpointError(f"{path}: unknown checkpoint format {meta.get('format')!r} v{meta.get('version')!r}")
-    return meta, tensors
+    try:
+        key = check_header(meta)
+    except (ValueError, TypeError, SeqReachError) as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+    return meta, key, shapes
+
+
+def _build(meta: dict, env, device: str):
+    """The agent the header describes, untrained, on ``device``; torch's global RNG is left as it was."""
+    try:
+        with th.random.fork_rng(devices=[]), th.device(device):
+            agent = AGENT_KINDS[meta["kind"]].from_checkpoint(meta, env)
+    except (TypeError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"the header's {meta['kind']} agent cannot be built: {exc}") from exc
+    return agent, agent.to_checkpoint()[1]
 
 
 def load(path: str | os.PathLike, *, kind: str | None = None, arm: str | None = None):
     """The agent saved at ``path``; ``kind``/``arm``, if given, must match what it holds."""
     path = Path(path)
-    meta, tensors = _read(path)
-    key = TaskKey.parse(meta["env_id"])
+    meta, key, shapes = _read_header(path)
     if kind is not None and meta["kind"] != kind:
         raise CheckpointError(f"{path} holds a {meta['kind']!r} agent, not {kind!r}")
     if arm is not None and key.arm != arm:
         raise CheckpointError(f"{path} holds an agent for arm {key.arm!r}, not {arm!r}")
     env = make(key)
     try:
-        agent = AGENT_KINDS[meta["kind"]].from_checkpoint(meta, env)
-        _, module = agent.to_checkpoint()
+        _, skeleton = _build(meta, env, "meta")  # shapes only: no memory for what the header declares
+        expected = {name: tuple(t.shape) for name, t in skeleton.state_dict().items()}
+        if expected != shapes:
+            wrong = sorted(set(expected) ^ set(shapes)) or sorted(n for n in expected if expected[n] != shapes[n])
+            raise CheckpointError(
+                f"{path}: the stored tensors do not fit the {meta['kind']} agent its header describes for {key} "
+                f"(first mismatches: {', '.join(wrong[:4])})"
+            )
+        try:
+            tensors = load_file(str(path))
+        except (SafetensorError, OSError, RuntimeError) as exc:
+            raise CheckpointError(f"{path}: tensor data unreadable ({type(exc).__name__}: {exc})") from exc
+        if tensor_digest(tensors) != meta["sha256"]:
+            raise CheckpointError(f"{path}: the tensor data does not match its checksum (a corrupt or edited file)")
+        agent, module = _build(meta, env, "cpu")
         module.load_state_dict(tensors, strict=True)
-    except RuntimeError as exc:
-        raise CheckpointError(f"{path}: weights do not fit a {meta['kind']} agent for {key}: {exc}") from exc
     finally:
         env.close()
     module.eval()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from policies.expert import DLSExpert
 from policies.io import atomic_path
-from seqreach_gym.errors import DemoFormatError
+from seqreach_gym.errors import DemoFormatError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
@@ -114,29 +115,121 @@ def save_demos(trajectories: Sequence[Trajectory], path: str | os.PathLike, *, k
     return path
 
 
+MAX_DEMO_BYTES = 1 << 31  # declared uncompressed size of a whole demo file; far above any real one
+
+
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
+class _Bad(Exception):
+    """A problem with a demo file, raised inside the reader and reported with its path."""
+
+
+def _read_members(path: Path) -> dict[str, np.ndarray]:
+    """Every ``.npy`` member of the ``.npz`` at ``path``, each size checked against its header before it is read."""
+    arrays = {}
+    with zipfile.ZipFile(path) as archive:
+        infos = archive.infolist()
+        total = sum(info.file_size for info in infos)
+        if total > MAX_DEMO_BYTES:
+            raise _Bad(f"members declare {total:,} bytes uncompressed, more than the {MAX_DEMO_BYTES:,} allowed")
+        for info in infos:
+            if not info.filename.endswith(".npy"):
+                raise _Bad(f"member {info.filename!r} is not a .npy array")
+            with archive.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                read_header = _HEADER_READERS.get(version)
+                if read_header is None:
+                    raise _Bad(f"member {info.filename!r} is .npy version {version}, not one save_demos writes")
+                shape, fortran, dtype = read_header(member)
+                if dtype.hasobject:
+                    raise _Bad(f"member {info.filename!r} holds Python objects (a pickle), which are never loaded")
+                expected = member.tell() + int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+                if expected != info.file_size:
+                    raise _Bad(f"member {info.filename!r} declares shape {shape} of {dtype} ({expected:,} bytes with "
+                               f"its header) but holds {info.file_size:,} bytes")
+            with archive.open(info) as member:
+                arrays[info.filename[: -len(".npy")]] = np.lib.format.read_array(member, allow_pickle=False)
+    return arrays
+
+
+def _meta(files: dict[str, np.ndarray]) -> dict:
+    raw = files.pop("meta", None)
+    if raw is None or raw.dtype != np.uint8 or raw.ndim != 1:
+        raise _Bad("no meta record (a uint8 JSON header written by save_demos)")
+    meta = json.loads(raw.tobytes().decode())
+    if not isinstance(meta, dict):
+        raise _Bad(f"meta must be a JSON object, got {type(meta).__name__}")
+    if meta.get("format") != DEMO_FORMAT_VERSION:
+        raise _Bad(f"demo format {meta.get('format')!r}, expected {DEMO_FORMAT_VERSION}")
+    if not isinstance(meta.get("env_id"), str):
+        raise _Bad("meta has no env_id string")
+    n = meta.get("n_trajectories")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise _Bad(f"meta n_trajectories must be an int >= 0, got {n!r}")
+    groups = {name.split("/", 1)[0] for name in files}
+    if groups != {str(i) for i in range(n)}:
+        raise _Bad(f"meta says {n} trajectories but the file holds groups {sorted(groups, key=str)[:10]}")
+    return meta
+
+
+def _float_array(files: dict, name: str, ndim: int) -> np.ndarray:
+    if name not in files:
+        raise _Bad(f"member {name!r} is missing")
+    array = files[name]
+    if array.dtype.kind != "f" or array.ndim != ndim:
+        raise _Bad(f"member {name!r} must be a {ndim}-D float array, got {array.dtype} of shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise _Bad(f"member {name!r} holds NaN or inf values")
+    return array
+
+
+def _trajectory(files: dict, i: int) -> Trajectory:
+    acts = _float_array(files, f"{i}/acts", 2)
+    dict_keys = sorted(k[len(f"{i}/obs/"):] for k in files if k.startswith(f"{i}/obs/"))
+    if dict_keys:
+        columns = {k: files[f"{i}/obs/{k}"] for k in dict_keys}
+        bad = [k for k, v in columns.items() if v.dtype.kind not in "fiu" or not np.all(np.isfinite(v))]
+        if bad:
+            raise _Bad(f"observation keys {bad} of trajectory {i} are not finite numbers")
+        obs = DictObs(columns)
+    else:
+        obs = _float_array(files, f"{i}/obs", 2)
+    lengths = {len(v) for v in (obs.values() if dict_keys else [obs])}
+    if lengths != {len(acts) + 1}:
+        raise _Bad(f"trajectory {i}: {len(acts)} actions need {len(acts) + 1} observations, got {sorted(lengths)}")
+    terminal = files.get(f"{i}/terminal")
+    if terminal is None or terminal.shape != () or terminal.dtype != np.bool_:
+        raise _Bad(f"trajectory {i}: member {i}/terminal must be a boolean scalar")
+    info_keys = [k for k in KEPT_INFO_KEYS if f"{i}/info/{k}" in files]
+    infos = None
+    if info_keys:
+        columns = {k: files[f"{i}/info/{k}"] for k in info_keys}
+        for k, column in columns.items():
+            if column.dtype.kind not in "iu" or column.shape != (len(acts),):
+                raise _Bad(f"trajectory {i}: info column {k!r} must be {len(acts)} integers, got {column.dtype} {column.shape}")
+        infos = np.array([{k: int(columns[k][t]) for k in info_keys} for t in range(len(acts))])
+    return Trajectory(obs=obs, acts=acts, infos=infos, terminal=bool(terminal))
+
+
 def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], TaskKey]:
-    """Reads ``(trajectories, key)`` written by :func:`save_demos`; never unpickles."""
+    """Reads ``(trajectories, key)`` written by :func:`save_demos`; never unpickles.
+
+    Any problem (corrupt or truncated file, a pickle, sizes that disagree with
+    their headers, missing or malformed members, NaN values) raises
+    :class:`DemoFormatError` naming the path and the problem; sizes are checked
+    against the headers before anything is decompressed.
+    """
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            files = {name: npz[name] for name in npz.files}
-        meta = json.loads(files.pop("meta").tobytes().decode())
-        if meta.get("format") != DEMO_FORMAT_VERSION:
-            raise DemoFormatError(f"{path}: demo format {meta.get('format')!r}, expected {DEMO_FORMAT_VERSION}")
-        trajectories = []
-        for i in range(int(meta["n_trajectories"])):
-            dict_keys = sorted(k[len(f"{i}/obs/"):] for k in files if k.startswith(f"{i}/obs/"))
-            obs = DictObs({k: files[f"{i}/obs/{k}"] for k in dict_keys}) if dict_keys else files[f"{i}/obs"]
-            info_keys = [k for k in KEPT_INFO_KEYS if f"{i}/info/{k}" in files]
-            infos = None
-            if info_keys:
-                columns = {k: files[f"{i}/info/{k}"] for k in info_keys}
-                infos = np.array([{k: int(columns[k][t]) for k in info_keys} for t in range(len(files[f"{i}/acts"]))])
-            trajectories.append(
-                Trajectory(obs=obs, acts=files[f"{i}/acts"], infos=infos, terminal=bool(files[f"{i}/terminal"]))
-            )
-    except DemoFormatError:
-        raise
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        files = _read_members(path)
+        meta = _meta(files)
+        key = TaskKey.parse(meta["env_id"])
+        trajectories = [_trajectory(files, i) for i in range(meta["n_trajectories"])]
+    except _Bad as exc:
+        raise DemoFormatError(f"{path}: {exc}") from None
+    except SeqReachError as exc:  # an env id that does not parse
+        raise DemoFormatError(f"{path}: {exc}") from exc
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error, UnicodeDecodeError) as exc:
         raise DemoFormatError(f"{path}: not a readable SeqReach demo file ({type(exc).__name__}: {exc})") from exc
-    return trajectories, TaskKey.parse(meta["env_id"])
+    return trajectories, key

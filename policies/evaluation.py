@@ -1,16 +1,24 @@
-"""Evaluation on held-out seeds: every episode in one vector env, one batched policy call per step."""
+"""Evaluation on held-out seeds: episodes side by side, one batched policy call per step.
+
+Only episodes still running are stepped and fed to the policy: a finished
+episode costs nothing while the longest one goes on (a vector env would keep
+stepping and auto-resetting it). Episode ``i`` is always reset with seed
+``seed + i``, so outcomes do not depend on how many run side by side.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from policies.agents import check_agent_serves
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
+
+MAX_SIDE_BY_SIDE = 64  # episodes stepped together; more run in further batches (about 1.4 MB of env each)
 
 
 @dataclass(frozen=True)
@@ -56,46 +64,90 @@ class EvalResult:
         }
 
 
-def make_eval_venv(key: TaskKey, n_envs: int) -> DummyVecEnv:
-    return DummyVecEnv([lambda: make(key) for _ in range(n_envs)])
+class EpisodeBatch:
+    """The envs of the episodes still running; ``envs`` shrinks as episodes end (what the expert acts for)."""
+
+    def __init__(self, envs: list[gym.Env]):
+        self.all_envs = envs
+        self.active = np.arange(len(envs))
+
+    @property
+    def envs(self) -> list[gym.Env]:
+        return [self.all_envs[i] for i in self.active]
+
+
+def _stack(observations: list):
+    if isinstance(observations[0], dict):
+        return {k: np.stack([o[k] for o in observations]) for k in observations[0]}
+    return np.stack(observations)
+
+
+def _rows(state, rows: np.ndarray):
+    """The batch rows of a recurrent state: SB3's layout, ``(layers, n_envs, dim)`` arrays or tuples of them."""
+    if state is None:
+        return None
+    if isinstance(state, tuple):
+        return tuple(s[:, rows] for s in state)
+    return state[:, rows]
+
+
+def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None) -> tuple[np.ndarray, ...]:
+    envs = [make(key) for _ in seeds]
+    batch = EpisodeBatch(envs)
+    try:
+        if build is not None:
+            agent = _build_from_batch(build, batch)
+        observations = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
+        n = len(envs)
+        success, reached, lengths = np.zeros(n, bool), np.zeros(n, np.int64), np.zeros(n, np.int64)
+        state, episode_start = None, np.ones(n, dtype=bool)
+        while len(batch.active):
+            active = batch.active
+            actions, state = agent.predict(_stack([observations[i] for i in active]), state=state,
+                                           episode_start=episode_start, deterministic=True)
+            still = []
+            for j, i in enumerate(active):
+                observations[i], _, terminated, truncated, info = envs[i].step(actions[j])
+                lengths[i] += 1
+                if terminated or truncated:
+                    success[i], reached[i] = bool(info["is_success"]), int(info["subgoals_reached"])
+                else:
+                    still.append(j)
+            still = np.asarray(still, dtype=np.int64)
+            batch.active = active[still]
+            state = _rows(state, still)
+            episode_start = np.zeros(len(still), dtype=bool)
+        return success, reached, lengths
+    finally:
+        for env in envs:
+            env.close()
 
 
 def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int) -> EvalResult:
     """Run ``n_episodes`` episodes of ``key`` (seeds ``seed .. seed + n - 1``) side by side.
 
     ``agent`` is anything with SB3's ``predict``, or a factory that builds one
-    from the vector env (``DLSExpert`` itself, for the expert). Recurrent
-    agents get their state back each step and ``episode_start`` at resets.
+    from the episodes' envs (``DLSExpert`` itself, for the expert). Recurrent
+    agents get their state back each step (rows of finished episodes dropped)
+    and ``episode_start`` at resets. At most :data:`MAX_SIDE_BY_SIDE` episodes
+    run at once; further ones run in later batches with their own seeds.
     """
     key = TaskKey.coerce(key)
-    if n_episodes < 1:
-        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    venv = make_eval_venv(key, n_episodes)
-    if isinstance(agent, type) or not hasattr(agent, "predict"):
-        agent = _build_from_venv(agent, venv)
-    check_agent_serves(agent, key)
-    venv.seed(seed)
-    obs = venv.reset()
-    finished = np.zeros(n_episodes, dtype=bool)
-    success = np.zeros(n_episodes, dtype=bool)
-    reached = np.zeros(n_episodes, dtype=np.int64)
-    lengths = np.zeros(n_episodes, dtype=np.int64)
-    state, episode_start = None, np.ones(n_episodes, dtype=bool)
-    while not finished.all():
-        actions, state = agent.predict(obs, state=state, episode_start=episode_start, deterministic=True)
-        obs, _, dones, infos = venv.step(actions)
-        lengths += ~finished
-        for i in np.flatnonzero(dones & ~finished):
-            success[i] = bool(infos[i]["is_success"])
-            reached[i] = int(infos[i]["subgoals_reached"])
-        finished |= dones
-        episode_start = dones
-    venv.close()
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+        raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
+    build = agent if isinstance(agent, type) or not hasattr(agent, "predict") else None
+    if build is None:
+        check_agent_serves(agent, key)  # before any env is built
+    parts = [
+        _run_batch(agent, key, range(seed + start, seed + min(start + MAX_SIDE_BY_SIDE, n_episodes)), build)
+        for start in range(0, n_episodes, MAX_SIDE_BY_SIDE)
+    ]
+    success, reached, lengths = (np.concatenate(column) for column in zip(*parts, strict=True))
     return EvalResult(key, seed, success, reached, lengths)
 
 
-def _build_from_venv(factory: Callable[[VecEnv], object], venv: VecEnv):
-    agent = factory(venv)
+def _build_from_batch(factory: Callable, batch: EpisodeBatch):
+    agent = factory(batch)
     if not hasattr(agent, "predict"):
         raise TypeError(f"evaluate() needs an object with SB3's predict, or a factory of one; got {factory!r}")
     return agent

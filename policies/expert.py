@@ -18,8 +18,9 @@ class DLSExpert:
     redundant arms away from their joint limits, scales ``dq`` so that no joint
     moves more than the env's ``max_joint_delta`` and returns it as a normalized
     action. It reads the (possibly wrapped) env's physics state, not ``obs``, so
-    it drives any observation wrapper. Given a ``DummyVecEnv`` it answers for
-    every sub-env at once, with a leading batch axis, as SB3 policies do.
+    it drives any observation wrapper. Given a ``DummyVecEnv`` (or anything with
+    a list ``envs``, read at every call) it answers for every sub-env at once,
+    with a leading batch axis, as SB3 policies do.
 
     Args:
         env: A SeqReach env, wrapped or not, or a ``DummyVecEnv`` of them.
@@ -36,24 +37,27 @@ class DLSExpert:
         gain: float = 1.0,
         nullspace_gain: float = 0.1,
     ):
-        self.vectorized = isinstance(env, DummyVecEnv)
-        envs = [e.unwrapped for e in env.envs] if self.vectorized else [env.unwrapped]
-        for unwrapped in envs:
+        self.vectorized = not isinstance(env, gym.Env) and isinstance(getattr(env, "envs", None), list)
+        self._source = env
+        for unwrapped in self.envs:
             if not isinstance(unwrapped, SeqReachEnv):
                 raise TypeError(f"DLSExpert needs SeqReach envs, got {type(unwrapped).__name__}")
-        self.envs: list[SeqReachEnv] = envs
         self.damping = float(damping)
         self.gain = float(gain)
         self.nullspace_gain = float(nullspace_gain)
-        models = {id(e.arm_model.model): e.arm_model.model for e in envs}
-        self._scratch = {key: mujoco.MjData(model) for key, model in models.items()}
-        self._jac = {key: np.zeros((3, model.nv)) for key, model in models.items()}
+        self._scratch: dict[int, tuple[mujoco.MjData, np.ndarray]] = {}
+
+    @property
+    def envs(self) -> list[SeqReachEnv]:
+        """The bare envs it acts for (a vector env's current sub-envs)."""
+        return [e.unwrapped for e in self._source.envs] if self.vectorized else [self._source.unwrapped]
 
     def compute_action(self, env: SeqReachEnv) -> np.ndarray:
         """The expert's normalized action for ``env``'s current state."""
         am = env.arm_model
-        scratch = self._scratch[id(am.model)]
-        jac_full = self._jac[id(am.model)]
+        if id(am.model) not in self._scratch:
+            self._scratch[id(am.model)] = (mujoco.MjData(am.model), np.zeros((3, am.model.nv)))
+        scratch, jac_full = self._scratch[id(am.model)]
         scratch.qpos[:] = env.data.qpos
         mujoco.mj_kinematics(am.model, scratch)
         mujoco.mj_comPos(am.model, scratch)

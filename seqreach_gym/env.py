@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -12,7 +14,7 @@ from gymnasium_robotics.core import GoalEnv
 
 from seqreach_gym.arms import ARMS
 from seqreach_gym.distance import goal_distance, point_distance
-from seqreach_gym.errors import InvalidActionError
+from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, RenderUnavailableError, ResetNeededError
 from seqreach_gym.keys import validate_depth
 from seqreach_gym.models import ArmModel, load_arm_model
 from seqreach_gym.registration import max_episode_steps
@@ -28,6 +30,24 @@ UNLIMITED_JOINT_BOUND = 64.0  # rad, for continuous joints
 _ACTIVE_RGBA = np.array([0.9, 0.15, 0.1, 0.9], dtype=np.float32)
 _PENDING_RGBA = np.array([0.2, 0.4, 0.9, 0.5], dtype=np.float32)
 _REACHED_RGBA = np.array([0.2, 0.8, 0.3, 0.5], dtype=np.float32)
+
+
+def display_available() -> bool:
+    """Whether a window can open here (``render_mode="human"`` needs an X11 or Wayland display)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def checked_float(name: str, value: object, *, minimum: float | None = None, positive: bool = False) -> float:
+    """``value`` as a finite float (``> 0`` if ``positive``, ``>= minimum`` if given), else :class:`InvalidArgumentError`."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    ok = math.isfinite(number) and (not positive or number > 0) and (minimum is None or number >= minimum)
+    if not ok:
+        wanted = "a finite number" + (" > 0" if positive else "") + (f" >= {minimum}" if minimum is not None else "")
+        raise InvalidArgumentError(f"{name} must be {wanted}, got {value!r}")
+    return number
 
 
 def _as_index(indices: np.ndarray) -> slice | np.ndarray:
@@ -113,14 +133,22 @@ class SeqReachEnv(gym.Env):
         render_mode: str | None = None,
     ):
         self.depth = validate_depth(depth)
+        self.success_threshold = checked_float("success_threshold", success_threshold, positive=True)
+        self.max_joint_delta = checked_float("max_joint_delta", max_joint_delta, positive=True)
+        control_dt = checked_float("control_dt", control_dt, positive=True)
+        min_separation = checked_float("min_separation", min_separation, minimum=0.0)
+        self.subgoal_bonus = checked_float("subgoal_bonus", subgoal_bonus)
+        self.reset_noise_scale = checked_float("reset_noise_scale", reset_noise_scale, minimum=0.0)
+        modes = ["human", "rgb_array"] if display_available() else ["rgb_array"]
+        if render_mode == "human" and "human" not in modes:
+            raise RenderUnavailableError(
+                "render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
+                "use render_mode='rgb_array' (frames as arrays; headless with MUJOCO_GL=egl)"
+            )
+        if render_mode is not None and render_mode not in modes:
+            raise InvalidArgumentError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
         self.arm_model: ArmModel = load_arm_model(arm)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.arm = arm
-        self.success_threshold = float(success_threshold)
-        self.max_joint_delta = float(max_joint_delta)
-        self.subgoal_bonus = float(subgoal_bonus)
-        self.reset_noise_scale = float(reset_noise_scale)
         self.render_mode = render_mode
         self.max_episode_steps = max_episode_steps(self.depth)
 
@@ -128,7 +156,7 @@ class SeqReachEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self.frame_skip = max(1, round(control_dt / self.model.opt.timestep))
         self.control_dt = self.frame_skip * self.model.opt.timestep
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.control_dt))}
+        self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / self.control_dt))}
         self.sampler = TargetSampler(self.arm_model, min_separation=min_separation)
         self._qpos_index = _as_index(self.arm_model.qpos_adr)
         self._qvel_index = _as_index(self.arm_model.dof_adr)
@@ -151,7 +179,12 @@ class SeqReachEnv(gym.Env):
         self.active_index = 0
         self.subgoals_reached = 0
         self.elapsed_steps = 0
+        self._episode_over = None  # None before the first reset, then whether the episode has ended
         self._renderer = None
+
+    def __getstate__(self) -> dict:
+        # The renderer holds an OpenGL context, which neither copies nor pickles; it is rebuilt lazily.
+        return {**self.__dict__, "_renderer": None}
 
     def _proprioception_space(self) -> spaces.Box:
         am = self.arm_model
@@ -196,6 +229,8 @@ class SeqReachEnv(gym.Env):
 
     # ------------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, dict):
+            raise InvalidArgumentError(f"options must be a dict or None (this env reads none), got {type(options).__name__}")
         super().reset(seed=seed)
         am, model, data = self.arm_model, self.model, self.data
         mujoco.mj_resetData(model, data)
@@ -210,6 +245,7 @@ class SeqReachEnv(gym.Env):
         self.active_index = 0
         self.subgoals_reached = 0
         self.elapsed_steps = 0
+        self._episode_over = False
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), self._get_info(point_distance(self.ee_pos, self.active_target))
@@ -226,6 +262,9 @@ class SeqReachEnv(gym.Env):
         return np.clip(array, -1.0, 1.0) if low < -1.0 or high > 1.0 else array
 
     def step(self, action):
+        if self._episode_over is not False:
+            when = "before the first reset()" if self._episode_over is None else "after the episode ended"
+            raise ResetNeededError(f"step() called {when}; call reset() to start an episode")
         action = self._validated_action(action)
         am, model, data = self.arm_model, self.model, self.data
         command = data.qpos[self._qpos_index] + action * self.max_joint_delta
@@ -246,6 +285,7 @@ class SeqReachEnv(gym.Env):
         reward_subgoal = self.subgoal_bonus * self.subgoals_reached
         terminated = self.subgoals_reached == self.depth
         truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
+        self._episode_over = terminated or truncated
 
         info = self._get_info(distance)
         info["reward_distance"] = reward_distance

@@ -33,6 +33,22 @@ class RegisteredDepthError(SeqReachError, ValueError):
     """A ``depth=`` keyword that contradicts the depth (and TimeLimit) an id is registered for."""
 
 
+class InvalidArgumentError(SeqReachError, ValueError):
+    """An env argument out of its accepted range (non-finite, negative, unknown render mode ...)."""
+
+
+class ResetNeededError(SeqReachError, RuntimeError):
+    """``step()`` before the first ``reset()`` or after the episode ended."""
+
+
+class RenderUnavailableError(SeqReachError, RuntimeError):
+    """A render mode this machine cannot provide (``human`` without a display)."""
+
+
+class ModelCompileError(SeqReachError, ValueError):
+    """A Menagerie model that loads but does not compile, or lacks what the arm spec names."""
+
+
 class InvalidActionError(SeqReachError, ValueError):
     """An action of the wrong shape or dtype, or with NaN/inf entries."""
 

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from seqreach_gym.arms import ArmSpec, get_arm
-from seqreach_gym.errors import ModelNotFoundError
+from seqreach_gym.errors import ModelCompileError, ModelNotFoundError
 
 EE_SITE_NAME = "seqreach_ee"
 RENDER_SIZE = (480, 480)  # (width, height) of rgb_array frames; Gymnasium reads it off the model
@@ -59,20 +59,36 @@ class ArmModel:
         return len(self.qpos_adr)
 
 
+def _where() -> str:
+    root = os.environ.get("MENAGERIE_ROOT")
+    return f"MENAGERIE_ROOT={root}" if root else "the mujoco-menagerie download cache"
+
+
+def _not_found(spec: ArmSpec, exc: Exception) -> ModelNotFoundError:
+    return ModelNotFoundError(
+        f"cannot load Menagerie model {spec.menagerie!r} (entry {spec.entry!r}) for arm "
+        f"{spec.name!r} from {_where()}: {exc}. On a machine with internet, unset "
+        "MENAGERIE_ROOT and mujoco-menagerie downloads it; offline, point MENAGERIE_ROOT "
+        "at a folder holding <robot>/<entry>.xml and its assets (e.g. MENAGERIE_ROOT=../shared/menagerie)."
+    )
+
+
 def _load_menagerie_spec(spec: ArmSpec) -> mujoco.MjSpec:
     import mujoco_menagerie
 
     try:
         return mujoco_menagerie.get(spec.menagerie).spec(spec.entry)
     except (mujoco_menagerie.MenagerieError, OSError, ValueError) as exc:
-        root = os.environ.get("MENAGERIE_ROOT")
-        where = f"MENAGERIE_ROOT={root}" if root else "the mujoco-menagerie download cache"
-        raise ModelNotFoundError(
-            f"cannot load Menagerie model {spec.menagerie!r} (entry {spec.entry!r}) for arm "
-            f"{spec.name!r} from {where}: {exc}. On a machine with internet, unset "
-            "MENAGERIE_ROOT and mujoco-menagerie downloads it; offline, point MENAGERIE_ROOT "
-            "at a folder holding <robot>/<entry>.xml (e.g. MENAGERIE_ROOT=../shared/menagerie)."
-        ) from exc
+        raise _not_found(spec, exc) from exc
+
+
+def _compile(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> mujoco.MjModel:
+    try:
+        return mj_spec.compile()
+    except ValueError as exc:
+        if "open" in str(exc).lower() or "resource" in str(exc).lower():  # a mesh or texture file is missing
+            raise _not_found(spec, exc) from exc
+        raise ModelCompileError(f"Menagerie model {spec.menagerie!r} for arm {spec.name!r} ({_where()}) does not compile: {exc}") from exc
 
 
 def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
@@ -93,8 +109,18 @@ def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
         body.gravcomp = 1.0
 
 
+def _named_id(model: mujoco.MjModel, kind: str, name: str, spec: ArmSpec) -> int:
+    try:
+        return getattr(model, kind)(name).id
+    except KeyError:
+        raise ModelCompileError(
+            f"arm {spec.name!r}: the model {spec.menagerie!r}/{spec.entry!r} from {_where()} has no {kind} {name!r}, "
+            "which the arm table names (is that copy of the model another version?)"
+        ) from None
+
+
 def _index_model(spec: ArmSpec, model: mujoco.MjModel) -> ArmModel:
-    joint_ids = [model.joint(name).id for name in spec.joints]
+    joint_ids = [_named_id(model, "joint", name, spec) for name in spec.joints]
     actuator_ids = []
     for name, jid in zip(spec.joints, joint_ids):
         matches = [
@@ -104,16 +130,15 @@ def _index_model(spec: ArmSpec, model: mujoco.MjModel) -> ArmModel:
             and int(model.actuator_trnid[a, 0]) == jid
         ]
         if len(matches) != 1:
-            raise ValueError(f"{spec.name}: joint {name!r} needs exactly one actuator, found {len(matches)}")
+            raise ModelCompileError(f"arm {spec.name!r}: joint {name!r} needs exactly one actuator, found {len(matches)}")
         actuator_ids.append(matches[0])
     actuator_ids = np.asarray(actuator_ids)
 
-    site_name = spec.ee_site or EE_SITE_NAME
-    ee_site_id = model.site(site_name).id
+    ee_site_id = _named_id(model, "site", spec.ee_site or EE_SITE_NAME, spec)
 
     data = mujoco.MjData(model)
     if spec.home_key is not None:
-        mujoco.mj_resetDataKeyframe(model, data, model.key(spec.home_key).id)
+        mujoco.mj_resetDataKeyframe(model, data, _named_id(model, "key", spec.home_key, spec))
     qpos_adr = model.jnt_qposadr[joint_ids].copy()
     if spec.home_qpos is not None:
         data.qpos[qpos_adr] = spec.home_qpos
@@ -145,6 +170,8 @@ def load_arm_model(arm: str) -> ArmModel:
     """The compiled task model of ``arm``, built once per process and then shared."""
     spec = get_arm(arm)
     mj_spec = _load_menagerie_spec(spec)
-    _add_task_elements(mj_spec, spec)
-    model = mj_spec.compile()
-    return _index_model(spec, model)
+    try:
+        _add_task_elements(mj_spec, spec)
+    except (KeyError, ValueError, AttributeError) as exc:  # e.g. the ee_body or an excluded body is missing
+        raise ModelCompileError(f"arm {spec.name!r}: cannot add the task elements to {spec.menagerie!r} ({_where()}): {exc}") from exc
+    return _index_model(spec, _compile(mj_spec, spec))

@@ -56,10 +56,7 @@ def test_tiny_run_produces_every_output(tiny_run):
 
 def test_report_only_rebuilds_identical_tables(tiny_run):
     before = {name: (tiny_run / name).read_bytes() for name in ("tables.md", "gate.md", "summary.json")}
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--report-only", "--out", str(tiny_run)],
-        capture_output=True, text=True, timeout=300, cwd=ROOT,
-    )
+    result = _run(tiny_run, "--report-only")
     assert result.returncode == 0, result.stderr[-2000:]
     for name, content in before.items():
         assert (tiny_run / name).read_bytes() == content, name

@@ -213,3 +213,46 @@ def test_save_load_gives_identical_actions_and_refuses_bad_files(tmp_path):
     th.save({"policy": agents["flat"].policy.state_dict(), "evil": print}, crafted)  # a pickle
     with pytest.raises(CheckpointError):
         load(crafted)
+
+
+def _unmasked_outcomes(agent, key, n_episodes, seed):
+    """The evaluation loop as it was: a DummyVecEnv stepping every env until the longest episode ends."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from seqreach_gym import make
+
+    venv = DummyVecEnv([lambda: make(key) for _ in range(n_episodes)])
+    venv.seed(seed)
+    obs = venv.reset()
+    finished = np.zeros(n_episodes, bool)
+    success, reached, lengths = np.zeros(n_episodes, bool), np.zeros(n_episodes, np.int64), np.zeros(n_episodes, np.int64)
+    state, start = None, np.ones(n_episodes, bool)
+    while not finished.all():
+        actions, state = agent.predict(obs, state=state, episode_start=start, deterministic=True)
+        obs, _, dones, infos = venv.step(actions)
+        lengths += ~finished
+        for i in np.flatnonzero(dones & ~finished):
+            success[i], reached[i] = infos[i]["is_success"], infos[i]["subgoals_reached"]
+        finished |= dones
+        start = dones
+    venv.close()
+    return success, reached, lengths
+
+
+def test_masked_evaluation_matches_the_unmasked_vector_loop():
+    """Finished episodes are no longer stepped; the outcomes of every episode are unchanged."""
+    skill = trained(env_id("panda", 3, "AgentPointer"))
+    cases = [
+        (DeliberativeAgent(skill), env_id("panda", 2, "AgentPointer")),
+        (DeliberativeAgent(skill), env_id("panda", 3, "AgentPointer")),
+        (trained(env_id("panda", 1, "Hint")), env_id("panda", 1, "Hint")),
+        (train_recurrent_bc(env_id("panda", 1, "NoHint"), list(demos(env_id("panda", 1, "NoHint"), 3)), hidden_size=16, epochs=2, seed=0),
+         env_id("panda", 1, "NoHint")),
+    ]
+    for agent, key in cases:
+        masked = evaluate(agent, key, n_episodes=12, seed=EVAL_SEED)
+        success, reached, lengths = _unmasked_outcomes(agent, key, 12, EVAL_SEED)
+        np.testing.assert_array_equal(masked.success, success)
+        np.testing.assert_array_equal(masked.subgoals_reached, reached)
+        np.testing.assert_array_equal(masked.lengths, lengths)
+        assert 0 < masked.success_rate or "NoHint" in key

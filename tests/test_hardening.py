@@ -1,0 +1,478 @@
+"""Regression tests for the runner's robustness and the typed-error contract: one per defect found."""
+
+import copy
+import json
+import os
+import pickle
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from safetensors.torch import load_file, save_file
+
+from policies import AgentConfig, collect_demos, evaluate, load, save, save_demos, train_bc, train_recurrent_bc
+from policies import evaluation as evaluation_module
+from policies.demos import load_demos
+from seqreach_gym import SeqReachEnv, env_id
+from seqreach_gym.errors import (
+    AgentEnvMismatchError,
+    CheckpointError,
+    DemoFormatError,
+    InvalidArgumentError,
+    InvalidDepthError,
+    ModelCompileError,
+    ModelNotFoundError,
+    ResetNeededError,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "menagerie"
+SMALL = ["--experiments", "within", "--arms", "panda", "--depths", "1,2", "--seeds", "0",
+         "--episodes", "2", "--demos", "2", "--epochs", "1"]
+
+
+def _run(out: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie waiting for its reaper counts as gone)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "State:\tZ" not in status
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        text = (task / "children").read_text().split()
+        out |= {int(c) for c in text}
+    return out
+
+
+# 1. Workers die with their parent; Ctrl-C and SIGTERM stop a run cleanly with how to resume.
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
+    out = tmp_path / "run"
+    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--experiments", "within,cross",
+            "--arms", "panda,ur10e", "--workers", "2", "--out", str(out)]
+    main = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline, workers = time.time() + 120, set()
+    while time.time() < deadline and len(workers) < 2:
+        time.sleep(0.5)
+        workers = {c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")}
+    assert len(workers) >= 2, "the pool did not start"
+    time.sleep(3)  # the workers are inside cells now
+    main.send_signal(how)
+    _, stderr = main.communicate(timeout=60)
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.2)
+    assert not [w for w in workers if _alive(w)], "a worker outlived the main process"
+    if how != signal.SIGKILL:
+        assert main.returncode == 130
+        assert "run the same command again to resume" in stderr and "Traceback" not in stderr
+    resumed = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert len(list((out / "cells").glob("*.json"))) == 2 * 2 * 3 * 2
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("small")
+    result = _run(out, *SMALL, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    return out
+
+
+# 2. A corrupt cell file or cached artifact is moved aside (by path) and recomputed.
+def test_corrupt_cell_and_cache_files_are_set_aside_and_rebuilt(small_run, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(small_run, out)
+    cells = sorted((out / "cells").glob("*.json"))
+    good = json.loads(cells[0].read_text())
+    cells[0].write_text('{"cell": {"truncated')
+    cells[1].write_text(json.dumps({**json.loads(cells[1].read_text()), "success": 7.0}))
+    model = sorted((out / "cache" / "models").glob("*.safetensors"))[0]
+    model.write_bytes(model.read_bytes()[:300])
+    for cell in cells:  # every cell needs its model again
+        if "reactive" in cell.name or "oracle" in cell.name or "deliberative" in cell.name:
+            cell.unlink(missing_ok=True)
+    result = _run(out, *SMALL, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert str(model) in result.stderr and "moved to" in result.stderr
+    assert len(list((out / "corrupt").iterdir())) >= 1
+    assert json.loads(cells[0].read_text())["success"] == good["success"]
+    # the report path also sets a corrupt cell aside instead of crashing
+    cells[0].write_text("not json")
+    report = _run(out, *SMALL, "--report-only")
+    assert report.returncode == 0 and str(cells[0]) in report.stderr
+
+
+# 3. The report uses exactly the profile's cells and says when the folder holds others.
+def test_report_does_not_mix_configurations(small_run, tmp_path):
+    out = tmp_path / "mixed"
+    shutil.copytree(small_run, out)
+    result = _run(out, *SMALL, "--episodes", "3", "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert {c["n_episodes"] for c in summary["cells"]} == {3}
+    assert "belong to other configurations" in result.stdout
+    again = _run(out, *SMALL, "--report-only")
+    assert {c["n_episodes"] for c in json.loads((out / "summary.json").read_text())["cells"]} == {2}, again.stderr
+
+
+# 4. Every bad flag is one line, exit status 2, before any work.
+@pytest.mark.parametrize("flags, message", [
+    (["--episodes", "0"], "--episodes: must be >= 1, got 0"),
+    (["--demos", "0"], "--demos: must be >= 1, got 0"),
+    (["--demos", "-3"], "--demos: must be >= 1, got -3"),
+    (["--epochs", "-1"], "--epochs: must be >= 1, got -1"),
+    (["--workers", "0"], "--workers: must be >= 1, got 0"),
+    (["--workers", "-2"], "--workers: must be >= 1, got -2"),
+    (["--arms", "panda,ur11"], "--arms: unknown 'ur11'; known arms: panda"),
+    (["--depths", "0"], "--depths: each K must be in 1..64"),
+    (["--budgets", "0"], "--budgets: each budget must be >= 1"),
+    (["--seeds", "-1"], "--seeds: seeds must be integers >= 0"),
+    (["--episodes", "many"], "--episodes: cannot read 'many'"),
+    (["--experiments", "within,zeroshots"], "--experiments: unknown 'zeroshots'"),
+])
+def test_bad_flags_fail_fast_with_one_line_each(tmp_path, flags, message):
+    out = tmp_path / "never"
+    result = _run(out, *SMALL, *flags, timeout=60)
+    assert result.returncode == 2
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert not (out / "cells").exists(), "no work started"
+
+
+def test_several_bad_flags_are_all_reported(tmp_path):
+    result = _run(tmp_path / "never", "--episodes", "0", "--demos", "-1", "--arms", "x", timeout=60)
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error: ")]
+    assert result.returncode == 2 and len(errors) == 3, result.stderr
+
+
+def test_bad_output_folders_and_empty_report_only(tmp_path):
+    a_file = tmp_path / "file"
+    a_file.write_text("")
+    result = _run(a_file, *SMALL, timeout=60)
+    assert result.returncode == 2 and "is a file, not a folder" in result.stderr
+    result = _run(Path("/proc/seqreach-cannot-write-here"), *SMALL, timeout=60)
+    assert result.returncode == 2 and "cannot write to" in result.stderr
+    result = _run(tmp_path / "missing", "--report-only", timeout=60)
+    assert result.returncode == 2 and "holds no cells" in result.stderr
+
+
+# 5. Two runs on one folder share the work: every cell is computed once.
+def test_concurrent_runs_share_cells(tmp_path):
+    out = tmp_path / "shared"
+    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--arms", "panda,ur10e", "--workers", "1", "--out", str(out)]
+    runs = [subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outputs = [r.communicate(timeout=600) for r in runs]
+    assert all(r.returncode == 0 for r in runs), [e[-1500:] for _, e in outputs]
+    computed = [int(line.split()[1]) for o, _ in outputs for line in o.splitlines() if line.startswith("computed ")]
+    assert len(computed) == 2 and sum(computed) == 2 * 3 * 2, computed
+
+
+# 6. Outputs are written atomically (a rename) and honour the umask.
+def test_outputs_are_renamed_into_place_with_umask_permissions(small_run):
+    before = {name: (small_run / name).stat().st_ino for name in ("tables.md", "gate.md", "summary.json")}
+    result = _run(small_run, *SMALL, "--report-only")
+    assert result.returncode == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    for path in [*(small_run / n for n in before), *(small_run / "cells").glob("*.json"), small_run / "fig1a.png"]:
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask, path
+    assert all((small_run / n).stat().st_ino != ino for n, ino in before.items()), "rewritten in place, not renamed"
+    assert not list(small_run.rglob("*.tmp")) and not list(small_run.rglob("*.lock"))
+
+
+# 7. Demo files: every malformed file is a DemoFormatError naming the path and the problem.
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demos") / "demos.npz"
+    save_demos(collect_demos(env_id("panda", 2, "AgentPointer"), 2, seed=0), path, key=env_id("panda", 2, "AgentPointer"))
+    return path
+
+
+def _rewrite(src: Path, dst: Path, change) -> Path:
+    with zipfile.ZipFile(src) as archive:
+        members = {info.filename: archive.read(info) for info in archive.infolist()}
+    members = change(members)
+    with zipfile.ZipFile(dst, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return dst
+
+
+def _npy(array: np.ndarray) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    np.save(buffer, array, allow_pickle=False)
+    return buffer.getvalue()
+
+
+def _meta(value) -> bytes:
+    return _npy(np.frombuffer(json.dumps(value).encode(), dtype=np.uint8))
+
+
+@pytest.mark.parametrize("case, message", [
+    ("flipped byte", "not a readable SeqReach demo file"),
+    ("meta is a list", "meta must be a JSON object"),
+    ("meta without env_id", "no env_id"),
+    ("short info column", "info column 'agent_pointer' must be"),
+    ("huge declared shape", "declares shape"),
+    ("nan action", "NaN or inf"),
+    ("missing group", "meta says 2 trajectories"),
+])
+def test_malformed_demo_files_raise_demo_format_error(demo_file, tmp_path, case, message):
+    bad = tmp_path / "bad.npz"
+    if case == "flipped byte":
+        data = bytearray(demo_file.read_bytes())
+        with zipfile.ZipFile(demo_file) as archive:
+            info = archive.getinfo("0/acts.npy")
+        data[info.header_offset + 30 + len(info.filename) + 20] ^= 0xFF
+        bad.write_bytes(bytes(data))
+    else:
+        def change(m):
+            if case == "meta is a list":
+                m["meta.npy"] = _meta([1, 2])
+            elif case == "meta without env_id":
+                m["meta.npy"] = _meta({"format": 1, "n_trajectories": 2})
+            elif case == "short info column":
+                m["0/info/agent_pointer.npy"] = _npy(np.zeros(3, dtype=np.int64))
+            elif case == "huge declared shape":
+                header = _npy(np.zeros((10, 17), np.float32))
+                m["0/acts.npy"] = header.replace(b"(10, 17)", b"(100000000, 17)")
+            elif case == "nan action":
+                acts = np.load(__import__("io").BytesIO(m["1/acts.npy"]))
+                acts[3, 2] = np.nan
+                m["1/acts.npy"] = _npy(acts)
+            elif case == "missing group":
+                m = {k: v for k, v in m.items() if not k.startswith("1/")}
+            return m
+        _rewrite(demo_file, bad, change)
+    start = time.perf_counter()
+    with pytest.raises(DemoFormatError, match=message) as info:
+        load_demos(bad)
+    assert str(bad) in str(info.value) and time.perf_counter() - start < 5
+
+
+def test_nan_demos_given_in_memory_are_refused_before_training():
+    from seqreach_gym.errors import DemoMismatchError
+
+    demos = collect_demos(env_id("panda", 1, "NoHint"), 1, seed=0)
+    demos[0].acts[2, 0] = np.nan
+    with pytest.raises(DemoMismatchError, match="NaN"):
+        train_bc(env_id("panda", 1, "NoHint"), demos, seed=0, config=AgentConfig(n_epochs=1))
+
+
+# 8. Checkpoints: crafted headers and flipped tensor bits are CheckpointErrors, checked before building.
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ckpt")
+    name = env_id("panda", 1, "NoHint")
+    demos = collect_demos(name, 2, seed=0)
+    save(train_bc(name, demos, seed=0, config=AgentConfig(n_epochs=1)), folder / "flat.safetensors")
+    save(train_recurrent_bc(name, demos, hidden_size=8, epochs=1, seed=0), folder / "gru.safetensors")
+    return folder
+
+
+def _edit(src: Path, dst: Path, change_meta=None, change_tensors=None) -> Path:
+    from safetensors import safe_open
+
+    with safe_open(str(src), framework="pt") as f:
+        meta = json.loads(f.metadata()["seqreach"])
+    tensors = load_file(str(src))
+    meta = change_meta(meta) if change_meta else meta
+    tensors = change_tensors(tensors) if change_tensors else tensors
+    save_file(tensors, str(dst), metadata={"seqreach": json.dumps(meta)})
+    return dst
+
+
+@pytest.mark.parametrize("source, change, message", [
+    ("flat", lambda m: [m], "must be a JSON object"),
+    ("flat", lambda m: {k: v for k, v in m.items() if k != "env_id"}, "no env_id"),
+    ("flat", lambda m: {**m, "env_id": "SeqReach-panda-K1-v0"}, "bare task"),
+    ("flat", lambda m: {**m, "env_id": "SeqReach-panda-K1-Bogus-v0"}, "known wrappers"),
+    ("flat", lambda m: {k: v for k, v in m.items() if k != "config"}, "config must be a JSON object"),
+    ("flat", lambda m: {**m, "config": "big"}, "config must be a JSON object"),
+    ("flat", lambda m: {**m, "config": {**m["config"], "encoder_dim": 10**9}}, "layer sizes must be ints"),
+    ("flat", lambda m: {**m, "config": {**m["config"], "encoder_dim": 300}}, "do not fit"),
+    ("flat", lambda m: {**m, "kind": "skill"}, "cannot act in view"),
+    ("gru", lambda m: {**m, "hidden_size": -1}, "hidden_size must be an int"),
+    ("gru", lambda m: {**m, "hidden_size": 9}, "do not fit"),
+    ("gru", lambda m: {**m, "cell": "rnn"}, "known cells"),
+])
+def test_crafted_checkpoint_headers_are_refused(checkpoints, tmp_path, source, change, message):
+    bad = _edit(checkpoints / f"{source}.safetensors", tmp_path / "bad.safetensors", change_meta=change)
+    start = time.perf_counter()
+    with pytest.raises(CheckpointError, match=message):
+        load(bad)
+    assert time.perf_counter() - start < 10
+
+
+def test_flipped_tensor_bits_fail_the_checksum(checkpoints, tmp_path):
+    def flip(tensors):
+        weight = tensors["action_net.weight"].clone()
+        weight.view(th.int32)[0, 0] ^= 1
+        return {**tensors, "action_net.weight": weight}
+
+    bad = _edit(checkpoints / "flat.safetensors", tmp_path / "flipped.safetensors", change_tensors=flip)
+    with pytest.raises(CheckpointError, match="checksum"):
+        load(bad)
+    load(checkpoints / "flat.safetensors")  # the original still loads
+
+
+# 9. Env arguments and the episode lifecycle.
+@pytest.mark.parametrize("kwargs, message", [
+    ({"success_threshold": float("nan")}, "success_threshold must be a finite number > 0"),
+    ({"max_joint_delta": -1}, "max_joint_delta must be a finite number > 0"),
+    ({"control_dt": 0}, "control_dt must be a finite number > 0"),
+    ({"reset_noise_scale": float("inf")}, "reset_noise_scale"),
+    ({"min_separation": -0.1}, "min_separation"),
+])
+def test_bad_env_arguments_are_refused(kwargs, message):
+    with pytest.raises(InvalidArgumentError, match=message):
+        SeqReachEnv("panda", 1, **kwargs)
+
+
+def test_depth_is_bounded_and_options_must_be_a_dict():
+    with pytest.raises(InvalidDepthError, match="<= 64"):
+        SeqReachEnv("panda", 10**6)
+    with pytest.raises(InvalidDepthError):
+        SeqReachEnv("panda", 10**12)
+    env = SeqReachEnv("panda", 1)
+    with pytest.raises(InvalidArgumentError, match="options must be a dict"):
+        env.reset(seed=0, options=[1])
+
+
+def test_stepping_before_reset_or_past_the_end_raises():
+    env = gym.make(env_id("panda", 1))
+    with pytest.raises(ResetNeededError, match="before the first reset"):
+        env.unwrapped.step(np.zeros(7, np.float32))
+    from policies import DLSExpert
+
+    obs, _ = env.reset(seed=0)
+    expert = DLSExpert(env)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(expert.predict(obs)[0])
+    assert terminated and info["is_success"]
+    with pytest.raises(ResetNeededError, match="after the episode ended"):
+        env.unwrapped.step(np.zeros(7, np.float32))
+    env.reset(seed=1)
+    env.step(np.zeros(7, np.float32))  # a reset starts a new episode
+
+
+# 10. Model loading names the arm and where it looked.
+@pytest.fixture
+def panda_copy(tmp_path, monkeypatch):
+    from seqreach_gym import models
+
+    root = tmp_path / "menagerie"
+    shutil.copytree(SHARED / "franka_emika_panda", root / "franka_emika_panda")
+    monkeypatch.setenv("MENAGERIE_ROOT", str(root))
+    models.load_arm_model.cache_clear()
+    yield root / "franka_emika_panda"
+    models.load_arm_model.cache_clear()
+
+
+def test_a_missing_mesh_names_the_arm_and_menagerie_root(panda_copy):
+    from seqreach_gym import models
+
+    (panda_copy / "assets" / "link1.obj").unlink()
+    with pytest.raises(ModelNotFoundError, match=r"arm 'panda'.*MENAGERIE_ROOT=.*link1.obj"):
+        models.load_arm_model("panda")
+
+
+def test_a_renamed_joint_names_the_arm_and_the_joint(panda_copy):
+    from seqreach_gym import models
+
+    xml = panda_copy / "panda_nohand.xml"
+    xml.write_text(xml.read_text().replace('"joint3"', '"elbow"'))
+    with pytest.raises(ModelCompileError, match=r"arm 'panda'.*no joint 'joint3'"):
+        models.load_arm_model("panda")
+
+
+# 11. A rendered env copies and pickles.
+def test_rendered_env_deepcopies_and_pickles_without_noise(capfd):
+    env = SeqReachEnv("panda", 2, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    for clone in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        np.testing.assert_array_equal(clone.data.qpos, env.data.qpos)
+        np.testing.assert_array_equal(clone.render(), frame)
+        clone.close()
+    env.close()
+    assert "Traceback" not in capfd.readouterr().err
+
+
+# 12. evaluate() checks fit before building envs, and caps the side-by-side batch.
+def test_evaluate_checks_the_agent_before_building_envs(monkeypatch):
+    name = env_id("panda", 1, "NoHint")
+    agent = train_bc(name, collect_demos(name, 2, seed=0), seed=0, config=AgentConfig(n_epochs=1))
+    built = []
+    real_make = evaluation_module.make
+    monkeypatch.setattr(evaluation_module, "make", lambda key: built.append(key) or real_make(key))
+    with pytest.raises(AgentEnvMismatchError):
+        evaluate(agent, env_id("panda", 2, "NoHint"), n_episodes=500, seed=0)
+    assert built == []
+
+
+def test_evaluate_runs_large_counts_in_capped_batches_with_the_same_seeds(monkeypatch):
+    name = env_id("kinova_gen3", 1, "Hint")
+    agent = train_bc(name, collect_demos(name, 3, seed=0), seed=0, config=AgentConfig(n_epochs=2))
+    whole = evaluate(agent, name, n_episodes=10, seed=50)
+    monkeypatch.setattr(evaluation_module, "MAX_SIDE_BY_SIDE", 3)
+    live, most = [0], [0]
+    real_make = evaluation_module.make
+
+    def counting_make(key):
+        env = real_make(key)
+        live[0] += 1
+        most[0] = max(most[0], live[0])
+        close = env.close
+        env.close = lambda: (live.__setitem__(0, live[0] - 1), close())
+        return env
+
+    monkeypatch.setattr(evaluation_module, "make", counting_make)
+    batched = evaluate(agent, name, n_episodes=10, seed=50)
+    assert most[0] == 3 and live[0] == 0
+    np.testing.assert_array_equal(whole.lengths, batched.lengths)
+    np.testing.assert_array_equal(whole.success, batched.success)
+
+
+# Headless rendering (issue 18): a clear error, and the env checker passes.
+def test_human_render_without_a_display_fails_politely_and_check_env_passes():
+    code = (
+        "import gymnasium as gym\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "from seqreach_gym.errors import RenderUnavailableError\n"
+        "try:\n"
+        "    gym.make('SeqReach-panda-K1-v0', render_mode='human')\n"
+        "except RenderUnavailableError as e:\n"
+        "    assert 'rgb_array' in str(e)\n"
+        "else:\n"
+        "    raise SystemExit('no error')\n"
+        "env = gym.make('SeqReach-panda-K1-v0')\n"
+        "assert env.metadata['render_modes'] == ['rgb_array']\n"
+        "check_env(env.unwrapped)\n"
+        "print('ok')\n"
+    )
+    environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip().endswith("ok")
