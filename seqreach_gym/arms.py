@@ -29,9 +29,14 @@ class ArmSpec:
         home_qpos: Home configuration of ``joints`` when there is no keyframe.
         contact_excludes: Body pairs whose contacts are ignored (permanent
             self-contacts at home that would only slow the physics down).
-        source: Whether the arm is one of the paper's six source arms.
+        group: ``source`` (the paper's six source arms), ``unseen`` (the thirteen
+            zero-shot arms) or ``humanoid`` (an arm of a humanoid body).
         workspace_spread: Half-width (rad) of the joint box around home that
             targets are sampled from.
+        fixed_base_joint: A free joint of the model to remove, fixing its body to
+            the world (a humanoid's floating base), or None.
+        floor_contacts: Whether the floor collides with the robot (a standing
+            humanoid's feet rest on it, so its floor is visual only).
     """
 
     name: str
@@ -43,8 +48,10 @@ class ArmSpec:
     home_key: str | None = "home"
     home_qpos: tuple[float, ...] | None = None
     contact_excludes: tuple[tuple[str, str], ...] = ()
-    source: bool = False
+    group: str = "unseen"
     workspace_spread: float = 0.6
+    fixed_base_joint: str | None = None
+    floor_contacts: bool = True
 
     def __post_init__(self) -> None:
         if (self.ee_site is None) == (self.ee_body is None):
@@ -57,6 +64,10 @@ class ArmSpec:
     @property
     def n_joints(self) -> int:
         return len(self.joints)
+
+    @property
+    def source(self) -> bool:
+        return self.group == "source"
 
 
 def _numbered(prefix: str, n: int, start: int = 1) -> tuple[str, ...]:
@@ -76,19 +87,19 @@ _TROSSEN_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", 
 _SPECS: tuple[ArmSpec, ...] = (
     # The paper's six source arms.
     ArmSpec("panda", "franka_emika_panda", "panda_nohand", _numbered("joint", 7),
-            ee_site="attachment_site", source=True),
+            ee_site="attachment_site", group="source"),
     ArmSpec("kinova_gen3", "kinova_gen3", "gen3", _numbered("joint_", 7),
-            ee_site="pinch_site", source=True,
+            ee_site="pinch_site", group="source",
             contact_excludes=(("base_link", "shoulder_link"),)),
     ArmSpec("sawyer", "rethink_robotics_sawyer", "sawyer", _numbered("right_j", 7, start=0),
-            ee_site="attachment_site", source=True),
+            ee_site="attachment_site", group="source"),
     ArmSpec("kuka_iiwa_14", "kuka_iiwa_14", "iiwa14", _numbered("joint", 7),
-            ee_site="attachment_site", source=True),
+            ee_site="attachment_site", group="source"),
     ArmSpec("ur10e", "universal_robots_ur10e", "ur10e", _UR_JOINTS,
-            ee_site="attachment_site", source=True,
+            ee_site="attachment_site", group="source",
             contact_excludes=(("world", "shoulder_link"),)),
     ArmSpec("franka_fr3", "franka_fr3", "fr3", _numbered("fr3_joint", 7),
-            ee_site="attachment_site", source=True),
+            ee_site="attachment_site", group="source"),
     # Every other arm of the offline Menagerie copy: unseen arms, not sources.
     ArmSpec("ur5e", "universal_robots_ur5e", "ur5e", _UR_JOINTS, ee_site="attachment_site"),
     ArmSpec("piper", "agilex_piper", "piper", _numbered("joint", 6), ee_body="link6",
@@ -113,10 +124,17 @@ _SPECS: tuple[ArmSpec, ...] = (
     ArmSpec("xarm7", "ufactory_xarm7", "xarm7_nohand", _numbered("joint", 7),
             ee_site="attachment_site"),
     ArmSpec("z1", "unitree_z1", "z1", _numbered("joint", 6), ee_body="link06"),
+    # The right arm of the Unitree G1 humanoid, its floating base fixed at the standing pose.
+    ArmSpec("g1_right_arm", "unitree_g1", "g1",
+            tuple(f"right_{j}_joint" for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow",
+                                                 "wrist_roll", "wrist_pitch", "wrist_yaw")),
+            ee_body="right_wrist_yaw_link", home_key="stand", group="humanoid",
+            fixed_base_joint="floating_base_joint", floor_contacts=False),
 )
 
 ARMS: dict[str, ArmSpec] = {spec.name: spec for spec in _SPECS}
-SOURCE_ARMS: tuple[str, ...] = tuple(s.name for s in _SPECS if s.source)
+SOURCE_ARMS: tuple[str, ...] = tuple(s.name for s in _SPECS if s.group == "source")
+UNSEEN_ARMS: tuple[str, ...] = tuple(s.name for s in _SPECS if s.group == "unseen")
 
 
 def get_arm(name: str) -> ArmSpec:

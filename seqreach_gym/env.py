@@ -2,22 +2,19 @@
 
 from __future__ import annotations
 
-import math
-import os
 from typing import Any
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium_robotics.core import GoalEnv
 
 from seqreach_gym.arms import ARMS
-from seqreach_gym.distance import goal_distance, point_distance
-from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, RenderUnavailableError, ResetNeededError
+from seqreach_gym.distance import goal_distance
 from seqreach_gym.keys import validate_depth
 from seqreach_gym.models import ArmModel, load_arm_model
 from seqreach_gym.registration import max_episode_steps
+from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, checked_float, display_available  # noqa: F401
 from seqreach_gym.workspace import TargetSampler
 
 DEFAULT_SUCCESS_THRESHOLD = 0.05
@@ -27,29 +24,6 @@ VELOCITY_BOUND = 1.0e3  # rad/s
 JOINT_SLACK = 0.5  # rad beyond a joint limit (limits are soft constraints)
 UNLIMITED_JOINT_BOUND = 64.0  # rad, for continuous joints
 
-_ACTIVE_RGBA = np.array([0.9, 0.15, 0.1, 0.9], dtype=np.float32)
-_PENDING_RGBA = np.array([0.2, 0.4, 0.9, 0.5], dtype=np.float32)
-_REACHED_RGBA = np.array([0.2, 0.8, 0.3, 0.5], dtype=np.float32)
-
-
-def display_available() -> bool:
-    """Whether a window can open here (``render_mode="human"`` needs an X11 or Wayland display)."""
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def checked_float(name: str, value: object, *, minimum: float | None = None, positive: bool = False) -> float:
-    """``value`` as a finite float (``> 0`` if ``positive``, ``>= minimum`` if given), else :class:`InvalidArgumentError`."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
-    ok = math.isfinite(number) and (not positive or number > 0) and (minimum is None or number >= minimum)
-    if not ok:
-        wanted = "a finite number" + (" > 0" if positive else "") + (f" >= {minimum}" if minimum is not None else "")
-        raise InvalidArgumentError(f"{name} must be {wanted}, got {value!r}")
-    return number
-
-
 def _as_index(indices: np.ndarray) -> slice | np.ndarray:
     """A slice where ``indices`` are contiguous: slicing is a view, several times faster in ``step``."""
     if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
@@ -57,13 +31,14 @@ def _as_index(indices: np.ndarray) -> slice | np.ndarray:
     return indices
 
 
-class SeqReachEnv(gym.Env):
+class SeqReachEnv(SubgoalEnv):
     """Reach K targets in order with the end effector of a Menagerie arm.
 
     ## Description
     An episode samples K target positions in the arm's own reachable workspace
-    (end-effector positions of collision-free configurations near home, each at
-    least ``min_separation`` from the one before). The active subgoal is the first
+    (end-effector positions of collision-free configurations, near home by
+    default or over the full joint range, each at least ``min_separation`` from
+    the one before). The active subgoal is the first
     target not yet reached; the env advances it when the end effector comes
     within ``success_threshold`` of it. The episode succeeds when all K are
     reached in order.
@@ -113,11 +88,11 @@ class SeqReachEnv(gym.Env):
     ``arm`` (a name of :data:`seqreach_gym.arms.ARMS`), ``depth`` (K >= 1),
     ``success_threshold`` (m, default 0.05), ``max_joint_delta`` (rad, 0.05),
     ``control_dt`` (s, 0.04), ``min_separation`` (m, 0.1), ``subgoal_bonus``
-    (1.0), ``reset_noise_scale`` (rad, 0.02), ``render_mode`` (``"rgb_array"`` or
+    (1.0), ``reset_noise_scale`` (rad, 0.02), ``target_sampling`` (``"near_home"``,
+    the default, or ``"workspace"``: targets over the arm's full joint range, the
+    paper's harder regime; see :mod:`seqreach_gym.workspace`), ``render_mode`` (``"rgb_array"`` or
     ``"human"``; frames are :data:`seqreach_gym.models.RENDER_SIZE`).
     """
-
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
     def __init__(
         self,
@@ -130,6 +105,7 @@ class SeqReachEnv(gym.Env):
         min_separation: float = 0.1,
         subgoal_bonus: float = 1.0,
         reset_noise_scale: float = 0.02,
+        target_sampling: str = "near_home",
         render_mode: str | None = None,
     ):
         self.depth = validate_depth(depth)
@@ -139,14 +115,8 @@ class SeqReachEnv(gym.Env):
         min_separation = checked_float("min_separation", min_separation, minimum=0.0)
         self.subgoal_bonus = checked_float("subgoal_bonus", subgoal_bonus)
         self.reset_noise_scale = checked_float("reset_noise_scale", reset_noise_scale, minimum=0.0)
-        modes = ["human", "rgb_array"] if display_available() else ["rgb_array"]
-        if render_mode == "human" and "human" not in modes:
-            raise RenderUnavailableError(
-                "render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
-                "use render_mode='rgb_array' (frames as arrays; headless with MUJOCO_GL=egl)"
-            )
-        if render_mode is not None and render_mode not in modes:
-            raise InvalidArgumentError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
+        modes = check_render_mode(render_mode)
+        self.thresholds = np.full(self.depth, self.success_threshold)
         self.arm_model: ArmModel = load_arm_model(arm)
         self.arm = arm
         self.render_mode = render_mode
@@ -157,7 +127,8 @@ class SeqReachEnv(gym.Env):
         self.frame_skip = max(1, round(control_dt / self.model.opt.timestep))
         self.control_dt = self.frame_skip * self.model.opt.timestep
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / self.control_dt))}
-        self.sampler = TargetSampler(self.arm_model, min_separation=min_separation)
+        self.sampler = TargetSampler(self.arm_model, min_separation=min_separation, mode=target_sampling)
+        self.target_sampling = target_sampling
         self._qpos_index = _as_index(self.arm_model.qpos_adr)
         self._qvel_index = _as_index(self.arm_model.dof_adr)
         self._ctrl_index = _as_index(self.arm_model.actuator_ids)
@@ -176,15 +147,7 @@ class SeqReachEnv(gym.Env):
         )
 
         self.targets = np.zeros((self.depth, 3))
-        self.active_index = 0
-        self.subgoals_reached = 0
-        self.elapsed_steps = 0
-        self._episode_over = None  # None before the first reset, then whether the episode has ended
-        self._renderer = None
-
-    def __getstate__(self) -> dict:
-        # The renderer holds an OpenGL context, which neither copies nor pickles; it is rebuilt lazily.
-        return {**self.__dict__, "_renderer": None}
+        self._init_episode_state()
 
     def _proprioception_space(self) -> spaces.Box:
         am = self.arm_model
@@ -204,9 +167,8 @@ class SeqReachEnv(gym.Env):
         """End-effector position in the world frame (a view into ``data``)."""
         return self.data.site_xpos[self.arm_model.ee_site_id]
 
-    @property
-    def active_target(self) -> np.ndarray:
-        return self.targets[self.active_index]
+    def _achieved(self, k: int) -> np.ndarray:
+        return self.ee_pos
 
     def _get_obs(self) -> dict[str, np.ndarray]:
         data = self.data
@@ -219,19 +181,8 @@ class SeqReachEnv(gym.Env):
             "active_index": np.array([self.active_index], dtype=np.int64),
         }
 
-    def _get_info(self, distance: float) -> dict[str, Any]:
-        return {
-            "is_success": self.subgoals_reached == self.depth,
-            "subgoals_reached": self.subgoals_reached,
-            "active_index": self.active_index,
-            "distance": distance,
-        }
-
-    # ------------------------------------------------------------------- API
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if options is not None and not isinstance(options, dict):
-            raise InvalidArgumentError(f"options must be a dict or None (this env reads none), got {type(options).__name__}")
-        super().reset(seed=seed)
+    # ----------------------------------------------------------------- hooks
+    def _reset_physics(self) -> None:
         am, model, data = self.arm_model, self.model, self.data
         mujoco.mj_resetData(model, data)
         data.qpos[:] = am.home_qpos
@@ -241,31 +192,10 @@ class SeqReachEnv(gym.Env):
         data.ctrl[am.actuator_ids] = np.clip(data.qpos[am.qpos_adr], am.ctrl_low, am.ctrl_high)
         mujoco.mj_forward(model, data)
 
-        self.targets = self.sampler.sample(self.np_random, self.depth, self.ee_pos)
-        self.active_index = 0
-        self.subgoals_reached = 0
-        self.elapsed_steps = 0
-        self._episode_over = False
-        if self.render_mode == "human":
-            self.render()
-        return self._get_obs(), self._get_info(point_distance(self.ee_pos, self.active_target))
+    def _sample_targets(self) -> np.ndarray:
+        return self.sampler.sample(self.np_random, self.depth, self.ee_pos)
 
-    def _validated_action(self, action: Any) -> np.ndarray:
-        array = np.asarray(action)
-        if array.dtype.kind not in "fiu":
-            raise InvalidActionError(f"action dtype must be a real number type (float32 expected), got {array.dtype}")
-        if array.shape != self.action_space.shape:
-            raise InvalidActionError(f"action shape must be {self.action_space.shape} for arm {self.arm!r}, got {array.shape}")
-        low, high = array.min(), array.max()  # NaN propagates through both
-        if not (-np.inf < low and high < np.inf):
-            raise InvalidActionError(f"action must be finite, got {array.tolist()}")
-        return np.clip(array, -1.0, 1.0) if low < -1.0 or high > 1.0 else array
-
-    def step(self, action):
-        if self._episode_over is not False:
-            when = "before the first reset()" if self._episode_over is None else "after the episode ended"
-            raise ResetNeededError(f"step() called {when}; call reset() to start an episode")
-        action = self._validated_action(action)
+    def _apply_action(self, action: np.ndarray) -> None:
         am, model, data = self.arm_model, self.model, self.data
         command = data.qpos[self._qpos_index] + action * self.max_joint_delta
         if self._ctrl_clipped:
@@ -273,27 +203,6 @@ class SeqReachEnv(gym.Env):
         data.ctrl[self._ctrl_index] = command
         mujoco.mj_step(model, data, nstep=self.frame_skip)
         mujoco.mj_kinematics(model, data)  # positions of the new state, not of the last substep
-        self.elapsed_steps += 1
-
-        distance = point_distance(self.ee_pos, self.active_target)
-        reached = distance < self.success_threshold
-        if reached:
-            self.subgoals_reached += 1
-            self.active_index = min(self.subgoals_reached, self.depth - 1)
-            distance = point_distance(self.ee_pos, self.active_target)
-        reward_distance = -distance
-        reward_subgoal = self.subgoal_bonus * self.subgoals_reached
-        terminated = self.subgoals_reached == self.depth
-        truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
-        self._episode_over = terminated or truncated
-
-        info = self._get_info(distance)
-        info["reward_distance"] = reward_distance
-        info["reward_subgoal"] = reward_subgoal
-        info["subgoal_reached"] = bool(reached)
-        if self.render_mode == "human":
-            self.render()
-        return self._get_obs(), float(reward_distance + reward_subgoal), bool(terminated), bool(truncated), info
 
     # ------------------------------------------------------------- rendering
     def _default_camera(self) -> dict[str, Any]:
@@ -308,46 +217,6 @@ class SeqReachEnv(gym.Env):
             "azimuth": 135.0,
             "elevation": -25.0,
         }
-
-    def render(self):
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
-
-            self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
-        viewer = self._renderer._get_viewer(self.render_mode)
-        # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
-        # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
-        # mjv_initGeom initializes every field.
-        viewer._add_marker_to_scene = lambda marker: _add_sphere(viewer.scn, **marker)
-        viewer._markers.clear()  # the offscreen viewer never clears its markers itself
-        for k, target in enumerate(self.targets):
-            rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
-            if k == self.active_index and self.subgoals_reached < self.depth:
-                rgba = _ACTIVE_RGBA
-            viewer.add_marker(pos=target, radius=self.success_threshold, rgba=rgba)
-        return self._renderer.render(self.render_mode)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
-def _add_sphere(scene: mujoco.MjvScene, *, pos: np.ndarray, radius: float, rgba: np.ndarray) -> None:
-    """Append a decorative sphere to ``scene`` with every geom field initialized."""
-    if scene.ngeom >= scene.maxgeom:
-        return
-    mujoco.mjv_initGeom(
-        scene.geoms[scene.ngeom],
-        int(mujoco.mjtGeom.mjGEOM_SPHERE),
-        np.full(3, radius),
-        np.asarray(pos, dtype=np.float64),
-        np.eye(3).ravel(),
-        np.asarray(rgba, dtype=np.float32),
-    )
-    scene.ngeom += 1
 
 
 class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
@@ -379,4 +248,4 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
         return self.elapsed_steps >= self.max_episode_steps
 
 
-__all__ = ["ARMS", "SeqReachEnv", "SeqReachGoalEnv", "goal_distance", "validate_depth"]
+__all__ = ["ARMS", "SeqReachEnv", "SeqReachGoalEnv", "display_available", "goal_distance", "validate_depth"]

@@ -100,5 +100,13 @@ class AgentEnvMismatchError(SeqReachError, ValueError):
     """An agent asked to act in an env (arm, depth or observation view) it cannot serve."""
 
 
+class MorphologyMismatchError(AgentEnvMismatchError):
+    """A per-morphology policy asked to act on another body: dimensionally inapplicable (the zero line)."""
+
+
 class CheckpointError(SeqReachError, ValueError):
     """A checkpoint that is corrupt, truncated, not ours, or of another agent kind or arm."""
+
+
+class ExpertFailureError(SeqReachError, RuntimeError):
+    """The expert succeeds too rarely on a task to collect the demonstrations asked for."""

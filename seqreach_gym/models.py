@@ -91,7 +91,19 @@ def _compile(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> mujoco.MjModel:
         raise ModelCompileError(f"Menagerie model {spec.menagerie!r} for arm {spec.name!r} ({_where()}) does not compile: {exc}") from exc
 
 
-def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
+def fix_free_joint(mj_spec: mujoco.MjSpec, joint_name: str) -> None:
+    """Remove a free joint (its body is then welded to the world where it stands) and trim the keyframes."""
+    joint = mj_spec.joint(joint_name)
+    if joint is None:
+        raise KeyError(f"no joint {joint_name!r} to fix")
+    mj_spec.delete(joint)
+    for key in mj_spec.keys:
+        key.qpos = list(key.qpos)[7:]
+        key.qvel = list(key.qvel)[6:]
+
+
+def add_floor_and_light(mj_spec: mujoco.MjSpec, *, collides: bool = True) -> None:
+    """The floor and light every task model gets; a floor that does not collide is only drawn."""
     mj_spec.visual.global_.offwidth, mj_spec.visual.global_.offheight = RENDER_SIZE
     world = mj_spec.worldbody
     world.add_geom(
@@ -99,8 +111,16 @@ def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0, 0, 0.05],
         rgba=[0.82, 0.84, 0.86, 1],
+        contype=1 if collides else 0,
+        conaffinity=1 if collides else 0,
     )
     world.add_light(name="seqreach_light", pos=[0, 0, 3], dir=[0, 0, -1], type=int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL))
+
+
+def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
+    if spec.fixed_base_joint is not None:
+        fix_free_joint(mj_spec, spec.fixed_base_joint)
+    add_floor_and_light(mj_spec, collides=spec.floor_contacts)
     if spec.ee_body is not None:
         mj_spec.body(spec.ee_body).add_site(name=EE_SITE_NAME, size=[0.01, 0.01, 0.01])
     for body1, body2 in spec.contact_excludes:
@@ -175,3 +195,57 @@ def load_arm_model(arm: str) -> ArmModel:
     except (KeyError, ValueError, AttributeError) as exc:  # e.g. the ee_body or an excluded body is missing
         raise ModelCompileError(f"arm {spec.name!r}: cannot add the task elements to {spec.menagerie!r} ({_where()}): {exc}") from exc
     return _index_model(spec, _compile(mj_spec, spec))
+
+
+@dataclass(frozen=True)
+class BaseModel:
+    """A mobile body's compiled model, its free joint and its standing pose.
+
+    Attributes:
+        spec: The body's base-table spec.
+        model: The compiled model (floor drawn, not colliding; gravity compensated).
+        free_qpos_adr: Address of the free joint's 7 qpos entries (position, quaternion).
+        free_dof_adr: Address of its 6 dofs.
+        stand_qpos: Full standing ``qpos`` (the base at the origin, facing +x).
+        stand_ctrl: Actuator commands that hold the standing pose.
+    """
+
+    spec: object
+    model: mujoco.MjModel
+    free_qpos_adr: int
+    free_dof_adr: int
+    stand_qpos: np.ndarray
+    stand_ctrl: np.ndarray
+
+
+@functools.lru_cache(maxsize=None)
+def load_base_model(name: str) -> BaseModel:
+    """The compiled model of base ``name`` (see :mod:`seqreach_gym.bases`), built once per process."""
+    from seqreach_gym.bases import get_base
+
+    spec = get_base(name)
+    mj_spec = _load_menagerie_spec(spec)
+    add_floor_and_light(mj_spec, collides=False)
+    if spec.arm is not None:  # the end-effector site of the arm this body reaches with, as its arm task has it
+        arm = get_arm(spec.arm)
+        if arm.ee_body is not None:
+            mj_spec.body(arm.ee_body).add_site(name=EE_SITE_NAME, size=[0.01, 0.01, 0.01])
+    for body in mj_spec.bodies:
+        body.gravcomp = 1.0
+    model = _compile(mj_spec, spec)
+    free = [j for j in range(model.njnt) if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
+    if len(free) != 1:
+        raise ModelCompileError(f"base {name!r}: needs exactly one free joint, found {len(free)}")
+    data = mujoco.MjData(model)
+    if spec.stand_key is not None:
+        mujoco.mj_resetDataKeyframe(model, data, _named_id(model, "key", spec.stand_key, spec))
+    for joint, angle in spec.stand_joints:
+        data.qpos[model.jnt_qposadr[_named_id(model, "joint", joint, spec)]] = angle
+    adr = int(model.jnt_qposadr[free[0]])
+    data.qpos[adr : adr + 2] = 0.0
+    data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
+    ctrl = np.zeros(model.nu)
+    for a in range(model.nu):  # position servos hold their joint; torque motors get no command
+        if int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE) and int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            ctrl[a] = data.qpos[model.jnt_qposadr[model.actuator_trnid[a, 0]]]
+    return BaseModel(spec, model, adr, int(model.jnt_dofadr[free[0]]), data.qpos.copy(), ctrl)

@@ -2,25 +2,43 @@
 
 from __future__ import annotations
 
-from seqreach_gym.env import SeqReachGoalEnv
+import importlib
+
+import gymnasium as gym
+
 from seqreach_gym.errors import RegisteredDepthError
-from seqreach_gym.keys import TaskKey
+from seqreach_gym.keys import TASK, TASKS, TaskKey
 from seqreach_gym.registration import generic_env_id, max_episode_steps
 
+# Each family's env class, by dotted path (imported when one is made).
+TASK_ENVS = {
+    "SeqReach": "seqreach_gym.env:SeqReachGoalEnv",
+    "Goto": "seqreach_gym.goto:GotoEnv",
+    "WalkReach": "seqreach_gym.walkreach:WalkReachEnv",
+}
 
-def check_registered_depth(arm: str, depth: int, registered_depth: int | None, view: str | None = None) -> None:
-    """A depth-specific id carries a ``TimeLimit`` of 90 K steps, so its depth cannot be overridden."""
+
+def task_env_class(task: str) -> type[gym.Env]:
+    module, name = TASK_ENVS[task].split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def check_registered_depth(arm: str, depth: int, registered_depth: int | None, view: str | None = None,
+                           task: str = TASK) -> None:
+    """A depth-specific id carries a ``TimeLimit`` of its depth's budget, so its depth cannot be overridden."""
     if registered_depth is not None and depth != registered_depth:
-        name = TaskKey(arm, registered_depth, view).env_id()
+        name = TaskKey(arm, registered_depth, view, task).env_id()
         raise RegisteredDepthError(
             f"{name} is registered for K={registered_depth} (with a TimeLimit of "
-            f"{max_episode_steps(registered_depth)} steps), got depth={depth!r}; for another depth use "
-            f"gym.make({generic_env_id(arm, view)!r}, depth={depth!r}) or "
+            f"{max_episode_steps(registered_depth, task)} steps), got depth={depth!r}; for another depth use "
+            f"gym.make({generic_env_id(arm, view, task)!r}, depth={depth!r}) or "
             f"seqreach_gym.make(TaskKey({arm!r}, {depth!r}, {view!r}))"
         )
 
 
-def make_task_env(arm: str, depth: int = 1, *, registered_depth: int | None = None, **kwargs) -> SeqReachGoalEnv:
-    """The bare task (a :class:`~seqreach_gym.env.SeqReachGoalEnv`) of a registered id."""
-    check_registered_depth(arm, depth, registered_depth)
-    return SeqReachGoalEnv(arm, depth, **kwargs)
+def make_task_env(arm: str, depth: int | None = None, *, task: str = TASK, registered_depth: int | None = None,
+                  **kwargs) -> gym.Env:
+    """The bare task of a registered id (a :class:`~seqreach_gym.env.SeqReachGoalEnv` for SeqReach)."""
+    depth = depth or TASKS[task].fixed_depth or 1
+    check_registered_depth(arm, depth, registered_depth, task=task)
+    return task_env_class(task)(arm, depth, **kwargs)

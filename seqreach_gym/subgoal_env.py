@@ -1,0 +1,216 @@
+"""What every task family shares: K subgoals reached in order, and the episode around them.
+
+:class:`SubgoalEnv` holds the lifecycle (reset bookkeeping, the subgoal pointer
+and its advance on reach, the dense reward, termination and truncation, the
+errors for stepping out of an episode), the checks on common arguments, and
+rendering with the targets drawn. A family says how its body moves and what it
+observes through a few hooks: ``_reset_physics``, ``_sample_targets``,
+``_apply_action``, ``_achieved`` (the point that must reach subgoal ``k``),
+``_get_obs`` and ``_default_camera``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from seqreach_gym.distance import point_distance
+from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, RenderUnavailableError, ResetNeededError
+
+_ACTIVE_RGBA = np.array([0.9, 0.15, 0.1, 0.9], dtype=np.float32)
+_PENDING_RGBA = np.array([0.2, 0.4, 0.9, 0.5], dtype=np.float32)
+_REACHED_RGBA = np.array([0.2, 0.8, 0.3, 0.5], dtype=np.float32)
+
+
+def display_available() -> bool:
+    """Whether a window can open here (``render_mode="human"`` needs an X11 or Wayland display)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def checked_float(name: str, value: object, *, minimum: float | None = None, positive: bool = False) -> float:
+    """``value`` as a finite float (``> 0`` if ``positive``, ``>= minimum`` if given), else :class:`InvalidArgumentError`."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    ok = math.isfinite(number) and (not positive or number > 0) and (minimum is None or number >= minimum)
+    if not ok:
+        wanted = "a finite number" + (" > 0" if positive else "") + (f" >= {minimum}" if minimum is not None else "")
+        raise InvalidArgumentError(f"{name} must be {wanted}, got {value!r}")
+    return number
+
+
+def check_render_mode(render_mode: str | None) -> list[str]:
+    """The render modes this machine offers; :class:`RenderUnavailableError` for ``human`` without a display."""
+    modes = ["human", "rgb_array"] if display_available() else ["rgb_array"]
+    if render_mode == "human" and "human" not in modes:
+        raise RenderUnavailableError(
+            "render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set; "
+            "use render_mode='rgb_array' (frames as arrays; headless with MUJOCO_GL=egl)"
+        )
+    if render_mode is not None and render_mode not in modes:
+        raise InvalidArgumentError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
+    return modes
+
+
+class SubgoalEnv(gym.Env):
+    """Reach ``depth`` subgoals in order (see the module docstring for the hooks).
+
+    Subclasses set, before using the lifecycle: ``depth``, ``thresholds`` (one
+    success radius per subgoal, m), ``subgoal_bonus``, ``max_episode_steps``,
+    ``model``, ``data``, ``render_mode``, ``action_space``, ``observation_space``
+    and ``targets`` (``(depth, 3)``), then call :meth:`_init_episode_state`.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def _init_episode_state(self) -> None:
+        self.active_index = 0
+        self.subgoals_reached = 0
+        self.elapsed_steps = 0
+        self._episode_over = None  # None before the first reset, then whether the episode has ended
+        self._renderer = None
+
+    def __getstate__(self) -> dict:
+        # The renderer holds an OpenGL context, which neither copies nor pickles; it is rebuilt lazily.
+        return {**self.__dict__, "_renderer": None}
+
+    # ----------------------------------------------------------------- hooks
+    def _reset_physics(self) -> None:
+        raise NotImplementedError
+
+    def _sample_targets(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _apply_action(self, action: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _achieved(self, k: int) -> np.ndarray:
+        """The point that must come within ``thresholds[k]`` of ``targets[k]``."""
+        raise NotImplementedError
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def _default_camera(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _marker_positions(self) -> np.ndarray:
+        """World positions to draw the targets at (the targets themselves unless in another frame)."""
+        return self.targets
+
+    # ----------------------------------------------------------------- state
+    @property
+    def active_target(self) -> np.ndarray:
+        return self.targets[self.active_index]
+
+    def _get_info(self, distance: float) -> dict[str, Any]:
+        return {
+            "is_success": self.subgoals_reached == self.depth,
+            "subgoals_reached": self.subgoals_reached,
+            "active_index": self.active_index,
+            "distance": distance,
+        }
+
+    # ------------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, dict):
+            raise InvalidArgumentError(f"options must be a dict or None (this env reads none), got {type(options).__name__}")
+        super().reset(seed=seed)
+        self._reset_physics()
+        self.targets = self._sample_targets()
+        self.active_index = 0
+        self.subgoals_reached = 0
+        self.elapsed_steps = 0
+        self._episode_over = False
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), self._get_info(point_distance(self._achieved(0), self.active_target))
+
+    def _validated_action(self, action: Any) -> np.ndarray:
+        array = np.asarray(action)
+        if array.dtype.kind not in "fiu":
+            raise InvalidActionError(f"action dtype must be a real number type (float32 expected), got {array.dtype}")
+        if array.shape != self.action_space.shape:
+            raise InvalidActionError(f"action shape must be {self.action_space.shape} for {self._body_name()!r}, got {array.shape}")
+        low, high = array.min(), array.max()  # NaN propagates through both
+        if not (-np.inf < low and high < np.inf):
+            raise InvalidActionError(f"action must be finite, got {array.tolist()}")
+        return np.clip(array, -1.0, 1.0) if low < -1.0 or high > 1.0 else array
+
+    def _body_name(self) -> str:
+        return getattr(self, "arm", type(self).__name__)
+
+    def step(self, action):
+        if self._episode_over is not False:
+            when = "before the first reset()" if self._episode_over is None else "after the episode ended"
+            raise ResetNeededError(f"step() called {when}; call reset() to start an episode")
+        self._apply_action(self._validated_action(action))
+        self.elapsed_steps += 1
+
+        k = self.active_index
+        distance = point_distance(self._achieved(k), self.active_target)
+        reached = distance < self.thresholds[k]
+        if reached:
+            self.subgoals_reached += 1
+            self.active_index = min(self.subgoals_reached, self.depth - 1)
+            distance = point_distance(self._achieved(self.active_index), self.active_target)
+        reward_distance = -distance
+        reward_subgoal = self.subgoal_bonus * self.subgoals_reached
+        terminated = self.subgoals_reached == self.depth
+        truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
+        self._episode_over = terminated or truncated
+
+        info = self._get_info(distance)
+        info["reward_distance"] = reward_distance
+        info["reward_subgoal"] = reward_subgoal
+        info["subgoal_reached"] = bool(reached)
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), float(reward_distance + reward_subgoal), bool(terminated), bool(truncated), info
+
+    # ------------------------------------------------------------- rendering
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
+        viewer = self._renderer._get_viewer(self.render_mode)
+        # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
+        # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
+        # mjv_initGeom initializes every field.
+        viewer._add_marker_to_scene = lambda marker: _add_sphere(viewer.scn, **marker)
+        viewer._markers.clear()  # the offscreen viewer never clears its markers itself
+        for k, target in enumerate(self._marker_positions()):
+            rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
+            if k == self.active_index and self.subgoals_reached < self.depth:
+                rgba = _ACTIVE_RGBA
+            viewer.add_marker(pos=target, radius=self.thresholds[k], rgba=rgba)
+        return self._renderer.render(self.render_mode)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _add_sphere(scene: mujoco.MjvScene, *, pos: np.ndarray, radius: float, rgba: np.ndarray) -> None:
+    """Append a decorative sphere to ``scene`` with every geom field initialized."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom],
+        int(mujoco.mjtGeom.mjGEOM_SPHERE),
+        np.full(3, radius),
+        np.asarray(pos, dtype=np.float64),
+        np.eye(3).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
+    scene.ngeom += 1
