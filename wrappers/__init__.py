@@ -7,7 +7,7 @@ says which agent each view defines and whether a plan drives it.
 from __future__ import annotations
 
 from wrappers.coding import LatentCodebook
-from wrappers.flat import HintObservation, NoHintObservation
+from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation
 from wrappers.layout import ObservationLayout, get_layout
 from wrappers.plan import ReachPlan, ReachSubgoal
 from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation
@@ -26,6 +26,7 @@ __all__ = [
     "WRAPPERS",
     "WRAPPER_SPECS",
     "AgentPointerObservation",
+    "HintNoTargetsObservation",
     "HintObservation",
     "LatentCodebook",
     "LatentObservation",

@@ -99,20 +99,59 @@ def default_latent_codebook() -> LatentCodebook:
     return LatentCodebook.from_json(resources.files("wrappers").joinpath(DEFAULT_CODEBOOK_FILE).read_text())
 
 
-def fit_latent_codebook(offsets: np.ndarray, *, seed: int) -> LatentCodebook:
-    """Seeded k-means (k-means++ start) of ``offsets`` (shape (N, 3)) into 8 centroids.
+TARGET_CONFIDENCE = 0.9  # the V3 rule: mean top-centroid probability on held-out offsets
 
-    The temperature is the mean squared distance of the offsets to their nearest
-    centroid, so that a typical offset is soft-assigned, not one-hot.
-    """
-    from scipy.cluster.vq import kmeans2
 
+def _offsets_array(offsets) -> np.ndarray:
     offsets = np.asarray(offsets, dtype=np.float64)
     if offsets.ndim != 2 or offsets.shape[1] != 3 or len(offsets) < N_LATENTS:
         raise CodebookError(f"need an (N >= {N_LATENTS}, 3) array of offsets, got {offsets.shape}")
-    centroids, labels = kmeans2(offsets, N_LATENTS, iter=50, minit="++", seed=np.random.default_rng(seed))
-    temperature = float(np.mean(np.sum((offsets - centroids[labels]) ** 2, axis=1)))
-    return LatentCodebook(centroids, temperature)
+    return offsets
+
+
+def mean_top_probability(centroids: np.ndarray, temperature: float, offsets: np.ndarray) -> float:
+    """How confident the code is: the mean over ``offsets`` of its largest centroid probability."""
+    codebook = LatentCodebook(centroids, temperature)
+    logits = offsets @ codebook._scaled_centroids.T + codebook._bias
+    logits -= logits.max(axis=1, keepdims=True)
+    weights = np.exp(logits)
+    return float(np.mean(weights.max(axis=1) / weights.sum(axis=1)))
+
+
+def temperature_for_confidence(centroids: np.ndarray, offsets, confidence: float = TARGET_CONFIDENCE) -> float:
+    """The softest temperature (m^2) whose code still has mean top probability >= ``confidence`` on ``offsets``.
+
+    The mean top probability falls monotonically from 1 (T -> 0, a one-hot code)
+    to 1/8 (T -> inf), so bisection on log T finds it.
+    """
+    offsets = _offsets_array(offsets)
+    low, high = np.log(1e-9), np.log(10.0)
+    if mean_top_probability(centroids, float(np.exp(low)), offsets) < confidence:
+        raise CodebookError(f"no temperature reaches a mean top probability of {confidence} on these offsets")
+    for _ in range(60):
+        mid = (low + high) / 2
+        if mean_top_probability(centroids, float(np.exp(mid)), offsets) >= confidence:
+            low = mid
+        else:
+            high = mid
+    return float(np.exp(low))
+
+
+def fit_latent_codebook(offsets: np.ndarray, held_out: np.ndarray, *, seed: int,
+                        confidence: float = TARGET_CONFIDENCE) -> LatentCodebook:
+    """Seeded k-means (k-means++ start) of ``offsets`` (shape (N, 3)) into 8 centroids.
+
+    The temperature follows a rule fixed before any V3 agent is trained: the
+    softest one at which the code's mean top-centroid probability on
+    ``held_out`` offsets (other episodes) is ``confidence`` (0.9), so the code
+    is close to the ~3-bit assignment the paper bounds rather than a soft
+    code whose log-ratios give the offset back linearly.
+    """
+    from scipy.cluster.vq import kmeans2
+
+    offsets = _offsets_array(offsets)
+    centroids, _ = kmeans2(offsets, N_LATENTS, iter=50, minit="++", seed=np.random.default_rng(seed))
+    return LatentCodebook(centroids, temperature_for_confidence(centroids, held_out, confidence))
 
 
 def write_codebook(codebook: LatentCodebook, path: Path, **provenance) -> None:

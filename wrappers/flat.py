@@ -60,3 +60,26 @@ class HintObservation(NoHintObservation):
         error = observation["desired_goal"] - observation["achieved_goal"]
         index = observation["active_index"] / self._depth
         return np.concatenate((observation["observation"], observation["targets"], error, index), dtype=np.float32)
+
+
+class HintNoTargetsObservation(NoHintObservation):
+    """A diagnostic view, not an agent of the paper: the oracle's progress state without the target block.
+
+    Layout (float32, length ``2n + 3 + 4``; also ``self.layout``):
+    ``qpos`` (n), ``qvel`` (n), ``ee_pos`` (3), ``active_error`` (3),
+    ``subgoal_index`` (1). It tests whether the oracle-flat agent's deficit
+    comes from the 3K per-episode-constant target coordinates it also sees.
+    """
+
+    def __init__(self, env: gym.Env):
+        gym.ObservationWrapper.__init__(self, env)
+        dict_obs = DictObs.of(env)
+        self._depth = dict_obs.depth
+        span = dict_obs.offset_span
+        self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), ("active_error", 3), ("subgoal_index", 1)])
+        self.observation_space = dict_obs.box((-span, span), (np.zeros(1), np.ones(1)))
+
+    def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        error = observation["desired_goal"] - observation["achieved_goal"]
+        index = observation["active_index"] / self._depth
+        return np.concatenate((observation["observation"], error, index), dtype=np.float32)

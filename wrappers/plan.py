@@ -40,8 +40,11 @@ class ReachPlan:
     completed: int = field(default=0)
 
     @classmethod
-    def from_targets(cls, targets: np.ndarray, threshold: float, *, depth: int | None = None) -> "ReachPlan":
-        """A plan over ``targets`` (shape (K, 3) or flat (3K,)); checks K against ``depth``."""
+    def from_targets(cls, targets: np.ndarray, threshold, *, depth: int | None = None) -> "ReachPlan":
+        """A plan over ``targets`` (shape (K, 3) or flat (3K,)); checks K against ``depth``.
+
+        ``threshold`` is one radius (m) for every subgoal, or one per subgoal.
+        """
         targets = np.asarray(targets, dtype=np.float64)
         if targets.ndim == 1 and targets.size % 3 == 0:
             targets = targets.reshape(-1, 3)
@@ -49,7 +52,8 @@ class ReachPlan:
             raise PlanMismatchError(f"targets must have shape (K, 3) or (3K,) with K >= 1, got {targets.shape}")
         if depth is not None and len(targets) != depth:
             raise PlanMismatchError(f"the plan is built for K={depth} but the task has {len(targets)} targets")
-        return cls(tuple(ReachSubgoal(t.copy(), float(threshold)) for t in targets))
+        thresholds = np.broadcast_to(np.asarray(threshold, dtype=np.float64), (len(targets),))
+        return cls(tuple(ReachSubgoal(t.copy(), float(r)) for t, r in zip(targets, thresholds, strict=True)))
 
     @property
     def depth(self) -> int:

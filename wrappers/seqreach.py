@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from seqreach_gym.keys import TASKS
 from seqreach_gym.seqreach import check_registered_depth
 from wrappers.table import make_wrapped_env
 
 
-def make_view_env(arm: str, wrapper: str, depth: int = 1, *, registered_depth: int | None = None, **kwargs) -> gym.Wrapper:
+def make_view_env(arm: str, wrapper: str, depth: int | None = None, *, task: str = "SeqReach",
+                  registered_depth: int | None = None, **kwargs) -> gym.Wrapper:
     """The agent view ``wrapper`` of a registered id."""
-    check_registered_depth(arm, depth, registered_depth, wrapper)
-    return make_wrapped_env(arm, depth, wrapper, **kwargs)
+    family = TASKS[task]
+    depth = depth or family.fixed_depth or 1
+    check_registered_depth(arm, depth, registered_depth, wrapper, task)
+    return make_wrapped_env(arm, depth, wrapper, task=task, **kwargs)

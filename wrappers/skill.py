@@ -11,7 +11,9 @@ subgoal, coded three ways that differ only in precision:
 * :class:`LatentObservation` (V3): the offset as an 8-centroid softmax.
 
 The observation's shape does not depend on K, so one skill serves every depth.
-The pointer is ``info["agent_pointer"]``.
+The pointer is ``info["agent_pointer"]``. With ``pointer="env"`` the same view
+reads the active subgoal from the env instead (the env-side variant of the
+paper's §3.3 check); the two agree whenever the plan's pointer is right.
 """
 
 from __future__ import annotations
@@ -42,9 +44,16 @@ class PlanObservation(gym.Wrapper):
         env: A bare SeqReach env.
         plan_depth: The depth the plan is built for; defaults to the env's K, and
             a mismatch raises :class:`PlanMismatchError`.
+        pointer: ``"agent"`` (the plan's own pointer; the default) or ``"env"``
+            (the env's active subgoal, for the env-side check).
     """
 
-    def __init__(self, env: gym.Env, plan_depth: int | None = None):
+    POINTERS = ("agent", "env")
+
+    def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent"):
+        if pointer not in self.POINTERS:
+            raise PlanMismatchError(f"pointer must be one of {self.POINTERS}, got {pointer!r}")
+        self.pointer = pointer
         super().__init__(env)
         dict_obs = DictObs.of(env)
         if plan_depth is not None and plan_depth != dict_obs.depth:
@@ -57,6 +66,9 @@ class PlanObservation(gym.Wrapper):
         self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), *fields])
         self.observation_space = dict_obs.box(*bounds)
         self.plan: ReachPlan | None = None
+        # Set only by fault injection (wrappers.faults): how the skill's target is distorted, and a frozen pointer.
+        self.target_transform = None
+        self.frozen = False
 
     def _channel_space(self, dict_obs: DictObs) -> tuple[list[tuple[str, int]], list[tuple[np.ndarray, np.ndarray]]]:
         """The channel's fields and their (low, high) bounds."""
@@ -66,19 +78,31 @@ class PlanObservation(gym.Wrapper):
         """The skill's view of the active subgoal."""
         raise NotImplementedError
 
+    def skill_target(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The active target as the skill receives it: the plan's (or the env's), through any injected distortion."""
+        target = self.plan.active_target if self.pointer == "agent" else observation["desired_goal"]
+        return target if self.target_transform is None else self.target_transform(target)
+
     def _observe(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        channel = self.encode_channel(self.plan.active_target, observation["achieved_goal"])
+        target = self.skill_target(observation)
+        channel = self.encode_channel(target, observation["achieved_goal"])
         return np.concatenate((observation["observation"], channel), dtype=np.float32)
+
+    def start(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """A fresh plan over a reset's bare observation, and the skill's view of it."""
+        self.plan = ReachPlan.from_targets(observation["targets"], self.success_threshold, depth=self.plan_depth)
+        return self._observe(observation)
 
     def reset(self, **kwargs) -> tuple[np.ndarray, dict[str, Any]]:
         observation, info = self.env.reset(**kwargs)
-        self.plan = ReachPlan.from_targets(observation["targets"], self.success_threshold, depth=self.plan_depth)
+        skill_observation = self.start(observation)
         info["agent_pointer"] = self.plan.active_index
-        return self._observe(observation), info
+        return skill_observation, info
 
     def advance_and_observe(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Step the plan on a bare observation and return the skill's view of it."""
-        self.plan.update(observation["achieved_goal"])
+        if not self.frozen:
+            self.plan.update(observation["achieved_goal"])
         return self._observe(observation)
 
     def step(self, action):
@@ -115,12 +139,13 @@ class TokenObservation(PlanObservation):
         magnitude_edges: Two increasing offset lengths (m) bounding the 3 magnitude bins.
     """
 
-    def __init__(self, env: gym.Env, plan_depth: int | None = None, magnitude_edges=DEFAULT_MAGNITUDE_EDGES):
+    def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent",
+                 magnitude_edges=DEFAULT_MAGNITUDE_EDGES):
         edges = tuple(float(e) for e in magnitude_edges)
         if len(edges) != 2 or not 0 < edges[0] < edges[1]:
             raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}")
         self.magnitude_edges = edges
-        super().__init__(env, plan_depth)
+        super().__init__(env, plan_depth, pointer)
 
     def _channel_space(self, dict_obs):
         return [("token", N_TOKENS)], [(np.zeros(N_TOKENS), np.ones(N_TOKENS))]
@@ -144,6 +169,7 @@ class LatentObservation(PlanObservation):
         self,
         env: gym.Env,
         plan_depth: int | None = None,
+        pointer: str = "agent",
         centroids: np.ndarray | None = None,
         temperature: float | None = None,
     ):
@@ -152,7 +178,7 @@ class LatentObservation(PlanObservation):
             default.centroids if centroids is None else np.asarray(centroids, dtype=np.float64),
             default.temperature if temperature is None else float(temperature),
         )
-        super().__init__(env, plan_depth)
+        super().__init__(env, plan_depth, pointer)
 
     def _channel_space(self, dict_obs):
         return [("latent", N_LATENTS)], [(np.zeros(N_LATENTS), np.ones(N_LATENTS))]

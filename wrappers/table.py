@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import gymnasium as gym
 
 from seqreach_gym.env import SeqReachEnv
+from seqreach_gym.seqreach import task_env_class
 from seqreach_gym.errors import UnknownWrapperError
-from wrappers.flat import HintObservation, NoHintObservation
+from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation
+from wrappers.mobile import BaseFrameObservation, ComposedObservation, MonolithObservation
 from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation
 
 
@@ -37,6 +39,11 @@ class WrapperSpec:
         """Whether a plan feeds this view (a depth-1 skill serving every K), read off the class."""
         return issubclass(self.wrapper_class, PlanObservation)
 
+    @property
+    def body_invariant(self) -> bool:
+        """Whether the view holds nothing a body owns, so one policy on it serves every body of its family."""
+        return bool(getattr(self.wrapper_class, "body_invariant", False))
+
     def wrap(self, env: gym.Env, **kwargs) -> gym.Wrapper:
         return self.wrapper_class(env, **kwargs)
 
@@ -53,6 +60,10 @@ WRAPPER_SPECS: dict[str, WrapperSpec] = {
         WrapperSpec("AgentPointer", AgentPointerObservation, "deliberative skill, coding V1 (structured)"),
         WrapperSpec("Token", TokenObservation, "deliberative skill, coding V2 (token)"),
         WrapperSpec("Latent", LatentObservation, "deliberative skill, coding V3 (latent)"),
+        WrapperSpec("HintNoTargets", HintNoTargetsObservation, "diagnostic: oracle-flat without the target block"),
+        WrapperSpec("BaseFrame", BaseFrameObservation, "locomotion skill (body-invariant base view)"),
+        WrapperSpec("Composed", ComposedObservation, "composed agent: goto then reach, two independent skills"),
+        WrapperSpec("Monolith", MonolithObservation, "monolithic policy on composite demonstrations"),
     )
 }
 WRAPPERS: tuple[str, ...] = tuple(WRAPPER_SPECS)
@@ -71,9 +82,11 @@ def get_wrapper_class(name: str) -> type[gym.Wrapper]:
     return get_wrapper_spec(name).wrapper_class
 
 
-def make_wrapped_env(arm: str, depth: int, wrapper: str, **kwargs) -> gym.Wrapper:
-    """A bare SeqReach env inside view ``wrapper``; kwargs go to whichever accepts them."""
+def make_wrapped_env(arm: str, depth: int, wrapper: str, *, task: str = "SeqReach", **kwargs) -> gym.Wrapper:
+    """A bare env of ``task`` (SeqReach: the plain :class:`SeqReachEnv`) inside view ``wrapper``;
+    kwargs go to whichever accepts them."""
     spec = get_wrapper_spec(wrapper)
     accepted = spec.wrapper_kwargs()
     wrapper_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in accepted}
-    return spec.wrap(SeqReachEnv(arm, depth, **kwargs), **wrapper_kwargs)
+    env_class = SeqReachEnv if task == "SeqReach" else task_env_class(task)
+    return spec.wrap(env_class(arm, depth, **kwargs), **wrapper_kwargs)
