@@ -1,42 +1,53 @@
 """Agents of the suite: the DLS expert, behavior-cloned flat and deliberative agents,
-recurrent controls, cross-morphology transfer, evaluation and checkpoints."""
+recurrent controls, cross-morphology transfer, evaluation and checkpoints.
 
-from policies.agents import Agent, BCAgent, DeliberativeAgent
-from policies.bc import train_bc
-from policies.checkpoints import AGENT_KINDS, load, save
-from policies.config import AgentConfig
-from policies.demos import collect_demos, load_demos, save_demos, split_at_pointer_advances
-from policies.evaluation import EvalResult, evaluate
-from policies.expert import DLSExpert
-from policies.network import SeqReachPolicy
-from policies.recurrent import RECURRENT_CELLS, RecurrentAgent, train_recurrent_bc, tune_recurrent_bc
-from policies.rl import to_ppo, to_recurrent_ppo
-from policies.transfer import transfer
-from seqreach_gym.keys import TaskKey
+Names load on first use, so ``import policies.config`` (or a CLI's ``--help``)
+does not pay for torch, SB3 and imitation.
+"""
 
-__all__ = [
-    "AGENT_KINDS",
-    "RECURRENT_CELLS",
-    "Agent",
-    "AgentConfig",
-    "BCAgent",
-    "DLSExpert",
-    "DeliberativeAgent",
-    "EvalResult",
-    "RecurrentAgent",
-    "SeqReachPolicy",
-    "TaskKey",
-    "collect_demos",
-    "evaluate",
-    "load",
-    "load_demos",
-    "save",
-    "save_demos",
-    "split_at_pointer_advances",
-    "to_ppo",
-    "to_recurrent_ppo",
-    "train_bc",
-    "train_recurrent_bc",
-    "transfer",
-    "tune_recurrent_bc",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {
+    "Agent": "policies.agents",
+    "BCAgent": "policies.agents",
+    "DeliberativeAgent": "policies.agents",
+    "train_bc": "policies.bc",
+    "AGENT_KINDS": "policies.checkpoints",
+    "load": "policies.checkpoints",
+    "save": "policies.checkpoints",
+    "AgentConfig": "policies.config",
+    "TrainStats": "policies.config",
+    "collect_demos": "policies.demos",
+    "load_demos": "policies.demos",
+    "save_demos": "policies.demos",
+    "split_at_pointer_advances": "policies.demos",
+    "view_demos": "policies.demos",
+    "EvalResult": "policies.evaluation",
+    "evaluate": "policies.evaluation",
+    "DLSExpert": "policies.expert",
+    "SeqReachPolicy": "policies.network",
+    "RECURRENT_CELLS": "policies.recurrent",
+    "RecurrentAgent": "policies.recurrent",
+    "train_recurrent_bc": "policies.recurrent",
+    "tune_recurrent_bc": "policies.recurrent",
+    "to_ppo": "policies.rl",
+    "to_recurrent_ppo": "policies.rl",
+    "transfer": "policies.morphology_transfer",
+    "TaskKey": "seqreach_gym.keys",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'policies' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
+
+__all__ = sorted(_LAZY)

@@ -17,11 +17,12 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from torch import nn
 
-from policies.config import AgentConfig
+from policies.config import AgentConfig, TrainStats
 from policies.network import SeqReachPolicy, build_policy
-from seqreach_gym.errors import AgentEnvMismatchError
+from seqreach_gym.errors import AgentEnvMismatchError, MorphologyMismatchError
 from seqreach_gym.keys import TaskKey
 from wrappers.table import PLAN_VIEWS, get_wrapper_spec
 
@@ -48,10 +49,23 @@ class Agent(Protocol):
         """An agent of the shape ``meta`` describes, for ``env``'s spaces, with untrained weights."""
 
 
+def check_same_morphology(trained: TaskKey, key: TaskKey) -> None:
+    """The zero line: a per-morphology policy cannot enter another arm; :class:`MorphologyMismatchError` says why."""
+    if key.arm == trained.arm:
+        return
+    from seqreach_gym.arms import get_arm
+
+    ours, theirs = get_arm(trained.arm).n_joints, get_arm(key.arm).n_joints
+    why = (f"{ours} joints against {theirs}" if ours != theirs
+           else f"the same joint count, but its encoder, normalization and head belong to {trained.arm}")
+    raise MorphologyMismatchError(
+        f"a per-morphology policy trained on {trained.arm!r} is dimensionally inapplicable to arm {key.arm!r} ({why}); "
+        "use transfer() with target demonstrations, or a body-general skill (policies.bodygeneral)"
+    )
+
+
 def _mismatches(trained: TaskKey, key: TaskKey, *, any_depth: bool) -> list[str]:
     problems = []
-    if key.arm != trained.arm:
-        problems.append(f"arm {key.arm!r} (trained on {trained.arm!r}; use transfer())")
     if key.view != trained.view:
         problems.append(f"view {key.view!r} (trained on {trained.view!r})")
     if not any_depth and key.depth != trained.depth:
@@ -70,6 +84,7 @@ class BCAgent:
     policy: SeqReachPolicy
     key: TaskKey
     config: AgentConfig
+    train_stats: TrainStats | None = None  # what it was trained on (None for an untrained policy)
 
     def __post_init__(self) -> None:
         if self.key.view is None:
@@ -88,27 +103,43 @@ class BCAgent:
         """The feed-forward BC agent inside (itself): what transfer and RL continue from."""
         return self
 
-    def retargeted(self, policy: SeqReachPolicy, key: TaskKey) -> "BCAgent":
+    def retargeted(self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None) -> "BCAgent":
         """An agent of the same kind with another policy, acting in ``key``."""
-        return BCAgent(policy, key, self.config)
+        return BCAgent(policy, key, self.config, train_stats)
 
     def check_serves(self, key: TaskKey | str) -> None:
         key = TaskKey.coerce(key)
+        spec = get_wrapper_spec(self.key.view)
+        if spec.body_invariant and key.view == self.key.view and key.task == self.key.task:
+            return  # a body-invariant view: any body of the family, any depth
+        check_same_morphology(self.key, key)
         problems = _mismatches(self.key, key, any_depth=self.kind == "skill")
         if problems:
             raise AgentEnvMismatchError(f"{type(self).__name__} ({self.kind}) cannot act in {key}: " + "; ".join(problems))
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
-        return self.policy.predict(observation, state, episode_start, deterministic)
+        if not deterministic:
+            return self.policy.predict(observation, state, episode_start, deterministic)
+        # The mean action, clipped to the action space as SB3's predict does, without its per-call overhead.
+        obs, single = as_batch(observation)
+        with th.inference_mode():
+            policy = self.policy
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(th.as_tensor(obs))))
+        actions = np.clip(mean.numpy(), policy.action_space.low, policy.action_space.high)
+        return (actions[0] if single else actions), state
 
     def to_checkpoint(self) -> tuple[dict, nn.Module]:
-        return {"kind": self.kind, "env_id": self.key.env_id(), "config": self.config.to_dict()}, self.policy
+        meta = {"kind": self.kind, "env_id": self.key.env_id(), "config": self.config.to_dict()}
+        if self.train_stats is not None:
+            meta["train_stats"] = self.train_stats.to_dict()
+        return meta, self.policy
 
     @classmethod
     def from_checkpoint(cls, meta: dict, env: gym.Env) -> "BCAgent":
         config = AgentConfig.from_dict(meta["config"])
         policy = build_policy(env.observation_space, env.action_space, config, seed=0)
-        return cls(policy, TaskKey.parse(meta["env_id"]), config)
+        stats = meta.get("train_stats")
+        return cls(policy, TaskKey.parse(meta["env_id"]), config, TrainStats(**stats) if isinstance(stats, dict) else None)
 
 
 @dataclass
@@ -141,8 +172,12 @@ class DeliberativeAgent:
     def bc(self) -> BCAgent:
         return self.skill
 
-    def retargeted(self, policy: SeqReachPolicy, key: TaskKey) -> "DeliberativeAgent":
-        return DeliberativeAgent(self.skill.retargeted(policy, key))
+    @property
+    def train_stats(self) -> TrainStats | None:
+        return self.skill.train_stats
+
+    def retargeted(self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None) -> "DeliberativeAgent":
+        return DeliberativeAgent(self.skill.retargeted(policy, key, train_stats))
 
     def key_for(self, depth: int) -> TaskKey:
         """The key this agent acts in at depth ``depth``."""

@@ -1,9 +1,21 @@
-"""Behavior cloning with imitation's BC, seeded end to end."""
+"""Behavior cloning, seeded end to end: imitation's BC loss, by a lean loop or by imitation itself.
+
+Two engines train the same policy on the same loss (imitation's
+``BehaviorCloningLossCalculator``: negative log-likelihood, entropy bonus and L2
+penalty), with shuffled minibatches that drop the last partial one, as
+imitation's data loader does:
+
+* ``"lean"`` (default): the demonstrations become two tensors once, and each
+  step evaluates the actor only (imitation's ``evaluate_actions`` also runs the
+  critic, whose value BC discards); same values and gradients, tested.
+* ``"imitation"``: imitation's ``bc.BC`` itself, the reference.
+"""
 
 from __future__ import annotations
 
+import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -14,9 +26,10 @@ from imitation.data.types import Trajectory
 from imitation.util import logger as imit_logger
 
 from policies.agents import BCAgent
-from policies.config import AgentConfig
+from policies.config import AgentConfig, TrainStats
 from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
+from policies.progress import bar
 from seqreach_gym.errors import DemoMismatchError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
@@ -47,14 +60,52 @@ def training_trajectories(view: str, demos: Sequence[Trajectory]) -> list[Trajec
     return list(demos)
 
 
-def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], config: AgentConfig, *, seed: int) -> None:
-    """Train ``policy`` in place on ``demos`` with imitation's BC.
+ENGINES = ("lean", "imitation")
 
-    imitation's ``rng`` does not seed torch, so torch is seeded here too: the
-    same seed gives the same minibatch order and bit-identical weights.
-    """
-    transitions = rollout.flatten_trajectories(list(demos))
-    policy.encoder.fit_normalization(transitions.obs)
+
+def steps_per_epoch(n_samples: int, batch_size: int) -> int:
+    """Minibatches per pass: the last partial one is dropped (a dataset smaller than a batch is one batch)."""
+    return max(1, n_samples // min(batch_size, n_samples))
+
+
+def bc_loss(policy: SeqReachPolicy, obs: th.Tensor, acts: th.Tensor, ent_weight: float, l2_weight: float) -> th.Tensor:
+    """imitation's BC loss on a batch, evaluating the actor only."""
+    features = policy.extract_features(obs)
+    dist = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(features))
+    loss = -dist.log_prob(acts).mean() - ent_weight * dist.entropy().mean()
+    if l2_weight:
+        loss = loss + l2_weight * sum(th.sum(th.square(w)) for w in policy.parameters()) / 2
+    return loss
+
+
+def _fit_lean(policy: SeqReachPolicy, obs: np.ndarray, acts: np.ndarray, config: AgentConfig, n_epochs: int,
+              seed: int, on_epoch: Callable[[int], None] | None, progress: bool | None = None) -> int:
+    obs, acts = th.tensor(obs, dtype=th.float32), th.tensor(acts, dtype=th.float32)
+    n = len(obs)
+    batch = min(config.batch_size, n)
+    per_epoch = steps_per_epoch(n, config.batch_size)
+    generator = th.Generator().manual_seed(seed)
+    optimizer = th.optim.Adam(policy.parameters(), lr=config.learning_rate)
+    policy.set_training_mode(True)
+    shown = bar(n_epochs, "BC epochs", progress, unit="epoch")
+    for epoch in range(n_epochs):
+        shown.update()
+        order = th.randperm(n, generator=generator)
+        for step in range(per_epoch):
+            index = order[step * batch : (step + 1) * batch]
+            loss = bc_loss(policy, obs[index], acts[index], config.ent_weight, config.l2_weight)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+        if on_epoch is not None:
+            policy.set_training_mode(False)
+            on_epoch(epoch)
+            policy.set_training_mode(True)
+    shown.close()
+    return n_epochs * per_epoch
+
+
+def _fit_imitation(policy: SeqReachPolicy, env: gym.Env, transitions, config: AgentConfig, n_epochs: int, seed: int) -> int:
     th.manual_seed(seed)
     trainer = bc.BC(
         observation_space=env.observation_space,
@@ -70,14 +121,45 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
         device="cpu",
         custom_logger=imit_logger.configure(format_strs=[]),
     )
-    if config.n_epochs > 0:  # imitation's loop fails on an empty budget
+    if n_epochs > 0:  # imitation's loop fails on an empty budget
         with warnings.catch_warnings():  # imitation 1.0.0 logs its loss tensors with float(); harmless
             warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True")
-            trainer.train(n_epochs=config.n_epochs, progress_bar=False, log_interval=10**9)
+            trainer.train(n_epochs=n_epochs, progress_bar=False, log_interval=10**9)
+    return n_epochs * steps_per_epoch(len(transitions), config.batch_size)
+
+
+def epochs_for(n_samples: int, config: AgentConfig) -> int:
+    """The epochs a dataset of ``n_samples`` trains for under the shared budget.
+
+    ``config.n_epochs`` passes, and at least ``config.min_gradient_steps``
+    minibatch steps (so a small dataset is not left with a handful of steps).
+    """
+    floor = math.ceil(config.min_gradient_steps / steps_per_epoch(n_samples, config.batch_size))
+    return max(config.n_epochs, floor)
+
+
+def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], config: AgentConfig, *, seed: int,
+           engine: str = "lean", on_epoch: Callable[[int], None] | None = None, progress: bool | None = None) -> TrainStats:
+    """Train ``policy`` in place on ``demos``; returns what it trained on.
+
+    The same seed gives the same minibatch order and bit-identical weights.
+    ``on_epoch(epoch)`` (lean engine only) is called after each epoch.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    transitions = rollout.flatten_trajectories(list(demos))
+    policy.encoder.fit_normalization(transitions.obs)
+    n_epochs = epochs_for(len(transitions), config)
+    if engine == "lean":
+        steps = _fit_lean(policy, transitions.obs, transitions.acts, config, n_epochs, seed, on_epoch, progress)
+    else:
+        steps = _fit_imitation(policy, env, transitions, config, n_epochs, seed)
     policy.set_training_mode(False)
+    return TrainStats(len(demos), len(transitions), n_epochs, steps)
 
 
-def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, config: AgentConfig | None = None) -> BCAgent:
+def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, config: AgentConfig | None = None,
+             engine: str = "lean", progress: bool | None = None) -> BCAgent:
     """Behavior-clone the agent whose view is ``key`` (a key with a view, or its env id).
 
     Flat views (Hint = oracle-flat, NoHint = reactive) train on whole rollouts;
@@ -91,6 +173,6 @@ def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, conf
     env = make(key)
     check_demos(key, demos, env)
     policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
-    fit_bc(policy, env, training_trajectories(key.view, demos), config, seed=seed)
+    stats = fit_bc(policy, env, training_trajectories(key.view, demos), config, seed=seed, engine=engine, progress=progress)
     env.close()
-    return BCAgent(policy=policy, key=key, config=config)
+    return BCAgent(policy=policy, key=key, config=config, train_stats=stats)

@@ -26,8 +26,10 @@ from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
 
 from policies.agents import BCAgent, DeliberativeAgent
+from policies.bodygeneral import GraphReachSkill
 from policies.io import atomic_path
 from policies.recurrent import RECURRENT_CELLS, RecurrentAgent
+from seqreach_gym.arms import ARMS
 from seqreach_gym.errors import CheckpointError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
@@ -40,6 +42,7 @@ AGENT_KINDS: dict[str, type] = {
     "skill": BCAgent,
     "deliberative": DeliberativeAgent,
     "recurrent": RecurrentAgent,
+    "graph_skill": GraphReachSkill,
 }
 
 
@@ -90,6 +93,13 @@ def check_header(meta: object) -> TaskKey:
         raise ValueError(f"env_id {key} is the bare task; an agent acts in an agent view")
     if not isinstance(meta.get("sha256"), str):
         raise ValueError("the header has no sha256 of the tensor data")
+    if kind == "graph_skill":
+        arms = meta.get("source_arms")
+        if not isinstance(arms, list) or not arms or any(a not in ARMS for a in arms):
+            raise ValueError(f"source_arms must be a non-empty list of known arms, got {arms!r}")
+        if not _int_in(meta.get("hidden"), 1, MAX_WIDTH) or not _int_in(meta.get("rounds"), 1, MAX_LAYERS):
+            raise ValueError(f"hidden must be an int in 1..{MAX_WIDTH} and rounds in 1..{MAX_LAYERS}")
+        return key
     if kind == "recurrent":
         if meta.get("cell") not in RECURRENT_CELLS:
             raise ValueError(f"recurrent cell {meta.get('cell')!r}; known cells: {', '.join(RECURRENT_CELLS)}")

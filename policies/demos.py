@@ -1,4 +1,4 @@
-"""Expert demonstrations: recorded through imitation's rollout API, stored without pickle."""
+"""Expert demonstrations: a batched, index-seeded DLS-expert stream as imitation Trajectories, stored without pickle."""
 
 from __future__ import annotations
 
@@ -10,56 +10,139 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from imitation.data import rollout
 from imitation.data.types import DictObs, Trajectory
-from imitation.data.wrappers import RolloutInfoWrapper
-from stable_baselines3.common.vec_env import DummyVecEnv
 
-from policies.expert import DLSExpert
+from policies.expert import EXPERTS
 from policies.io import atomic_path
-from seqreach_gym.errors import DemoFormatError, SeqReachError
+from policies.progress import bar
+from seqreach_gym.errors import DemoFormatError, DemoMismatchError, ExpertFailureError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
 DEMO_FORMAT_VERSION = 1
+MAX_ATTEMPTS_PER_DEMO = 100  # an expert below 1% success cannot give demonstrations
 # The per-step info kept with each demonstration: small ints, enough to split
 # multi-step rollouts into per-subgoal segments.
 KEPT_INFO_KEYS = ("active_index", "agent_pointer")
 
 
-def make_rollout_venv(key: TaskKey, n_envs: int = 1, **env_kwargs) -> DummyVecEnv:
-    """A ``DummyVecEnv`` whose sub-envs record their own (wrapped) observations for imitation."""
-    return DummyVecEnv([lambda: RolloutInfoWrapper(make(key, **env_kwargs)) for _ in range(n_envs)])
+def episode_seed(seed: int, index: int) -> int:
+    """The reset seed of episode ``index`` of the demonstration stream ``seed``."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
 
 
-def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, **env_kwargs) -> list[Trajectory]:
+def _stack_obs(observations: list):
+    if isinstance(observations[0], dict):
+        return DictObs({k: np.stack([o[k] for o in observations]) for k in observations[0]})
+    return np.stack(observations)
+
+
+def expert_episodes(key: TaskKey, seed: int, indices: range, *, batch: int = 16, **env_kwargs) -> list[tuple[Trajectory, bool]]:
+    """Episodes ``indices`` of stream ``seed`` by the family's expert, ``batch`` side by side: ``(trajectory, success)``.
+
+    Episode ``j`` is reset with :func:`episode_seed` ``(seed, j)``, so each
+    episode is the same whatever the batch size or which other episodes run.
+    """
+    from policies.evaluation import EpisodeBatch
+
+    envs = [make(key, **env_kwargs) for _ in range(min(batch, len(indices)))]
+    pending = list(indices)
+    results: dict[int, tuple[Trajectory, bool]] = {}
+    running: dict[int, dict] = {}  # env slot -> the episode it is playing
+    active = EpisodeBatch(envs)
+    expert = EXPERTS[key.task](active)
+    try:
+        while pending or running:
+            for slot in range(len(envs)):
+                if slot not in running and pending:
+                    j = pending.pop(0)
+                    observation, _ = envs[slot].reset(seed=episode_seed(seed, j))
+                    running[slot] = {"index": j, "obs": [observation], "acts": [], "infos": []}
+            slots = sorted(running)
+            active.active = np.asarray(slots)
+            actions, _ = expert.predict(None)
+            for slot, action in zip(slots, actions, strict=True):
+                episode = running[slot]
+                observation, _, terminated, truncated, info = envs[slot].step(action)
+                episode["obs"].append(observation)
+                episode["acts"].append(action)
+                episode["infos"].append({k: int(info[k]) for k in KEPT_INFO_KEYS if k in info})
+                if terminated or truncated:
+                    traj = Trajectory(obs=_stack_obs(episode["obs"]), acts=np.stack(episode["acts"]),
+                                      infos=np.array(episode["infos"]), terminal=bool(terminated))
+                    results[episode["index"]] = (traj, bool(info["is_success"]))
+                    del running[slot]
+    finally:
+        for env in envs:
+            env.close()
+    return [results[j] for j in indices]
+
+
+def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None,
+                  **env_kwargs) -> list[Trajectory]:
     """``n_episodes`` successful DLS-expert episodes of ``key``, in its observation space.
 
-    Failed episodes are dropped and replaced, so ``n_episodes`` counts kept
-    episodes. The same seed gives the same demonstrations.
+    They are the first ``n_episodes`` successful episodes of the stream
+    ``seed`` (:func:`expert_episodes`): the same seed gives the same
+    demonstrations whatever ``batch``, fewer demonstrations are a prefix of more,
+    and every view sees the same episodes (:func:`view_demos` derives one view's
+    from the bare task's). Failed episodes are dropped, as the paper does; more
+    than ``MAX_ATTEMPTS_PER_DEMO`` attempts per kept episode raise
+    :class:`ExpertFailureError`.
     """
-    if not isinstance(n_episodes, int) or n_episodes < 1:
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
     key = TaskKey.coerce(key)
-    venv = make_rollout_venv(key, **env_kwargs)
-    venv.seed(seed)
-    expert = DLSExpert(venv)
-    rng = np.random.default_rng(seed)
     kept: list[Trajectory] = []
-    for _ in range(20):  # a bounded number of rounds: an expert failing this often is a bug
-        missing = n_episodes - len(kept)
-        trajectories = rollout.rollout(
-            expert, venv, rollout.make_min_episodes(missing), rng, exclude_infos=False, verbose=False
-        )
-        for traj in trajectories:
-            if traj.infos[-1].get("is_success", False):
-                infos = np.array([{k: int(i[k]) for k in KEPT_INFO_KEYS if k in i} for i in traj.infos])
-                kept.append(Trajectory(obs=traj.obs, acts=traj.acts, infos=infos, terminal=traj.terminal))
-        if len(kept) >= n_episodes:
-            venv.close()
-            return kept[:n_episodes]
-    venv.close()
-    raise RuntimeError(f"the expert kept only {len(kept)} of {n_episodes} episodes on {key}")
+    attempted = 0
+    shown = bar(n_episodes, f"demos {key}", progress, unit="demo")
+    while len(kept) < n_episodes:
+        if attempted >= MAX_ATTEMPTS_PER_DEMO * n_episodes:
+            raise ExpertFailureError(
+                f"the expert succeeded in only {len(kept)} of {attempted} episodes of {key} "
+                f"({env_kwargs or 'default task'}); too few to collect {n_episodes} demonstrations"
+            )
+        chunk = range(attempted, attempted + max(batch, n_episodes - len(kept)))
+        for traj, success in expert_episodes(key, seed, chunk, batch=batch, **env_kwargs):
+            if success and len(kept) < n_episodes:
+                kept.append(traj)
+                shown.update()
+        attempted = chunk.stop
+    shown.close()
+    return kept
+
+
+def view_demos(trajectories: Sequence[Trajectory], key: TaskKey | str, **wrapper_kwargs) -> list[Trajectory]:
+    """Bare-task demonstrations as seen through view ``key.view``, replaying the view's wrapper step by step.
+
+    The result equals recording the same episodes through the wrapper (tested):
+    the views are functions of the bare observations (the plan views' pointer
+    included), so the physics need not be simulated once per view.
+    """
+    from wrappers.table import get_wrapper_spec, make_wrapped_env
+
+    key = TaskKey.coerce(key)
+    spec = get_wrapper_spec(key.view)
+    wrapper = make_wrapped_env(key.arm, key.depth, key.view, task=key.task, **wrapper_kwargs)
+    if not spec.plan_driven and not hasattr(wrapper, "observation"):
+        raise DemoMismatchError(f"view {key.view!r} is not a function of single observations; record its demos through it")
+    out = []
+    for traj in trajectories:
+        if not isinstance(traj.obs, DictObs):
+            raise DemoMismatchError(f"view_demos needs bare-task demonstrations (Dict observations), got {type(traj.obs).__name__}")
+        bare = [{k: v[t] for k, v in traj.obs.items()} for t in range(len(traj.obs))]
+        infos = [dict(i) for i in traj.infos] if traj.infos is not None else [{} for _ in range(len(traj))]
+        if spec.plan_driven:
+            first = wrapper.start(bare[0])
+            rest = []
+            for t, observation in enumerate(bare[1:]):
+                rest.append(wrapper.advance_and_observe(observation))
+                infos[t]["agent_pointer"] = wrapper.plan.active_index
+            obs = np.stack([first, *rest])
+        else:
+            obs = np.stack([wrapper.observation(o) for o in bare])
+        out.append(Trajectory(obs=obs, acts=traj.acts, infos=np.array(infos), terminal=traj.terminal))
+    return out
 
 
 def split_at_pointer_advances(trajectory: Trajectory) -> list[Trajectory]:

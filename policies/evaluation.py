@@ -15,10 +15,38 @@ import gymnasium as gym
 import numpy as np
 
 from policies.agents import check_agent_serves
+from policies.progress import bar
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
 MAX_SIDE_BY_SIDE = 64  # episodes stepped together; more run in further batches (about 1.4 MB of env each)
+POOLED_TASKS = 3  # the envs of this many recent (key, kwargs) stay built for the next evaluation
+
+
+class EnvPool:
+    """Built envs kept for reuse: building one costs milliseconds (two ``MjData`` arenas, Gymnasium's
+    space reprs), and a seeded ``reset`` restores an env's whole state, so a reused env plays exactly
+    the episode a fresh one would."""
+
+    def __init__(self, tasks: int = POOLED_TASKS):
+        self.tasks = tasks
+        self._free: dict[tuple, list[gym.Env]] = {}
+
+    def take(self, key: TaskKey, env_kwargs: dict, n: int) -> list[gym.Env]:
+        slot = (key, tuple(sorted(env_kwargs.items())))
+        free = self._free.pop(slot, [])
+        self._free[slot] = free  # most recently used last
+        while len(self._free) > self.tasks:
+            for env in self._free.pop(next(iter(self._free))):
+                env.close()
+        taken, free[:] = free[:n], free[n:]
+        return taken + [make(key, **env_kwargs) for _ in range(n - len(taken))]
+
+    def give_back(self, key: TaskKey, env_kwargs: dict, envs: list[gym.Env]) -> None:
+        self._free.setdefault((key, tuple(sorted(env_kwargs.items()))), []).extend(envs)
+
+
+ENV_POOL = EnvPool()
 
 
 @dataclass(frozen=True)
@@ -91,8 +119,8 @@ def _rows(state, rows: np.ndarray):
     return state[:, rows]
 
 
-def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None) -> tuple[np.ndarray, ...]:
-    envs = [make(key) for _ in seeds]
+def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
+    envs = ENV_POOL.take(key, env_kwargs, len(seeds))
     batch = EpisodeBatch(envs)
     try:
         if build is not None:
@@ -111,6 +139,7 @@ def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None) -> tup
                 lengths[i] += 1
                 if terminated or truncated:
                     success[i], reached[i] = bool(info["is_success"]), int(info["subgoals_reached"])
+                    shown.update()
                 else:
                     still.append(j)
             still = np.asarray(still, dtype=np.int64)
@@ -119,11 +148,11 @@ def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None) -> tup
             episode_start = np.zeros(len(still), dtype=bool)
         return success, reached, lengths
     finally:
-        for env in envs:
-            env.close()
+        ENV_POOL.give_back(key, env_kwargs, envs)
 
 
-def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int) -> EvalResult:
+def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int, env_kwargs: dict | None = None,
+             progress: bool | None = None) -> EvalResult:
     """Run ``n_episodes`` episodes of ``key`` (seeds ``seed .. seed + n - 1``) side by side.
 
     ``agent`` is anything with SB3's ``predict``, or a factory that builds one
@@ -131,6 +160,7 @@ def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int) -> E
     agents get their state back each step (rows of finished episodes dropped)
     and ``episode_start`` at resets. At most :data:`MAX_SIDE_BY_SIDE` episodes
     run at once; further ones run in later batches with their own seeds.
+    ``env_kwargs`` go to every env (e.g. ``{"target_sampling": "workspace"}``).
     """
     key = TaskKey.coerce(key)
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
@@ -138,10 +168,12 @@ def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int) -> E
     build = agent if isinstance(agent, type) or not hasattr(agent, "predict") else None
     if build is None:
         check_agent_serves(agent, key)  # before any env is built
+    shown = bar(n_episodes, f"evaluate {key}", progress, unit="episode")
     parts = [
-        _run_batch(agent, key, range(seed + start, seed + min(start + MAX_SIDE_BY_SIDE, n_episodes)), build)
+        _run_batch(agent, key, range(seed + start, seed + min(start + MAX_SIDE_BY_SIDE, n_episodes)), build, env_kwargs or {}, shown)
         for start in range(0, n_episodes, MAX_SIDE_BY_SIDE)
     ]
+    shown.close()
     success, reached, lengths = (np.concatenate(column) for column in zip(*parts, strict=True))
     return EvalResult(key, seed, success, reached, lengths)
 

@@ -31,6 +31,6 @@ def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: S
     policy.trunk.load_state_dict(source.policy.trunk.state_dict())
     for parameter in policy.trunk.parameters():
         parameter.requires_grad_(False)
-    fit_bc(policy, env, training_trajectories(target.view, demos), source.config, seed=seed)
+    stats = fit_bc(policy, env, training_trajectories(target.view, demos), source.config, seed=seed)
     env.close()
-    return agent.retargeted(policy, target)
+    return agent.retargeted(policy, target, stats)

@@ -25,8 +25,10 @@ from torch import nn
 
 from policies.agents import as_batch
 from policies.bc import check_demos
+from policies.config import TrainStats
 from policies.evaluation import evaluate
 from policies.network import MorphologyEncoder
+from policies.progress import bar
 from seqreach_gym.errors import AgentEnvMismatchError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
@@ -147,6 +149,7 @@ class RecurrentAgent:
     module: SequencePolicy
     key: TaskKey
     cell: str
+    train_stats: TrainStats | None = None
     kind: ClassVar[str] = "recurrent"
 
     @property
@@ -166,12 +169,15 @@ class RecurrentAgent:
 
     def to_checkpoint(self) -> tuple[dict, nn.Module]:
         meta = {"kind": self.kind, "env_id": self.key.env_id(), "cell": self.cell, "hidden_size": self.hidden_size}
+        if self.train_stats is not None:
+            meta["train_stats"] = self.train_stats.to_dict()
         return meta, self.module
 
     @classmethod
     def from_checkpoint(cls, meta: dict, env: gym.Env) -> "RecurrentAgent":
         module = build_sequence_policy(env.observation_space, env.action_space, meta["cell"], int(meta["hidden_size"]))
-        return cls(module, TaskKey.parse(meta["env_id"]), meta["cell"])
+        stats = meta.get("train_stats")
+        return cls(module, TaskKey.parse(meta["env_id"]), meta["cell"], TrainStats(**stats) if isinstance(stats, dict) else None)
 
 
 def pad_sequences(demos: Sequence[Trajectory]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
@@ -196,11 +202,13 @@ def train_recurrent_bc(
     seed: int,
     sequences_per_batch: int = 8,
     on_epoch: Callable[[int, RecurrentAgent], None] | None = None,
+    progress: bool | None = None,
 ) -> RecurrentAgent:
     """Sequence BC of a recurrent policy on NoHint demonstrations (whole-episode batches).
 
     ``on_epoch(epoch, agent)``, if given, is called after each epoch (for
-    checkpoint selection); the same seed gives bit-identical weights.
+    checkpoint selection; it may return True to stop training there); the same
+    seed gives bit-identical weights.
     """
     key = TaskKey.coerce(key)
     if key.view != "NoHint":
@@ -211,11 +219,14 @@ def train_recurrent_bc(
     module = build_sequence_policy(env.observation_space, env.action_space, cell, hidden_size)
     env.close()
     module.encoder.fit_normalization(np.concatenate([traj.obs[:-1] for traj in demos]))
-    agent = RecurrentAgent(module, key, cell)
+    n_samples, per_epoch = sum(len(t) for t in demos), -(-len(demos) // sequences_per_batch)
+    agent = RecurrentAgent(module, key, cell, TrainStats(len(demos), n_samples, 0, 0))
     optimizer = th.optim.Adam(module.parameters(), lr=lr)
     rng = np.random.default_rng(seed)
     module.train()
+    shown = bar(epochs, f"{cell.upper()} epochs", progress, unit="epoch")
     for epoch in range(epochs):
+        shown.update()
         order = rng.permutation(len(demos))
         for start in range(0, len(order), sequences_per_batch):
             obs, acts, mask = pad_sequences([demos[i] for i in order[start : start + sequences_per_batch]])
@@ -223,10 +234,14 @@ def train_recurrent_bc(
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
+        agent.train_stats = TrainStats(len(demos), n_samples, epoch + 1, (epoch + 1) * per_epoch)
         if on_epoch is not None:
             module.eval()
-            on_epoch(epoch, agent)
+            stop = on_epoch(epoch, agent)
             module.train()
+            if stop:
+                break
+    shown.close()
     module.eval()
     return agent
 
@@ -253,24 +268,37 @@ def tune_recurrent_bc(
     epochs: int = 200,
     select_every: int = 20,
     n_val_episodes: int = 20,
+    env_kwargs: dict | None = None,
+    progress: bool | None = None,
 ) -> tuple[RecurrentAgent, TunedRecurrentConfig]:
     """Grid-search hidden size x learning rate, selecting the checkpoint by rollout success.
 
     Checkpoints every ``select_every`` epochs (and the last) are scored on ``n_val_episodes``
     episodes from ``val_seed``, which must not be the test seed; ties keep the
-    earlier (smaller, faster) candidate.
+    earlier (smaller, faster) candidate. Once a checkpoint scores 1.0 nothing
+    later can win (a tie keeps the earlier), so the search stops there: the
+    same choice as the full grid, for less work. ``env_kwargs`` go to the
+    validation envs.
     """
     key = TaskKey.coerce(key)
     best: dict = {"score": -1.0}
+    shown = bar(len(hidden_sizes) * len(lrs), f"tuning {key}", progress, unit="config")
     for hidden_size in hidden_sizes:
         for lr in lrs:
-            def select(epoch: int, agent: RecurrentAgent, hidden_size=hidden_size, lr=lr) -> None:
+            shown.update()
+            if best["score"] >= 1.0:
+                break
+
+            def select(epoch: int, agent: RecurrentAgent, hidden_size=hidden_size, lr=lr) -> bool:
                 if (epoch + 1) % select_every and epoch + 1 != epochs:
-                    return
-                score = evaluate(agent, key, n_episodes=n_val_episodes, seed=val_seed).success_rate
+                    return False
+                score = evaluate(agent, key, n_episodes=n_val_episodes, seed=val_seed, env_kwargs=env_kwargs).success_rate
                 if score > best["score"]:
                     best.update(score=score, agent=copy.deepcopy(agent), config=(hidden_size, lr, epoch + 1))
+                return best["score"] >= 1.0
 
-            train_recurrent_bc(key, demos, cell=cell, hidden_size=hidden_size, lr=lr, epochs=epochs, seed=seed, on_epoch=select)
+            train_recurrent_bc(key, demos, cell=cell, hidden_size=hidden_size, lr=lr, epochs=epochs, seed=seed,
+                               on_epoch=select, progress=False)
+    shown.close()
     hidden_size, lr, n_epochs = best["config"]
     return best["agent"], TunedRecurrentConfig(hidden_size, lr, n_epochs, best["score"])

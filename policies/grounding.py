@@ -1,0 +1,234 @@
+"""Grounding the interface's predicate from pixels (paper §4.8, Table 6): staged frames, probes, and a VLM adapter.
+
+The predicate is the one the plan checks: is the end effector within 0.1 m of
+the target? Frames are staged deterministically from a seed: a panda pose near
+home, the target marker placed at a chosen distance from the end effector
+(balanced near and far; "clear" cases at least 3 cm from the threshold), drawn
+from two cameras. Comparators: pixel probes trained on 16x16 frames
+(scikit-learn), an untrained colour heuristic, and any vision-language model
+served behind an OpenAI-compatible chat endpoint (vLLM, Ollama, ...), asked
+one view or two views at a time and answered strictly ``yes`` or ``no``.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import io
+import json
+import urllib.request
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+THRESHOLD = 0.10  # m: the predicate's radius
+CLEAR_MARGIN = 0.03  # m: a clear case is at least this far from the threshold
+N_FRAMES = 96
+PROBE_SIZE = 16
+CAMERAS = ({"azimuth": 135.0, "elevation": -25.0}, {"azimuth": 45.0, "elevation": -55.0})
+
+
+@dataclass(frozen=True)
+class StagedFrame:
+    """One staged scene: the arm's configuration, the target, the true distance and label."""
+
+    index: int
+    qpos: tuple[float, ...]
+    target: tuple[float, float, float]
+    distance: float
+    near: bool
+    clear: bool
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def stage_frames(seed: int = 0, n: int = N_FRAMES) -> list[StagedFrame]:
+    """``n`` scenes, half near and half far, a quarter of each within 3 cm of the threshold (not clear)."""
+    import mujoco
+
+    from seqreach_gym.models import load_arm_model
+
+    am = load_arm_model("panda")
+    data = mujoco.MjData(am.model)
+    rng = np.random.default_rng(seed)
+    home = am.home_qpos[am.qpos_adr]
+    frames = []
+    for i in range(n):
+        near, clear = i % 2 == 0, (i // 2) % 4 != 3
+        if near:
+            distance = rng.uniform(0.02, THRESHOLD - CLEAR_MARGIN) if clear else rng.uniform(THRESHOLD - CLEAR_MARGIN, THRESHOLD - 0.005)
+        else:
+            distance = rng.uniform(THRESHOLD + CLEAR_MARGIN, 0.25) if clear else rng.uniform(THRESHOLD + 0.005, THRESHOLD + CLEAR_MARGIN)
+        q = home + rng.uniform(-0.5, 0.5, am.n_joints)
+        data.qpos[:] = am.home_qpos
+        data.qpos[am.qpos_adr] = q
+        mujoco.mj_kinematics(am.model, data)
+        ee = data.site_xpos[am.ee_site_id].copy()
+        direction = rng.normal(size=3)
+        target = ee + direction / np.linalg.norm(direction) * distance
+        target[2] = max(target[2], 0.03)
+        true = float(np.linalg.norm(target - ee))
+        frames.append(StagedFrame(i, tuple(map(float, q)), tuple(map(float, target)), true, true < THRESHOLD,
+                                  abs(true - THRESHOLD) >= CLEAR_MARGIN))
+    return frames
+
+
+def render_frame(frame: StagedFrame, camera: int = 0) -> np.ndarray:
+    """The scene of ``frame`` from camera ``camera`` (480x480 RGB; the target a red sphere of 2 cm)."""
+    import mujoco
+
+    env, viewer = _renderer()
+    am = env.arm_model
+    env.data.qpos[:] = am.home_qpos
+    env.data.qpos[am.qpos_adr] = frame.qpos
+    mujoco.mj_forward(env.model, env.data)
+    env.targets = np.array([frame.target])
+    env.thresholds = np.array([0.02])  # the marker's drawn radius
+    env.active_index, env.subgoals_reached = 0, 0
+    for name, value in CAMERAS[camera].items():
+        setattr(viewer.cam, name, value)
+    return np.asarray(env.render()).copy()
+
+
+_RENDERER = None
+
+
+def _renderer():
+    """One rendering env per process, its viewer built by a first render."""
+    global _RENDERER
+    if _RENDERER is None:
+        from seqreach_gym.env import SeqReachEnv
+
+        env = SeqReachEnv("panda", 1, render_mode="rgb_array")
+        env.reset(seed=0)
+        env.render()
+        _RENDERER = (env, env._renderer._get_viewer("rgb_array"))
+    return _RENDERER
+
+
+def frame_hash(image: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(image).tobytes()).hexdigest()[:16]
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def downsample(image: np.ndarray, size: int = PROBE_SIZE) -> np.ndarray:
+    """Area-average ``image`` to ``size`` x ``size`` RGB in [0, 1], flattened."""
+    h, w, _ = image.shape
+    blocks = image[: h - h % size, : w - w % size].reshape(size, h // size, size, w // size, 3)
+    return (blocks.mean(axis=(1, 3)) / 255.0).ravel()
+
+
+def colour_heuristic(image: np.ndarray, reach_px: int = 12) -> bool:
+    """Untrained: "near" when most of the red marker's pixels have robot (non-floor, non-red) pixels within ``reach_px``."""
+    from scipy import ndimage
+
+    rgb = image.astype(np.int32)
+    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 90) & (rgb[..., 2] < 90)
+    floor = np.abs(rgb - np.array([209, 214, 219])).sum(-1) < 60
+    background = (rgb.sum(-1) < 40) | floor
+    robot = ~red & ~background
+    if red.sum() == 0:
+        return False
+    near_robot = ndimage.binary_dilation(robot, iterations=reach_px)
+    return bool((near_robot & red).sum() / red.sum() > 0.5)
+
+
+def probe_scores(x: np.ndarray, y: np.ndarray, *, seed: int = 0, folds: int = 5) -> dict[str, dict]:
+    """Logistic-regression and random-forest pixel probes, stratified k-fold cross-validated (folds fixed by seed)."""
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import StratifiedKFold, cross_val_predict
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    split = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
+    out = {}
+    for name, model in (("logistic_regression", make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))),
+                        ("random_forest", RandomForestClassifier(n_estimators=300, random_state=seed))):
+        out[name] = {"predictions": cross_val_predict(model, x, y, cv=split).astype(bool).tolist()}
+    return out
+
+
+def scores(predictions, truth, clear) -> dict[str, float]:
+    """Accuracy, F1 (near is positive) and accuracy on clear cases; an unparsed answer counts as wrong."""
+    predictions = [None if p is None else bool(p) for p in predictions]
+    truth, clear = np.asarray(truth, bool), np.asarray(clear, bool)
+    correct = np.array([p is not None and p == t for p, t in zip(predictions, truth, strict=True)])
+    positive = np.array([p is True for p in predictions])
+    tp = np.sum(positive & truth)
+    precision = tp / max(1, positive.sum())
+    recall = tp / max(1, truth.sum())
+    f1 = 0.0 if tp == 0 else 2 * precision * recall / (precision + recall)
+    return {"accuracy": float(correct.mean()), "f1": float(f1), "clear_accuracy": float(correct[clear].mean()),
+            "unparsed": int(sum(p is None for p in predictions))}
+
+
+# ----------------------------------------------------------------- VLM adapter
+ONE_VIEW_PROMPT = (
+    "The image shows a robot arm and a small red sphere. Is the tip of the robot arm (its end effector) within "
+    "10 centimeters of the red sphere? Answer with exactly one word: yes or no."
+)
+TWO_VIEW_PROMPT = (
+    "The two images show the same scene from two cameras: a robot arm and a small red sphere. Using both views, is "
+    "the tip of the robot arm (its end effector) within 10 centimeters of the red sphere? Answer yes only if both "
+    "views agree that it is. Answer with exactly one word: yes or no."
+)
+
+
+class VLMError(RuntimeError):
+    """The endpoint could not be reached or answered with something other than a chat completion."""
+
+
+def parse_answer(text: str) -> bool | None:
+    """Strictly ``yes`` or ``no`` (any case, an optional full stop); anything else is None (counted wrong)."""
+    word = text.strip().lower().rstrip(".")
+    return {"yes": True, "no": False}.get(word)
+
+
+@dataclass(frozen=True)
+class VLMGrounder:
+    """Ask a vision-language model behind an OpenAI-compatible ``/chat/completions`` endpoint.
+
+    Args:
+        endpoint: The API base, e.g. ``http://localhost:8000/v1`` (vLLM) or ``http://localhost:11434/v1`` (Ollama).
+        model: The model name the server knows.
+        api_key: Sent as a bearer token when given.
+        timeout: Seconds per request.
+    """
+
+    endpoint: str
+    model: str
+    api_key: str | None = None
+    timeout: float = 120.0
+
+    def request(self, images: list[bytes], prompt: str) -> dict:
+        """The request body for ``images`` (PNG bytes) and ``prompt``: deterministic decoding, a few tokens."""
+        content = [{"type": "text", "text": prompt}] + [
+            {"type": "image_url", "image_url": {"url": "data:image/png;base64," + base64.b64encode(png).decode()}}
+            for png in images
+        ]
+        return {"model": self.model, "messages": [{"role": "user", "content": content}], "temperature": 0, "max_tokens": 4}
+
+    def ask(self, images: list[bytes], prompt: str) -> bool | None:
+        body = json.dumps(self.request(images, prompt)).encode()
+        headers = {"Content-Type": "application/json", **({"Authorization": f"Bearer {self.api_key}"} if self.api_key else {})}
+        url = self.endpoint.rstrip("/") + "/chat/completions"
+        try:
+            with urllib.request.urlopen(urllib.request.Request(url, data=body, headers=headers), timeout=self.timeout) as reply:
+                answer = json.loads(reply.read())
+            text = answer["choices"][0]["message"]["content"]
+        except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+            raise VLMError(f"{url}: no chat completion ({type(exc).__name__}: {exc})") from exc
+        return parse_answer(text if isinstance(text, str) else "")
+
+    def judge(self, views: list[list[bytes]], two_views: bool) -> list[bool | None]:
+        prompt = TWO_VIEW_PROMPT if two_views else ONE_VIEW_PROMPT
+        return [self.ask(v if two_views else v[:1], prompt) for v in views]
