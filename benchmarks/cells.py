@@ -25,6 +25,11 @@ from pathlib import Path
 
 from policies.io import write_json_atomic
 
+# Bumped whenever what a cell means changes (2: per-depth matched skills, the
+# shared budget with its gradient-step floor, regimes), so a folder's old
+# results are never taken for new ones.
+PROTOCOL = 2
+
 
 @dataclass(frozen=True)
 class Cell:
@@ -41,6 +46,8 @@ class Cell:
         source: The source arm under transfer, else None.
         config: The shared ``AgentConfig`` as sorted (name, value) pairs (part of the key).
         tuning: The recurrent tuning grid, for ``gru_tuned`` cells (part of the key).
+        regime: The env's ``target_sampling`` (``near_home`` or ``workspace``).
+        protocol: :data:`PROTOCOL` when the cell was made.
     """
 
     experiment: str
@@ -53,6 +60,8 @@ class Cell:
     source: str | None
     config: tuple[tuple[str, object], ...]
     tuning: tuple[tuple[str, object], ...] = ()
+    regime: str = "near_home"
+    protocol: int = PROTOCOL
 
     def to_dict(self) -> dict:
         out = asdict(self)

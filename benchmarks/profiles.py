@@ -17,10 +17,10 @@ from typing import Any
 from policies.config import AgentConfig
 from seqreach_gym.arms import ARMS, SOURCE_ARMS
 from seqreach_gym.errors import SeqReachError
-from seqreach_gym.keys import MAX_DEPTH
+from seqreach_gym.keys import MAX_DEPTH, TARGET_SAMPLINGS
 
 DEPTHS = (1, 2, 3, 4)
-BUDGETS = (3, 10, 30, 100)
+BUDGETS = (3, 10, 30, 100, 300, 1000)
 TUNED_GRID = {"hidden_sizes": (128, 256, 512), "lrs": (1e-3, 3e-4), "epochs": 200}
 
 
@@ -51,11 +51,19 @@ def _grid(text: str) -> tuple:
 
 def _flag(name: str, parse: Callable[[str], Any], help: str, apply: Callable[[Any, Any], Any] | None = None) -> dict:
     """Field metadata: the CLI flag, its parser, its help, and how a parsed value becomes the field's value."""
-    return {"flag": name, "parse": parse, "help": help, "apply": apply}
+    return {"flags": [{"flag": name, "parse": parse, "help": help, "apply": apply}]}
 
 
-def _epochs_into_config(profile: "Profile", epochs: int) -> AgentConfig:
-    return dataclasses.replace(profile.config, n_epochs=epochs)
+def _config_flags() -> dict:
+    """The shared config's two run-size knobs, each its own flag."""
+    def into(name):
+        return lambda value_holder, value: dataclasses.replace(value_holder, **{name: value})
+
+    return {"flags": [
+        {"flag": "--epochs", "parse": int, "help": "BC epoch budget, shared by every agent", "apply": into("n_epochs")},
+        {"flag": "--min-steps", "parse": int, "help": "floor on BC gradient steps (small datasets get more passes)",
+         "apply": into("min_gradient_steps")},
+    ]}
 
 
 @dataclass(frozen=True)
@@ -69,10 +77,7 @@ class Profile:
     n_episodes: int = field(default=30, metadata=_flag("--episodes", int, "evaluation episodes per cell"))
     n_demos: int = field(default=50, metadata=_flag("--demos", int, "expert rollouts per agent (the budget experiment varies it)"))
     budgets: tuple[int, ...] = field(default=BUDGETS, metadata=_flag("--budgets", _csv(int), "rollout budgets of the budget experiment"))
-    config: AgentConfig = field(
-        default=AgentConfig(),
-        metadata=_flag("--epochs", int, "BC epoch budget, shared by every agent", apply=_epochs_into_config),
-    )
+    config: AgentConfig = field(default=AgentConfig(), metadata=_config_flags())
     tuned_grid: tuple = field(
         default=tuple(sorted(TUNED_GRID.items())),
         metadata=_flag("--tune-grid", _grid, "tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS (default 128,256,512:0.001,0.0003:200)"),
@@ -80,6 +85,16 @@ class Profile:
     # The paper trains the tuned GRU's chosen config once per depth; the tuning itself uses seed 0.
     tuned_seeds: tuple[int, ...] = field(
         default=(0,), metadata=_flag("--tuned-seeds", _csv(int), "which of --seeds the tuned GRU trains on (default 0)")
+    )
+    # RL runs of the recurrent-gap experiment: 100k env steps each (16 runs take about an hour of CPU).
+    rl_steps: int = field(default=100_000, metadata=_flag("--rl-steps", int, "env-step budget of each RL run"))
+    vlm_endpoint: str = field(
+        default="", metadata=_flag("--vlm-endpoint", str, "an OpenAI-compatible chat endpoint serving a vision model (grounding)")
+    )
+    vlm_model: str = field(default="default", metadata=_flag("--vlm-model", str, "the model name that endpoint serves"))
+    regime: str = field(
+        default="near_home",
+        metadata=_flag("--regime", str, f"target sampling, one of {', '.join(TARGET_SAMPLINGS)} (workspace: the paper's harder regime)"),
     )
 
     def problems(self, known_experiments: tuple[str, ...]) -> list[str]:
@@ -103,37 +118,44 @@ class Profile:
         check(self.n_demos >= 1, f"--demos: must be >= 1, got {self.n_demos}")
         check(bool(self.budgets) and all(b >= 1 for b in self.budgets), f"--budgets: each budget must be >= 1, got {self.budgets}")
         check(self.config.n_epochs >= 1, f"--epochs: must be >= 1, got {self.config.n_epochs}")
+        check(self.config.min_gradient_steps >= 0, f"--min-steps: must be >= 0, got {self.config.min_gradient_steps}")
         grid = dict(self.tuned_grid)
         check(
             all(h >= 1 for h in grid["hidden_sizes"]) and all(lr > 0 for lr in grid["lrs"]) and grid["epochs"] >= 1,
             f"--tune-grid: hidden sizes and epochs must be >= 1 and learning rates > 0, got {grid}",
         )
         check(set(self.tuned_seeds) <= set(self.seeds), f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}")
+        check(self.rl_steps >= 1, f"--rl-steps: must be >= 1, got {self.rl_steps}")
+        check(self.regime in TARGET_SAMPLINGS, f"--regime: unknown {self.regime!r}; choose from {', '.join(TARGET_SAMPLINGS)}")
         return out
 
 
-def add_profile_flags(parser: argparse.ArgumentParser) -> None:
-    """One flag per overridable :class:`Profile` field."""
+def _field_flags():
     for f in dataclasses.fields(Profile):
-        meta = f.metadata
-        if "flag" in meta:
-            parser.add_argument(meta["flag"], dest=f"profile_{f.name}", metavar=f.name.upper(), help=meta["help"])
+        for i, flag in enumerate(f.metadata.get("flags", ())):
+            yield f, f"profile_{f.name}_{i}", flag
+
+
+def add_profile_flags(parser: argparse.ArgumentParser) -> None:
+    """The flags of every overridable :class:`Profile` field."""
+    for f, dest, flag in _field_flags():
+        parser.add_argument(flag["flag"], dest=dest, metavar=flag["flag"].lstrip("-").upper(), help=flag["help"])
 
 
 def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments: tuple[str, ...]) -> Profile:
     """``base`` with every flag given on the command line applied; :class:`ProfileError` lists all problems."""
     changes, problems = {}, []
-    for f in dataclasses.fields(Profile):
-        text = getattr(args, f"profile_{f.name}", None)
+    for f, dest, flag in _field_flags():
+        text = getattr(args, dest, None)
         if text is None:
             continue
-        meta = f.metadata
         try:
-            value = meta["parse"](text)
+            value = flag["parse"](text)
         except (ValueError, TypeError):
-            problems.append(f"{meta['flag']}: cannot read {text!r} ({meta['help']})")
+            problems.append(f"{flag['flag']}: cannot read {text!r} ({flag['help']})")
             continue
-        changes[f.name] = meta["apply"](base, value) if meta["apply"] else value
+        current = changes.get(f.name, getattr(base, f.name))
+        changes[f.name] = flag["apply"](current, value) if flag["apply"] else value
     if problems:
         raise ProfileError(problems)
     profile = dataclasses.replace(base, **changes)
@@ -143,9 +165,20 @@ def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments
     return profile
 
 
+# The quick profile shows the whole story in about two minutes on two cores: within and cross
+# (so the gate's headline row and its depth-1 control appear) and a small budget sweep, on
+# three arms and one seed, with 30 demos and a reduced training budget it states. Its numbers
+# are a preview; the paper profile holds the protocol.
+QUICK_CONFIG = AgentConfig(n_epochs=40, min_gradient_steps=200)
+
 PROFILES: dict[str, Profile] = {
-    "quick": Profile(("within",), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=30, n_demos=50),
+    "quick": Profile(
+        ("within", "cross", "budget"), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=30, n_demos=30,
+        budgets=(3, 10, 30), config=QUICK_CONFIG,
+    ),
     "paper": Profile(
-        ("within", "cross", "recurrent", "budget", "coding"), SOURCE_ARMS, DEPTHS, (0, 1, 2), n_episodes=60, n_demos=100
+        ("within", "cross", "recurrent", "budget", "coding", "pointer", "zeroshot", "composition",
+         "diagnosis", "grounding", "feasibility", "rl", "depth"), SOURCE_ARMS, DEPTHS, (0, 1, 2), n_episodes=60,
+        n_demos=100
     ),
 }

@@ -19,9 +19,28 @@ GATE_HEADER = [
     "A claim passes only if it beats its strongest baseline with a paired bootstrap 95% CI excluding zero",
     "over independent arms, and its pre-registered control holds.",
     "",
+    "The controls are our pre-registration, fixed before any run (the paper reports a depth-1 control gap",
+    "but states no margin): the cross row's depth-1 gap must lie within ±0.05, and the coding row's V2 must",
+    "clear the cross reactive floor with a CI excluding zero.",
+    "",
     "| claim | claim mean | strongest baseline | baseline mean | gap [95% CI] | exact sign-flip p | control | control value | result |",
     "|---|---|---|---|---|---|---|---|---|",
 ]
+
+
+def budget_line(records: list[dict]) -> str:
+    """What the run trained with, read off its cells (a run may mix configurations only on purpose)."""
+    seen = sorted({(c["config"]["n_epochs"], c["config"].get("min_gradient_steps", 0), c["budget"] if c["experiment"] != "budget" else None,
+                    c["n_episodes"], c.get("regime", "near_home"))
+                   for c in (r["cell"] for r in records)}, key=str)
+    epochs = sorted({s[0] for s in seen})
+    floors = sorted({s[1] for s in seen})
+    demos = sorted({s[2] for s in seen if s[2] is not None})
+    episodes = sorted({s[3] for s in seen})
+    regimes = sorted({s[4] for s in seen})
+    return (f"Training budget: {', '.join(map(str, epochs))} epochs with a floor of {', '.join(map(str, floors))} gradient "
+            f"steps; {', '.join(map(str, demos)) or 'budget-sweep'} expert rollouts per agent; {', '.join(map(str, episodes))} "
+            f"evaluation episodes per cell; target sampling {', '.join(regimes)}.")
 
 
 def gate_markdown(rows) -> str:
@@ -38,6 +57,25 @@ def gate_markdown(rows) -> str:
     quoted = [f"{e.name}: {e.paper['gate']}" for e in EXPERIMENTS.values() if e.gate and "gate" in e.paper]
     lines += ["", "Paper: " + "; ".join(quoted)]
     return "\n".join(lines) + "\n"
+
+
+SUMMARY_DROPS = ("episodes",)  # per-episode arrays stay in the cell files, but for what tables read
+
+
+def summary_record(record: dict) -> dict:
+    """A cell's record as summary.json keeps it: everything the tables read (so they rebuild from it)."""
+    out = {k: v for k, v in record.items() if k not in SUMMARY_DROPS}
+    episodes = record.get("episodes")
+    if episodes is not None:
+        out["episodes"] = {k: episodes[k] for k in ("lengths", "subgoals_reached")}
+    return out
+
+
+def records_from_summary(path: Path) -> list[dict]:
+    """The cell records a ``summary.json`` holds, to rebuild its tables without the cell cache."""
+    import json
+
+    return json.loads(Path(path).read_text())["cells"]
 
 
 def save_figure(fig, path: Path) -> None:
@@ -74,15 +112,12 @@ def build_report(records: list[dict], out: Path) -> dict:
     sections += [
         "Cells are means over arms (each arm: mean over seeds) with percentile-bootstrap 95% CIs over arms; "
         "Δ columns are paired over arms. Paper columns are the paper's reported values.", "",
+        budget_line(records), "",
     ]
     write_text_atomic(out / "tables.md", "\n".join(sections))
     write_text_atomic(out / "gate.md", gate_markdown(gates))
     summary = {
-        "cells": [
-            {**{k: r["cell"][k] for k in ("experiment", "agent", "arm", "depth", "seed", "budget", "source")},
-             "success": r["success"], "n_episodes": r["n_episodes"]}
-            for r in records
-        ],
+        "cells": [summary_record(r) for r in records],
         "aggregates": aggregates,
         "gate": [g.to_dict() for g in gates],
         "figures": written,

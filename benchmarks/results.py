@@ -103,14 +103,36 @@ def plot_series(ax, x: list, estimates: list[Estimate], agent: str, label: str |
     ax.fill_between(x, [e.low for e in estimates], [e.high for e in estimates], color=color, alpha=0.15)
 
 
-def depth_sweep(ax, results: Results, series: Sequence[tuple[str, str]], title: str) -> bool:
-    """Success against depth for ``(experiment, agent)`` series; False if none has cells."""
+def plot_paper(ax, x: Sequence, values: Sequence, agent: str) -> None:
+    """The paper's values for ``agent``: hollow markers on a dotted line, in the agent's colour."""
+    color, marker = AGENT_STYLES.get(agent, ("tab:gray", "x"))
+    ax.plot(x, values, linestyle=":", marker=marker, markerfacecolor="none", color=color, alpha=0.8)
+
+
+def depth_sweep(ax, results: Results, series: Sequence[tuple[str, str, Sequence[float] | None]], title: str) -> bool:
+    """Success against depth for ``(experiment, agent, paper values by K)`` series; False if none has cells."""
     drawn = False
-    for experiment, agent in series:
+    for experiment, agent, paper in series:
         points = [(d, estimate(results.units(experiment, agent, d).values())) for d in results.depths(experiment)]
         points = [(d, e) for d, e in points if e is not None]
         if points:
             plot_series(ax, [d for d, _ in points], [e for _, e in points], agent)
+            if paper is not None:
+                depths = [d for d, _ in points if d <= len(paper)]
+                plot_paper(ax, depths, [paper[d - 1] for d in depths], agent)
             drawn = True
     ax.set(xlabel="depth K", ylabel="success", title=title, ylim=(-0.02, 1.02))
     return drawn
+
+
+def finish_figure(fig, ax, results: Results, experiment: str) -> None:
+    """Legend (ours solid, the paper's hollow and dotted) and a caption saying what the bands are."""
+    from matplotlib.lines import Line2D
+
+    handles, labels = ax.get_legend_handles_labels()
+    handles.append(Line2D([], [], linestyle=":", marker="o", markerfacecolor="none", color="black"))
+    labels.append("paper (same colour)")
+    ax.legend(handles, labels, fontsize=8)
+    n_arms = len({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == experiment})
+    fig.text(0.01, 0.005, f"Lines: mean over {n_arms} arms; bands: 95% bootstrap CIs over arms.", fontsize=7)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))

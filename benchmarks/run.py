@@ -16,12 +16,10 @@ gate.md and each experiment's figures.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
 import signal
 import sys
 import tempfile
-import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
@@ -31,38 +29,22 @@ from pathlib import Path
 # standard library; the project root takes its place.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 
+# Only what parsing the command line needs is imported here, so --help answers at once;
+# the experiments (torch, SB3, MuJoCo) load after the arguments are read.
 from benchmarks.cells import Cell, CellStore  # noqa: E402
-from benchmarks.experiments import EXPERIMENTS, make_cells  # noqa: E402
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args  # noqa: E402
+from benchmarks.workers import init_worker  # noqa: E402
 
 _RUNNER = None
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent(parent: int) -> None:
-    """End this worker when the main process ends, however it ends (SIGKILL included)."""
-    try:  # Linux: the kernel sends SIGKILL when the parent goes
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-    def watch() -> None:  # anywhere: the parent pid changes once the parent is gone
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
 def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
     import torch
 
     from benchmarks.runner import CellRunner
 
+    os.environ["SEQREACH_PROGRESS"] = "0"  # one bar, the main process's, over cells
     if parent is not None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops the workers
-        _die_with_parent(parent)
+        init_worker(parent)  # the main process handles Ctrl-C and stops the workers
     torch.set_num_threads(1)
     _RUNNER = CellRunner(CellStore(Path(root)))
 
@@ -137,6 +119,33 @@ def run_cells(cells: list[Cell], store: CellStore, workers: int) -> dict[str, in
         bar.close()
 
 
+def restore_from_summary(store: CellStore, cells: list[Cell]) -> int:
+    """Write back, from ``<out>/summary.json``, the finished cells of ``cells`` whose files are missing.
+
+    A published run commits its summary (every cell's record) but not its cell
+    cache, so a fresh checkout resumes from it instead of recomputing.
+    """
+    import json
+
+    from benchmarks.cells import record_problem
+
+    path = store.root / "summary.json"
+    if not path.is_file():
+        return 0
+    try:
+        records = {r.get("key"): r for r in json.loads(path.read_text()).get("cells", []) if isinstance(r, dict)}
+    except (OSError, ValueError, AttributeError):
+        return 0
+    restored = 0
+    for cell in cells:
+        record = records.get(cell.key)
+        if record is None or store.path(cell).is_file() or record_problem(record, store.path(cell)) is not None:
+            continue
+        store.write(cell, {k: v for k, v in record.items() if k not in ("cell", "key")})
+        restored += 1
+    return restored
+
+
 def _check_out(out: Path) -> str | None:
     """Why results cannot be written to ``out``, or None."""
     if out.exists() and not out.is_dir():
@@ -168,6 +177,8 @@ def _fail(lines: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from benchmarks.experiments import EXPERIMENTS, make_cells
+
     problems = []
     try:
         profile = profile_from_args(PROFILES[args.profile], args, tuple(EXPERIMENTS))
@@ -177,8 +188,8 @@ def main(argv: list[str] | None = None) -> int:
         problems.append(f"--workers: must be >= 1, got {args.workers}")
     out = args.out or Path("results") / args.profile
     if args.report_only:
-        if not (out / "cells").is_dir():
-            problems.append(f"--report-only: {out} holds no cells; run without --report-only first")
+        if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
+            problems.append(f"--report-only: {out} holds no cells and no summary.json; run without --report-only first")
     elif (problem := _check_out(out)) is not None:
         problems.append(problem)
     if problems:
@@ -187,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     store = CellStore(out)
     start = time.perf_counter()
     cells = make_cells(profile)
+    restored = restore_from_summary(store, cells)
+    if restored:
+        print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")
     if not args.report_only:
         print(f"{len(cells)} cells ({', '.join(profile.experiments)}; arms {', '.join(profile.arms)}; "
               f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} episodes) -> {out}")

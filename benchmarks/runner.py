@@ -3,7 +3,8 @@
 Training artifacts that several cells share (demonstrations, a source agent, a
 skill serving every depth, a tuning) are cached under the output folder and
 built under a lock, so cells stay independent tasks that any executor can run
-in any order.
+in any order. Every cache name carries the cell's regime, so the two target
+samplings never share an artifact.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from benchmarks.cells import Cell, CellStore
 from benchmarks.experiments import get_experiment
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from policies import AgentConfig, collect_demos, evaluate, load, load_demos, save, save_demos, train_bc, transfer
+from policies.demos import view_demos
 from policies.io import write_json_atomic
 from seqreach_gym.errors import CheckpointError, DemoFormatError
 from seqreach_gym.keys import TaskKey
@@ -48,16 +50,33 @@ class CellRunner:
             build()
             return read(path)
 
-    def demos(self, key: TaskKey, n: int, seed: int):
-        path = self.store.cache / "demos" / f"{key.env_id()}-n{n}-s{seed}.npz"
-        return self._cached(
-            path, path.stem, lambda: save_demos(collect_demos(key, n, seed=seed), path, key=key),
+    def demos(self, key: TaskKey, n: int, seed: int, regime: str = "near_home"):
+        """``n`` successful expert rollouts of ``key`` from ``seed`` in ``regime``.
+
+        The bare task's rollouts are recorded once and cached; every view's are
+        derived from them (the same episodes, seen differently), and fewer
+        rollouts of a stream are the first ones of a larger cached file.
+        """
+        bare = key.bare
+        folder = self.store.cache / "demos" / regime
+        for larger in sorted(folder.glob(f"{bare.env_id()}-n*-s{seed}.npz"), key=lambda p: int(p.stem.split("-n")[-1].split("-s")[0])):
+            if int(larger.stem.split("-n")[-1].split("-s")[0]) >= n:
+                try:
+                    trajectories = load_demos(larger)[0][:n]
+                except DemoFormatError:
+                    continue  # the lookup below sets an unreadable file aside when it is the exact one
+                return trajectories if key.view is None else view_demos(trajectories, key)
+        path = folder / f"{bare.env_id()}-n{n}-s{seed}.npz"
+        trajectories = self._cached(
+            path, f"demos-{regime}-{path.stem}",
+            lambda: save_demos(collect_demos(bare, n, seed=seed, target_sampling=regime), path, key=bare),
             lambda p: load_demos(p)[0], (DemoFormatError,),
         )
+        return trajectories if key.view is None else view_demos(trajectories, key)
 
     def cached_agent(self, name: str, build: Callable):
         path = self.store.cache / "models" / f"{name}.safetensors"
-        return self._cached(path, name, lambda: save(build(), path), load, (CheckpointError,))
+        return self._cached(path, f"model-{name}", lambda: save(build(), path), load, (CheckpointError,))
 
     def cached_json(self, name: str, build: Callable[[], dict]) -> dict:
         path = self.store.cache / f"{name}.json"
@@ -68,25 +87,27 @@ class CellRunner:
                 raise ValueError(f"a JSON {type(data).__name__}, not an object")
             return data
 
-        return self._cached(path, name, lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))
+        return self._cached(path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))
 
-    def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig):
+    def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_agent(
-            f"bc-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
-            lambda: train_bc(key, self.demos(key, n, seed), seed=seed, config=config),
+            f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
+            lambda: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config),
         )
 
-    def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig):
+    def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_agent(
-            f"xfer-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
-            lambda: transfer(self.bc_agent(key.with_arm(source), n, seed, config), key, self.demos(key, n, seed), seed=seed),
+            f"xfer-{regime}-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
+            lambda: transfer(
+                self.bc_agent(key.with_arm(source), n, seed, config, regime), key, self.demos(key, n, seed, regime), seed=seed
+            ),
         )
 
     def trained_for(self, cell: Cell, key: TaskKey, config: AgentConfig):
-        """The BC agent on ``key`` with the cell's budget and seed: trained on the arm, or transferred to it."""
+        """The BC agent on ``key`` with the cell's budget, seed and regime: trained on the arm, or transferred to it."""
         if cell.source is None:
-            return self.bc_agent(key, cell.budget, cell.seed, config)
-        return self.transferred(cell.source, key, cell.budget, cell.seed, config)
+            return self.bc_agent(key, cell.budget, cell.seed, config, cell.regime)
+        return self.transferred(cell.source, key, cell.budget, cell.seed, config, cell.regime)
 
     # ------------------------------------------------------------ cells
     def run(self, cell: Cell) -> dict:
@@ -94,13 +115,24 @@ class CellRunner:
         th.set_num_threads(1)  # results must not depend on how many workers share the machine
         start = time.perf_counter()
         config = AgentConfig.from_dict(dict(cell.config))
-        built = get_experiment(cell.experiment).builders[cell.agent](self, cell, config)
-        result = evaluate(built.agent, built.key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed)
+        experiment = get_experiment(cell.experiment)
+        if experiment.compute is not None:
+            # n_episodes is the profile's evaluation size; an analysis records what it rests on under its own names
+            record = {**experiment.compute(self, cell, config), "n_episodes": cell.n_episodes, "seconds": time.perf_counter() - start}
+            self.store.write(cell, record)
+            return record
+        built = experiment.builders[cell.agent](self, cell, config)
+        result = evaluate(
+            built.agent, built.key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
+            env_kwargs={"target_sampling": cell.regime, **built.env_kwargs},
+        )
+        stats = getattr(built.agent, "train_stats", None)
         record = {
             "success": result.success_rate,
             "n_episodes": result.n_episodes,
             "episodes": result.to_dict(),
             "seconds": time.perf_counter() - start,
+            **({"train": stats.to_dict()} if stats is not None else {}),
             **built.extra,
         }
         self.store.write(cell, record)

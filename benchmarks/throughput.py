@@ -1,12 +1,24 @@
-"""Env step throughput against raw physics, measured side by side in one run.
+"""Throughput of every phase against its limit, measured side by side in one run.
 
-Raw physics is the same ``frame_skip`` substeps as one env step, done by one
-``mujoco.mj_step(model, data, nstep=frame_skip)`` call (a C loop), replaying the
-actuator commands the env sent, so both do the same physics work. The env numbers include everything an agent pays per control step:
-action checks, the actuator command, the physics, forward kinematics and the
-observation dict.
+* Env step vs raw physics: raw physics is the same ``frame_skip`` substeps as
+  one env step, done by one ``mujoco.mj_step(model, data, nstep=frame_skip)``
+  call (a C loop), replaying the actuator commands the env sent. The env
+  numbers include everything an agent pays per control step: action checks,
+  the actuator command, the physics, forward kinematics and the observation.
+* Agent-wrapper overhead per step, timed on recorded bare observations.
+* Evaluation vs raw physics: 60 episodes of a trained deliberative agent side
+  by side, counting only steps of unfinished episodes (the useful work), beside
+  60 ``MjData`` stepped the same number of control steps.
+* Demo collection vs raw physics: the batched DLS expert.
+* BC samples/s: ``train_bc`` (lean engine) and imitation's ``bc.BC`` against a
+  plain torch loop with the same network widths, Gaussian log-likelihood and
+  entropy terms (the lean limit); one thread, two threads, and two one-thread
+  processes side by side (what the benchmark's two workers do).
+* GRU sequence BC samples/s (matched budget, hidden 256).
 
-    python benchmarks/throughput.py --steps 3000
+    python benchmarks/throughput.py                 # every table, one run
+    python benchmarks/throughput.py --only env      # env, wrapper
+    python benchmarks/throughput.py --only agents   # evaluation, demos, BC, GRU
 """
 
 from __future__ import annotations
@@ -24,7 +36,7 @@ import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from seqreach_gym import SOURCE_ARMS, SeqReachEnv, env_id  # noqa: E402
+from seqreach_gym import SOURCE_ARMS, SeqReachEnv, TaskKey, env_id  # noqa: E402
 from wrappers import WRAPPERS, make_wrapped_env  # noqa: E402
 
 
@@ -128,16 +140,160 @@ def wrapper_overhead_table(arms: list[str], depth: int, n_steps: int, repeats: i
     return "\n".join(lines)
 
 
+def raw_rate_many(arm: str, depth: int, n_envs: int, n_control_steps: int) -> float:
+    """Control steps/s of bare ``mj_step`` over ``n_envs`` datas, round robin like the evaluation loop."""
+    env = SeqReachEnv(arm, depth)
+    datas = [mujoco.MjData(env.model) for _ in range(n_envs)]
+    for data in datas:
+        data.qpos[:] = env.arm_model.home_qpos
+        data.ctrl[:] = env.arm_model.home_ctrl
+    rounds = max(1, n_control_steps // n_envs)
+    start = time.perf_counter()
+    for _ in range(rounds):
+        for data in datas:
+            mujoco.mj_step(env.model, data, nstep=env.frame_skip)
+    return rounds * n_envs / (time.perf_counter() - start)
+
+
+def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int) -> str:
+    """Evaluation and demo collection against raw physics, on one trained deliberative agent."""
+    from policies import AgentConfig, DeliberativeAgent, collect_demos, evaluate, train_bc
+
+    key = TaskKey(arm, depth, "AgentPointer")
+    start = time.perf_counter()
+    bare = collect_demos(key.bare, n_demos, seed=0)
+    demo_time = time.perf_counter() - start
+    demo_steps = sum(len(t) for t in bare)
+    from policies.demos import view_demos
+
+    agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=30)))
+    start = time.perf_counter()
+    result = evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
+    eval_time = time.perf_counter() - start
+    useful = int(result.lengths.sum())
+    raw = raw_rate_many(arm, depth, n_episodes, useful)
+    rows = [
+        "| phase | control steps | steps/s | raw physics steps/s | ratio |",
+        "|---|---|---|---|---|",
+        f"| evaluation, {n_episodes} episodes side by side (success {result.success_rate:.2f}; "
+        f"{useful / (n_episodes * result.lengths.max()):.0%} of a vector loop's steps are useful) | {useful:,} | "
+        f"{useful / eval_time:,.0f} | {raw:,.0f} | {useful / eval_time / raw:.2f} |",
+        f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_steps / demo_time:,.0f} | "
+        f"{raw:,.0f} | {demo_steps / demo_time / raw:.2f} |",
+    ]
+    return "\n".join(rows)
+
+
+def _lean_limit(obs, acts, config, n_epochs: int) -> float:
+    """Samples/s of a plain torch loop: the actor's widths, Gaussian log-likelihood and entropy, Adam."""
+    import torch as th
+
+    n_obs, n_act = obs.shape[1], acts.shape[1]
+    widths = [n_obs, config.encoder_dim, *config.trunk_sizes]
+    layers = []
+    for a, b in zip(widths[:-1], widths[1:], strict=True):
+        layers += [th.nn.Linear(a, b), th.nn.ReLU()]
+    net = th.nn.Sequential(*layers, th.nn.Linear(widths[-1], n_act))
+    log_std = th.nn.Parameter(th.zeros(n_act))
+    optimizer = th.optim.Adam([*net.parameters(), log_std], lr=config.learning_rate)
+    obs, acts = th.as_tensor(obs), th.as_tensor(acts)
+    n, batch = len(obs), config.batch_size
+    start = time.perf_counter()
+    for _ in range(n_epochs):
+        order = th.randperm(n)
+        for i in range(n // batch):
+            index = order[i * batch : (i + 1) * batch]
+            dist = th.distributions.Normal(net(obs[index]), log_std.exp())
+            loss = -dist.log_prob(acts[index]).sum(-1).mean() - config.ent_weight * dist.entropy().sum(-1).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return n_epochs * (n // batch) * batch / (time.perf_counter() - start)
+
+
+def _bc_rates(arm: str, depth: int, n_demos: int, n_epochs: int, threads: int) -> dict[str, float]:
+    import torch as th
+
+    from policies import AgentConfig, collect_demos, train_bc
+
+    th.set_num_threads(threads)
+    key = TaskKey(arm, depth, "Hint")
+    demos = collect_demos(key, n_demos, seed=0)
+    config = AgentConfig(n_epochs=n_epochs, min_gradient_steps=0)
+    out = {}
+    for engine in ("lean", "imitation"):
+        start = time.perf_counter()
+        agent = train_bc(key, demos, seed=0, config=config, engine=engine)
+        stats = agent.train_stats
+        out[engine] = stats.n_gradient_steps * min(config.batch_size, stats.n_samples) / (time.perf_counter() - start)
+    obs = np.concatenate([t.obs[:-1] for t in demos]).astype(np.float32)
+    acts = np.concatenate([t.acts for t in demos]).astype(np.float32)
+    out["limit"] = _lean_limit(obs, acts, config, n_epochs)
+    return out
+
+
+def _bc_in_process(args) -> dict[str, float]:
+    return _bc_rates(*args)
+
+
+def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
+    """BC samples/s of both engines against the lean limit: one thread, two threads, two processes."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    one = _bc_rates(arm, depth, n_demos, n_epochs, 1)
+    two = _bc_rates(arm, depth, n_demos, n_epochs, 2)
+    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
+        pair = list(pool.map(_bc_in_process, [(arm, depth, n_demos, n_epochs, 1)] * 2))
+    both = {k: pair[0][k] + pair[1][k] for k in one}
+    rows = ["| setting | lean limit | train_bc (lean) | ratio | imitation bc.BC | ratio |", "|---|---|---|---|---|---|"]
+    for name, r in (("1 thread", one), ("2 threads, one model", two), ("2 processes x 1 thread (sum)", both)):
+        rows.append(f"| {name} | {r['limit']:,.0f} | {r['lean']:,.0f} | {r['lean'] / r['limit']:.2f} | "
+                    f"{r['imitation']:,.0f} | {r['imitation'] / r['limit']:.2f} |")
+    return "\n".join(rows)
+
+
+def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
+    """Sequence-BC samples/s of the matched GRU (hidden 256, 8 episodes a batch), and its padding."""
+    import torch as th
+
+    from policies import collect_demos, train_recurrent_bc
+
+    th.set_num_threads(1)
+    rows = ["| K | samples/s (real steps) | padded steps computed per real step |", "|---|---|---|"]
+    for depth in (1, 4):
+        key = TaskKey(arm, depth, "NoHint")
+        demos = collect_demos(key, n_demos, seed=0)
+        lengths = np.array([len(t) for t in demos])
+        order = np.random.default_rng(0).permutation(len(demos))
+        padded = sum(lengths[order[i : i + 8]].max() * len(order[i : i + 8]) for i in range(0, len(order), 8))
+        start = time.perf_counter()
+        train_recurrent_bc(key, demos, hidden_size=256, epochs=n_epochs, seed=0)
+        rate = n_epochs * lengths.sum() / (time.perf_counter() - start)
+        rows.append(f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} |")
+    return "\n".join(rows)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--arms", default=",".join(SOURCE_ARMS))
     parser.add_argument("--depth", type=int, default=3)
     parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--only", choices=("env", "agents"), help="run one group of tables")
     args = parser.parse_args(argv)
-    print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 5:")
-    print(throughput_table(args.arms.split(","), args.depth, args.steps))
-    print(f"\nAgent-wrapper overhead per step relative to the bare env step (K={args.depth}):")
-    print(wrapper_overhead_table(args.arms.split(","), args.depth, args.steps))
+    if args.only in (None, "env"):
+        print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 5:")
+        print(throughput_table(args.arms.split(","), args.depth, args.steps))
+        print(f"\nAgent-wrapper overhead per step relative to the bare env step (K={args.depth}):")
+        print(wrapper_overhead_table(args.arms.split(","), args.depth, args.steps))
+    if args.only in (None, "agents"):
+        arm = args.arms.split(",")[0]
+        print(f"\nEvaluation and demo collection against raw physics ({arm}, K={args.depth}):")
+        print(agents_table(arm, args.depth, n_demos=100, n_episodes=60))
+        print(f"\nBC training samples/s against the lean limit ({arm}, K={args.depth}, Hint, 30 demos, 10 epochs):")
+        print(bc_table(arm, args.depth, n_demos=30, n_epochs=10))
+        print(f"\nGRU sequence BC ({arm}, 100 demos, 3 epochs, one thread):")
+        print(gru_table(arm, n_demos=100, n_epochs=3))
 
 
 if __name__ == "__main__":

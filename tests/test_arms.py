@@ -9,7 +9,7 @@ from seqreach_gym.workspace import TargetSampler
 
 def test_source_arms_are_the_papers_six():
     assert SOURCE_ARMS == ("panda", "kinova_gen3", "sawyer", "kuka_iiwa_14", "ur10e", "franka_fr3")
-    assert len(ARMS) == 19
+    assert len(ARMS) == 20 and ARMS["g1_right_arm"].group == "humanoid"
 
 
 def test_unknown_arm_lists_known_arms():

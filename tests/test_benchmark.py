@@ -13,9 +13,9 @@ from benchmarks.profiles import PROFILES
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
-    "--experiments", "within,cross,recurrent,budget,coding",
+    "--experiments", "within,cross,recurrent,budget,coding,pointer",
     "--arms", "panda,ur10e", "--depths", "1,2", "--seeds", "0",
-    "--episodes", "3", "--demos", "3", "--budgets", "3,5", "--epochs", "2",
+    "--episodes", "3", "--demos", "3", "--budgets", "3,5", "--epochs", "2", "--min-steps", "0",
     "--tune-grid", "16:0.001:2", "--workers", "2",
 ]
 OUTPUTS = ("summary.json", "tables.md", "gate.md", "fig1a.png", "fig1b.png", "fig2.png")
@@ -40,11 +40,13 @@ def test_tiny_run_produces_every_output(tiny_run):
     for name in OUTPUTS:
         assert (tiny_run / name).is_file() and (tiny_run / name).stat().st_size > 0, name
     summary = json.loads((tiny_run / "summary.json").read_text())
-    experiments = {c["experiment"] for c in summary["cells"]}
-    assert experiments == {"within", "cross", "recurrent", "budget", "coding"}
-    for cell in summary["cells"]:
-        assert set(cell) >= {"experiment", "agent", "arm", "depth", "seed", "budget", "success", "n_episodes"}
-        assert 0.0 <= cell["success"] <= 1.0 and cell["n_episodes"] == 3
+    experiments = {r["cell"]["experiment"] for r in summary["cells"]}
+    assert experiments == set(TINY[TINY.index("--experiments") + 1].split(","))
+    for record in summary["cells"]:
+        assert set(record["cell"]) >= {"experiment", "agent", "arm", "depth", "seed", "budget", "regime", "protocol"}
+        assert 0.0 <= record["success"] <= 1.0 and record["n_episodes"] == 3
+        if record["cell"]["agent"] not in ("expert",):
+            assert set(record["train"]) == {"n_trajectories", "n_samples", "n_epochs", "n_gradient_steps"}
     assert len(summary["gate"]) == 2 and all("passed" in row for row in summary["gate"])
     tables = (tiny_run / "tables.md").read_text()
     for title in ("Table 1 (upper)", "Table 1 (lower)", "Table 2", "Table 3", "Table 4"):
@@ -52,6 +54,28 @@ def test_tiny_run_produces_every_output(tiny_run):
     assert "0.631" in tables, "the paper's values sit beside ours"
     assert "GRU (tuned): 2 arms x seeds [0] (4 cells)" in tables
     assert "| panda | 16 | 0.001 | 2 |" in tables, "each arm's tuned configuration is listed"
+
+
+def test_tables_rebuild_from_summary_alone(tiny_run, tmp_path):
+    """summary.json holds every cell the tables read: the committed results rebuild without the cell cache."""
+    from benchmarks.report import build_report, records_from_summary
+
+    build_report(records_from_summary(tiny_run / "summary.json"), tmp_path)
+    assert (tmp_path / "tables.md").read_text() == (tiny_run / "tables.md").read_text()
+    assert (tmp_path / "gate.md").read_text() == (tiny_run / "gate.md").read_text()
+
+
+def test_skill_and_flat_cells_record_identical_supervision_at_depth_1(tiny_run):
+    """At K = 1 the deliberative skill trains on exactly the flat agents' transitions and steps."""
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    at_k1 = {}
+    for r in summary["cells"]:
+        c = r["cell"]
+        if c["experiment"] == "within" and c["depth"] == 1 and c["agent"] in ("deliberative", "oracle", "reactive"):
+            at_k1.setdefault((c["arm"], c["seed"]), {})[c["agent"]] = r["train"]
+    assert at_k1
+    for arm_seed, by_agent in at_k1.items():
+        assert by_agent["deliberative"] == by_agent["oracle"] == by_agent["reactive"], arm_seed
 
 
 def test_report_only_rebuilds_identical_tables(tiny_run):
@@ -86,7 +110,7 @@ def test_cell_keys_are_unique_and_stable():
     keys = [c.key for c in cells]
     assert len(set(keys)) == len(keys)
     assert keys == [c.key for c in make_cells(PROFILES["paper"])]
-    assert {c.experiment for c in cells} == {"within", "cross", "recurrent", "budget", "coding"}
+    assert {c.experiment for c in cells} == set(EXPERIMENTS) - {"depth"}  # the depth record's cells are within cells
 
 
 def test_neighbouring_cells_use_different_arms():
@@ -109,20 +133,25 @@ def test_tuned_gru_trains_on_its_own_seeds():
 
 
 def test_paper_profile_cell_keys_are_pinned():
-    """The cells (and so the cached results) of the paper profile change only on purpose."""
+    """The cells (and so the cached results) of the paper profile change only on purpose.
+
+    Last changed for protocol 2 (issue 11: per-depth matched skills, the converged budget,
+    regimes, the new experiments); the committed results/paper cells carry these keys.
+    """
     import hashlib
 
     keys = "\n".join(c.key for c in make_cells(PROFILES["paper"]))
-    assert len(make_cells(PROFILES["paper"])) == 960
-    assert hashlib.sha256(keys.encode()).hexdigest()[:16] == "f81837eee768a4d0"
+    assert len(make_cells(PROFILES["paper"])) == 1987
+    assert hashlib.sha256(keys.encode()).hexdigest()[:16] == "d6de39617f80fd74"
 
 
 def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():
     assert set(PROFILES["paper"].experiments) == set(EXPERIMENTS)
-    cells = make_cells(PROFILES["paper"])
     for name, experiment in EXPERIMENTS.items():
-        agents = {c.agent for c in cells if c.experiment == name}
-        assert agents == set(experiment.builders), name
+        cells = list(experiment.cells(PROFILES["paper"]))
+        assert {c.agent for c in cells} == set(experiment.builders), name
+        for cell in cells:  # every cell is computed by the record its experiment names
+            assert cell.agent in EXPERIMENTS[cell.experiment].builders, (name, cell)
 
 
 def test_cli_flags_derive_from_the_profile_fields():
@@ -131,8 +160,8 @@ def test_cli_flags_derive_from_the_profile_fields():
     from benchmarks.profiles import Profile
     from benchmarks.run import build_parser
 
-    flags = {a.dest for a in build_parser()._actions}
-    assert {f"profile_{f.name}" for f in dataclasses.fields(Profile)} <= flags
+    dests = {a.dest for a in build_parser()._actions}
+    assert {f.name for f in dataclasses.fields(Profile)} == {d.split("_", 1)[1].rsplit("_", 1)[0] for d in dests if d.startswith("profile_")}
 
 
 @pytest.mark.slow
@@ -144,4 +173,46 @@ def test_results_do_not_depend_on_the_worker_count(tmp_path):
         result = _run(out, "--workers", workers)
         assert result.returncode == 0, result.stderr[-2000:]
         outs[workers] = {p.name: json.loads(p.read_text())["episodes"] for p in sorted((out / "cells").glob("*.json"))}
-    assert outs["1"] == outs["2"] and len(outs["1"]) == 56
+    assert outs["1"] == outs["2"] and len(outs["1"]) == len(make_cells_for_tiny())
+
+
+def make_cells_for_tiny():
+
+    from benchmarks.profiles import profile_from_args
+    from benchmarks.run import build_parser
+
+    args = build_parser().parse_args([a for a in TINY if a not in ("--workers", "2")])
+    return make_cells(profile_from_args(PROFILES["quick"], args, tuple(EXPERIMENTS)))
+
+
+def test_finished_cells_restore_from_a_committed_summary(tiny_run, tmp_path):
+    """A fresh checkout holds summary.json but no cell cache: the run resumes from the summary."""
+    import shutil
+
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    shutil.copy(tiny_run / "summary.json", fresh / "summary.json")
+    result = _run(fresh, "--report-only")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "restored" in result.stdout
+    assert (fresh / "tables.md").read_text() == (tiny_run / "tables.md").read_text()
+
+
+def test_the_shared_budget_is_the_convergence_studys_choice():
+    """AgentConfig's defaults are what benchmarks/convergence.py's rule chose on the committed curves."""
+    from benchmarks.convergence import choose_budget
+    from policies import AgentConfig
+
+    curves = json.loads((ROOT / "results" / "convergence" / "curves.json").read_text())
+    budget = choose_budget(curves["runs"])
+    assert (AgentConfig().n_epochs, AgentConfig().min_gradient_steps) == (budget["n_epochs"], budget["min_gradient_steps"])
+    assert budget == curves["budget"]
+
+
+@pytest.mark.skipif(not (ROOT / "results" / "paper" / "summary.json").is_file(), reason="no published paper run in this checkout")
+def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path):
+    from benchmarks.report import build_report, records_from_summary
+
+    build_report(records_from_summary(ROOT / "results" / "paper" / "summary.json"), tmp_path)
+    for name in ("tables.md", "gate.md"):
+        assert (tmp_path / name).read_text() == (ROOT / "results" / "paper" / name).read_text(), name

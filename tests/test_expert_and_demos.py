@@ -39,3 +39,35 @@ def test_corrupt_and_pickled_demo_files_are_refused(tmp_path):
     np.savez(pickled, meta=np.array([{"evil": object()}], dtype=object))
     with pytest.raises(DemoFormatError):
         load_demos(pickled)
+
+
+@pytest.mark.parametrize("view", ["Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets"])
+def test_views_derived_from_bare_demos_equal_recording_through_the_wrapper(view):
+    from policies.demos import view_demos
+
+    bare = collect_demos(TaskKey("kinova_gen3", 3), 3, seed=4)
+    derived = view_demos(bare, TaskKey("kinova_gen3", 3, view))
+    recorded = collect_demos(TaskKey("kinova_gen3", 3, view), 3, seed=4)
+    for a, b in zip(derived, recorded, strict=True):
+        np.testing.assert_array_equal(a.obs, b.obs)
+        np.testing.assert_array_equal(a.acts, b.acts)
+        assert [dict(i) for i in a.infos] == [dict(i) for i in b.infos]
+
+
+def test_an_expert_that_rarely_succeeds_is_a_typed_error(monkeypatch):
+    from policies import demos as demos_module
+    from seqreach_gym.errors import ExpertFailureError
+
+    monkeypatch.setattr(demos_module, "MAX_ATTEMPTS_PER_DEMO", 0)
+    with pytest.raises(ExpertFailureError, match="too few to collect"):
+        collect_demos(TaskKey("ur10e", 4), 50, seed=0, target_sampling="workspace")
+
+
+def test_demos_do_not_depend_on_batch_size_and_fewer_are_a_prefix_of_more():
+    few = collect_demos(TaskKey("sawyer", 2, "NoHint"), 5, seed=9, batch=1)
+    many = collect_demos(TaskKey("sawyer", 2, "NoHint"), 12, seed=9, batch=16)
+    for a, b in zip(few, many[:5], strict=True):
+        np.testing.assert_array_equal(a.obs, b.obs)
+        np.testing.assert_array_equal(a.acts, b.acts)
+    other = collect_demos(TaskKey("sawyer", 2, "NoHint"), 5, seed=10)
+    assert not np.array_equal(other[0].acts, few[0].acts)

@@ -37,12 +37,23 @@ from seqreach_gym.errors import (
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "menagerie"
 SMALL = ["--experiments", "within", "--arms", "panda", "--depths", "1,2", "--seeds", "0",
-         "--episodes", "2", "--demos", "2", "--epochs", "1"]
+         "--episodes", "2", "--demos", "2", "--epochs", "1", "--min-steps", "0"]
 
 
 def _run(out: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
                           capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def _n_cells(argv: list[str]) -> int:
+    """How many cells the run with these arguments has."""
+    from benchmarks.experiments import EXPERIMENTS, make_cells
+    from benchmarks.profiles import PROFILES, profile_from_args
+    from benchmarks.run import build_parser
+
+    flags = [a for a in argv[argv.index(str(ROOT / "benchmarks" / "run.py")) + 1 :]]
+    args = build_parser().parse_args(flags)
+    return len(make_cells(profile_from_args(PROFILES[args.profile], args, tuple(EXPERIMENTS))))
 
 
 def _alive(pid: int) -> bool:
@@ -86,7 +97,7 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
         assert "run the same command again to resume" in stderr and "Traceback" not in stderr
     resumed = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert len(list((out / "cells").glob("*.json"))) == 2 * 2 * 3 * 2
+    assert len(list((out / "cells").glob("*.json"))) == _n_cells(args)
 
 
 @pytest.fixture(scope="module")
@@ -101,6 +112,7 @@ def small_run(tmp_path_factory):
 def test_corrupt_cell_and_cache_files_are_set_aside_and_rebuilt(small_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(small_run, out)
+    (out / "summary.json").unlink()  # else the deleted cells are restored from it instead of recomputed
     cells = sorted((out / "cells").glob("*.json"))
     good = json.loads(cells[0].read_text())
     cells[0].write_text('{"cell": {"truncated')
@@ -171,7 +183,7 @@ def test_bad_output_folders_and_empty_report_only(tmp_path):
     result = _run(Path("/proc/seqreach-cannot-write-here"), *SMALL, timeout=60)
     assert result.returncode == 2 and "cannot write to" in result.stderr
     result = _run(tmp_path / "missing", "--report-only", timeout=60)
-    assert result.returncode == 2 and "holds no cells" in result.stderr
+    assert result.returncode == 2 and "holds no cells and no summary.json" in result.stderr
 
 
 # 5. Two runs on one folder share the work: every cell is computed once.
@@ -182,7 +194,7 @@ def test_concurrent_runs_share_cells(tmp_path):
     outputs = [r.communicate(timeout=600) for r in runs]
     assert all(r.returncode == 0 for r in runs), [e[-1500:] for _, e in outputs]
     computed = [int(line.split()[1]) for o, _ in outputs for line in o.splitlines() if line.startswith("computed ")]
-    assert len(computed) == 2 and sum(computed) == 2 * 3 * 2, computed
+    assert len(computed) == 2 and sum(computed) == _n_cells(args), computed
 
 
 # 6. Outputs are written atomically (a rename) and honour the umask.
@@ -276,7 +288,7 @@ def test_nan_demos_given_in_memory_are_refused_before_training():
     demos = collect_demos(env_id("panda", 1, "NoHint"), 1, seed=0)
     demos[0].acts[2, 0] = np.nan
     with pytest.raises(DemoMismatchError, match="NaN"):
-        train_bc(env_id("panda", 1, "NoHint"), demos, seed=0, config=AgentConfig(n_epochs=1))
+        train_bc(env_id("panda", 1, "NoHint"), demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))
 
 
 # 8. Checkpoints: crafted headers and flipped tensor bits are CheckpointErrors, checked before building.
@@ -285,7 +297,7 @@ def checkpoints(tmp_path_factory):
     folder = tmp_path_factory.mktemp("ckpt")
     name = env_id("panda", 1, "NoHint")
     demos = collect_demos(name, 2, seed=0)
-    save(train_bc(name, demos, seed=0, config=AgentConfig(n_epochs=1)), folder / "flat.safetensors")
+    save(train_bc(name, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0)), folder / "flat.safetensors")
     save(train_recurrent_bc(name, demos, hidden_size=8, epochs=1, seed=0), folder / "gru.safetensors")
     return folder
 
@@ -423,10 +435,10 @@ def test_rendered_env_deepcopies_and_pickles_without_noise(capfd):
 # 12. evaluate() checks fit before building envs, and caps the side-by-side batch.
 def test_evaluate_checks_the_agent_before_building_envs(monkeypatch):
     name = env_id("panda", 1, "NoHint")
-    agent = train_bc(name, collect_demos(name, 2, seed=0), seed=0, config=AgentConfig(n_epochs=1))
+    agent = train_bc(name, collect_demos(name, 2, seed=0), seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))
     built = []
-    real_make = evaluation_module.make
-    monkeypatch.setattr(evaluation_module, "make", lambda key: built.append(key) or real_make(key))
+    real_take = evaluation_module.ENV_POOL.take
+    monkeypatch.setattr(evaluation_module.ENV_POOL, "take", lambda key, kwargs, n: built.append(key) or real_take(key, kwargs, n))
     with pytest.raises(AgentEnvMismatchError):
         evaluate(agent, env_id("panda", 2, "NoHint"), n_episodes=500, seed=0)
     assert built == []
@@ -434,23 +446,14 @@ def test_evaluate_checks_the_agent_before_building_envs(monkeypatch):
 
 def test_evaluate_runs_large_counts_in_capped_batches_with_the_same_seeds(monkeypatch):
     name = env_id("kinova_gen3", 1, "Hint")
-    agent = train_bc(name, collect_demos(name, 3, seed=0), seed=0, config=AgentConfig(n_epochs=2))
+    agent = train_bc(name, collect_demos(name, 3, seed=0), seed=0, config=AgentConfig(n_epochs=2, min_gradient_steps=0))
     whole = evaluate(agent, name, n_episodes=10, seed=50)
     monkeypatch.setattr(evaluation_module, "MAX_SIDE_BY_SIDE", 3)
-    live, most = [0], [0]
-    real_make = evaluation_module.make
-
-    def counting_make(key):
-        env = real_make(key)
-        live[0] += 1
-        most[0] = max(most[0], live[0])
-        close = env.close
-        env.close = lambda: (live.__setitem__(0, live[0] - 1), close())
-        return env
-
-    monkeypatch.setattr(evaluation_module, "make", counting_make)
+    taken = []
+    real_take = evaluation_module.ENV_POOL.take
+    monkeypatch.setattr(evaluation_module.ENV_POOL, "take", lambda key, kwargs, n: taken.append(n) or real_take(key, kwargs, n))
     batched = evaluate(agent, name, n_episodes=10, seed=50)
-    assert most[0] == 3 and live[0] == 0
+    assert taken == [3, 3, 3, 1]
     np.testing.assert_array_equal(whole.lengths, batched.lengths)
     np.testing.assert_array_equal(whole.success, batched.success)
 

@@ -1,5 +1,7 @@
 import functools
 
+import gymnasium as gym
+
 import numpy as np
 import pytest
 import torch as th
@@ -23,7 +25,7 @@ from policies.recurrent import pad_sequences
 from seqreach_gym import env_id
 from seqreach_gym.errors import AgentEnvMismatchError, CheckpointError, DemoMismatchError
 
-FAST = AgentConfig(n_epochs=40)
+FAST = AgentConfig(n_epochs=40, min_gradient_steps=0)
 EVAL_SEED = 10_000  # never a demo seed
 
 
@@ -87,7 +89,7 @@ def test_bad_demos_are_refused():
 
 def test_same_seed_same_weights_and_same_evaluation():
     name = env_id("kinova_gen3", 1, "Hint")
-    config = AgentConfig(n_epochs=3)
+    config = AgentConfig(n_epochs=3, min_gradient_steps=0)
     a = train_bc(name, demos(name, 5), seed=3, config=config)
     b = train_bc(name, demos(name, 5), seed=3, config=config)
     c = train_bc(name, demos(name, 5), seed=4, config=config)
@@ -116,7 +118,7 @@ def test_transfer_freezes_the_trunk_bit_identically():
     assert adapted.arm == "ur10e" and adapted.policy.action_space.shape == (6,)
     adapted.check_serves(target_id)
     # the encoder and head did train
-    fresh = train_bc(target_id, demos(target_id, 5), seed=1, config=AgentConfig(n_epochs=0))
+    fresh = train_bc(target_id, demos(target_id, 5), seed=1, config=AgentConfig(n_epochs=0, min_gradient_steps=0))
     assert not th.equal(adapted.policy.action_net.weight, fresh.policy.action_net.weight)
 
 
@@ -256,3 +258,81 @@ def test_masked_evaluation_matches_the_unmasked_vector_loop():
         np.testing.assert_array_equal(masked.subgoals_reached, reached)
         np.testing.assert_array_equal(masked.lengths, lengths)
         assert 0 < masked.success_rate or "NoHint" in key
+
+
+@pytest.mark.parametrize("ent_weight, l2_weight", [(1e-3, 0.0), (1e-2, 1e-4)])
+def test_lean_bc_loss_equals_imitations_loss_and_gradients(ent_weight, l2_weight):
+    from imitation.algorithms.bc import BehaviorCloningLossCalculator
+
+    from policies.bc import bc_loss
+    from policies.network import build_policy
+
+    name = env_id("panda", 2, "Hint")
+    batch = demos(name, 4)
+    obs = th.as_tensor(np.concatenate([t.obs[:-1] for t in batch]))[:256]
+    acts = th.as_tensor(np.concatenate([t.acts for t in batch]))[:256]
+    env = gym.make(name)
+    policy = build_policy(env.observation_space, env.action_space, AgentConfig(), seed=3)
+    policy.encoder.fit_normalization(obs.numpy())
+
+    reference = BehaviorCloningLossCalculator(ent_weight, l2_weight)(policy, obs, acts).loss
+    reference.backward()
+    expected = {n: p.grad.clone() for n, p in policy.named_parameters() if p.grad is not None}
+    policy.zero_grad()
+    ours = bc_loss(policy, obs, acts, ent_weight, l2_weight)
+    ours.backward()
+    assert ours.item() == pytest.approx(reference.item(), rel=1e-6, abs=1e-7)
+    for name_, grad in expected.items():
+        if "value_net" in name_ or "critic" in name_:
+            continue  # the critic gets no gradient from the BC loss (only L2 when it is on)
+        got = dict(policy.named_parameters())[name_].grad
+        th.testing.assert_close(got, grad, rtol=1e-5, atol=1e-7)
+
+
+def test_both_bc_engines_train_the_same_count_and_reach_similar_loss():
+    name = env_id("kinova_gen3", 1, "NoHint")
+    data = demos(name, 40)
+    config = AgentConfig(n_epochs=20, min_gradient_steps=0)
+    lean = train_bc(name, data, seed=0, config=config, engine="lean")
+    reference = train_bc(name, data, seed=0, config=config, engine="imitation")
+    assert lean.train_stats == reference.train_stats
+    assert lean.train_stats.n_samples > 512
+    assert lean.train_stats.n_gradient_steps == 20 * (lean.train_stats.n_samples // 256)
+    from policies.bc import bc_loss
+
+    obs = th.as_tensor(np.concatenate([t.obs[:-1] for t in data]))
+    acts = th.as_tensor(np.concatenate([t.acts for t in data]))
+    with th.no_grad():
+        losses = [bc_loss(a.policy, obs, acts, 1e-3, 0.0).item() for a in (lean, reference)]
+    assert abs(losses[0] - losses[1]) < 0.1 * abs(losses[1]) + 0.05, losses
+
+
+def test_gradient_step_floor_gives_small_datasets_more_epochs():
+    from policies.bc import epochs_for
+
+    config = AgentConfig(n_epochs=10, min_gradient_steps=500)
+    assert epochs_for(100 * 256, config) == 10  # 100 steps a pass: the epoch budget binds
+    assert epochs_for(10 * 256, config) == 50  # 10 steps a pass: the floor binds
+    assert epochs_for(50, config) == 500  # smaller than a batch: one step a pass
+
+
+def test_lean_deterministic_predict_equals_sb3s_predict():
+    agent = trained(env_id("panda", 3, "AgentPointer"))
+    obs = np.asarray(demos(env_id("panda", 3, "AgentPointer"), 40)[0].obs[:25])
+    ours, _ = agent.predict(obs, deterministic=True)
+    reference, _ = agent.policy.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(ours, reference)
+    # one observation alone goes through BLAS as a batch of one, which may round differently from a row of a batch
+    np.testing.assert_array_equal(agent.predict(obs[0], deterministic=True)[0], agent.policy.predict(obs[0], deterministic=True)[0])
+
+
+def test_reused_evaluation_envs_give_the_same_episodes():
+    from policies.evaluation import ENV_POOL
+
+    agent = trained(env_id("panda", 1, "Hint"))
+    first = evaluate(agent, env_id("panda", 1, "Hint"), n_episodes=6, seed=77)
+    evaluate(agent, env_id("panda", 1, "Hint"), n_episodes=4, seed=5)  # the pooled envs play other episodes
+    again = evaluate(agent, env_id("panda", 1, "Hint"), n_episodes=6, seed=77)
+    np.testing.assert_array_equal(first.lengths, again.lengths)
+    np.testing.assert_array_equal(first.success, again.success)
+    assert ENV_POOL._free, "envs are kept for reuse"

@@ -56,7 +56,10 @@ def test_time_limit_is_registered_as_90_steps_per_subgoal():
 
 
 def test_generic_ids_take_any_depth():
-    assert len(generic_env_ids()) == len(ARMS) * (1 + len(VIEW_NAMES))
+    from seqreach_gym.keys import TASKS
+
+    expected = sum(len(f.bodies) * (1 + len(f.views)) for f in TASKS.values() if f.fixed_depth is None)
+    assert len(generic_env_ids()) == expected and "Goto-go2-BaseFrame-v0" in generic_env_ids()
     env = gym.make("SeqReach-panda-v0", depth=6)
     obs, _ = env.reset(seed=0)
     assert obs["targets"].shape == (18,) and env.unwrapped.max_episode_steps == 540

@@ -11,6 +11,7 @@ from policies.expert import DLSExpert
 from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv, env_id, wrapped_env_ids
 from seqreach_gym.errors import CodebookError, PlanMismatchError, UnknownWrapperError
 from seqreach_gym import TaskKey
+from seqreach_gym.keys import ARM_VIEWS
 from wrappers import PLAN_VIEWS, WRAPPER_SPECS, WRAPPERS, PlanObservation, get_wrapper_class, make_wrapped_env
 from wrappers.coding import TOKEN_DIRECTIONS, decode_token, encode_token, token_index
 from wrappers.plan import ReachPlan
@@ -18,11 +19,12 @@ from wrappers.skill import AgentPointerObservation, LatentObservation, TokenObse
 
 
 def test_wrapped_ids_are_arms_times_depths_times_wrappers():
-    expected = {f"SeqReach-{a}-K{k}-{w}-v0" for a in ARMS for k in REGISTERED_DEPTHS for w in WRAPPERS}
+    expected = {f"SeqReach-{a}-K{k}-{w}-v0" for a in ARMS for k in REGISTERED_DEPTHS for w in ARM_VIEWS}
     registered = {i for i in gym.registry if i.startswith("SeqReach-") and i.count("-") == 4}
     registered = {i for i in registered if TaskKey.parse(i).depth in REGISTERED_DEPTHS}  # not ids made on demand
     assert registered == expected == set(wrapped_env_ids())
-    assert set(WRAPPERS) == {"Hint", "NoHint", "AgentPointer", "Token", "Latent"}
+    assert set(ARM_VIEWS) == {"Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets"}
+    assert set(WRAPPERS) == set(ARM_VIEWS) | {"BaseFrame", "Composed", "Monolith"}
 
 
 @pytest.mark.parametrize("name", wrapped_env_ids())
@@ -62,6 +64,7 @@ def test_layouts_match_documented_slices(depth):
         "AgentPointer": 2 * n + 9,
         "Token": 2 * n + 3 + 78,
         "Latent": 2 * n + 3 + 8,
+        "HintNoTargets": 2 * n + 3 + 4,
     }
     bare = SeqReachEnv("panda", depth)
     raw, _ = bare.reset(seed=4)
@@ -75,7 +78,7 @@ def test_layouts_match_documented_slices(depth):
             np.testing.assert_allclose(obs[layout["targets"]], raw["targets"], rtol=1e-6)
         if "active_error" in layout.names:
             np.testing.assert_allclose(obs[layout["active_error"]], raw["desired_goal"] - raw["achieved_goal"], rtol=1e-5)
-        if wrapper == "Hint":
+        if "subgoal_index" in layout.names:
             assert obs[layout["subgoal_index"]][0] == 0.0
 
 
@@ -94,7 +97,7 @@ def test_nohint_aliases_states_that_differ_only_in_progress():
     assert not np.array_equal(views[1][0], views[1][1]), "the Hint view does reveal progress"
 
 
-@pytest.mark.parametrize("view", PLAN_VIEWS)
+@pytest.mark.parametrize("view", [v for v in PLAN_VIEWS if v in ARM_VIEWS])
 def test_plan_pointer_ignores_the_envs_progress_state(view):
     """Tampering with the env's active index and desired goal moves neither the agent's pointer nor its view."""
     honest, tampered = gym.make(env_id("panda", 3, view)), gym.make(env_id("panda", 3, view))
@@ -114,7 +117,7 @@ def test_plan_pointer_ignores_the_envs_progress_state(view):
 
 
 def test_plan_driven_is_read_off_the_wrapper_class():
-    assert PLAN_VIEWS == ("AgentPointer", "Token", "Latent")
+    assert PLAN_VIEWS == ("AgentPointer", "Token", "Latent", "BaseFrame")
     for spec in WRAPPER_SPECS.values():
         assert spec.plan_driven == issubclass(spec.wrapper_class, PlanObservation)
 
@@ -216,3 +219,25 @@ def test_point_distance_is_bit_identical_to_the_batch_distance():
     a, b = rng.normal(size=(1000, 3)), rng.normal(size=(1000, 3))
     batch = goal_distance(a, b)
     assert all(point_distance(x, y) == d for x, y, d in zip(a, b, batch, strict=True))
+
+
+def test_env_side_pointer_reads_the_envs_active_subgoal():
+    """The env-side variant sees the env's active target; on an honest env it equals the agent-side view."""
+    agent_side, env_side = gym.make(env_id("sawyer", 3, "AgentPointer")), gym.make(env_id("sawyer", 3, "AgentPointer"), pointer="env")
+    expert = DLSExpert(agent_side)
+    obs_a, _ = agent_side.reset(seed=1)
+    obs_e, _ = env_side.reset(seed=1)
+    done = False
+    while not done:
+        action = expert.predict(obs_a)[0]
+        obs_a, _, terminated, truncated, _ = agent_side.step(action)
+        obs_e, _, _, _, _ = env_side.step(action)
+        np.testing.assert_array_equal(obs_a, obs_e)
+        done = terminated or truncated
+    env_side.unwrapped.active_index = 0  # a lying env moves the env-side view only
+    layout = env_side.get_wrapper_attr("layout")
+    bare = env_side.unwrapped._get_obs()
+    moved = _agent_wrapper(env_side)._observe(bare)
+    np.testing.assert_array_equal(moved[layout["active_target"]], np.float32(env_side.unwrapped.targets[0]))
+    with pytest.raises(PlanMismatchError, match="pointer must be one of"):
+        gym.make(env_id("sawyer", 3, "Token"), pointer="oracle")

@@ -11,13 +11,24 @@ from benchmarks.cells import Cell
 from benchmarks.experiments.base import Built, Experiment
 from benchmarks.experiments.budget import BUDGET
 from benchmarks.experiments.coding import CODING
+from benchmarks.experiments.composition import COMPOSITION
 from benchmarks.experiments.cross import CROSS
+from benchmarks.experiments.depth import DEPTH
+from benchmarks.experiments.diagnosis import DIAGNOSIS
+from benchmarks.experiments.feasibility import FEASIBILITY
+from benchmarks.experiments.grounding import GROUNDING
+from benchmarks.experiments.pointer import POINTER
 from benchmarks.experiments.recurrent import RECURRENT
+from benchmarks.experiments.rl import RL
 from benchmarks.experiments.within import WITHIN
+from benchmarks.experiments.zeroshot import ZEROSHOT
 from benchmarks.profiles import Profile
 from seqreach_gym.errors import SeqReachError
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (WITHIN, CROSS, RECURRENT, BUDGET, CODING)}
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
+    WITHIN, CROSS, RECURRENT, BUDGET, CODING, POINTER, ZEROSHOT, COMPOSITION, DIAGNOSIS, GROUNDING, FEASIBILITY, RL,
+    DEPTH,
+)}
 
 
 class UnknownExperimentError(SeqReachError, KeyError):
@@ -54,8 +65,8 @@ def schedule_key(profile: Profile):
     for experiment in run_order():
         for agent in experiment.agents:
             agents.setdefault(agent, len(agents))
-    arms = {a: i for i, a in enumerate(profile.arms)}
-    return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms[c.arm])
+    arms = {a: i for i, a in enumerate(profile.arms)}  # experiments on other bodies (unseen arms, the G1) come after
+    return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms.get(c.arm, len(arms)), c.arm)
 
 
 __all__ = ["EXPERIMENTS", "Built", "Experiment", "get_experiment", "make_cells", "run_order", "schedule_key"]

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 from benchmarks.cells import Cell
 from benchmarks.profiles import Profile
 from benchmarks.results import Results
-from policies import AgentConfig, DeliberativeAgent
+from policies import AgentConfig, DeliberativeAgent, DLSExpert
 from seqreach_gym.arms import SOURCE_ARMS
 from seqreach_gym.keys import TaskKey
 
@@ -32,11 +32,15 @@ CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:]
 
 @dataclass(frozen=True)
 class Built:
-    """An agent built for a cell, the key it is evaluated in, and what else the cell records."""
+    """An agent built for a cell, the key it is evaluated in, and what else the cell records.
+
+    ``env_kwargs`` go to every evaluation env (beside the cell's regime).
+    """
 
     agent: Any
     key: TaskKey
     extra: dict = field(default_factory=dict)
+    env_kwargs: dict = field(default_factory=dict)
 
 
 Builder = Callable[["CellRunner", Cell, AgentConfig], Built]
@@ -58,6 +62,9 @@ class Experiment:
         gate: The gate rows this experiment certifies.
         paper: The paper's values its table and figures show beside ours.
         run_order: Lower runs earlier (the gate's experiments first, the costly recurrent tuning last).
+        compute: For an analysis rather than an agent evaluation (diagnosis, grounding,
+            feasibility): computes a cell's whole record (with ``success``: its
+            headline score, and what it rests on under names of its own).
     """
 
     name: str
@@ -70,6 +77,7 @@ class Experiment:
     gate: Callable[[Results], list] | None = None
     paper: Mapping[str, Any] = field(default_factory=dict)
     run_order: int = 0
+    compute: Callable[["CellRunner", Cell, AgentConfig], dict] | None = None
 
     @property
     def agents(self) -> tuple[str, ...]:
@@ -80,17 +88,23 @@ def make_cell(profile: Profile, experiment: str, agent: str, arm: str, depth: in
               source: str | None = None, tuning: tuple = ()) -> Cell:
     """A cell of ``profile`` (its episodes and shared config are part of the cell's key)."""
     config = tuple(sorted(profile.config.to_dict().items()))
-    return Cell(experiment, agent, arm, depth, seed, budget, profile.n_episodes, source, config, tuning)
+    return Cell(experiment, agent, arm, depth, seed, budget, profile.n_episodes, source, config, tuning, profile.regime)
 
 
-def deliberative(view: str) -> Builder:
-    """The plan plus one skill trained on ``view`` at depth 4 (transferred from the cell's source if it has one)."""
+def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agent") -> Builder:
+    """The plan plus one skill on ``view`` (transferred from the cell's source if it has one).
+
+    The skill trains on the reach segments of the cell's own depth-K rollouts
+    (``skill_depth`` None: the same demonstrations as the flat agents of that
+    cell), or of depth-``skill_depth`` rollouts (4: one skill serving every
+    depth, the paper's accounting). ``pointer="env"`` evaluates the same skill
+    with the env's active subgoal instead of the plan's.
+    """
 
     def build(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
-        key = TaskKey(cell.arm, SKILL_DEPTH, view)
-        skill = runner.trained_for(cell, key, config)
-        agent = DeliberativeAgent(skill)
-        return Built(agent, agent.key_for(cell.depth))
+        key = TaskKey(cell.arm, skill_depth or cell.depth, view)
+        agent = DeliberativeAgent(runner.trained_for(cell, key, config))
+        return Built(agent, agent.key_for(cell.depth), env_kwargs={} if pointer == "agent" else {"pointer": pointer})
 
     return build
 
@@ -103,6 +117,11 @@ def flat(view: str) -> Builder:
         return Built(runner.trained_for(cell, key, config), key)
 
     return build
+
+
+def expert(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+    """The DLS expert itself on the cell's task: what the demonstrations can possibly be."""
+    return Built(DLSExpert, TaskKey(cell.arm, cell.depth))
 
 
 def agent_sweep(profile: Profile, experiment: str, agents: tuple[str, ...], *, transfer: bool) -> Iterator[Cell]:

@@ -1,12 +1,25 @@
-"""Data efficiency (paper §4.4): Table 3 and Figure 2, depth-3 success by expert-rollout budget."""
+"""Data efficiency (paper §4.4): Table 3 and Figure 2, depth-3 success by expert-rollout budget.
+
+The deliberative skill trains on the reach segments of depth-4 rollouts (the
+paper's accounting for this experiment: a matched rollout count gives it about
+4/3 the flat agents' reach supervisions, divided out in the corrected ratio);
+the flat agents train on depth-3 rollouts. Past 100 rollouts only the
+deliberative and oracle agents run: the sweep there tests the paper's "the
+oracle-flat agent catches up at 100 rollouts", and the reactive agent is at
+its floor at every budget up to 100.
+"""
 
 from __future__ import annotations
 
-from benchmarks.experiments.base import Experiment, make_cell
-from benchmarks.experiments.within import AGENTS
-from benchmarks.results import Results, diff, estimate, fmt, paper_value, plot_series
+import numpy as np
+
+from benchmarks.experiments.base import SKILL_DEPTH, Experiment, deliberative, flat, make_cell
+from benchmarks.results import Results, diff, estimate, finish_figure, fmt, paper_value, plot_paper, plot_series
 
 BUDGET_DEPTH = 3
+REACTIVE_UP_TO = 100
+DEPTH_CORRECTION = SKILL_DEPTH / BUDGET_DEPTH  # the skill's reach supervisions per rollout, relative
+AGENTS = {"deliberative": deliberative("AgentPointer", SKILL_DEPTH), "oracle": flat("Hint"), "reactive": flat("NoHint")}
 
 PAPER = {
     "budgets": (3, 10, 30, 100),
@@ -14,6 +27,7 @@ PAPER = {
     "oracle": (0.003, 0.047, 0.281, 0.519),
     "reactive": (0.000, 0.000, 0.000, 0.003),
     "delib-oracle": ("+0.064 [+0.039, +0.094]", "+0.397 [+0.236, +0.564]", "+0.278 [+0.122, +0.428]", "+0.036 [-0.006, +0.092]"),
+    "ratios": {"raw": 3.3, "corrected": 2.5, "at10": 9.4},
 }
 
 
@@ -22,7 +36,35 @@ def cells(profile):
         for arm in profile.arms:
             for budget in profile.budgets:
                 for agent in AGENTS:
+                    if agent == "reactive" and budget > REACTIVE_UP_TO:
+                        continue
                     yield make_cell(profile, "budget", agent, arm, BUDGET_DEPTH, seed, budget)
+
+
+def means(results: Results, agent: str) -> dict[int, float]:
+    out = {}
+    for b in results.budgets("budget"):
+        units = results.units("budget", agent, BUDGET_DEPTH, b)
+        if units:
+            out[b] = float(np.mean(list(units.values())))
+    return out
+
+
+def ratios(results: Results) -> dict:
+    """The paper's budget ratios, from our cells: peak matching and the success ratio at 10 rollouts."""
+    delib, oracle = means(results, "deliberative"), means(results, "oracle")
+    if not delib or not oracle:
+        return {}
+    best_budget = max(oracle, key=lambda b: (oracle[b], -b))
+    best = oracle[best_budget]
+    reach = [b for b in sorted(delib) if delib[b] >= best]
+    out = {"oracle_best": best, "oracle_best_budget": best_budget}
+    if reach:
+        out.update(delib_budget=reach[0], raw=best_budget / reach[0], corrected=best_budget / reach[0] / DEPTH_CORRECTION)
+    if 10 in delib and 10 in oracle:
+        out["at10"] = delib[10] / oracle[10] if oracle[10] > 0 else float("inf")
+        out["at10_values"] = (delib[10], oracle[10])
+    return out
 
 
 def table3(results: Results) -> tuple[str, dict]:
@@ -42,6 +84,24 @@ def table3(results: Results) -> tuple[str, dict]:
             f"{fmt(d, True)} | {paper_value(PAPER['delib-oracle'], i)} |"
         )
         aggregates[f"n{b}"] = {**{a: e and e.to_dict() for a, e in est.items()}, "delib-oracle": d and d.to_dict()}
+    r = ratios(results)
+    if r:
+        lines += ["", f"The oracle's best mean is {r['oracle_best']:.3f}, at {r['oracle_best_budget']} rollouts."]
+        if "raw" in r:
+            lines.append(
+                f"The deliberative agent first reaches it at {r['delib_budget']} rollouts: a factor of {r['raw']:.1f} in raw "
+                f"rollouts (paper {PAPER['ratios']['raw']}) and {r['corrected']:.1f} after dividing out the "
+                f"{DEPTH_CORRECTION:.2f} depth accounting (paper {PAPER['ratios']['corrected']}); budgets are the tested grid, "
+                "not interpolated."
+            )
+        else:
+            lines.append("The deliberative agent reaches it at no tested budget.")
+        if "at10" in r:
+            lines.append(
+                f"At 10 rollouts: deliberative {r['at10_values'][0]:.3f} vs oracle {r['at10_values'][1]:.3f}, "
+                f"a success ratio of {r['at10']:.1f} (paper 0.444 / 0.047 = {PAPER['ratios']['at10']})."
+            )
+        aggregates["ratios"] = r
     return "\n".join(lines), aggregates
 
 
@@ -49,7 +109,7 @@ def fig2(results: Results):
     import matplotlib.pyplot as plt
 
     budgets = results.budgets("budget")
-    fig, ax = plt.subplots(figsize=(5, 4))
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
     best_oracle = None
     for agent in AGENTS:
         points = [(b, estimate(results.units("budget", agent, BUDGET_DEPTH, b).values())) for b in budgets]
@@ -57,6 +117,7 @@ def fig2(results: Results):
         if not points:
             continue
         plot_series(ax, [b for b, _ in points], [e for _, e in points], agent)
+        plot_paper(ax, PAPER["budgets"], PAPER[agent], agent)
         if agent == "oracle":
             best_oracle = max(e.mean for _, e in points)
     if not ax.lines:
@@ -65,9 +126,10 @@ def fig2(results: Results):
     if best_oracle is not None:
         ax.axhline(best_oracle, color="tab:green", linestyle="--", linewidth=1, label="oracle best")
     ax.set(xscale="log", xlabel="expert rollouts", ylabel=f"success at K = {BUDGET_DEPTH}", title="Fig. 2: data efficiency", ylim=(-0.02, 1.02))
-    ax.set_xticks(budgets, [str(b) for b in budgets])
-    ax.legend()
-    fig.tight_layout()
+    ticks = sorted(set(budgets) | set(PAPER["budgets"]))
+    ax.set_xticks(ticks, [str(b) for b in ticks])
+    ax.minorticks_off()
+    finish_figure(fig, ax, results, "budget")
     return fig
 
 
@@ -76,12 +138,13 @@ BUDGET = Experiment(
     title="Table 3: depth-3 success by expert-rollout budget",
     note=(
         "Depth accounting: the deliberative skill's segments come from depth-4 rollouts, the flat agents "
-        "train on depth-3 rollouts, so a matched rollout count gives the skill about 4/3 the reach supervisions."
+        "train on depth-3 rollouts, so a matched rollout count gives the skill about 4/3 the reach supervisions. "
+        f"The reactive agent runs up to {REACTIVE_UP_TO} rollouts."
     ),
     builders=AGENTS,
     cells=cells,
     table=table3,
     figures={"fig2.png": fig2},
     paper=PAPER,
-    run_order=3,
+    run_order=10,
 )

@@ -65,7 +65,7 @@ def gate(results: Results) -> list:
     return [acceptance_gate(
         "structured coding V1, cross-morphology, pooled K=2..4",
         [v1[a] for a in arms], {"V2 token": v2_arr, "V3 latent": np.array([v3[a] for a in arms])},
-        control="V2 clears the cross reactive floor (CI excludes 0)",
+        control="V2 clears the cross reactive floor, CI excludes 0 (our pre-registration)",
         control_value=None if None in floor else float(np.mean(v2_arr - np.array(floor))),
         control_holds=bool(holds),
     )]
@@ -79,5 +79,5 @@ CODING = Experiment(
     table=table4,
     gate=gate,
     paper=PAPER,
-    run_order=2,
+    run_order=8,
 )

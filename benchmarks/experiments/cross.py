@@ -9,11 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
-from benchmarks.experiments.within import AGENTS, agents_table
-from benchmarks.results import Results, depth_sweep
+from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, sections
+from benchmarks.results import Results, depth_sweep, finish_figure
 from benchmarks.stats import acceptance_gate
 
-CONTROL_MARGIN = 0.05  # our pre-registration: a depth-1 gap within this is "no gap"
+# Our pre-registration, fixed before any run (the paper gives no margin): a depth-1 gap
+# within this is "no gap", so the control holds.
+CONTROL_MARGIN = 0.05
+BUILDERS = {**AGENTS, "deliberative_k4": EXTRA_ROWS["deliberative_k4"][1]}
 
 PAPER = {
     "deliberative": (0.617, 0.583, 0.583, 0.564),
@@ -36,7 +39,7 @@ def gate(results: Results) -> list:
     return [acceptance_gate(
         "cross-morphology deliberative, pooled K=2..4",
         [delib[a] for a in arms], {"reactive": np.array([reactive[a] for a in arms])},
-        control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN}", control_value=control,
+        control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN} (our pre-registration)", control_value=control,
         control_holds=control is not None and abs(control) <= CONTROL_MARGIN,
     )]
 
@@ -44,24 +47,23 @@ def gate(results: Results) -> list:
 def fig1b(results: Results):
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5, 4))
-    if not depth_sweep(ax, results, [("cross", a) for a in AGENTS], "Fig. 1b: cross-morphology transfer"):
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    if not depth_sweep(ax, results, [("cross", a, PAPER[a]) for a in AGENTS], "Fig. 1b: cross-morphology transfer"):
         plt.close(fig)
         return None
     ax.set_xticks(results.depths("cross"))
-    ax.legend()
-    fig.tight_layout()
+    finish_figure(fig, ax, results, "cross")
     return fig
 
 
 CROSS = Experiment(
     name="cross",
     title="Table 1 (lower): cross-morphology transfer",
-    builders=AGENTS,
-    cells=lambda profile: agent_sweep(profile, "cross", tuple(AGENTS), transfer=True),
-    table=lambda results: agents_table(results, "cross", PAPER),
+    builders=BUILDERS,
+    cells=lambda profile: agent_sweep(profile, "cross", tuple(BUILDERS), transfer=True),
+    table=lambda results: sections(results, "cross", PAPER),
     figures={"fig1b.png": fig1b},
     gate=gate,
     paper=PAPER,
-    run_order=1,
+    run_order=7,
 )

@@ -21,37 +21,48 @@ def matched(runner, cell, config: AgentConfig) -> Built:
     """The GRU under the shared budget: hidden = the trunk width, the shared lr and epochs."""
     key = TaskKey(cell.arm, cell.depth, "NoHint")
     agent = runner.cached_agent(
-        f"gru-matched-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
+        f"gru-matched-{cell.regime}-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
         lambda: train_recurrent_bc(
-            key, runner.demos(key, cell.budget, cell.seed), cell="gru", hidden_size=config.trunk_sizes[0],
+            key, runner.demos(key, cell.budget, cell.seed, cell.regime), cell="gru", hidden_size=config.trunk_sizes[0],
             lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed,
         ),
     )
     return Built(agent, key)
 
 
-def tuned_config(runner, arm: str, n: int, grid: dict) -> dict:
-    """Per-arm tuning at K = 1 on seed 0's demos, selected on a validation seed; cached as JSON."""
+def _tuned_name(regime: str, arm: str, depth: int, n: int, seed: int, chosen: dict) -> str:
+    return f"gru-tuned-{regime}-{arm}-K{depth}-n{n}-s{seed}-h{chosen['hidden_size']}-lr{chosen['lr']}-e{chosen['epochs']}"
+
+
+def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
+    """Per-arm tuning at K = 1 on seed 0's demos, selected on a validation seed; cached as JSON.
+
+    The selected checkpoint is exactly what the K = 1 seed-0 tuned cell would
+    retrain (same demos, seed and epoch count), so it is cached as that cell's
+    model instead of being trained twice.
+    """
     key = TaskKey(arm, TUNING_DEPTH, "NoHint")
 
     def tune() -> dict:
-        _, chosen = tune_recurrent_bc(
-            key, runner.demos(key, n, 0), val_seed=VAL_SEED_BASE, seed=0,
+        agent, chosen = tune_recurrent_bc(
+            key, runner.demos(key, n, 0, regime), val_seed=VAL_SEED_BASE, seed=0,
             hidden_sizes=grid["hidden_sizes"], lrs=grid["lrs"], epochs=grid["epochs"],
+            env_kwargs={"target_sampling": regime},
         )
+        runner.cached_agent(_tuned_name(regime, arm, TUNING_DEPTH, n, 0, chosen.__dict__), lambda: agent)
         return chosen.__dict__
 
-    return runner.cached_json(f"tuning/gru-{arm}-n{n}-{runner.tag(grid)}", tune)
+    return runner.cached_json(f"tuning/gru-{regime}-{arm}-n{n}-{runner.tag(grid)}", tune)
 
 
 def tuned(runner, cell, config: AgentConfig) -> Built:
     """The GRU with its arm's tuned config, trained at the cell's depth."""
-    chosen = tuned_config(runner, cell.arm, cell.budget, dict(cell.tuning))
+    chosen = tuned_config(runner, cell.arm, cell.budget, dict(cell.tuning), cell.regime)
     key = TaskKey(cell.arm, cell.depth, "NoHint")
     agent = runner.cached_agent(
-        f"gru-tuned-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-h{chosen['hidden_size']}-lr{chosen['lr']}-e{chosen['epochs']}",
+        _tuned_name(cell.regime, cell.arm, cell.depth, cell.budget, cell.seed, chosen),
         lambda: train_recurrent_bc(
-            key, runner.demos(key, cell.budget, cell.seed), cell="gru", hidden_size=chosen["hidden_size"],
+            key, runner.demos(key, cell.budget, cell.seed, cell.regime), cell="gru", hidden_size=chosen["hidden_size"],
             lr=chosen["lr"], epochs=chosen["epochs"], seed=cell.seed,
         ),
     )
@@ -113,5 +124,5 @@ RECURRENT = Experiment(
     cells=cells,
     table=table2,
     paper=PAPER,
-    run_order=4,
+    run_order=12,
 )

@@ -1,6 +1,12 @@
-"""Within morphology (paper §4.1): Table 1 upper block and Figure 1a.
+"""Within morphology (paper §4.1): Table 1 upper block, Table A1 and Figure 1a.
 
 Each agent is trained and evaluated on each arm separately, sweeping depth.
+Every depth-K cell's agents train on the same depth-K rollouts: the flat agents
+on whole rollouts, the deliberative skill on their reach segments, so at K = 1
+every agent sees identical transitions and gradient steps. Beside the paper's
+three agents the table shows the depth-4 skill serving every depth (the
+paper's "one skill serves all depths" accounting), a diagnostic oracle view
+without the target block (not an agent of the paper), and the expert itself.
 """
 
 from __future__ import annotations
@@ -10,11 +16,17 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from benchmarks.experiments.base import Experiment, agent_sweep, deliberative, flat
-from benchmarks.results import Results, depth_sweep, diff, estimate, fmt, paper_value
+from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
+from benchmarks.results import Results, depth_sweep, diff, estimate, finish_figure, fmt, paper_value
 from benchmarks.stats import probability_of_improvement, rliable_aggregates
 
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
+EXTRA_ROWS = {
+    "deliberative_k4": ("Delib., one depth-4 skill for every K", deliberative("AgentPointer", SKILL_DEPTH)),
+    "oracle_no_targets": ("Hint without targets (diagnostic, not a paper agent)", flat("HintNoTargets")),
+    "expert": ("DLS expert (the demonstrator)", expert),
+}
+BUILDERS = {**AGENTS, **{name: build for name, (_, build) in EXTRA_ROWS.items()}}
 
 PAPER = {
     "deliberative": (0.631, 0.592, 0.569, 0.558),
@@ -22,6 +34,16 @@ PAPER = {
     "reactive": (0.628, 0.069, 0.000, 0.003),
     "delib-reactive": ("+0.003 [-0.01, +0.02]", "+0.522 [+0.33, +0.69]", "+0.569 [+0.31, +0.82]", "+0.556 [+0.28, +0.81]"),
     "delib-oracle": ("+0.014 [-0.01, +0.03]", "+0.011 [-0.02, +0.04]", "+0.000 [-0.04, +0.03]", "0.000 [-0.02, +0.02]"),
+    # Table A1: (arm, agent) -> success at K = 1..4
+    "A1": {
+        ("panda", "deliberative"): (0.73, 0.77, 0.85, 0.88), ("panda", "oracle"): (0.68, 0.80, 0.85, 0.90), ("panda", "reactive"): (0.68, 0.05, 0.00, 0.00),
+        ("kinova_gen3", "deliberative"): (0.88, 0.93, 1.00, 0.98), ("kinova_gen3", "oracle"): (0.85, 0.90, 0.98, 0.98), ("kinova_gen3", "reactive"): (0.87, 0.15, 0.00, 0.02),
+        ("sawyer", "deliberative"): (0.83, 0.78, 0.77, 0.82), ("sawyer", "oracle"): (0.85, 0.75, 0.78, 0.80), ("sawyer", "reactive"): (0.85, 0.10, 0.00, 0.00),
+        ("kuka_iiwa_14", "deliberative"): (0.40, 0.42, 0.33, 0.25), ("kuka_iiwa_14", "oracle"): (0.38, 0.35, 0.28, 0.22), ("kuka_iiwa_14", "reactive"): (0.42, 0.03, 0.00, 0.00),
+        ("ur10e", "deliberative"): (0.50, 0.50, 0.38, 0.35), ("ur10e", "oracle"): (0.52, 0.50, 0.47, 0.40), ("ur10e", "reactive"): (0.50, 0.05, 0.00, 0.00),
+        ("franka_fr3", "deliberative"): (0.43, 0.15, 0.08, 0.07), ("franka_fr3", "oracle"): (0.42, 0.18, 0.05, 0.05), ("franka_fr3", "reactive"): (0.45, 0.03, 0.00, 0.00),
+    },
+    "gap-depth-correlation": 0.54,
 }
 
 
@@ -51,6 +73,81 @@ def agents_table(results: Results, experiment: str, paper: Mapping) -> tuple[str
     return "\n".join(lines), aggregates
 
 
+def rows_table(results: Results, experiment: str, rows: Mapping[str, str]) -> tuple[str, dict]:
+    """Further agents by depth (mean [95% CI over arms]), and each one's paired gap to the deliberative agent."""
+    rows = {a: label for a, label in rows.items() if any(results.units(experiment, a, k) for k in results.depths(experiment))}
+    if not rows:
+        return "", {}
+    depths = results.depths(experiment)
+    lines = ["| agent | " + " | ".join(f"K={k}" for k in depths) + " |", "|---" * (len(depths) + 1) + "|"]
+    out = {}
+    for agent, label in rows.items():
+        cells = []
+        for k in depths:
+            e = estimate(results.units(experiment, agent, k).values())
+            d = diff(*results.paired((experiment, agent, k), (experiment, "deliberative", k)))
+            cells.append(f"{fmt(e)}" + (f" (Δ vs delib. {d.mean:+.3f})" if d is not None and agent != "deliberative" else ""))
+            out[f"{agent}/K{k}"] = e and e.to_dict()
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines), out
+
+
+def supervision_table(results: Results, experiment: str) -> str:
+    """Mean training trajectories, samples and gradient steps per agent and depth, from the cell records."""
+    stats = defaultdict(list)
+    for r in results.records:
+        c = r["cell"]
+        if c["experiment"] == experiment and "train" in r:
+            stats[(c["agent"], c["depth"])].append(r["train"])
+    if not stats:
+        return ""
+    lines = ["| agent | K | trajectories | samples | epochs | gradient steps |", "|---|---|---|---|---|---|"]
+    for (agent, k), rows in sorted(stats.items()):
+        mean = {f: np.mean([row[f] for row in rows]) for f in ("n_trajectories", "n_samples", "n_epochs", "n_gradient_steps")}
+        lines.append(f"| {agent} | {k} | {mean['n_trajectories']:.0f} | {mean['n_samples']:,.0f} | {mean['n_epochs']:.0f} | {mean['n_gradient_steps']:,.0f} |")
+    return "\n".join(lines)
+
+
+def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
+    """Every arm's success per agent and depth (means over seeds), with the paper's where it has one."""
+    depths = results.depths(experiment)
+    agents = [a for a in ("expert", *AGENTS) if any(results.units(experiment, a, k) for k in depths)]
+    arms = sorted({arm for k in depths for a in agents for arm in results.units(experiment, a, k)})
+    header = "| arm | agent | " + " | ".join(f"K={k}" for k in depths) + " | paper |"
+    lines = [header, "|---" * (len(depths) + 3) + "|"]
+    for arm in arms:
+        for agent in agents:
+            values = [results.units(experiment, agent, k).get(arm) for k in depths]
+            ref = PAPER["A1"].get((arm, agent))
+            lines.append(
+                f"| {arm} | {agent} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in values)
+                + f" | {' / '.join(f'{x:.2f}' for x in ref) if ref else '–'} |"
+            )
+    correlations = expert_correlations(results, experiment)
+    if correlations:
+        lines += ["", "Pearson r over (arm, K) cells between the expert's success and each agent's: " + ", ".join(
+            f"{a} {r:+.2f}" for a, r in correlations.items() if a != "gap-depth")]
+        if "gap-depth" in correlations:
+            lines.append(f"Pooled Pearson r between the delib.−reactive gap and K (the paper's §4.1 figure, "
+                         f"{PAPER['gap-depth-correlation']:+.2f}): {correlations['gap-depth']:+.2f}")
+    return "\n".join(lines), correlations
+
+
+def expert_correlations(results: Results, experiment: str) -> dict[str, float]:
+    """Pearson r of expert vs agent success over (arm, depth) cells, and of the delib.−reactive gap vs depth."""
+    out = {}
+    depths = results.depths(experiment)
+    for agent in AGENTS:
+        pairs = [(results.units(experiment, "expert", k).get(a), v) for k in depths for a, v in results.units(experiment, agent, k).items()]
+        pairs = [(x, y) for x, y in pairs if x is not None]
+        if len(pairs) >= 3 and np.std([x for x, _ in pairs]) > 0 and np.std([y for _, y in pairs]) > 0:
+            out[agent] = float(np.corrcoef(np.array(pairs).T)[0, 1])
+    gaps = [(k, g) for k in depths for g in np.subtract(*results.paired((experiment, "deliberative", k), (experiment, "reactive", k)))]
+    if len({k for k, _ in gaps}) >= 2 and np.std([g for _, g in gaps]) > 0:
+        out["gap-depth"] = float(np.corrcoef(np.array(gaps).T)[0, 1])
+    return out
+
+
 def rliable_section(results: Results) -> tuple[str, dict]:
     """IQM per agent over (arm x seed runs, depth tasks) and P(deliberative > reactive) at K >= 2."""
     depths = results.depths("within")
@@ -78,12 +175,24 @@ def rliable_section(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), out
 
 
-def within_table(results: Results) -> tuple[str, dict]:
-    text, aggregates = agents_table(results, "within", PAPER)
-    rl_text, rl = rliable_section(results)
-    if rl_text:
-        text += "\n\n### rliable aggregates (within)\n\n" + rl_text
-        aggregates = {**aggregates, "rliable": rl}
+def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, dict]:
+    """The main table, then the further rows, the supervision each agent got, and (within) Table A1 and rliable."""
+    text, aggregates = agents_table(results, experiment, paper)
+    rows, rows_out = rows_table(results, experiment, {a: label for a, (label, _) in EXTRA_ROWS.items()})
+    if rows:
+        text += "\n\nFurther rows (mean [95% CI over arms]; Δ paired with the deliberative agent):\n\n" + rows
+        aggregates["rows"] = rows_out
+    supervision = supervision_table(results, experiment)
+    if supervision:
+        text += "\n\nTraining supervision per cell (means over arms and seeds):\n\n" + supervision
+    if experiment == "within":
+        a1, correlations = table_a1(results)
+        text += "\n\n### Table A1: every arm (means over seeds)\n\n" + a1
+        aggregates["correlations"] = correlations
+        rl_text, rl = rliable_section(results)
+        if rl_text:
+            text += "\n\n### rliable aggregates (within)\n\n" + rl_text
+            aggregates["rliable"] = rl
     return text, aggregates
 
 
@@ -91,24 +200,23 @@ def fig1a(results: Results):
     """Success against depth within morphology, with the tuned GRU overlaid (the paper's Fig. 1a)."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5, 4))
-    series = [("within", a) for a in AGENTS] + [("recurrent", "gru_tuned")]
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    series = [("within", a, PAPER[a]) for a in AGENTS] + [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
     if not depth_sweep(ax, results, series, "Fig. 1a: within morphology"):
         plt.close(fig)
         return None
     ax.set_xticks(results.depths("within"))
-    ax.legend()
-    fig.tight_layout()
+    finish_figure(fig, ax, results, "within")
     return fig
 
 
 WITHIN = Experiment(
     name="within",
     title="Table 1 (upper): within morphology",
-    builders=AGENTS,
-    cells=lambda profile: agent_sweep(profile, "within", tuple(AGENTS), transfer=False),
-    table=within_table,
+    builders=BUILDERS,
+    cells=lambda profile: agent_sweep(profile, "within", tuple(BUILDERS), transfer=False),
+    table=lambda results: sections(results, "within", PAPER),
     figures={"fig1a.png": fig1a},
     paper=PAPER,
-    run_order=0,
+    run_order=5,
 )

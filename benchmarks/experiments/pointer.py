@@ -1,0 +1,53 @@
+"""The pointer check (paper §3.3): the deliberative agent with its own pointer against the env's.
+
+The same trained skill (the within experiment's, on each cell's own depth-K
+demonstrations) is evaluated twice on the same episodes: agent-side, where
+the plan advances its pointer from the agent's own observation and the public
+threshold, and env-side, where the view reads the env's active subgoal. If
+completion detection is right on both sides, every cell is identical.
+"""
+
+from __future__ import annotations
+
+from benchmarks.experiments.base import Experiment, agent_sweep, deliberative
+from benchmarks.results import Results, estimate, fmt, paper_value
+
+AGENTS = {"agent_side": deliberative("AgentPointer"), "env_side": deliberative("AgentPointer", pointer="env")}
+PAPER = {"identical": "72 of 72", "means": (0.631, 0.608, 0.586, 0.574)}
+
+
+def table(results: Results) -> tuple[str, dict]:
+    episodes = {}
+    for r in results.records:
+        c = r["cell"]
+        if c["experiment"] == "pointer":
+            episodes[(c["agent"], c["arm"], c["depth"], c["seed"])] = (r["success"], r.get("episodes", {}).get("lengths"))
+    pairs = [(k, episodes[("env_side", *k[1:])]) for k in episodes if k[0] == "agent_side" and ("env_side", *k[1:]) in episodes]
+    identical = sum(episodes[k] == v for k, v in pairs)
+    lines = [
+        f"Identical cells (same success and the same length for every episode): **{identical} of {len(pairs)}** "
+        f"(paper: {PAPER['identical']}).",
+        "",
+        "| K | agent-side pointer | env-side pointer | paper (both) |",
+        "|---|---|---|---|",
+    ]
+    aggregates = {"identical": identical, "cells": len(pairs)}
+    for k in results.depths("pointer"):
+        est = {a: estimate(results.units("pointer", a, k).values()) for a in AGENTS}
+        lines.append(f"| {k} | {fmt(est['agent_side'])} | {fmt(est['env_side'])} | {paper_value(PAPER['means'], k - 1)} |")
+        aggregates[f"K{k}"] = {a: e and e.to_dict() for a, e in est.items()}
+    differing = [k[1:] for k, v in pairs if episodes[k] != v]
+    if differing:
+        lines += ["", "Cells that differ (arm, K, seed): " + ", ".join(map(str, differing[:12]))]
+    return "\n".join(lines), aggregates
+
+
+POINTER = Experiment(
+    name="pointer",
+    title="Pointer check (§3.3): agent-side against env-side completion detection",
+    builders=AGENTS,
+    cells=lambda profile: agent_sweep(profile, "pointer", tuple(AGENTS), transfer=False),
+    table=table,
+    paper=PAPER,
+    run_order=6,
+)

@@ -1,0 +1,152 @@
+"""Reinforcement learning for the recurrent gap: the route the paper leaves untested (§6).
+
+"A recurrent policy trained by reinforcement learning could in principle
+recover progress tracking through exploration." On the NoHint view at K = 2
+and 3, with the env's dense reward (distance to the active target plus a bonus
+per reached subgoal) and a fixed env-step budget per run (``--rl-steps``):
+
+* ``rppo_scratch``: sb3-contrib's RecurrentPPO (the suite's LSTM policy) from scratch;
+* ``rppo_bc``: the same, warm-started from the sequence-BC LSTM (``to_recurrent_ppo``);
+* ``ppo_nohint``: feed-forward PPO on NoHint, the memoryless control;
+* ``ppo_hint``: feed-forward PPO on the Hint view, the informed control.
+
+Each run records success (20 episodes) every fifth of its budget, then a final
+evaluation on the held-out seed; ``fig_rl.png`` draws the curves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.experiments.base import EVAL_SEED_BASE, VAL_SEED_BASE, Experiment, make_cell
+from benchmarks.results import Results, estimate, fmt
+from policies import AgentConfig, evaluate, train_recurrent_bc
+from seqreach_gym.keys import TaskKey
+
+DEPTHS = (2, 3)
+N_ENVS = 4
+N_CHECKPOINTS = 5
+VIEWS = {"rppo_scratch": "NoHint", "rppo_bc": "NoHint", "ppo_nohint": "NoHint", "ppo_hint": "Hint"}
+
+
+class SB3Agent:
+    """An SB3 model as an evaluation agent (its ``predict`` carries an LSTM's state)."""
+
+    def __init__(self, model, key: TaskKey):
+        self.model, self.key = model, key
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
+    from sb3_contrib import RecurrentPPO
+    from stable_baselines3 import PPO
+
+    from policies.network import SeqReachPolicy, policy_kwargs
+    from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
+    from policies.rl import to_recurrent_ppo
+
+    common = {"n_steps": 512, "batch_size": 256, "seed": cell.seed, "verbose": 0, "device": "cpu"}
+    if agent.startswith("ppo"):
+        return PPO(SeqReachPolicy, venv, policy_kwargs=policy_kwargs(config), **common)
+    hidden = config.trunk_sizes[0]
+    if agent == "rppo_scratch":
+        return RecurrentPPO(LSTMSequencePolicy, venv, policy_kwargs=lstm_policy_kwargs(hidden), **common)
+    bc = runner.cached_agent(
+        f"lstm-bc-{cell.regime}-{key.arm}-K{key.depth}-n{100}-s{cell.seed}-{runner.tag(config)}",
+        lambda: train_recurrent_bc(key, runner.demos(key, 100, cell.seed, cell.regime), cell="lstm", hidden_size=hidden,
+                                   lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed),
+    )
+    return to_recurrent_ppo(bc, venv, **common)
+
+
+def compute(runner, cell, config) -> dict:
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from seqreach_gym.registration import make
+
+    th.manual_seed(cell.seed)
+    steps = cell.budget
+    key = TaskKey(cell.arm, cell.depth, VIEWS[cell.agent])
+    venv = DummyVecEnv([lambda: make(key, target_sampling=cell.regime) for _ in range(N_ENVS)])
+    model = _model(cell.agent, key, venv, runner, cell, config)
+    curve: list[tuple[int, float]] = []
+    every = max(1, steps // N_CHECKPOINTS)
+
+    class Checkpoints(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps // every > len(curve):
+                result = evaluate(SB3Agent(self.model, key), key, n_episodes=20, seed=VAL_SEED_BASE + 7,
+                                  env_kwargs={"target_sampling": cell.regime})
+                curve.append((int(self.num_timesteps), result.success_rate))
+            return True
+
+    model.learn(total_timesteps=steps, callback=Checkpoints())
+    final = evaluate(SB3Agent(model, key), key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
+                     env_kwargs={"target_sampling": cell.regime})
+    venv.close()
+    return {"success": final.success_rate, "curve": curve, "env_steps": int(model.num_timesteps), "episodes": final.to_dict()}
+
+
+def cells(profile):
+    for seed in profile.seeds:
+        for arm in profile.arms[:1]:  # one arm: RL runs are the expensive part; the arm is the profile's first
+            for agent in VIEWS:
+                for depth in DEPTHS:
+                    yield make_cell(profile, "rl", agent, arm, depth, seed, profile.rl_steps)
+
+
+def table(results: Results) -> tuple[str, dict]:
+    lines = ["| agent | view | " + " | ".join(f"K={k}" for k in DEPTHS) + " |", "|---" * (len(DEPTHS) + 2) + "|"]
+    aggregates = {}
+    for agent, view in VIEWS.items():
+        cells_ = []
+        for k in DEPTHS:
+            values = [r["success"] for r in results.records if r["cell"]["experiment"] == "rl" and r["cell"]["agent"] == agent and r["cell"]["depth"] == k]
+            e = estimate(values) if values else None
+            cells_.append(f"{fmt(e)} (n={len(values)} seeds)" if e else "n/a")
+            aggregates[f"{agent}/K{k}"] = e and e.to_dict()
+        lines.append(f"| {agent} | {view} | " + " | ".join(cells_) + " |")
+    budgets = sorted({r["cell"]["budget"] for r in results.records if r["cell"]["experiment"] == "rl"})
+    arms = sorted({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == "rl"})
+    lines += ["", f"Env-step budget per run: {', '.join(map(str, budgets))} (the dense reward the env defines; {N_ENVS} envs; "
+              f"arm {', '.join(arms)}). CIs bootstrap over seeds. The paper has no RL row: it leaves this route untested."]
+    return "\n".join(lines), aggregates
+
+
+def fig_rl(results: Results):
+    import matplotlib.pyplot as plt
+
+    records = [r for r in results.records if r["cell"]["experiment"] == "rl" and r.get("curve")]
+    if not records:
+        return None
+    fig, axes = plt.subplots(1, len(DEPTHS), figsize=(5 * len(DEPTHS), 4), squeeze=False)
+    colors = {"rppo_scratch": "tab:purple", "rppo_bc": "tab:red", "ppo_nohint": "tab:gray", "ppo_hint": "tab:green"}
+    for ax, k in zip(axes[0], DEPTHS, strict=True):
+        for agent, color in colors.items():
+            runs = [np.array(r["curve"]) for r in records if r["cell"]["agent"] == agent and r["cell"]["depth"] == k]
+            if not runs:
+                continue
+            n = min(len(c) for c in runs)
+            steps, success = runs[0][:n, 0], np.mean([c[:n, 1] for c in runs], axis=0)
+            ax.plot(steps, success, marker="o", color=color, label=agent)
+        ax.set(title=f"K = {k}", xlabel="env steps", ylabel="validation success", ylim=(-0.02, 1.02))
+        ax.legend(fontsize=8)
+    fig.suptitle("RL on the recurrent gap")
+    fig.tight_layout()
+    return fig
+
+
+RL = Experiment(
+    name="rl",
+    title="RL for the recurrent gap (beyond the paper)",
+    builders={agent: None for agent in VIEWS},
+    cells=cells,
+    table=table,
+    figures={"fig_rl.png": fig_rl},
+    run_order=9,
+    compute=compute,
+)

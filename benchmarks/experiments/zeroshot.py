@@ -1,0 +1,168 @@
+"""Zero-shot on the 13 unseen arms (paper §4.6): Figure 3a and its table.
+
+The plan plus a morphology-general reach skill runs on arms it has never seen,
+with no target data: the analytic skill (DLS on each arm's own model) and the
+learned graph skill (trained on the six source arms' reach segments only). A
+per-morphology policy cannot enter at all (a typed error, the zero line). The
+expert's own success on each arm bounds what a skill can show, and each arm's
+Jacobian conditioning near home is recorded beside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, make_cell
+from benchmarks.results import Results, estimate, fmt, paper_value, plot_paper, plot_series
+from policies import AgentConfig
+from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent, train_graph_skill
+from seqreach_gym.arms import ARMS, SOURCE_ARMS
+from seqreach_gym.keys import TaskKey
+
+UNSEEN_ARMS = tuple(a for a in ARMS if a not in SOURCE_ARMS)
+ANALYTIC = AnalyticReachSkill()
+
+PAPER = {
+    "analytic": (0.454, 0.371, 0.345, 0.304),
+    "learned": (0.076, 0.015, 0.006, 0.003),
+    "learned_single_reach": 0.14,
+}
+
+
+def analytic(runner, cell, config: AgentConfig) -> Built:
+    key = TaskKey(cell.arm, cell.depth, "AgentPointer")
+    return Built(BodyGeneralAgent(ANALYTIC, key), key, {"conditioning": BodyGeneralAgent.conditioning(cell.arm)})
+
+
+def learned(runner, cell, config: AgentConfig) -> Built:
+    """The graph skill of this seed, trained on the source arms' depth-4 reach segments (never an unseen arm)."""
+    skill = runner.cached_agent(
+        f"graph-skill-{cell.regime}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
+        lambda: train_graph_skill(
+            {arm: runner.demos(TaskKey(arm, SKILL_DEPTH, "AgentPointer"), cell.budget, cell.seed, cell.regime) for arm in SOURCE_ARMS},
+            seed=cell.seed, config=config,
+        ),
+    )
+    key = TaskKey(cell.arm, cell.depth, "AgentPointer")
+    return Built(BodyGeneralAgent(skill, key), key, {"skill_source_arms": list(skill.source_arms)})
+
+
+AGENTS = {"analytic": analytic, "learned": learned, "expert": expert}
+ONE_SEED = ("analytic", "expert")  # deterministic skills: one evaluation seed; the learned skill gets every seed
+
+
+def cells(profile):
+    arms = [a for a in profile.arms if a not in SOURCE_ARMS] or list(UNSEEN_ARMS)
+    for seed in profile.seeds:
+        for arm in arms:
+            for agent in AGENTS:
+                if agent in ONE_SEED and seed != profile.seeds[0]:
+                    continue
+                for depth in profile.depths:
+                    yield make_cell(profile, "zeroshot", agent, arm, depth, seed, profile.n_demos)
+
+
+def _conditioning(results: Results) -> dict[str, dict]:
+    return {r["cell"]["arm"]: r["conditioning"] for r in results.records if r["cell"]["experiment"] == "zeroshot" and "conditioning" in r}
+
+
+def table(results: Results) -> tuple[str, dict]:
+    depths = results.depths("zeroshot")
+    lines = [
+        "| K | analytic skill | paper | learned graph skill | paper | expert (bound) | per-morphology policy |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    aggregates = {}
+    for k in depths:
+        est = {a: estimate(results.units("zeroshot", a, k).values()) for a in AGENTS}
+        lines.append(
+            f"| {k} | {fmt(est['analytic'])} | {paper_value(PAPER['analytic'], k - 1)} | {fmt(est['learned'])} | "
+            f"{paper_value(PAPER['learned'], k - 1)} | {fmt(est['expert'])} | 0 (cannot enter) |"
+        )
+        aggregates[f"K{k}"] = {a: e and e.to_dict() for a, e in est.items()}
+    single = results.units("zeroshot", "learned", 1)
+    if single:
+        lines += ["", f"The learned skill's single-reach (K = 1) zero-shot rate: {np.mean(list(single.values())):.3f} "
+                  f"over {len(single)} arms (paper about {PAPER['learned_single_reach']})."]
+    conditioning = _conditioning(results)
+    arms = sorted({a for k in depths for a in results.units("zeroshot", "analytic", k)} | {a for k in depths for a in results.units("zeroshot", "learned", k)})
+    if arms:
+        header = "| arm | joints | cond. J(home) | manipulability | " + " | ".join(
+            f"{a} K={k}" for a in ("expert", "analytic", "learned") for k in depths) + " |"
+        lines += ["", header, "|---" * (4 + 3 * len(depths)) + "|"]
+        for arm in arms:
+            c = conditioning.get(arm, {})
+            values = [results.units("zeroshot", a, k).get(arm) for a in ("expert", "analytic", "learned") for k in depths]
+            lines.append(
+                f"| {arm} | {c.get('n_joints', '–')} | {c.get('condition_number', float('nan')):.1f} | "
+                f"{c.get('manipulability', float('nan')):.4f} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in values) + " |"
+            )
+        correlations = _correlations(results, conditioning, depths)
+        if correlations:
+            lines += ["", "Pearson r over arms of the analytic skill's success (mean over K) with: "
+                      + ", ".join(f"{name} {r:+.2f}" for name, r in correlations.items()) + "."]
+            aggregates["correlations"] = correlations
+    lines += ["", "A per-morphology BC policy cannot act on an unseen arm at all: its encoder and head are sized and "
+              "normalized for its own body (MorphologyMismatchError), the figure's zero line."]
+    return "\n".join(lines), aggregates
+
+
+def _correlations(results: Results, conditioning: dict, depths: list[int]) -> dict[str, float]:
+    per_arm = {}
+    for arm, c in conditioning.items():
+        values = [results.units("zeroshot", "analytic", k).get(arm) for k in depths]
+        expert_values = [results.units("zeroshot", "expert", k).get(arm) for k in depths]
+        if None not in values:
+            per_arm[arm] = (float(np.mean(values)), c, None if None in expert_values else float(np.mean(expert_values)))
+    if len(per_arm) < 3:
+        return {}
+    success = np.array([v[0] for v in per_arm.values()])
+    out = {}
+    for name, column in (("manipulability", [v[1]["manipulability"] for v in per_arm.values()]),
+                         ("condition number", [v[1]["condition_number"] for v in per_arm.values()]),
+                         ("expert success", [v[2] for v in per_arm.values()])):
+        column = np.array(column, dtype=np.float64)
+        if np.all(np.isfinite(column)) and np.std(column) > 0 and np.std(success) > 0:
+            out[name] = float(np.corrcoef(success, column)[0, 1])
+    return out
+
+
+def fig3a(results: Results):
+    import matplotlib.pyplot as plt
+
+    from benchmarks.results import finish_figure
+
+    depths = results.depths("zeroshot")
+    if not depths:
+        return None
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    styles = {"analytic": "deliberative", "learned": "gru_tuned", "expert": "oracle"}
+    for agent, style in styles.items():
+        points = [(k, estimate(results.units("zeroshot", agent, k).values())) for k in depths]
+        points = [(k, e) for k, e in points if e is not None]
+        if not points:
+            continue
+        plot_series(ax, [k for k, _ in points], [e for _, e in points], style, label=f"{agent} skill" if agent != "expert" else "expert (bound)")
+        for k in depths:  # each arm, faint
+            units = results.units("zeroshot", agent, k)
+            ax.scatter([k + {"analytic": -0.08, "learned": 0.08, "expert": 0.0}[agent]] * len(units), list(units.values()),
+                       s=6, alpha=0.25, color=ax.lines[-1].get_color())
+        if agent in PAPER:
+            plot_paper(ax, [k for k in depths if k <= 4], [PAPER[agent][k - 1] for k in depths if k <= 4], style)
+    ax.plot(depths, [0.0] * len(depths), color="black", linewidth=2, label="per-morphology policy (cannot enter)")
+    ax.set(xlabel="depth K", ylabel="zero-shot success", title="Fig. 3a: zero-shot on unseen arms", ylim=(-0.02, 1.02))
+    ax.set_xticks(depths)
+    finish_figure(fig, ax, results, "zeroshot")
+    return fig
+
+
+ZEROSHOT = Experiment(
+    name="zeroshot",
+    title="Zero-shot on unseen arms (§4.6, Fig. 3a)",
+    builders=AGENTS,
+    cells=cells,
+    table=table,
+    figures={"fig3a.png": fig3a},
+    paper=PAPER,
+    run_order=0,
+)
