@@ -37,7 +37,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from seqreach_gym import SOURCE_ARMS, SeqReachEnv, TaskKey, env_id  # noqa: E402
-from wrappers import WRAPPERS, make_wrapped_env  # noqa: E402
+from seqreach_gym.keys import ARM_VIEWS  # noqa: E402
+from wrappers import PlanObservation, make_wrapped_env  # noqa: E402
 
 
 def _random_actions(env: gym.Env, n_steps: int, seed: int = 0) -> np.ndarray:
@@ -118,17 +119,17 @@ def wrapper_overhead_table(arms: list[str], depth: int, n_steps: int, repeats: i
     step; subtracting two noisy env timings instead would drown a few
     microseconds in physics jitter.
     """
-    lines = ["| arm | bare env step (us) | " + " | ".join(WRAPPERS) + " |", "|---" * (len(WRAPPERS) + 2) + "|"]
+    lines = ["| arm | bare env step (us) | " + " | ".join(ARM_VIEWS) + " |", "|---" * (len(ARM_VIEWS) + 2) + "|"]
     for arm in arms:
         bare = SeqReachEnv(arm, depth)
         actions = _random_actions(bare, n_steps)
         recorded = _record_bare_observations(bare, actions)
         step_time = 1.0 / max(_env_rate(bare, actions) for _ in range(repeats))
         cells = []
-        for name in WRAPPERS:
+        for name in ARM_VIEWS:
             wrapper = make_wrapped_env(arm, depth, name)
             wrapper.reset(seed=0)
-            work = getattr(wrapper, "advance_and_observe", None) or wrapper.observation
+            work = wrapper.advance_and_observe if isinstance(wrapper, PlanObservation) else wrapper.observation
             best = np.inf
             for _ in range(repeats):
                 start = time.perf_counter()
@@ -167,6 +168,7 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int) -> str:
     from policies.demos import view_demos
 
     agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=30)))
+    evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the env pool, as a worker's first cell does
     start = time.perf_counter()
     result = evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
     eval_time = time.perf_counter() - start
@@ -211,7 +213,8 @@ def _lean_limit(obs, acts, config, n_epochs: int) -> float:
     return n_epochs * (n // batch) * batch / (time.perf_counter() - start)
 
 
-def _bc_rates(arm: str, depth: int, n_demos: int, n_epochs: int, threads: int) -> dict[str, float]:
+def _bc_rates(arm: str, depth: int, n_demos: int, n_epochs: int, threads: int, barrier=None) -> dict[str, float]:
+    """Samples/s of each engine; with ``barrier``, every process starts each phase together (so they overlap)."""
     import torch as th
 
     from policies import AgentConfig, collect_demos, train_bc
@@ -220,15 +223,20 @@ def _bc_rates(arm: str, depth: int, n_demos: int, n_epochs: int, threads: int) -
     key = TaskKey(arm, depth, "Hint")
     demos = collect_demos(key, n_demos, seed=0)
     config = AgentConfig(n_epochs=n_epochs, min_gradient_steps=0)
+    obs = np.concatenate([t.obs[:-1] for t in demos]).astype(np.float32)
+    acts = np.concatenate([t.acts for t in demos]).astype(np.float32)
+    train_bc(key, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))  # a fresh process's first backward is slow
     out = {}
-    for engine in ("lean", "imitation"):
+    for engine in ("lean", "imitation", "limit"):
+        if barrier is not None:
+            barrier.wait()
+        if engine == "limit":
+            out["limit"] = _lean_limit(obs, acts, config, n_epochs)
+            continue
         start = time.perf_counter()
         agent = train_bc(key, demos, seed=0, config=config, engine=engine)
         stats = agent.train_stats
         out[engine] = stats.n_gradient_steps * min(config.batch_size, stats.n_samples) / (time.perf_counter() - start)
-    obs = np.concatenate([t.obs[:-1] for t in demos]).astype(np.float32)
-    acts = np.concatenate([t.acts for t in demos]).astype(np.float32)
-    out["limit"] = _lean_limit(obs, acts, config, n_epochs)
     return out
 
 
@@ -243,8 +251,10 @@ def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
 
     one = _bc_rates(arm, depth, n_demos, n_epochs, 1)
     two = _bc_rates(arm, depth, n_demos, n_epochs, 2)
-    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
-        pair = list(pool.map(_bc_in_process, [(arm, depth, n_demos, n_epochs, 1)] * 2))
+    context = get_context("spawn")
+    with context.Manager() as manager, ProcessPoolExecutor(2, mp_context=context) as pool:
+        barrier = manager.Barrier(2)
+        pair = list(pool.map(_bc_in_process, [(arm, depth, n_demos, n_epochs, 1, barrier)] * 2))
     both = {k: pair[0][k] + pair[1][k] for k in one}
     rows = ["| setting | lean limit | train_bc (lean) | ratio | imitation bc.BC | ratio |", "|---|---|---|---|---|---|"]
     for name, r in (("1 thread", one), ("2 threads, one model", two), ("2 processes x 1 thread (sum)", both)):
@@ -290,8 +300,8 @@ def main(argv: list[str] | None = None) -> None:
         arm = args.arms.split(",")[0]
         print(f"\nEvaluation and demo collection against raw physics ({arm}, K={args.depth}):")
         print(agents_table(arm, args.depth, n_demos=100, n_episodes=60))
-        print(f"\nBC training samples/s against the lean limit ({arm}, K={args.depth}, Hint, 30 demos, 10 epochs):")
-        print(bc_table(arm, args.depth, n_demos=30, n_epochs=10))
+        print(f"\nBC training samples/s against the lean limit ({arm}, K={args.depth}, Hint, 30 demos, 30 epochs):")
+        print(bc_table(arm, args.depth, n_demos=30, n_epochs=30))
         print(f"\nGRU sequence BC ({arm}, 100 demos, 3 epochs, one thread):")
         print(gru_table(arm, n_demos=100, n_epochs=3))
 
