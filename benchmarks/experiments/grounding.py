@@ -34,9 +34,14 @@ PAPER = {
 }
 
 
-def frames(runner, seed: int):
-    """The staged frames, their two views as PNG bytes and hashes (cached; rendering takes about 1.5 s a view)."""
-    staged = stage_frames(seed)
+def n_frames(n_episodes: int) -> int:
+    """The paper's 96 frames at the paper profile's 60 episodes; 16 for small runs (rendering is about a second a view)."""
+    return N_FRAMES if n_episodes >= 60 else 16
+
+
+def frames(runner, seed: int, n: int = N_FRAMES):
+    """The staged frames, their two views' hashes, probe inputs and heuristic answers (cached)."""
+    staged = stage_frames(seed, n)
 
     def build():
         out = []
@@ -46,11 +51,11 @@ def frames(runner, seed: int):
                         "heuristic": colour_heuristic(views[0])})
         return {"frames": out, "staged": [f.to_dict() for f in staged]}
 
-    return staged, runner.cached_json(f"grounding/frames-s{seed}-n{N_FRAMES}", build)
+    return staged, runner.cached_json(f"grounding/frames-s{seed}-n{n}", build)
 
 
 def compute(runner, cell, config) -> dict:
-    staged, rendered = frames(runner, cell.seed)
+    staged, rendered = frames(runner, cell.seed, cell.budget)
     truth = [f.near for f in staged]
     clear = [f.clear for f in staged]
     x = np.array([f["probe"] for f in rendered["frames"]])
@@ -68,7 +73,7 @@ def compute(runner, cell, config) -> dict:
 
 def cells(profile):
     tuning = (("vlm_endpoint", profile.vlm_endpoint), ("vlm_model", profile.vlm_model)) if profile.vlm_endpoint else ()
-    yield make_cell(profile, "grounding", "frames", "panda", 1, profile.seeds[0], N_FRAMES, tuning=tuning)
+    yield make_cell(profile, "grounding", "frames", "panda", 1, profile.seeds[0], n_frames(profile.n_episodes), tuning=tuning)
 
 
 def table(results: Results) -> tuple[str, dict]:
