@@ -141,8 +141,8 @@ def test_paper_profile_cell_keys_are_pinned():
     import hashlib
 
     keys = "\n".join(c.key for c in make_cells(PROFILES["paper"]))
-    assert len(make_cells(PROFILES["paper"])) == 1987
-    assert hashlib.sha256(keys.encode()).hexdigest()[:16] == "d6de39617f80fd74"
+    assert len(make_cells(PROFILES["paper"])) == 1967
+    assert hashlib.sha256(keys.encode()).hexdigest()[:16] == "721befa4b9ceb03e"
 
 
 def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():

@@ -16,10 +16,8 @@ from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, 
 from benchmarks.results import Results, estimate, fmt, paper_value, plot_paper, plot_series
 from policies import AgentConfig
 from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent, train_graph_skill
-from seqreach_gym.arms import ARMS, SOURCE_ARMS
+from seqreach_gym.arms import SOURCE_ARMS, UNSEEN_ARMS
 from seqreach_gym.keys import TaskKey
-
-UNSEEN_ARMS = tuple(a for a in ARMS if a not in SOURCE_ARMS)
 ANALYTIC = AnalyticReachSkill()
 
 PAPER = {
