@@ -48,9 +48,13 @@ def run_order() -> list[Experiment]:
 
 
 def make_cells(profile: Profile) -> list[Cell]:
-    """Every cell of ``profile``, in the order :func:`schedule_key` gives."""
-    cells = [cell for name in profile.experiments for cell in get_experiment(name).cells(profile)]
-    return sorted(cells, key=schedule_key(profile))
+    """Every cell of ``profile``, once each, in the order :func:`schedule_key` gives.
+
+    Two experiments may name the same cell (``depth`` and ``within`` both hold
+    the within cells at K = 6 when ``--depths`` includes 6); it runs once.
+    """
+    cells = {cell.key: cell for name in profile.experiments for cell in get_experiment(name).cells(profile)}
+    return sorted(cells.values(), key=schedule_key(profile))
 
 
 def schedule_key(profile: Profile):
