@@ -69,7 +69,8 @@ def _raise_interrupted(signum, frame) -> None:
     raise Interrupted(signal.Signals(signum).name)
 
 
-def run_cells(cells: list[Cell], store: CellStore, workers: int) -> dict[str, int]:
+def run_cells(cells: list[Cell], store: CellStore, workers: int, executor: str = "local",
+              ray_address: str | None = None) -> dict[str, int]:
     """Compute every unfinished cell, in a local process pool when ``workers > 1``.
 
     Cells another run is computing are put off to the end and then waited for,
@@ -89,6 +90,11 @@ def run_cells(cells: list[Cell], store: CellStore, workers: int) -> dict[str, in
         return outcome
 
     try:
+        if executor == "ray":
+            from benchmarks.ray_executor import run_cells_ray
+
+            run_cells_ray(cells, store, workers, ray_address, advance)
+            return counts
         if workers <= 1:
             _init_worker(str(store.root))
             busy = [c for c in todo if advance(_run_in_worker(c, False)) == "busy"]
@@ -164,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--profile", choices=sorted(PROFILES), default="quick")
     add_profile_flags(parser)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (>= 1)")
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="local: a process pool; ray: cells as Ray tasks (pip install -e '.[ray]')")
+    parser.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance with --workers CPUs)")
     parser.add_argument("--out", type=Path, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
     return parser
@@ -206,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
               f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} episodes) -> {out}")
         previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM,)}
         try:
-            counts = run_cells(cells, store, args.workers)
+            counts = run_cells(cells, store, args.workers, args.executor, args.ray_address)
             print(f"computed {counts['done']} cells here; {counts['skipped']} were finished by another run meanwhile")
         except (KeyboardInterrupt, Interrupted):
             done = sum(store.is_done(c) for c in cells)

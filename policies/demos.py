@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import zipfile
 import zlib
 from collections.abc import Sequence
@@ -90,10 +91,16 @@ def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int 
     than ``MAX_ATTEMPTS_PER_DEMO`` attempts per kept episode raise
     :class:`ExpertFailureError`.
     """
+    return [traj for _, traj in collect_indexed_demos(key, n_episodes, seed=seed, batch=batch, progress=progress, **env_kwargs)]
+
+
+def collect_indexed_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None,
+                          **env_kwargs) -> list[tuple[int, Trajectory]]:
+    """:func:`collect_demos` with each demo's episode index in the stream (its reset seed is ``episode_seed(seed, index)``)."""
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
     key = TaskKey.coerce(key)
-    kept: list[Trajectory] = []
+    kept: list[tuple[int, Trajectory]] = []
     attempted = 0
     shown = bar(n_episodes, f"demos {key}", progress, unit="demo")
     while len(kept) < n_episodes:
@@ -103,9 +110,9 @@ def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int 
                 f"({env_kwargs or 'default task'}); too few to collect {n_episodes} demonstrations"
             )
         chunk = range(attempted, attempted + max(batch, n_episodes - len(kept)))
-        for traj, success in expert_episodes(key, seed, chunk, batch=batch, **env_kwargs):
+        for index, (traj, success) in zip(chunk, expert_episodes(key, seed, chunk, batch=batch, **env_kwargs), strict=True):
             if success and len(kept) < n_episodes:
-                kept.append(traj)
+                kept.append((index, traj))
                 shown.update()
         attempted = chunk.stop
     shown.close()
@@ -316,3 +323,33 @@ def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], TaskKey]:
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error, UnicodeDecodeError) as exc:
         raise DemoFormatError(f"{path}: not a readable SeqReach demo file ({type(exc).__name__}: {exc})") from exc
     return trajectories, key
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m policies.demos export --env-id ID --n N --dataset-id NS/NAME-v0 [--seed S]``: a Minari dataset."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m policies.demos", description="Export expert demonstrations.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    export = commands.add_parser("export", help="write demos as a Minari dataset (needs the minari extra)")
+    export.add_argument("--env-id", required=True, help="a SeqReach id, e.g. SeqReach-panda-K3-NoHint-v0")
+    export.add_argument("--n", type=int, default=100, help="successful episodes to keep")
+    export.add_argument("--seed", type=int, default=0, help="the demonstration stream's seed")
+    export.add_argument("--dataset-id", required=True, help="e.g. seqreach/panda-K3-NoHint-v0 (written where MINARI_DATASETS_PATH says)")
+    args = parser.parse_args(argv)
+    try:
+        from policies.minari_io import export_minari
+
+        dataset = export_minari(args.env_id, args.n, seed=args.seed, dataset_id=args.dataset_id)
+    except ImportError as exc:
+        print(f'error: exporting needs Minari with its create and hdf5 extras: pip install -e ".[minari]" ({exc})', file=sys.stderr)
+        return 2
+    except SeqReachError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

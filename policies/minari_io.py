@@ -21,6 +21,8 @@ from policies.demos import KEPT_INFO_KEYS, collect_indexed_demos, episode_seed
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
+REPOSITORY = "https://github.com/seqreach/seqreach-gym"
+
 
 def _kept_infos_callback():
     from minari import StepDataCallback
@@ -41,16 +43,19 @@ def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id:
 
     key = TaskKey.coerce(key)
     indexed = collect_indexed_demos(key, n_episodes, seed=seed)
-    env = DataCollector(make(key), step_data_callback=_kept_infos_callback(), record_infos=True)
+    base = make(key)
+    env = DataCollector(base, step_data_callback=_kept_infos_callback(), record_infos=True)
     for index, traj in indexed:
         env.reset(seed=episode_seed(seed, index))
         for action in traj.acts:
             env.step(action)
     dataset = env.create_dataset(
         dataset_id=dataset_id,
+        eval_env=base.spec,  # evaluation is on the same task
         algorithm_name="SeqReach DLS expert (successful episodes only)",
         author="SeqReach",
-        code_permalink="https://github.com/seqreach/seqreach-gym",
+        author_email=f"{REPOSITORY}/issues",
+        code_permalink=REPOSITORY,
         description=description or f"{n_episodes} successful expert demonstrations of {key} (demo stream seed {seed}).",
     )
     env.close()

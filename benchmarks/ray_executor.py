@@ -1,0 +1,77 @@
+"""Cells as Ray tasks (``--executor ray``): the same cells, keys, atomic results and resume as the local pool.
+
+Each task computes one cell against the shared output folder, claiming it with
+the same lock as the local pool, so concurrent runs and both executors share
+the work, and shared artifacts (demos, source agents, skills, tunings) are
+built once under their locks. Results are identical to the local pool's: a
+cell depends only on its own key. A task whose worker dies is retried by Ray;
+finished cells are already on disk.
+
+Without ``--ray-address`` a local Ray instance starts with one CPU per worker;
+with one, the cluster's nodes must see the output folder (a shared
+filesystem) and have the project installed. Ray is optional:
+``pip install -e ".[ray]"``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+_RUNNER = None
+
+
+def _run_cell(root: str, cell, block: bool) -> str:
+    """A Ray task: compute ``cell`` unless it is done or (``block`` False) another run holds it."""
+    global _RUNNER
+    if _RUNNER is None or str(_RUNNER.store.root) != root:
+        import torch
+
+        from benchmarks.cells import CellStore
+        from benchmarks.runner import CellRunner
+
+        torch.set_num_threads(1)
+        _RUNNER = CellRunner(CellStore(Path(root)))
+    store = _RUNNER.store
+    with store.claim(cell, block) as mine:
+        if not mine:
+            return "busy"
+        if store.is_done(cell):
+            return "skipped"
+        _RUNNER.run(cell)
+    return "done"
+
+
+def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:
+    """Compute every unfinished cell as a Ray task; ``advance(outcome)`` is called as each ends."""
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit('error: --executor ray needs Ray: pip install -e ".[ray]"') from None
+    env_vars = {"PYTHONPATH": os.pathsep.join([str(ROOT), *sys.path[1:]]), "SEQREACH_PROGRESS": "0"}
+    for name in ("MENAGERIE_ROOT", "MUJOCO_GL"):
+        if os.environ.get(name):
+            env_vars[name] = os.environ[name]
+    options = {"runtime_env": {"env_vars": env_vars}, "include_dashboard": False, "log_to_driver": False,
+               "ignore_reinit_error": True}
+    if address:
+        ray.init(address=address, **options)
+    else:
+        ray.init(num_cpus=workers, **options)
+    task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(_run_cell)
+    try:
+        todo = [c for c in cells if not store.is_done(c)]
+        pending = {task.remote(str(store.root), cell, False): cell for cell in todo}
+        busy = []
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                cell = pending.pop(ref)
+                if advance(ray.get(ref)) == "busy":
+                    busy.append(cell)
+            if not pending and busy:
+                pending, busy = {task.remote(str(store.root), cell, True): cell for cell in busy}, []
+    finally:
+        ray.shutdown()
