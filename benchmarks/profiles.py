@@ -96,9 +96,17 @@ class Profile:
         default="near_home",
         metadata=_flag("--regime", str, f"target sampling, one of {', '.join(TARGET_SAMPLINGS)} (workspace: the paper's harder regime)"),
     )
+    agents: tuple[str, ...] = field(
+        default=(),
+        metadata=_flag("--agents", _csv(str), "comma-separated agents to run (default all); an experiment with none of them runs all of its own"),
+    )
 
-    def problems(self, known_experiments: tuple[str, ...]) -> list[str]:
-        """Everything that would stop this profile from running, one line each (empty: it can run)."""
+    def problems(self, known_experiments) -> list[str]:
+        """Everything that would stop this profile from running, one line each (empty: it can run).
+
+        ``known_experiments``: the experiment names, or a mapping from each name
+        to its agents (then ``agents`` is checked against the chosen experiments).
+        """
         out = []
 
         def check(ok: bool, line: str) -> None:
@@ -108,6 +116,10 @@ class Profile:
         unknown = [e for e in self.experiments if e not in known_experiments]
         check(not unknown, f"--experiments: unknown {', '.join(map(repr, unknown))}; choose from {', '.join(known_experiments)}")
         check(bool(self.experiments), "--experiments: give at least one experiment")
+        if isinstance(known_experiments, dict) and self.agents and not unknown:
+            offered = list(dict.fromkeys(a for e in self.experiments for a in known_experiments[e]))
+            missing = [a for a in self.agents if a not in offered]
+            check(not missing, f"--agents: {', '.join(map(repr, missing))} not in the chosen experiments; choose from {', '.join(offered)}")
         unknown = [a for a in self.arms if a not in ARMS]
         check(not unknown, f"--arms: unknown {', '.join(map(repr, unknown))}; known arms: {', '.join(ARMS)}")
         check(bool(self.arms), "--arms: give at least one arm")
@@ -142,7 +154,7 @@ def add_profile_flags(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(flag["flag"], dest=dest, metavar=flag["flag"].lstrip("-").upper(), help=flag["help"])
 
 
-def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments: tuple[str, ...]) -> Profile:
+def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments) -> Profile:
     """``base`` with every flag given on the command line applied; :class:`ProfileError` lists all problems."""
     changes, problems = {}, []
     for f, dest, flag in _field_flags():
@@ -167,14 +179,16 @@ def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments
 
 # The quick profile shows the whole story in about two minutes on two cores: within and cross
 # (so the gate's headline row and its depth-1 control appear) and a small budget sweep, on
-# three arms and one seed, with 30 demos and a reduced training budget it states. Its numbers
+# three arms and one seed, the paper's three agents, with 30 demos, 20 evaluation episodes and a
+# reduced training budget it states. Its numbers
 # are a preview; the paper profile holds the protocol.
 QUICK_CONFIG = AgentConfig(n_epochs=40, min_gradient_steps=200)
+QUICK_AGENTS = ("deliberative", "oracle", "reactive")  # the paper's three agents: no diagnostic or expert rows
 
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
-        ("within", "cross", "budget"), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=30, n_demos=30,
-        budgets=(3, 10, 30), config=QUICK_CONFIG,
+        ("within", "cross", "budget"), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=20, n_demos=30,
+        budgets=(3, 10, 30), config=QUICK_CONFIG, agents=QUICK_AGENTS,
     ),
     "paper": Profile(
         ("within", "cross", "recurrent", "budget", "coding", "pointer", "zeroshot", "composition",

@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
 
     problems = []
     try:
-        profile = profile_from_args(PROFILES[args.profile], args, tuple(EXPERIMENTS))
+        profile = profile_from_args(PROFILES[args.profile], args, {name: tuple(e.agents) for name, e in EXPERIMENTS.items()})
     except ProfileError as exc:
         problems += exc.problems
     if args.workers < 1:

@@ -216,3 +216,20 @@ def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path):
     build_report(records_from_summary(ROOT / "results" / "paper" / "summary.json"), tmp_path)
     for name in ("tables.md", "gate.md"):
         assert (tmp_path / name).read_text() == (ROOT / "results" / "paper" / name).read_text(), name
+
+
+def test_agents_flag_keeps_the_named_agents_and_names_the_choices():
+    from benchmarks.profiles import ProfileError, profile_from_args
+    from benchmarks.run import build_parser
+
+    known = {name: tuple(e.agents) for name, e in EXPERIMENTS.items()}
+
+    def cells(*argv):
+        return make_cells(profile_from_args(PROFILES["quick"], build_parser().parse_args(list(argv)), known))
+
+    kept = cells("--experiments", "within,feasibility", "--agents", "deliberative,expert", "--arms", "panda")
+    assert {c.agent for c in kept if c.experiment == "within"} == {"deliberative", "expert"}
+    assert {c.agent for c in kept if c.experiment == "feasibility"} == {"typed"}, "an experiment without the named agents runs all its own"
+    assert {c.agent for c in make_cells(PROFILES["quick"])} == {"deliberative", "oracle", "reactive"}
+    with pytest.raises(ProfileError, match="'sage'.*choose from deliberative"):
+        cells("--experiments", "within", "--agents", "sage")

@@ -53,8 +53,14 @@ def make_cells(profile: Profile) -> list[Cell]:
     Two experiments may name the same cell (``depth`` and ``within`` both hold
     the within cells at K = 6 when ``--depths`` includes 6); it runs once.
     """
-    cells = {cell.key: cell for name in profile.experiments for cell in get_experiment(name).cells(profile)}
+    cells = {cell.key: cell for name in profile.experiments for cell in _chosen_agents(get_experiment(name), profile)}
     return sorted(cells.values(), key=schedule_key(profile))
+
+
+def _chosen_agents(experiment: Experiment, profile: Profile):
+    """The experiment's cells, kept to ``profile.agents`` when it names any of the experiment's agents."""
+    keep = [a for a in experiment.agents if a in profile.agents]
+    return (c for c in experiment.cells(profile) if not keep or c.agent in keep)
 
 
 def schedule_key(profile: Profile):

@@ -125,8 +125,14 @@ def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
             )
     correlations = expert_correlations(results, experiment)
     if correlations:
-        lines += ["", "Pearson r over (arm, K) cells between the expert's success and each agent's: " + ", ".join(
-            f"{a} {r:+.2f}" for a, r in correlations.items() if a != "gap-depth")]
+        lines.append("")
+        agents = {a: r for a, r in correlations.items() if a != "gap-depth"}
+        if agents:
+            lines.append("Pearson r over (arm, K) cells between the expert's success and each agent's: " + ", ".join(
+                f"{a} {r:+.2f}" for a, r in agents.items()))
+        else:
+            lines.append("Expert-agent correlation: not computed (no expert cells in this run, or the expert's success "
+                         "does not vary across them).")
         if "gap-depth" in correlations:
             lines.append(f"Pooled Pearson r between the delib.−reactive gap and K (the paper's §4.1 figure, "
                          f"{PAPER['gap-depth-correlation']:+.2f}): {correlations['gap-depth']:+.2f}")
