@@ -62,7 +62,7 @@ def ratios(results: Results) -> dict:
     if reach:
         out.update(delib_budget=reach[0], raw=best_budget / reach[0], corrected=best_budget / reach[0] / DEPTH_CORRECTION)
     if 10 in delib and 10 in oracle:
-        out["at10"] = delib[10] / oracle[10] if oracle[10] > 0 else float("inf")
+        out["at10"] = delib[10] / oracle[10] if oracle[10] > 0 else None  # undefined: the oracle scores 0
         out["at10_values"] = (delib[10], oracle[10])
     return out
 
@@ -99,7 +99,8 @@ def table3(results: Results) -> tuple[str, dict]:
         if "at10" in r:
             lines.append(
                 f"At 10 rollouts: deliberative {r['at10_values'][0]:.3f} vs oracle {r['at10_values'][1]:.3f}, "
-                f"a success ratio of {r['at10']:.1f} (paper 0.444 / 0.047 = {PAPER['ratios']['at10']})."
+                + (f"a success ratio of {r['at10']:.1f}" if r["at10"] is not None else "no success ratio, since the oracle scores 0")
+                + f" (paper 0.444 / 0.047 = {PAPER['ratios']['at10']})."
             )
         aggregates["ratios"] = r
     return "\n".join(lines), aggregates
