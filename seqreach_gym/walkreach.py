@@ -189,7 +189,7 @@ class WalkReachEnv(SubgoalEnv):
         return np.stack([self.targets[0], self.to_world(self.targets[1])])
 
     def _default_camera(self) -> dict[str, Any]:
-        return {"lookat": np.array([0.0, 0.0, 0.6]), "distance": 4.5, "azimuth": 150.0, "elevation": -25.0}
+        return {"lookat": np.array([0.0, 0.0, 0.7]), "distance": 3.0, "azimuth": 150.0, "elevation": -35.0}
 
 
 def get_arm_spec(name: str):
