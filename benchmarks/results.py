@@ -125,6 +125,19 @@ def depth_sweep(ax, results: Results, series: Sequence[tuple[str, str, Sequence[
     return drawn
 
 
+def depth_figure(results: Results, experiment: str, series: Sequence[tuple[str, str, Sequence[float] | None]], title: str):
+    """A finished success-by-depth figure of ``series`` (see :func:`depth_sweep`), or None when no series has cells."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    if not depth_sweep(ax, results, series, title):
+        plt.close(fig)
+        return None
+    ax.set_xticks(results.depths(experiment))
+    finish_figure(fig, ax, results, experiment)
+    return fig
+
+
 def finish_figure(fig, ax, results: Results, experiment: str) -> None:
     """Legend (ours solid, the paper's hollow and dotted) and a caption saying what the bands are."""
     from matplotlib.lines import Line2D

@@ -10,7 +10,7 @@ import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
 from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, sections
-from benchmarks.results import Results, depth_sweep, finish_figure
+from benchmarks.results import Results, depth_figure
 from benchmarks.stats import acceptance_gate
 
 # Our pre-registration, fixed before any run (the paper gives no margin): a depth-1 gap
@@ -45,15 +45,8 @@ def gate(results: Results) -> list:
 
 
 def fig1b(results: Results):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    if not depth_sweep(ax, results, [("cross", a, PAPER[a]) for a in AGENTS], "Fig. 1b: cross-morphology transfer"):
-        plt.close(fig)
-        return None
-    ax.set_xticks(results.depths("cross"))
-    finish_figure(fig, ax, results, "cross")
-    return fig
+    """Success against depth after transfer (the paper's Fig. 1b)."""
+    return depth_figure(results, "cross", [("cross", a, PAPER[a]) for a in AGENTS], "Fig. 1b: cross-morphology transfer")
 
 
 CROSS = Experiment(

@@ -17,7 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
-from benchmarks.results import Results, depth_sweep, diff, estimate, finish_figure, fmt, paper_value
+from benchmarks.results import Results, depth_figure, diff, estimate, fmt, paper_value
 from benchmarks.stats import probability_of_improvement, rliable_aggregates
 
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
@@ -204,16 +204,8 @@ def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, di
 
 def fig1a(results: Results):
     """Success against depth within morphology, with the tuned GRU overlaid (the paper's Fig. 1a)."""
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 4.2))
     series = [("within", a, PAPER[a]) for a in AGENTS] + [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
-    if not depth_sweep(ax, results, series, "Fig. 1a: within morphology"):
-        plt.close(fig)
-        return None
-    ax.set_xticks(results.depths("within"))
-    finish_figure(fig, ax, results, "within")
-    return fig
+    return depth_figure(results, "within", series, "Fig. 1a: within morphology")
 
 
 WITHIN = Experiment(
