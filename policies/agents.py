@@ -199,7 +199,7 @@ class DeliberativeAgent:
 
 
 def check_agent_serves(agent, key: TaskKey) -> None:
-    """``agent.check_serves(key)`` where the agent has one (the expert serves every key)."""
+    """``agent.check_serves(key)`` where the agent has one (an expert instance always refuses: pass its class)."""
     check = getattr(agent, "check_serves", None)
     if check is not None:
         check(key)

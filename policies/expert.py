@@ -10,6 +10,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from seqreach_gym.env import SeqReachEnv
+from seqreach_gym.errors import AgentEnvMismatchError
 from seqreach_gym.goto import GotoEnv, rotate_to_body
 from seqreach_gym.walkreach import WalkReachEnv
 
@@ -34,6 +35,14 @@ class _Expert:
 
     def compute_action(self, env) -> np.ndarray:
         raise NotImplementedError
+
+    def check_serves(self, key) -> None:
+        """An expert instance acts from its own env's state, so it cannot drive the envs ``evaluate`` builds."""
+        name = type(self).__name__
+        raise AgentEnvMismatchError(
+            f"this {name} acts from the state of the env it was built on, not from observations; to evaluate the "
+            f"expert on {key}, pass the class, evaluate({name}, key, ...), which builds one for each batch of envs"
+        )
 
     def __call__(self, observations, states=None, episode_starts=None):
         """imitation's policy-callable form of :meth:`predict`."""

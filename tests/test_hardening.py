@@ -444,6 +444,17 @@ def test_evaluate_checks_the_agent_before_building_envs(monkeypatch):
     assert built == []
 
 
+def test_an_expert_instance_is_refused_by_evaluate_with_the_way_that_works():
+    import gymnasium as gym
+
+    from policies.expert import DLSExpert
+
+    bound = DLSExpert(gym.make(env_id("panda", 1)))
+    with pytest.raises(AgentEnvMismatchError, match=r"pass the class, evaluate\(DLSExpert, key"):
+        evaluate(bound, env_id("panda", 1), n_episodes=2, seed=0)
+    assert evaluate(DLSExpert, env_id("panda", 1), n_episodes=2, seed=0).success_rate == 1.0
+
+
 def test_evaluate_runs_large_counts_in_capped_batches_with_the_same_seeds(monkeypatch):
     name = env_id("kinova_gen3", 1, "Hint")
     agent = train_bc(name, collect_demos(name, 3, seed=0), seed=0, config=AgentConfig(n_epochs=2, min_gradient_steps=0))
