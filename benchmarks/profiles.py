@@ -170,6 +170,11 @@ def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments
         changes[f.name] = flag["apply"](current, value) if flag["apply"] else value
     if problems:
         raise ProfileError(problems)
+    if "agents" not in changes and base.agents and isinstance(known_experiments, dict):
+        # The profile's own agent choice names the agents of its own experiments; where the command
+        # line picks other experiments, it keeps only the agents those offer (none left: all of theirs).
+        offered = {a for e in changes.get("experiments", base.experiments) if e in known_experiments for a in known_experiments[e]}
+        changes["agents"] = tuple(a for a in base.agents if a in offered)
     profile = dataclasses.replace(base, **changes)
     problems = profile.problems(known_experiments)
     if problems:

@@ -231,5 +231,9 @@ def test_agents_flag_keeps_the_named_agents_and_names_the_choices():
     assert {c.agent for c in kept if c.experiment == "within"} == {"deliberative", "expert"}
     assert {c.agent for c in kept if c.experiment == "feasibility"} == {"typed"}, "an experiment without the named agents runs all its own"
     assert {c.agent for c in make_cells(PROFILES["quick"])} == {"deliberative", "oracle", "reactive"}
+    # The quick profile's own agent choice does not block other experiments picked on the command line.
+    assert {c.agent for c in cells("--experiments", "zeroshot", "--arms", "panda")} == set(EXPERIMENTS["zeroshot"].agents)
+    assert {c.agent for c in cells("--experiments", "within,zeroshot", "--arms", "panda") if c.experiment == "within"} == set(
+        PROFILES["quick"].agents)
     with pytest.raises(ProfileError, match="'sage'.*choose from deliberative"):
         cells("--experiments", "within", "--agents", "sage")
