@@ -79,7 +79,10 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     out = tmp_path / "run"
     args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--experiments", "within,cross",
             "--arms", "panda,ur10e", "--workers", "2", "--out", str(out)]
-    main = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # A job started in the background of a non-interactive shell (as CI scripts may start pytest)
+    # inherits SIGINT ignored, and Python keeps it so; Ctrl-C at a terminal is what this checks.
+    main = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline, workers = time.time() + 120, set()
     while time.time() < deadline and len(workers) < 2:
         time.sleep(0.5)
