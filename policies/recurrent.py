@@ -101,6 +101,27 @@ class LSTMSequencePolicy(RecurrentActorCriticPolicy):
     def encoder(self) -> MorphologyEncoder:
         return self.features_extractor
 
+    @staticmethod
+    def _process_sequence(features, lstm_states, episode_starts, lstm):
+        """sb3-contrib's LSTM pass, in one ``lstm`` call where an episode starts only at a sequence's first step.
+
+        sb3-contrib steps the LSTM one timestep at a time whenever any episode
+        starts in the batch. ``RecurrentRolloutBuffer`` cuts its sequences at
+        episode starts, so in a training batch a start only ever opens a
+        sequence; resetting the state there is resetting the initial state, and
+        the whole sequence runs in one call: the same function with far fewer
+        LSTM calls in ``RecurrentPPO.train`` (the step loop was most of an
+        update). A start anywhere else falls back to sb3-contrib's loop.
+        """
+        n_seq = lstm_states[0].shape[1]
+        starts = episode_starts.reshape((n_seq, -1))
+        if starts.shape[1] > 1 and th.any(starts[:, 1:] != 0.0):
+            return RecurrentActorCriticPolicy._process_sequence(features, lstm_states, episode_starts, lstm)
+        keep = (1.0 - starts[:, 0]).view(1, n_seq, 1)
+        sequence = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)
+        output, states = lstm(sequence, (keep * lstm_states[0], keep * lstm_states[1]))
+        return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
+
     def sequence_log_prob(self, obs, actions, mask):
         """Through the policy's own ``_process_sequence`` with zero initial states, exactly as
         ``RecurrentPPO`` evaluates sequences that start episodes."""

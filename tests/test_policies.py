@@ -182,6 +182,44 @@ def test_lstm_loads_into_recurrent_ppo_and_learns():
     model.learn(64)
 
 
+def test_lstm_pass_in_one_call_equals_sb3_contribs_step_loop(monkeypatch):
+    """The one-call LSTM pass computes sb3-contrib's stepped pass, and RecurrentPPO's batches take it."""
+    from sb3_contrib import RecurrentPPO
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+    from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
+
+    th.manual_seed(0)
+    lstm = th.nn.LSTM(5, 8)
+    n_seq, length = 6, 7
+    features = th.randn(n_seq * length, 5)
+    states = (th.randn(1, n_seq, 8), th.randn(1, n_seq, 8))
+    starts = th.zeros(n_seq, length)
+    starts[::2, 0] = 1.0  # half the sequences open an episode
+    for episode_starts in (starts, th.zeros(n_seq, length)):
+        fast = LSTMSequencePolicy._process_sequence(features, states, episode_starts.flatten(), lstm)
+        loop = RecurrentActorCriticPolicy._process_sequence(features, states, episode_starts.flatten(), lstm)
+        for a, b in zip((fast[0], *fast[1]), (loop[0], *loop[1]), strict=True):
+            assert th.allclose(a, b, atol=1e-6)
+    starts[1, 3] = 1.0  # a start inside a sequence: sb3-contrib's own loop, exactly
+    fast = LSTMSequencePolicy._process_sequence(features, states, starts.flatten(), lstm)
+    loop = RecurrentActorCriticPolicy._process_sequence(features, states, starts.flatten(), lstm)
+    assert th.equal(fast[0], loop[0])
+
+    fallbacks = []
+    original = RecurrentActorCriticPolicy._process_sequence
+
+    def counted(features, lstm_states, episode_starts, lstm):
+        fallbacks.append(len(episode_starts) // lstm_states[0].shape[1])
+        return original(features, lstm_states, episode_starts, lstm)
+
+    monkeypatch.setattr(RecurrentActorCriticPolicy, "_process_sequence", staticmethod(counted))
+    model = RecurrentPPO(LSTMSequencePolicy, gym.make(env_id("panda", 1, "NoHint")), policy_kwargs=lstm_policy_kwargs(16),
+                         n_steps=128, batch_size=64, n_epochs=1, seed=0)
+    model.learn(256)  # several episodes end inside the rollout
+    assert not fallbacks, "a training batch had an episode start inside a sequence"
+
+
 def test_feedforward_agent_continues_with_ppo():
     name = env_id("panda", 1, "Hint")
     model = to_ppo(trained(name), name, n_steps=32, batch_size=16, n_epochs=1, seed=0)
