@@ -15,10 +15,14 @@
   entropy terms (the lean limit); one thread, two threads, and two one-thread
   processes side by side (what the benchmark's two workers do).
 * GRU sequence BC samples/s (matched budget, hidden 256).
+* RL env steps/s of ``learn`` (4 envs, the rl record's settings): PPO, and
+  RecurrentPPO with the suite's one-call LSTM pass and with sb3-contrib's
+  step-by-step loop, against the same 4 envs stepped with random actions.
 
     python benchmarks/throughput.py                 # every table, one run
     python benchmarks/throughput.py --only env      # env, wrapper
     python benchmarks/throughput.py --only agents   # evaluation, demos, BC, GRU
+    python benchmarks/throughput.py --only rl       # PPO and RecurrentPPO
 """
 
 from __future__ import annotations
@@ -284,12 +288,57 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
     return "\n".join(rows)
 
 
+def rl_table(arm: str, depth: int, n_steps: int) -> str:
+    """Env steps/s of ``learn`` for the rl record's algorithms, against the 4 envs stepped alone."""
+    from sb3_contrib import RecurrentPPO
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from policies import AgentConfig
+    from policies.network import SeqReachPolicy, policy_kwargs
+    from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
+    from seqreach_gym.registration import make
+
+    class SteppedLSTMPolicy(LSTMSequencePolicy):  # sb3-contrib's own pass, for comparison
+        _process_sequence = staticmethod(RecurrentActorCriticPolicy._process_sequence)
+
+    key = TaskKey(arm, depth, "NoHint")
+
+    def venv():
+        return DummyVecEnv([lambda: make(key) for _ in range(4)])
+
+    envs = venv()
+    envs.seed(0)
+    envs.reset()
+    actions = np.random.default_rng(0).uniform(-1, 1, (n_steps // 4, 4, envs.action_space.shape[0])).astype(np.float32)
+    start = time.perf_counter()
+    for a in actions:
+        envs.step(a)
+    limit = len(actions) * 4 / (time.perf_counter() - start)
+    common = {"n_steps": 512, "batch_size": 256, "seed": 0, "device": "cpu"}
+    models = {
+        "PPO (feed-forward)": lambda: PPO(SeqReachPolicy, venv(), policy_kwargs=policy_kwargs(AgentConfig()), **common),
+        "RecurrentPPO, one-call LSTM pass": lambda: RecurrentPPO(LSTMSequencePolicy, venv(), policy_kwargs=lstm_policy_kwargs(256), **common),
+        "RecurrentPPO, sb3-contrib's step loop": lambda: RecurrentPPO(SteppedLSTMPolicy, venv(), policy_kwargs=lstm_policy_kwargs(256), **common),
+    }
+    lines = ["| learner | env steps/s | ratio to stepping the envs alone |", "|---|---|---|",
+             f"| 4 envs, random actions (the limit) | {limit:,.0f} | 1.00 |"]
+    for name, build in models.items():
+        model = build()
+        start = time.perf_counter()
+        model.learn(n_steps)
+        rate = model.num_timesteps / (time.perf_counter() - start)
+        lines.append(f"| {name} | {rate:,.0f} | {rate / limit:.3f} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--arms", default=",".join(SOURCE_ARMS))
     parser.add_argument("--depth", type=int, default=3)
     parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--only", choices=("env", "agents"), help="run one group of tables")
+    parser.add_argument("--only", choices=("env", "agents", "rl"), help="run one group of tables")
     args = parser.parse_args(argv)
     if args.only in (None, "env"):
         print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 5:")
@@ -304,6 +353,10 @@ def main(argv: list[str] | None = None) -> None:
         print(bc_table(arm, args.depth, n_demos=30, n_epochs=30))
         print(f"\nGRU sequence BC ({arm}, 100 demos, 3 epochs, one thread):")
         print(gru_table(arm, n_demos=100, n_epochs=3))
+    if args.only in (None, "rl"):
+        arm = args.arms.split(",")[0]
+        print(f"\nRL learn() env steps/s ({arm}, K=2, NoHint, 4 envs, 4,096 steps, hidden 256):")
+        print(rl_table(arm, 2, 4096))
 
 
 if __name__ == "__main__":
