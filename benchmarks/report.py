@@ -29,18 +29,24 @@ GATE_HEADER = [
 
 
 def budget_line(records: list[dict]) -> str:
-    """What the run trained with, read off its cells (a run may mix configurations only on purpose)."""
-    seen = sorted({(c["config"]["n_epochs"], c["config"].get("min_gradient_steps", 0), c["budget"] if c["experiment"] != "budget" else None,
-                    c["n_episodes"], c.get("regime", "near_home"))
-                   for c in (r["cell"] for r in records)}, key=str)
-    epochs = sorted({s[0] for s in seen})
-    floors = sorted({s[1] for s in seen})
-    demos = sorted({s[2] for s in seen if s[2] is not None})
-    episodes = sorted({s[3] for s in seen})
-    regimes = sorted({s[4] for s in seen})
+    """What the run trained with, read off its cells (a run may mix configurations only on purpose).
+
+    Each experiment says what its cells' ``budget`` counts (``Experiment.budget_unit``); sweeps
+    (the budget and composition records) list theirs in their own tables.
+    """
+    cells = [r["cell"] for r in records]
+    epochs = sorted({c["config"]["n_epochs"] for c in cells})
+    floors = sorted({c["config"].get("min_gradient_steps", 0) for c in cells})
+    episodes = sorted({c["n_episodes"] for c in cells})
+    regimes = sorted({c.get("regime", "near_home") for c in cells})
+    units: dict[str, set] = {}
+    for c in cells:
+        unit = EXPERIMENTS[c["experiment"]].budget_unit if c["experiment"] in EXPERIMENTS else None
+        if unit is not None:
+            units.setdefault(unit, set()).add(c["budget"])
+    budgets = "; ".join(f"{', '.join(map(str, sorted(v)))} {unit}" for unit, v in units.items()) or "budget-sweep rollouts"
     return (f"Training budget: {', '.join(map(str, epochs))} epochs with a floor of {', '.join(map(str, floors))} gradient "
-            f"steps; {', '.join(map(str, demos)) or 'budget-sweep'} expert rollouts per agent; {', '.join(map(str, episodes))} "
-            f"evaluation episodes per cell; target sampling {', '.join(regimes)}.")
+            f"steps; {budgets}; {', '.join(map(str, episodes))} evaluation episodes per cell; target sampling {', '.join(regimes)}.")
 
 
 def gate_markdown(rows) -> str:

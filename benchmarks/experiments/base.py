@@ -65,6 +65,8 @@ class Experiment:
         compute: For an analysis rather than an agent evaluation (diagnosis, grounding,
             feasibility): computes a cell's whole record (with ``success``: its
             headline score, and what it rests on under names of its own).
+        budget_unit: What a cell's ``budget`` counts, for the report's budget line
+            (None: a sweep its own table lists).
     """
 
     name: str
@@ -78,6 +80,7 @@ class Experiment:
     paper: Mapping[str, Any] = field(default_factory=dict)
     run_order: int = 0
     compute: Callable[["CellRunner", Cell, AgentConfig], dict] | None = None
+    budget_unit: str | None = "expert rollouts per agent"
 
     @property
     def agents(self) -> tuple[str, ...]:

@@ -148,4 +148,5 @@ BUDGET = Experiment(
     figures={"fig2.png": fig2},
     paper=PAPER,
     run_order=10,
+    budget_unit=None,
 )

@@ -221,4 +221,5 @@ COMPOSITION = Experiment(
     figures={"fig3b.png": fig3b},
     paper=PAPER,
     run_order=1,
+    budget_unit=None,
 )

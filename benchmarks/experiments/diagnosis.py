@@ -183,4 +183,5 @@ DIAGNOSIS = Experiment(
     paper=PAPER,
     run_order=2,
     compute=compute,
+    budget_unit="test episodes per fault class",
 )

@@ -77,4 +77,5 @@ FEASIBILITY = Experiment(
     paper=PAPER,
     run_order=4,
     compute=compute,
+    budget_unit="goals",
 )

@@ -111,4 +111,5 @@ GROUNDING = Experiment(
     paper=PAPER,
     run_order=3,
     compute=compute,
+    budget_unit="staged frames",
 )

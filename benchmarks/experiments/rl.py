@@ -149,4 +149,5 @@ RL = Experiment(
     figures={"fig_rl.png": fig_rl},
     run_order=9,
     compute=compute,
+    budget_unit="env steps per RL run",
 )
