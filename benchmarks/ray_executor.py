@@ -34,14 +34,9 @@ def _run_cell(root: str, cell, block: bool) -> str:
 
         torch.set_num_threads(1)
         _RUNNER = CellRunner(CellStore(Path(root)))
-    store = _RUNNER.store
-    with store.claim(cell, block) as mine:
-        if not mine:
-            return "busy"
-        if store.is_done(cell):
-            return "skipped"
-        _RUNNER.run(cell)
-    return "done"
+    from benchmarks.workers import run_claimed
+
+    return run_claimed(_RUNNER, cell, block)
 
 
 def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:

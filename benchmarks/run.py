@@ -33,7 +33,7 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 # the experiments (torch, SB3, MuJoCo) load after the arguments are read.
 from benchmarks.cells import Cell, CellStore  # noqa: E402
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args  # noqa: E402
-from benchmarks.workers import init_worker  # noqa: E402
+from benchmarks.workers import init_worker, run_claimed  # noqa: E402
 
 _RUNNER = None
 def _init_worker(root: str, parent: int | None = None) -> None:
@@ -51,14 +51,7 @@ def _init_worker(root: str, parent: int | None = None) -> None:
 
 def _run_in_worker(cell: Cell, block: bool) -> str:
     """Compute ``cell`` unless it is done; ``"busy"`` if another run holds it and ``block`` is False."""
-    store = _RUNNER.store
-    with store.claim(cell, block) as mine:
-        if not mine:
-            return "busy"
-        if store.is_done(cell):  # another run finished it meanwhile
-            return "skipped"
-        _RUNNER.run(cell)
-    return "done"
+    return run_claimed(_RUNNER, cell, block)
 
 
 class Interrupted(Exception):

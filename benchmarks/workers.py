@@ -1,4 +1,4 @@
-"""Worker processes that never outlive the process that started them."""
+"""Worker processes that never outlive the process that started them, and the claim-then-compute step they run."""
 
 from __future__ import annotations
 
@@ -34,3 +34,18 @@ def init_worker(parent: int) -> None:
     """A pool initializer: Ctrl-C is the main process's to handle; die with it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent)
+
+
+def run_claimed(runner, cell, block: bool) -> str:
+    """Compute ``cell`` with ``runner`` unless it is done; ``"busy"`` if another run holds it and ``block`` is False.
+
+    The one claim-then-compute step of every executor (the local pool's workers and Ray's tasks).
+    """
+    store = runner.store
+    with store.claim(cell, block) as mine:
+        if not mine:
+            return "busy"
+        if store.is_done(cell):  # another run finished it meanwhile
+            return "skipped"
+        runner.run(cell)
+    return "done"
