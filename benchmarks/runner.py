@@ -113,12 +113,12 @@ class CellRunner:
     def run(self, cell: Cell) -> dict:
         """Compute ``cell`` (training what is not cached) and store its result."""
         th.set_num_threads(1)  # results must not depend on how many workers share the machine
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         config = AgentConfig.from_dict(dict(cell.config))
         experiment = get_experiment(cell.experiment)
         if experiment.compute is not None:
             # n_episodes is the profile's evaluation size; an analysis records what it rests on under its own names
-            record = {**experiment.compute(self, cell, config), "n_episodes": cell.n_episodes, "seconds": time.perf_counter() - start}
+            record = {**experiment.compute(self, cell, config), "n_episodes": cell.n_episodes, **_elapsed(start, cpu_start)}
             self.store.write(cell, record)
             return record
         built = experiment.builders[cell.agent](self, cell, config)
@@ -131,9 +131,18 @@ class CellRunner:
             "success": result.success_rate,
             "n_episodes": result.n_episodes,
             "episodes": result.to_dict(),
-            "seconds": time.perf_counter() - start,
+            **_elapsed(start, cpu_start),
             **({"train": stats.to_dict()} if stats is not None else {}),
             **built.extra,
         }
         self.store.write(cell, record)
         return record
+
+
+def _elapsed(start: float, cpu_start: float) -> dict:
+    """A cell's wall seconds and this process's CPU seconds since the cell began.
+
+    The CPU figure is what the cost estimates add up: unlike wall time, it does not
+    grow when other work shares the cores or the run is paused.
+    """
+    return {"seconds": time.perf_counter() - start, "cpu_seconds": time.process_time() - cpu_start}
