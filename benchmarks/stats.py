@@ -85,15 +85,44 @@ def _seeded_rliable(seed: int):
         np.random.set_state(saved)
 
 
+def iqm(scores: np.ndarray) -> float:
+    """rliable's ``metrics.aggregate_iqm`` (``scipy.stats.trim_mean(scores, 0.25, axis=None)``), computed
+    the way SciPy does but without its per-call dispatch, which cost about 0.6 ms of each of the
+    thousands of bootstrap replicates; the result is bit-for-bit SciPy's (tested)."""
+    a = np.asarray(scores).ravel()
+    low = int(0.25 * a.size)
+    high = a.size - low
+    return np.mean(np.partition(a, (low, high - 1))[low:high].astype(np.float64, copy=False))
+
+
+def improvement_probability(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable's ``metrics.probability_of_improvement``: P(X_m > Y_m) averaged over tasks m.
+
+    Per task, rliable takes the Mann-Whitney U statistic of x over y (from SciPy) over
+    ``n_x * n_y``, or 0.5 when the columns are equal. U counts the pairs with x > y
+    plus half the ties; counted here directly, it is the same half-integer, so the
+    result is bit-for-bit rliable's (tested) at a fraction of SciPy's per-call cost.
+    """
+    probabilities = []
+    for task in range(scores_x.shape[1]):
+        x, y = scores_x[:, task], scores_y[:, task]
+        if np.array_equal(x, y):
+            probabilities.append(0.5)
+            continue
+        greater = np.count_nonzero(x[:, None] > y[None, :])
+        ties = np.count_nonzero(x[:, None] == y[None, :])
+        probabilities.append((greater + 0.5 * ties) / (x.size * y.size))
+    return np.mean(probabilities)
+
+
 def rliable_aggregates(scores: Mapping[str, np.ndarray], *, seed: int = 0, reps: int = 2000) -> dict:
     """rliable's IQM (stratified bootstrap CI) per agent; ``scores[agent]`` is (n_runs, n_tasks)."""
     from rliable import library as rly
-    from rliable import metrics
 
     with _seeded_rliable(seed):
         point, intervals = rly.get_interval_estimates(
             {k: np.asarray(v, dtype=np.float64) for k, v in scores.items()},
-            lambda x: np.array([metrics.aggregate_iqm(x)]),
+            lambda x: np.array([iqm(x)]),
             reps=reps,
             random_state=np.random.RandomState(seed),
         )
@@ -103,12 +132,11 @@ def rliable_aggregates(scores: Mapping[str, np.ndarray], *, seed: int = 0, reps:
 def probability_of_improvement(x: np.ndarray, y: np.ndarray, *, seed: int = 0, reps: int = 2000) -> dict:
     """rliable's P(X > Y) with a stratified-bootstrap CI; arrays are (n_runs, n_tasks)."""
     from rliable import library as rly
-    from rliable import metrics
 
     pair = {"x,y": (np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))}
     with _seeded_rliable(seed):
         point, intervals = rly.get_interval_estimates(
-            pair, metrics.probability_of_improvement, reps=reps, random_state=np.random.RandomState(seed)
+            pair, improvement_probability, reps=reps, random_state=np.random.RandomState(seed)
         )
     low, high = np.ravel(intervals["x,y"])[:2]
     return {"probability": float(np.ravel(point["x,y"])[0]), "low": float(low), "high": float(high)}

@@ -5,6 +5,8 @@ from scipy import stats as scipy_stats
 from benchmarks.stats import (
     acceptance_gate,
     bootstrap_mean_ci,
+    improvement_probability,
+    iqm,
     paired_difference,
     probability_of_improvement,
     rliable_aggregates,
@@ -66,3 +68,26 @@ def test_rliable_aggregates_are_seeded():
     assert first["a"]["low"] <= first["a"]["iqm"] <= first["a"]["high"]
     poi = probability_of_improvement(scores["a"], scores["b"], seed=0, reps=200)
     assert 0.5 < poi["probability"] <= 1.0
+
+
+@pytest.mark.filterwarnings("ignore:random_state is deprecated:FutureWarning")
+def test_fast_rliable_statistics_are_rliables_bit_for_bit():
+    """The per-replicate IQM and P(X > Y) equal rliable's SciPy-backed metrics exactly, ties included."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    rng = np.random.default_rng(3)
+    for shape_x, shape_y in [((6, 4), (6, 4)), ((5, 3), (7, 3)), ((1, 1), (1, 1)), ((9, 2), (4, 2))]:
+        x = rng.integers(0, 21, size=shape_x) / 20  # success rates of 20 episodes: many ties
+        y = rng.integers(0, 21, size=shape_y) / 20
+        assert iqm(x) == metrics.aggregate_iqm(x)
+        assert improvement_probability(x, y) == metrics.probability_of_improvement(x, y)
+        assert improvement_probability(x, x) == metrics.probability_of_improvement(x, x) == 0.5
+    scores = {"a": rng.integers(0, 21, size=(6, 4)) / 20, "b": rng.uniform(size=(6, 4))}
+    ours = rliable_aggregates(scores, seed=1, reps=300)
+    np.random.seed(1)
+    point, intervals = rly.get_interval_estimates(
+        scores, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=300, random_state=np.random.RandomState(1)
+    )
+    assert ours == {k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
+                    for k in scores}
