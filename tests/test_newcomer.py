@@ -65,11 +65,14 @@ def test_readme_has_python_snippets():
     assert len(_readme_snippets()) >= 2
 
 
-def test_help_does_not_import_the_heavy_stack():
-    code = ("import sys, runpy; sys.argv = ['run.py', '--help']\n"
+@pytest.mark.parametrize("argv", [["--help"], ["--agents", "bogus"]], ids=["help", "bad-flag"])
+def test_help_and_bad_flags_do_not_import_the_heavy_stack(argv):
+    """--help and a bad flag answer before torch, SB3 or SciPy's statistics load (a bad flag took 3.8 s)."""
+    code = (f"import sys, runpy; sys.argv = ['run.py', *{argv!r}]\n"
             "try:\n    runpy.run_path(sys.argv[0] if False else %r, run_name='__main__')\n"
             "except SystemExit:\n    pass\n"
-            "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules, 'heavy imports'\n"
+            "heavy = {'torch', 'stable_baselines3', 'imitation', 'scipy.stats', 'sklearn'} & set(sys.modules)\n"
+            "assert not heavy, heavy\n"
             "print('ok')\n") % str(ROOT / "benchmarks" / "run.py")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and result.stdout.strip().endswith("ok"), result.stderr[-2000:]

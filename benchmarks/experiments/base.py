@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 from benchmarks.cells import Cell
 from benchmarks.profiles import Profile
 from benchmarks.results import Results
-from policies import AgentConfig, DeliberativeAgent, DLSExpert
+from policies.config import AgentConfig
 from seqreach_gym.arms import SOURCE_ARMS
 from seqreach_gym.keys import TaskKey
 
@@ -105,6 +105,8 @@ def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agen
     """
 
     def build(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+        from policies import DeliberativeAgent
+
         key = TaskKey(cell.arm, skill_depth or cell.depth, view)
         agent = DeliberativeAgent(runner.trained_for(cell, key, config))
         return Built(agent, agent.key_for(cell.depth), env_kwargs={} if pointer == "agent" else {"pointer": pointer})
@@ -124,6 +126,8 @@ def flat(view: str) -> Builder:
 
 def expert(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
     """The DLS expert itself on the cell's task: what the demonstrations can possibly be."""
+    from policies import DLSExpert
+
     return Built(DLSExpert, TaskKey(cell.arm, cell.depth))
 
 

@@ -22,9 +22,7 @@ import numpy as np
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, make_cell
 from benchmarks.results import Results
 from benchmarks.stats import bootstrap_mean_ci
-from policies import AgentConfig, DeliberativeAgent, DLSExpert, train_bc, transfer
-from policies.composition import ComposedAgent
-from policies.expert import WalkReachExpert
+from policies.config import AgentConfig
 from seqreach_gym.bases import QUADRUPEDS
 from seqreach_gym.keys import TaskKey
 
@@ -48,6 +46,8 @@ def locomotion_skill(runner, cell, config: AgentConfig):
     key = TaskKey(QUADRUPEDS[0], SKILL_DEPTH, "BaseFrame", "Goto")
 
     def build():
+        from policies import train_bc
+
         demos = [d for base in QUADRUPEDS for d in runner.demos(key.with_arm(base), cell.budget, cell.seed, cell.regime)]
         return train_bc(key, demos, seed=cell.seed, config=config)
 
@@ -59,6 +59,8 @@ def manipulation_skill(runner, cell, config: AgentConfig):
 
 
 def composed(runner, cell, config: AgentConfig) -> Built:
+    from policies.composition import ComposedAgent
+
     key = WALKREACH.with_view("Composed")
     agent = ComposedAgent(locomotion_skill(runner, cell, config), manipulation_skill(runner, cell, config), key)
     return Built(agent, key, {"composite_demos": 0})
@@ -66,6 +68,8 @@ def composed(runner, cell, config: AgentConfig) -> Built:
 
 def locomotion_on_g1(runner, cell, config: AgentConfig) -> Built:
     """The quadruped-trained locomotion skill alone, on the humanoid's base (a body it never saw)."""
+    from policies import DeliberativeAgent
+
     key = TaskKey(BODY, cell.depth, "BaseFrame", "Goto")
     return Built(DeliberativeAgent(locomotion_skill(runner, cell, config)), key)
 
@@ -77,10 +81,14 @@ def monolith(runner, cell, config: AgentConfig) -> Built:
 
 
 def walkreach_expert(runner, cell, config: AgentConfig) -> Built:
+    from policies.expert import WalkReachExpert
+
     return Built(WalkReachExpert, WALKREACH)
 
 
 def arm_transfer(runner, cell, config: AgentConfig) -> Built:
+    from policies import transfer
+
     key = TaskKey(ARM, 1, "AgentPointer")
     source = runner.bc_agent(key.with_arm(ARM_SOURCE), 100, cell.seed, config, cell.regime)
     agent = runner.cached_agent(
@@ -96,6 +104,8 @@ def arm_scratch(runner, cell, config: AgentConfig) -> Built:
 
 
 def arm_expert(runner, cell, config: AgentConfig) -> Built:
+    from policies import DLSExpert
+
     return Built(DLSExpert, TaskKey(ARM, 1))
 
 

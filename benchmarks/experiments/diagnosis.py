@@ -12,16 +12,16 @@ a matched classifier trained on the test side's own episodes.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy import stats as scipy_stats
 
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.results import Results
-from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent, dls_step
-from policies.diagnosis import DIVERGENCE, FULL, TRIVIAL, Episode, NominalBaseline, feature_matrix, record_episodes
 from seqreach_gym.keys import TaskKey
-from seqreach_gym.registration import make
-from wrappers.faults import CLASSES
+
+if TYPE_CHECKING:
+    from policies.diagnosis import Episode
 
 DEPTH = 3
 
@@ -44,15 +44,20 @@ class PyBulletDLSFromView:
     """DLS on PyBullet's own Panda model, fed from the plan view (qpos, target error), like the analytic skill."""
 
     def __init__(self, env):
-        self.env = env
+        from policies.bodygeneral import dls_step
+
+        self.env, self._dls_step = env, dls_step
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         q, error = obs[:7].astype(np.float64), obs[-3:].astype(np.float64)
-        return dls_step(self.env.jacobian(q), error, q, self.env.home), state
+        return self._dls_step(self.env.jacobian(q), error, q, self.env.home), state
 
 
 def side(name: str):
     """``(make_env, agent, body type)`` of one side of an axis."""
+    from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent
+    from seqreach_gym.registration import make
+
     if name == "panda":
         key = TaskKey("panda", DEPTH, "AgentPointer")
         return (lambda: make(key)), BodyGeneralAgent(AnalyticReachSkill(), key), "arm"
@@ -70,6 +75,8 @@ def side(name: str):
 
 def episodes(runner, name: str, n_per_class: int, n_nominal: int, seed: int, regime: str) -> list[Episode]:
     """Cached episodes of one side (nominal and faulted), by seed."""
+    from policies.diagnosis import Episode, record_episodes
+
     make_env, agent, body = side(name)
 
     def build():
@@ -95,6 +102,8 @@ def wilson(correct: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 def paired(a: np.ndarray, b: np.ndarray, seed: int) -> dict:
     """Accuracy gap of two classifiers on the same episodes: bootstrap CI and the exact McNemar p-value."""
+    from scipy import stats as scipy_stats
+
     rng = np.random.default_rng(seed)
     diff = a.astype(float) - b.astype(float)
     boots = diff[rng.integers(0, len(diff), (10_000, len(diff)))].mean(1)
@@ -106,6 +115,9 @@ def paired(a: np.ndarray, b: np.ndarray, seed: int) -> dict:
 
 def compute(runner, cell, config) -> dict:
     from sklearn.metrics import f1_score
+
+    from policies.diagnosis import DIVERGENCE, FULL, TRIVIAL, NominalBaseline, feature_matrix
+    from wrappers.faults import CLASSES
 
     source, target = AXES[cell.agent]
     n_train, n_test, n_nominal = sizes(cell.n_episodes)
@@ -141,6 +153,8 @@ def cells(profile):
 
 
 def table(results: Results) -> tuple[str, dict]:
+    from wrappers.faults import CLASSES
+
     lines = [
         "| transfer axis | zero-shot | 95% CI (Wilson) | paper | trivial | Δ vs trivial [95% CI], exact p | paper | divergence-only "
         "| Δ, p | paper | matched | paper |",

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 from benchmarks.experiments.base import EVAL_SEED_BASE, Experiment, make_cell
 from benchmarks.results import Results
-from policies import evaluate
-from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent
 from policies.typed_plans import GOALS, PLATFORMS, MissingCapabilityError, typed_plan, unconstrained_plan
 from seqreach_gym.keys import TaskKey
 
@@ -23,6 +21,9 @@ PAPER = {"typed_executes": 14, "typed_refuses": 6, "unconstrained_refuses": 0, "
 
 def execute(goal, seed: int) -> float:
     """Success over ``N_EPISODES`` executions of a feasible goal through its platform's plan view."""
+    from policies import evaluate
+    from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent
+
     platform = PLATFORMS[goal.platform]
     key = TaskKey(platform.body, goal.subgoals, "AgentPointer", platform.task)
     agent = BodyGeneralAgent(AnalyticReachSkill(), key) if platform.task == "SeqReach" else AnalyticBaseController()

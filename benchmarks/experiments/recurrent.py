@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
 from benchmarks.results import Results, diff, estimate, fmt, paper_value
-from policies import AgentConfig, train_recurrent_bc, tune_recurrent_bc
+from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
 
 TUNING_DEPTH = 1  # the paper tunes each arm's GRU at depth 1, then trains the chosen config at every depth
@@ -19,6 +19,8 @@ PAPER = {
 
 def matched(runner, cell, config: AgentConfig) -> Built:
     """The GRU under the shared budget: hidden = the trunk width, the shared lr and epochs."""
+    from policies import train_recurrent_bc
+
     key = TaskKey(cell.arm, cell.depth, "NoHint")
     agent = runner.cached_agent(
         f"gru-matched-{cell.regime}-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
@@ -44,6 +46,8 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
     key = TaskKey(arm, TUNING_DEPTH, "NoHint")
 
     def tune() -> dict:
+        from policies import tune_recurrent_bc
+
         agent, chosen = tune_recurrent_bc(
             key, runner.demos(key, n, 0, regime), val_seed=VAL_SEED_BASE, seed=0,
             hidden_sizes=grid["hidden_sizes"], lrs=grid["lrs"], epochs=grid["epochs"],
@@ -57,6 +61,8 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
 
 def tuned(runner, cell, config: AgentConfig) -> Built:
     """The GRU with its arm's tuned config, trained at the cell's depth."""
+    from policies import train_recurrent_bc
+
     chosen = tuned_config(runner, cell.arm, cell.budget, dict(cell.tuning), cell.regime)
     key = TaskKey(cell.arm, cell.depth, "NoHint")
     agent = runner.cached_agent(

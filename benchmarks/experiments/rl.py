@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks.experiments.base import EVAL_SEED_BASE, VAL_SEED_BASE, Experiment, make_cell
 from benchmarks.results import Results, estimate, fmt
-from policies import AgentConfig, evaluate, train_recurrent_bc
+from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
 
 DEPTHS = (2, 3)
@@ -43,6 +43,7 @@ def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
     from sb3_contrib import RecurrentPPO
     from stable_baselines3 import PPO
 
+    from policies import train_recurrent_bc
     from policies.network import SeqReachPolicy, policy_kwargs
     from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
     from policies.rl import to_recurrent_ppo
@@ -66,6 +67,7 @@ def compute(runner, cell, config) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    from policies import evaluate
     from seqreach_gym.registration import make
 
     th.manual_seed(cell.seed)

@@ -14,11 +14,9 @@ import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, make_cell
 from benchmarks.results import Results, estimate, fmt, paper_value, plot_paper, plot_series
-from policies import AgentConfig
-from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent, train_graph_skill
+from policies.config import AgentConfig
 from seqreach_gym.arms import SOURCE_ARMS, UNSEEN_ARMS
 from seqreach_gym.keys import TaskKey
-ANALYTIC = AnalyticReachSkill()
 
 PAPER = {
     "analytic": (0.454, 0.371, 0.345, 0.304),
@@ -28,12 +26,16 @@ PAPER = {
 
 
 def analytic(runner, cell, config: AgentConfig) -> Built:
+    from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent
+
     key = TaskKey(cell.arm, cell.depth, "AgentPointer")
-    return Built(BodyGeneralAgent(ANALYTIC, key), key, {"conditioning": BodyGeneralAgent.conditioning(cell.arm)})
+    return Built(BodyGeneralAgent(AnalyticReachSkill(), key), key, {"conditioning": BodyGeneralAgent.conditioning(cell.arm)})
 
 
 def learned(runner, cell, config: AgentConfig) -> Built:
     """The graph skill of this seed, trained on the source arms' depth-4 reach segments (never an unseen arm)."""
+    from policies.bodygeneral import BodyGeneralAgent, train_graph_skill
+
     skill = runner.cached_agent(
         f"graph-skill-{cell.regime}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
         lambda: train_graph_skill(
