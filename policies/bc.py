@@ -62,6 +62,16 @@ def training_trajectories(view: str, demos: Sequence[Trajectory]) -> list[Trajec
 
 ENGINES = ("lean", "imitation")
 
+# Adam's multi-tensor ("foreach") update does the per-tensor loop's arithmetic, so on CPU it gives
+# bit-identical weights (tested), with one dispatch per step instead of one per tensor and op:
+# about 10% of a BC step on the shared network. Torch picks it by default only on GPUs.
+ADAM_FOREACH = True
+
+
+def adam(parameters, lr: float) -> th.optim.Adam:
+    """The optimizer every SeqReach BC trainer uses: torch's Adam, multi-tensor update."""
+    return th.optim.Adam(parameters, lr=lr, foreach=ADAM_FOREACH)
+
 
 def steps_per_epoch(n_samples: int, batch_size: int) -> int:
     """Minibatches per pass: the last partial one is dropped (a dataset smaller than a batch is one batch)."""
@@ -85,7 +95,7 @@ def _fit_lean(policy: SeqReachPolicy, obs: np.ndarray, acts: np.ndarray, config:
     batch = min(config.batch_size, n)
     per_epoch = steps_per_epoch(n, config.batch_size)
     generator = th.Generator().manual_seed(seed)
-    optimizer = th.optim.Adam(policy.parameters(), lr=config.learning_rate)
+    optimizer = adam(policy.parameters(), config.learning_rate)
     policy.set_training_mode(True)
     shown = bar(n_epochs, "BC epochs", progress, unit="epoch")
     for epoch in range(n_epochs):

@@ -24,7 +24,7 @@ from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from torch import nn
 
 from policies.agents import as_batch
-from policies.bc import check_demos
+from policies.bc import adam, check_demos
 from policies.config import TrainStats
 from policies.evaluation import evaluate
 from policies.network import MorphologyEncoder
@@ -242,7 +242,7 @@ def train_recurrent_bc(
     module.encoder.fit_normalization(np.concatenate([traj.obs[:-1] for traj in demos]))
     n_samples, per_epoch = sum(len(t) for t in demos), -(-len(demos) // sequences_per_batch)
     agent = RecurrentAgent(module, key, cell, TrainStats(len(demos), n_samples, 0, 0))
-    optimizer = th.optim.Adam(module.parameters(), lr=lr)
+    optimizer = adam(module.parameters(), lr)
     rng = np.random.default_rng(seed)
     module.train()
     shown = bar(epochs, f"{cell.upper()} epochs", progress, unit="epoch")

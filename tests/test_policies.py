@@ -327,6 +327,23 @@ def test_lean_bc_loss_equals_imitations_loss_and_gradients(ent_weight, l2_weight
         th.testing.assert_close(got, grad, rtol=1e-5, atol=1e-7)
 
 
+def test_foreach_adam_trains_bit_identical_weights(monkeypatch):
+    """The multi-tensor Adam the trainers use gives exactly the per-tensor loop's weights (BC and GRU)."""
+    import policies.bc
+
+    flat, nohint = env_id("panda", 2, "Hint"), env_id("panda", 2, "NoHint")
+    runs = {}
+    for foreach in (False, True):
+        monkeypatch.setattr(policies.bc, "ADAM_FOREACH", foreach)
+        bc_agent = train_bc(flat, demos(flat, 6), seed=3, config=AgentConfig(n_epochs=3, min_gradient_steps=30))
+        gru = train_recurrent_bc(nohint, list(demos(nohint, 6)), hidden_size=32, epochs=4, seed=3)
+        runs[foreach] = [bc_agent.policy.state_dict(), gru.module.state_dict()]
+    for before, after in zip(runs[False], runs[True], strict=True):
+        assert before.keys() == after.keys()
+        for name_ in before:
+            assert th.equal(before[name_], after[name_]), name_
+
+
 def test_both_bc_engines_train_the_same_count_and_reach_similar_loss():
     name = env_id("kinova_gen3", 1, "NoHint")
     data = demos(name, 40)
