@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 
 import torch as th
@@ -29,8 +30,13 @@ from seqreach_gym.keys import TaskKey
 class CellRunner:
     """Computes cells against a :class:`CellStore`; one instance per worker process."""
 
+    # Demonstrations read back from the cache, by file identity and view: cells of one worker
+    # reuse them instead of re-reading and re-validating the file (about 2% of a quick run).
+    MEMO_SIZE = 16
+
     def __init__(self, store: CellStore):
         self.store = store
+        self._memo: OrderedDict[tuple, list] = OrderedDict()
 
     @staticmethod
     def tag(config: AgentConfig | dict) -> str:
@@ -62,17 +68,27 @@ class CellRunner:
         for larger in sorted(folder.glob(f"{bare.env_id()}-n*-s{seed}.npz"), key=lambda p: int(p.stem.split("-n")[-1].split("-s")[0])):
             if int(larger.stem.split("-n")[-1].split("-s")[0]) >= n:
                 try:
-                    trajectories = load_demos(larger)[0][:n]
+                    return self._viewed(larger, n, key)
                 except DemoFormatError:
                     continue  # the lookup below sets an unreadable file aside when it is the exact one
-                return trajectories if key.view is None else view_demos(trajectories, key)
         path = folder / f"{bare.env_id()}-n{n}-s{seed}.npz"
-        trajectories = self._cached(
+        return self._cached(
             path, f"demos-{regime}-{path.stem}",
             lambda: save_demos(collect_demos(bare, n, seed=seed, target_sampling=regime), path, key=bare),
-            lambda p: load_demos(p)[0], (DemoFormatError,),
+            lambda p: self._viewed(p, n, key), (DemoFormatError,),
         )
-        return trajectories if key.view is None else view_demos(trajectories, key)
+
+    def _viewed(self, path, n: int, key: TaskKey) -> list:
+        """The first ``n`` rollouts of the demo file ``path``, seen through ``key``'s view; memoized per file version."""
+        stat = path.stat()
+        memo_key = (str(path), stat.st_mtime_ns, stat.st_size, n, key)
+        if memo_key not in self._memo:
+            trajectories = load_demos(path)[0][:n]
+            self._memo[memo_key] = trajectories if key.view is None else view_demos(trajectories, key)
+            while len(self._memo) > self.MEMO_SIZE:
+                self._memo.popitem(last=False)
+        self._memo.move_to_end(memo_key)
+        return list(self._memo[memo_key])
 
     def cached_agent(self, name: str, build: Callable):
         path = self.store.cache / "models" / f"{name}.safetensors"

@@ -237,3 +237,32 @@ def test_agents_flag_keeps_the_named_agents_and_names_the_choices():
         PROFILES["quick"].agents)
     with pytest.raises(ProfileError, match="'sage'.*choose from deliberative"):
         cells("--experiments", "within", "--agents", "sage")
+
+
+def test_runner_reads_each_demo_file_once_per_view_and_sees_a_rebuilt_file(tmp_path, monkeypatch):
+    """Cells of one worker share demos read back from the cache; a file that changes is read again."""
+    import numpy as np
+
+    import benchmarks.runner
+    from benchmarks.runner import CellRunner
+    from seqreach_gym.keys import TaskKey
+
+    runner = CellRunner(CellStore(tmp_path))
+    key = TaskKey("panda", 2, "NoHint")
+    first = runner.demos(key, 3, 0)  # collects, saves, reads back
+    reads = []
+    real = benchmarks.runner.load_demos
+    monkeypatch.setattr(benchmarks.runner, "load_demos", lambda path: reads.append(path) or real(path))
+    again, fewer = runner.demos(key, 3, 0), runner.demos(key, 2, 0)
+    assert reads == [next((tmp_path / "cache" / "demos" / "near_home").glob("*.npz"))]  # only the 2-rollout slice is new
+    assert len(again) == 3 and len(fewer) == 2 and again is not first
+    for a, b in zip(first, again, strict=True):
+        assert np.array_equal(a.obs, b.obs) and np.array_equal(a.acts, b.acts)
+    path = reads[0]
+    import os
+
+    stat = path.stat()
+    path.write_bytes(path.read_bytes())  # rewritten in place: a new version of the file
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))  # whatever the filesystem's time resolution
+    runner.demos(key, 3, 0)
+    assert len(reads) == 2
