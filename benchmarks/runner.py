@@ -132,6 +132,13 @@ class CellRunner:
         start, cpu_start = time.perf_counter(), time.process_time()
         config = AgentConfig.from_dict(dict(cell.config))
         experiment = get_experiment(cell.experiment)
+        twin = experiment.twin(cell) if experiment.twin is not None else None
+        if twin is not None and (done := self.store.read(twin)) is not None:
+            # the same computation, finished under another experiment's name: its record, not a second run
+            kept = {k: v for k, v in done.items() if k not in ("cell", "key", "seconds", "cpu_seconds", "twin")}
+            record = {**kept, "twin": twin.key, **_elapsed(start, cpu_start)}
+            self.store.write(cell, record)
+            return record
         if experiment.compute is not None:
             # n_episodes is the profile's evaluation size; an analysis records what it rests on under its own names
             record = {**experiment.compute(self, cell, config), "n_episodes": cell.n_episodes, **_elapsed(start, cpu_start)}

@@ -67,6 +67,9 @@ class Experiment:
             headline score, and what it rests on under names of its own).
         budget_unit: What a cell's ``budget`` counts, for the report's budget line
             (None: a sweep its own table lists).
+        twin: For a cell, the cell of another experiment that is computed exactly as
+            this one is (the same builder on the same task, seed, budget, config and
+            evaluation), or None; a finished twin's record is reused, not recomputed.
     """
 
     name: str
@@ -81,6 +84,7 @@ class Experiment:
     run_order: int = 0
     compute: Callable[["CellRunner", Cell, AgentConfig], dict] | None = None
     budget_unit: str | None = "expert rollouts per agent"
+    twin: Callable[[Cell], Cell | None] | None = None
 
     @property
     def agents(self) -> tuple[str, ...]:

@@ -11,6 +11,8 @@ its floor at every budget up to 100.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, deliberative, flat, make_cell
@@ -39,6 +41,14 @@ def cells(profile):
                     if agent == "reactive" and budget > REACTIVE_UP_TO:
                         continue
                     yield make_cell(profile, "budget", agent, arm, BUDGET_DEPTH, seed, budget)
+
+
+def twin(cell):
+    """A flat agent's depth-3 cell is the within experiment's cell of that agent, task and budget
+    (the same builder: the deliberative agent here uses the depth-4 skill, so it has none)."""
+    if cell.agent in ("oracle", "reactive") and cell.depth == BUDGET_DEPTH:
+        return dataclasses.replace(cell, experiment="within")
+    return None
 
 
 def means(results: Results, agent: str) -> dict[int, float]:
@@ -149,4 +159,5 @@ BUDGET = Experiment(
     paper=PAPER,
     run_order=10,
     budget_unit=None,
+    twin=twin,
 )
