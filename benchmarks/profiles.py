@@ -183,17 +183,17 @@ def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments
 
 
 # The quick profile shows the whole story in about two minutes on two cores: within and cross
-# (so the gate's headline row and its depth-1 control appear) and a small budget sweep, on
-# three arms and one seed, the paper's three agents, with 30 demos, 20 evaluation episodes and a
-# reduced training budget it states. Its numbers
-# are a preview; the paper profile holds the protocol.
+# (so the gate's headline row and its depth-1 control appear) and a small budget sweep (10 and 30
+# rollouts; at 3 every agent scored 0 and the point cost a tenth of the run), on three arms and one
+# seed, the paper's three agents, with 30 demos, 20 evaluation episodes and a reduced training
+# budget it states. Its numbers are a preview; the paper profile holds the protocol.
 QUICK_CONFIG = AgentConfig(n_epochs=40, min_gradient_steps=200)
 QUICK_AGENTS = ("deliberative", "oracle", "reactive")  # the paper's three agents: no diagnostic or expert rows
 
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
         ("within", "cross", "budget"), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=20, n_demos=30,
-        budgets=(3, 10, 30), config=QUICK_CONFIG, agents=QUICK_AGENTS,
+        budgets=(10, 30), config=QUICK_CONFIG, agents=QUICK_AGENTS,
     ),
     "paper": Profile(
         ("within", "cross", "recurrent", "budget", "coding", "pointer", "zeroshot", "composition",

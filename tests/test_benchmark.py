@@ -269,7 +269,7 @@ def test_runner_reads_each_demo_file_once_per_view_and_sees_a_rebuilt_file(tmp_p
 
 
 def test_a_budget_cell_reuses_its_finished_within_twin_and_equals_computing_it(tmp_path):
-    """The flat agents' depth-3 budget cells are within cells under another name: reused when done, identical either way."""
+    """Budget cells at depth 3 are within cells under another name: reused when done, identical either way."""
     import dataclasses
 
     from benchmarks.experiments.base import make_cell
@@ -279,12 +279,14 @@ def test_a_budget_cell_reuses_its_finished_within_twin_and_equals_computing_it(t
 
     profile = dataclasses.replace(PROFILES["quick"], arms=("panda",), depths=(3,), n_episodes=3, n_demos=3,
                                   config=AgentConfig(n_epochs=2, min_gradient_steps=0))
-    cell = make_cell(profile, "budget", "oracle", "panda", 3, 0, 3)
-    assert twin(make_cell(profile, "budget", "deliberative", "panda", 3, 0, 3)) is None  # the depth-4 skill: no twin
-    fresh = CellRunner(CellStore(tmp_path / "fresh")).run(cell)
-    runner = CellRunner(CellStore(tmp_path / "shared"))
-    within = runner.run(twin(cell))
-    reused = runner.run(cell)
-    assert "twin" not in fresh and reused["twin"] == twin(cell).key and twin(cell).experiment == "within"
-    assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh["train"] == reused["train"]
-    assert CellStore(tmp_path / "shared").read(cell)["cell"]["experiment"] == "budget"
+    assert twin(make_cell(profile, "budget", "oracle", "panda", 2, 0, 3)) is None  # the sweep is at depth 3 only
+    for agent, twin_agent in (("oracle", "oracle"), ("deliberative", "deliberative_k4")):  # k4: the depth-4 skill
+        cell = make_cell(profile, "budget", agent, "panda", 3, 0, 3)
+        fresh = CellRunner(CellStore(tmp_path / f"fresh-{agent}")).run(cell)
+        runner = CellRunner(CellStore(tmp_path / f"shared-{agent}"))
+        within = runner.run(twin(cell))
+        reused = runner.run(cell)
+        assert (twin(cell).experiment, twin(cell).agent) == ("within", twin_agent)
+        assert "twin" not in fresh and reused["twin"] == twin(cell).key
+        assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh["train"] == reused["train"]
+        assert CellStore(tmp_path / f"shared-{agent}").read(cell)["cell"]["experiment"] == "budget"

@@ -44,11 +44,12 @@ def cells(profile):
 
 
 def twin(cell):
-    """A flat agent's depth-3 cell is the within experiment's cell of that agent, task and budget
-    (the same builder: the deliberative agent here uses the depth-4 skill, so it has none)."""
-    if cell.agent in ("oracle", "reactive") and cell.depth == BUDGET_DEPTH:
-        return dataclasses.replace(cell, experiment="within")
-    return None
+    """The within experiment's cell built the same way: a flat agent's depth-3 cell is within's cell of
+    that agent, task and budget, and the deliberative one (the depth-4 skill) is within's
+    ``deliberative_k4`` row."""
+    if cell.depth != BUDGET_DEPTH or cell.agent not in AGENTS:
+        return None
+    return dataclasses.replace(cell, experiment="within", agent="deliberative_k4" if cell.agent == "deliberative" else cell.agent)
 
 
 def means(results: Results, agent: str) -> dict[int, float]:
