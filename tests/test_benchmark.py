@@ -290,3 +290,18 @@ def test_a_budget_cell_reuses_its_finished_within_twin_and_equals_computing_it(t
         assert "twin" not in fresh and reused["twin"] == twin(cell).key
         assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh["train"] == reused["train"]
         assert CellStore(tmp_path / f"shared-{agent}").read(cell)["cell"]["experiment"] == "budget"
+
+
+def test_cross_sources_are_arms_the_run_trains_and_the_paper_pairs_are_unchanged():
+    import dataclasses
+
+    from benchmarks.experiments.base import CROSS_PAIRS, cross_source
+    from seqreach_gym.arms import SOURCE_ARMS
+
+    paper = {c.arm: c.source for c in make_cells(PROFILES["paper"]) if c.experiment == "cross"}
+    assert paper == CROSS_PAIRS and set(paper) == set(SOURCE_ARMS)
+    quick = {c.arm: c.source for c in make_cells(PROFILES["quick"]) if c.experiment == "cross"}
+    assert set(quick.values()) == set(quick) and all(a != s for a, s in quick.items())  # a cycle over the run's arms
+    reordered = dataclasses.replace(PROFILES["quick"], arms=tuple(reversed(PROFILES["quick"].arms)))
+    assert {c.arm: c.source for c in make_cells(reordered) if c.experiment == "cross"} == quick  # flag order is irrelevant
+    assert cross_source("panda", ("panda",)) == CROSS_PAIRS["panda"]

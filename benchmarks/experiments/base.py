@@ -26,8 +26,18 @@ if TYPE_CHECKING:
 EVAL_SEED_BASE = 1_000_000  # held-out evaluation episodes; demos use the training seed itself
 VAL_SEED_BASE = 2_000_000  # recurrent checkpoint selection; never the evaluation seed
 SKILL_DEPTH = 4  # the deliberative skill's segments come from depth-4 rollouts (the paper's accounting)
-# Cross-morphology pairing, fixed: each source arm transfers to the next one in the table.
+# Cross-morphology pairing of the six source arms: each transfers to the next one in the table.
 CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:] + SOURCE_ARMS[:1])}
+
+
+def cross_source(arm: str, arms: tuple[str, ...]) -> str:
+    """The arm whose trunk ``arm`` receives: the one before it among the run's arms, in the table's order
+    and cyclically, so every source is an arm the run trains anyway (over all six arms this is
+    :data:`CROSS_PAIRS`); a run of one arm takes its pair from :data:`CROSS_PAIRS`."""
+    ordered = [a for a in SOURCE_ARMS if a in arms] + [a for a in arms if a not in SOURCE_ARMS]
+    if len(ordered) >= 2 and arm in ordered:
+        return ordered[ordered.index(arm) - 1]
+    return CROSS_PAIRS.get(arm, arms[0])
 
 
 @dataclass(frozen=True)
@@ -139,7 +149,7 @@ def agent_sweep(profile: Profile, experiment: str, agents: tuple[str, ...], *, t
     """Every agent on every arm, depth and seed (the within, cross and coding layout)."""
     for seed in profile.seeds:
         for arm in profile.arms:
-            source = CROSS_PAIRS.get(arm, profile.arms[0]) if transfer else None
+            source = cross_source(arm, profile.arms) if transfer else None
             for agent in agents:
                 for depth in profile.depths:
                     yield make_cell(profile, experiment, agent, arm, depth, seed, profile.n_demos, source)
