@@ -201,7 +201,7 @@ def _lean_limit(obs, acts, config, n_epochs: int) -> float:
         layers += [th.nn.Linear(a, b), th.nn.ReLU()]
     net = th.nn.Sequential(*layers, th.nn.Linear(widths[-1], n_act))
     log_std = th.nn.Parameter(th.zeros(n_act))
-    optimizer = th.optim.Adam([*net.parameters(), log_std], lr=config.learning_rate)
+    optimizer = th.optim.Adam([*net.parameters(), log_std], lr=config.learning_rate, foreach=True)  # as fast as torch offers on CPU
     obs, acts = th.as_tensor(obs), th.as_tensor(acts)
     n, batch = len(obs), config.batch_size
     start = time.perf_counter()
