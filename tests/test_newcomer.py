@@ -38,6 +38,7 @@ def test_quick_profile_writes_the_gate_row_and_every_figure(tmp_path):
     result = _run("--episodes", "3", "--demos", "3", "--budgets", "3,5", "--epochs", "2", "--min-steps", "0", "--out", str(tmp_path / "q"))
     assert result.returncode == 0, result.stderr[-2000:]
     _check_quick_outputs(tmp_path / "q")
+    assert "AdroitHand" not in result.stderr  # gymnasium-robotics' notice, printed in every process, is dropped
 
 
 @pytest.mark.slow
