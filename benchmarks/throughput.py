@@ -160,32 +160,39 @@ def raw_rate_many(arm: str, depth: int, n_envs: int, n_control_steps: int) -> fl
     return rounds * n_envs / (time.perf_counter() - start)
 
 
-def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int) -> str:
-    """Evaluation and demo collection against raw physics, on one trained deliberative agent."""
+def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: int = 3) -> str:
+    """Evaluation and demo collection against raw physics, on one trained deliberative agent.
+
+    The three are timed in turn ``repeats`` times and each keeps its best rate, so a
+    slow spell of a shared host does not land on one side of a ratio only.
+    """
     from policies import AgentConfig, DeliberativeAgent, collect_demos, evaluate, train_bc
 
     key = TaskKey(arm, depth, "AgentPointer")
-    start = time.perf_counter()
-    bare = collect_demos(key.bare, n_demos, seed=0)
-    demo_time = time.perf_counter() - start
+    bare = collect_demos(key.bare, n_demos, seed=0)  # also compiles the arm's model, as a worker's first cell does
     demo_steps = sum(len(t) for t in bare)
     from policies.demos import view_demos
 
     agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=30)))
     evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the env pool, as a worker's first cell does
-    start = time.perf_counter()
-    result = evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
-    eval_time = time.perf_counter() - start
-    useful = int(result.lengths.sum())
-    raw = raw_rate_many(arm, depth, n_episodes, useful)
+    eval_rate = demo_rate = raw = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
+        useful = int(result.lengths.sum())
+        eval_rate = max(eval_rate, useful / (time.perf_counter() - start))
+        start = time.perf_counter()
+        collect_demos(key.bare, n_demos, seed=0)
+        demo_rate = max(demo_rate, demo_steps / (time.perf_counter() - start))
+        raw = max(raw, raw_rate_many(arm, depth, n_episodes, useful))
     rows = [
-        "| phase | control steps | steps/s | raw physics steps/s | ratio |",
+        f"| phase (best of {repeats}, interleaved) | control steps | steps/s | raw physics steps/s | ratio |",
         "|---|---|---|---|---|",
         f"| evaluation, {n_episodes} episodes side by side (success {result.success_rate:.2f}; "
         f"{useful / (n_episodes * result.lengths.max()):.0%} of a vector loop's steps are useful) | {useful:,} | "
-        f"{useful / eval_time:,.0f} | {raw:,.0f} | {useful / eval_time / raw:.2f} |",
-        f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_steps / demo_time:,.0f} | "
-        f"{raw:,.0f} | {demo_steps / demo_time / raw:.2f} |",
+        f"{eval_rate:,.0f} | {raw:,.0f} | {eval_rate / raw:.2f} |",
+        f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_rate:,.0f} | "
+        f"{raw:,.0f} | {demo_rate / raw:.2f} |",
     ]
     return "\n".join(rows)
 
