@@ -160,6 +160,45 @@ def raw_rate_many(arm: str, depth: int, n_envs: int, n_control_steps: int) -> fl
     return rounds * n_envs / (time.perf_counter() - start)
 
 
+def _episode_commands(agent, key: TaskKey, n_episodes: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each episode's start state and the ``ctrl`` the env sent at every step: ``(qpos, qvel, commands)``."""
+    from seqreach_gym.registration import make
+
+    env = make(key)
+    episodes = []
+    for i in range(n_episodes):
+        obs, _ = env.reset(seed=seed + i)
+        data = env.unwrapped.data
+        qpos, qvel, commands, done, state, start = data.qpos.copy(), data.qvel.copy(), [], False, None, np.ones(1, bool)
+        while not done:
+            action, state = agent.predict(obs[None], state=state, episode_start=start, deterministic=True)
+            obs, _, terminated, truncated, _ = env.step(action[0])
+            commands.append(data.ctrl.copy())
+            done, start = terminated or truncated, np.zeros(1, bool)
+        episodes.append((qpos, qvel, np.array(commands)))
+    env.close()
+    return episodes
+
+
+def _replayed_rate(arm: str, depth: int, episodes) -> float:
+    """Control steps/s of bare ``mj_step`` replaying the episodes' own commands side by side, finished ones dropped."""
+    env = SeqReachEnv(arm, depth)
+    datas = []
+    for qpos, qvel, _ in episodes:
+        data = mujoco.MjData(env.model)
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        mujoco.mj_forward(env.model, data)
+        datas.append(data)
+    longest, steps = max(len(c) for *_, c in episodes), sum(len(c) for *_, c in episodes)
+    start = time.perf_counter()
+    for t in range(longest):
+        for data, (_, _, commands) in zip(datas, episodes, strict=True):
+            if t < len(commands):
+                data.ctrl[:] = commands[t]
+                mujoco.mj_step(env.model, data, nstep=env.frame_skip)
+    return steps / (time.perf_counter() - start)
+
+
 def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: int = 3) -> str:
     """Evaluation and demo collection against raw physics, on one trained deliberative agent.
 
@@ -175,7 +214,8 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
 
     agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=30)))
     evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the env pool, as a worker's first cell does
-    eval_rate = demo_rate = raw = 0.0
+    episodes = _episode_commands(agent, key, n_episodes, 10_000)  # the evaluation's own episodes, for a replay
+    eval_rate = demo_rate = raw = replayed = 0.0
     for _ in range(repeats):
         start = time.perf_counter()
         result = evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
@@ -185,12 +225,15 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         collect_demos(key.bare, n_demos, seed=0)
         demo_rate = max(demo_rate, demo_steps / (time.perf_counter() - start))
         raw = max(raw, raw_rate_many(arm, depth, n_episodes, useful))
+        replayed = max(replayed, _replayed_rate(arm, depth, episodes))
     rows = [
         f"| phase (best of {repeats}, interleaved) | control steps | steps/s | raw physics steps/s | ratio |",
         "|---|---|---|---|---|",
         f"| evaluation, {n_episodes} episodes side by side (success {result.success_rate:.2f}; "
         f"{useful / (n_episodes * result.lengths.max()):.0%} of a vector loop's steps are useful) | {useful:,} | "
         f"{eval_rate:,.0f} | {raw:,.0f} | {eval_rate / raw:.2f} |",
+        f"| the same, against bare `mj_step` replaying those episodes' own commands | {useful:,} | {eval_rate:,.0f} | "
+        f"{replayed:,.0f} | {eval_rate / replayed:.2f} |",
         f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_rate:,.0f} | "
         f"{raw:,.0f} | {demo_rate / raw:.2f} |",
     ]
