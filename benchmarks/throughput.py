@@ -199,7 +199,7 @@ def _replayed_rate(arm: str, depth: int, episodes) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: int = 3) -> str:
+def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: int = 3, config=None) -> str:
     """Evaluation and demo collection against raw physics, on one trained deliberative agent.
 
     The three are timed in turn ``repeats`` times and each keeps its best rate, so a
@@ -212,7 +212,7 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
     demo_steps = sum(len(t) for t in bare)
     from policies.demos import view_demos
 
-    agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=30)))
+    agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=config or AgentConfig(n_epochs=30)))
     evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the env pool, as a worker's first cell does
     episodes = _episode_commands(agent, key, n_episodes, 10_000)  # the evaluation's own episodes, for a replay
     eval_rate = demo_rate = raw = replayed = 0.0

@@ -305,3 +305,14 @@ def test_cross_sources_are_arms_the_run_trains_and_the_paper_pairs_are_unchanged
     reordered = dataclasses.replace(PROFILES["quick"], arms=tuple(reversed(PROFILES["quick"].arms)))
     assert {c.arm: c.source for c in make_cells(reordered) if c.experiment == "cross"} == quick  # flag order is irrelevant
     assert cross_source("panda", ("panda",)) == CROSS_PAIRS["panda"]
+
+
+def test_throughput_agents_table_runs_and_reports_each_ratio():
+    """The speed script's evaluation/demo table at a tiny size (what it measures is not asserted: no timed test)."""
+    from benchmarks.throughput import agents_table
+    from policies import AgentConfig
+
+    table = agents_table("panda", 1, 2, 3, repeats=1, config=AgentConfig(n_epochs=2, min_gradient_steps=0))
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == 3 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
+    assert "replaying those episodes' own commands" in table
