@@ -268,28 +268,36 @@ def test_runner_reads_each_demo_file_once_per_view_and_sees_a_rebuilt_file(tmp_p
     assert len(reads) == 2
 
 
-def test_a_budget_cell_reuses_its_finished_within_twin_and_equals_computing_it(tmp_path):
-    """Budget cells at depth 3 are within cells under another name: reused when done, identical either way."""
+def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_path):
+    """Budget cells at depth 3 and the pointer check's agent side are within cells under another name:
+    reused when done, identical either way."""
     import dataclasses
 
     from benchmarks.experiments.base import make_cell
-    from benchmarks.experiments.budget import twin
+    from benchmarks.experiments.budget import twin as budget_twin
+    from benchmarks.experiments.pointer import twin as pointer_twin
     from benchmarks.runner import CellRunner
     from policies import AgentConfig
 
     profile = dataclasses.replace(PROFILES["quick"], arms=("panda",), depths=(3,), n_episodes=3, n_demos=3,
                                   config=AgentConfig(n_epochs=2, min_gradient_steps=0))
-    assert twin(make_cell(profile, "budget", "oracle", "panda", 2, 0, 3)) is None  # the sweep is at depth 3 only
-    for agent, twin_agent in (("oracle", "oracle"), ("deliberative", "deliberative_k4")):  # k4: the depth-4 skill
-        cell = make_cell(profile, "budget", agent, "panda", 3, 0, 3)
+    assert budget_twin(make_cell(profile, "budget", "oracle", "panda", 2, 0, 3)) is None  # the sweep is at depth 3 only
+    assert pointer_twin(make_cell(profile, "pointer", "env_side", "panda", 3, 0, 3)) is None  # what the check measures
+    for experiment, agent, twin_agent, twin_of in (
+        ("budget", "oracle", "oracle", budget_twin),
+        ("budget", "deliberative", "deliberative_k4", budget_twin),  # the depth-4 skill
+        ("pointer", "agent_side", "deliberative", pointer_twin),
+    ):
+        cell = make_cell(profile, experiment, agent, "panda", 3, 0, 3)
+        twin = twin_of(cell)
         fresh = CellRunner(CellStore(tmp_path / f"fresh-{agent}")).run(cell)
         runner = CellRunner(CellStore(tmp_path / f"shared-{agent}"))
-        within = runner.run(twin(cell))
+        within = runner.run(twin)
         reused = runner.run(cell)
-        assert (twin(cell).experiment, twin(cell).agent) == ("within", twin_agent)
-        assert "twin" not in fresh and reused["twin"] == twin(cell).key
+        assert (twin.experiment, twin.agent) == ("within", twin_agent)
+        assert "twin" not in fresh and reused["twin"] == twin.key
         assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh["train"] == reused["train"]
-        assert CellStore(tmp_path / f"shared-{agent}").read(cell)["cell"]["experiment"] == "budget"
+        assert CellStore(tmp_path / f"shared-{agent}").read(cell)["cell"]["experiment"] == experiment
 
 
 def test_cross_sources_are_arms_the_run_trains_and_the_paper_pairs_are_unchanged():

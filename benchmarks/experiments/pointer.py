@@ -9,11 +9,18 @@ completion detection is right on both sides, every cell is identical.
 
 from __future__ import annotations
 
+import dataclasses
+
 from benchmarks.experiments.base import Experiment, agent_sweep, deliberative
 from benchmarks.results import Results, estimate, fmt, paper_value
 
 AGENTS = {"agent_side": deliberative("AgentPointer"), "env_side": deliberative("AgentPointer", pointer="env")}
 PAPER = {"identical": "72 of 72", "means": (0.631, 0.608, 0.586, 0.574)}
+
+
+def twin(cell):
+    """The agent-side cell is the within experiment's deliberative cell (the same skill, the same episodes)."""
+    return dataclasses.replace(cell, experiment="within", agent="deliberative") if cell.agent == "agent_side" else None
 
 
 def table(results: Results) -> tuple[str, dict]:
@@ -50,4 +57,5 @@ POINTER = Experiment(
     table=table,
     paper=PAPER,
     run_order=6,
+    twin=twin,
 )
