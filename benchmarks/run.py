@@ -155,6 +155,16 @@ def restore_from_summary(store: CellStore, cells: list[Cell]) -> int:
     return restored
 
 
+def _summary_keys(out: Path) -> set[str]:
+    """The cell keys the folder's current ``summary.json`` holds (none if it is absent or unreadable)."""
+    import json
+
+    try:
+        return {r["key"] for r in json.loads((out / "summary.json").read_text()).get("cells", []) if isinstance(r, dict) and "key" in r}
+    except (OSError, ValueError, AttributeError, TypeError):
+        return set()
+
+
 def _check_out(out: Path) -> str | None:
     """Why results cannot be written to ``out``, or None."""
     if out.exists() and not out.is_dir():
@@ -235,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     from benchmarks.report import build_report
 
     others = len(store.read_all()) - len(records)
+    dropped = _summary_keys(out) - {r["key"] for r in records}
     summary = build_report(records, out)
     print((out / "tables.md").read_text())
     print((out / "gate.md").read_text())
@@ -242,6 +253,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"note: {len(records)} of this profile's {len(cells)} cells are done; the tables cover those")
     if others:
         print(f"note: {others} other cells in {out / 'cells'} belong to other configurations and are not in this report")
+    if dropped:
+        print(f"note: {out / 'summary.json'} held {len(dropped)} records this run's flags do not cover, and now holds only "
+              "this report's; their cells stay in the cache, and a report-only run with the full run's flags "
+              "(e.g. --profile paper --report-only) writes them all back")
     print(f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} ({time.perf_counter() - start:.0f} s)")
     return 0
 

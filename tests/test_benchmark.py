@@ -324,3 +324,19 @@ def test_throughput_agents_table_runs_and_reports_each_ratio():
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 3 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
     assert "replaying those episodes' own commands" in table
+
+
+def test_a_subset_report_says_which_records_it_dropped_from_the_summary(tiny_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(tiny_run, out)
+    subset = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *TINY, "--out", str(out), "--report-only", "--experiments", "within"],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )
+    assert subset.returncode == 0, subset.stderr[-2000:]
+    assert "records this run's flags do not cover" in subset.stdout and "--report-only" in subset.stdout
+    full = _run(out, "--report-only")
+    assert full.returncode == 0 and "do not cover" not in full.stdout
+    assert (out / "summary.json").read_text() == (tiny_run / "summary.json").read_text()
