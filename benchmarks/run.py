@@ -128,23 +128,25 @@ def run_cells(cells: list[Cell], store: CellStore, workers: int, executor: str =
         bar.close()
 
 
-def restore_from_summary(store: CellStore, cells: list[Cell]) -> int:
-    """Write back, from ``<out>/summary.json``, the finished cells of ``cells`` whose files are missing.
+def summary_records(out: Path) -> dict[str, dict]:
+    """The records ``<out>/summary.json`` holds, by cell key (none if it is absent or unreadable)."""
+    import json
+
+    try:
+        cells = json.loads((out / "summary.json").read_text()).get("cells", [])
+        return {r["key"]: r for r in cells if isinstance(r, dict) and "key" in r}
+    except (OSError, ValueError, AttributeError, TypeError):
+        return {}
+
+
+def restore_from_summary(store: CellStore, cells: list[Cell], records: dict[str, dict]) -> int:
+    """Write back, from the summary's ``records``, the finished cells of ``cells`` whose files are missing.
 
     A published run commits its summary (every cell's record) but not its cell
     cache, so a fresh checkout resumes from it instead of recomputing.
     """
-    import json
-
     from benchmarks.cells import record_problem
 
-    path = store.root / "summary.json"
-    if not path.is_file():
-        return 0
-    try:
-        records = {r.get("key"): r for r in json.loads(path.read_text()).get("cells", []) if isinstance(r, dict)}
-    except (OSError, ValueError, AttributeError):
-        return 0
     restored = 0
     for cell in cells:
         record = records.get(cell.key)
@@ -153,16 +155,6 @@ def restore_from_summary(store: CellStore, cells: list[Cell]) -> int:
         store.write(cell, {k: v for k, v in record.items() if k not in ("cell", "key")})
         restored += 1
     return restored
-
-
-def _summary_keys(out: Path) -> set[str]:
-    """The cell keys the folder's current ``summary.json`` holds (none if it is absent or unreadable)."""
-    import json
-
-    try:
-        return {r["key"] for r in json.loads((out / "summary.json").read_text()).get("cells", []) if isinstance(r, dict) and "key" in r}
-    except (OSError, ValueError, AttributeError, TypeError):
-        return set()
 
 
 def _check_out(out: Path) -> str | None:
@@ -220,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     store = CellStore(out)
     start = time.perf_counter()
     cells = make_cells(profile)
-    restored = restore_from_summary(store, cells)
+    published = summary_records(out)  # read once: the report below rewrites the file
+    restored = restore_from_summary(store, cells, published)
     if restored:
         print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")
     if not args.report_only:
@@ -245,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     from benchmarks.report import build_report
 
     others = len(store.read_all()) - len(records)
-    dropped = _summary_keys(out) - {r["key"] for r in records}
+    dropped = set(published) - {r["key"] for r in records}
     summary = build_report(records, out)
     print((out / "tables.md").read_text())
     print((out / "gate.md").read_text())
