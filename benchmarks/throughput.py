@@ -317,14 +317,37 @@ def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
     return "\n".join(rows)
 
 
+def _gru_loss_rates(module, batches, loss_names: tuple[str, ...], repeats: int = 3) -> list[float]:
+    """Real steps/s of loss, backward and Adam over ``batches`` for each of ``module``'s losses, timed in turn
+    ``repeats`` times (best of each)."""
+    from policies.bc import adam
+
+    optimizer, real = adam(module.parameters(), 1e-3), sum(float(m.sum()) for *_, m in batches)
+    best = [0.0] * len(loss_names)
+    for _ in range(repeats):
+        for i, name in enumerate(loss_names):
+            start = time.perf_counter()
+            for obs, acts, mask in batches:
+                loss = -getattr(module, name)(obs, acts, mask)
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+            best[i] = max(best[i], real / (time.perf_counter() - start))
+    return best
+
+
 def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
-    """Sequence-BC samples/s of the matched GRU (hidden 256, 8 episodes a batch), and its padding."""
+    """Sequence-BC samples/s of the matched GRU (hidden 256, 8 episodes a batch) against ``nn.GRU``'s autograd pass."""
     import torch as th
 
     from policies import collect_demos, train_recurrent_bc
+    from policies.recurrent import pad_sequences
 
     th.set_num_threads(1)
-    rows = ["| K | samples/s (real steps) | padded steps computed per real step |", "|---|---|---|"]
+    rows = [
+        "| K | trainer samples/s (real steps) | padded steps per real step | engine vs `nn.GRU` autograd, same batches |",
+        "|---|---|---|---|",
+    ]
     for depth in (1, 4):
         key = TaskKey(arm, depth, "NoHint")
         demos = collect_demos(key, n_demos, seed=0)
@@ -332,9 +355,11 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
         order = np.random.default_rng(0).permutation(len(demos))
         padded = sum(lengths[order[i : i + 8]].max() * len(order[i : i + 8]) for i in range(0, len(order), 8))
         start = time.perf_counter()
-        train_recurrent_bc(key, demos, hidden_size=256, epochs=n_epochs, seed=0)
+        agent = train_recurrent_bc(key, demos, hidden_size=256, epochs=n_epochs, seed=0)
         rate = n_epochs * lengths.sum() / (time.perf_counter() - start)
-        rows.append(f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} |")
+        batches = [pad_sequences([demos[i] for i in order[j : j + 8]]) for j in range(0, len(order), 8)]
+        engine, reference = _gru_loss_rates(agent.module, batches, ("sequence_log_prob", "sequence_log_prob_reference"))
+        rows.append(f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} | {engine:,.0f} vs {reference:,.0f}: {engine / reference:.2f}× |")
     return "\n".join(rows)
 
 

@@ -1,7 +1,9 @@
 """Recurrent reactive controls: sequence behavior cloning of GRU and LSTM policies on NoHint demos.
 
 Sequences are whole episodes, padded to the batch's longest and masked, each
-starting from a zero hidden state (an episode start resets the memory). Both
+starting from a zero hidden state (an episode start resets the memory). The
+GRU trains through :func:`policies.gru_unroll.gru_unroll`, which skips the
+padded steps and writes out the backward (``nn.GRU``'s gradients, faster). Both
 cells sit behind one :class:`SequencePolicy` interface, listed in
 :data:`RECURRENT_CELLS`: the LSTM is sb3-contrib's ``RecurrentActorCriticPolicy``
 (so ``RecurrentPPO`` can continue from it with RL), the GRU a small policy of
@@ -27,6 +29,7 @@ from policies.agents import as_batch
 from policies.bc import adam, check_demos
 from policies.config import TrainStats
 from policies.evaluation import evaluate
+from policies.gru_unroll import gru_unroll
 from policies.network import MorphologyEncoder
 from policies.progress import bar
 from seqreach_gym.errors import AgentEnvMismatchError, SeqReachError
@@ -70,7 +73,21 @@ class GRUSequencePolicy(nn.Module):
         return self.head(out), state
 
     def sequence_log_prob(self, obs, actions, mask):
+        b, t, d = obs.shape
+        lengths = mask.sum(1).round().to(th.int64)
+        if not th.equal(mask != 0, th.arange(t)[None, :] < lengths[:, None]):
+            raise ValueError("mask must mark each sequence's first steps and nothing after them, as pad_sequences does")
+        features = self.encoder(obs.reshape(b * t, d)).reshape(b, t, -1)
+        means = self.head(gru_unroll(self.gru, features, lengths))  # forward_sequence's means on the valid steps
+        return self._mean_log_prob(means, actions, mask)
+
+    def sequence_log_prob_reference(self, obs, actions, mask):
+        """The same loss through ``nn.GRU``'s own pass and autograd, padded steps included (what
+        :meth:`sequence_log_prob` is tested and timed against)."""
         means, _ = self.forward_sequence(obs, th.zeros(1, obs.shape[0], self.hidden_size))
+        return self._mean_log_prob(means, actions, mask)
+
+    def _mean_log_prob(self, means, actions, mask):
         dist = th.distributions.Normal(means, self.log_std.exp())
         return (dist.log_prob(actions).sum(-1) * mask).sum() / mask.sum()
 

@@ -326,6 +326,15 @@ def test_throughput_agents_table_runs_and_reports_each_ratio():
     assert "replaying those episodes' own commands" in table
 
 
+def test_throughput_gru_table_compares_the_engine_with_nn_gru():
+    from benchmarks.throughput import gru_table
+
+    table = gru_table("panda", n_demos=3, n_epochs=1)
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert [row.split("|")[1].strip() for row in rows] == ["1", "4"], table
+    assert all(float(row.rstrip(" |").rsplit(":", 1)[1].rstrip("×")) > 0 for row in rows), table
+
+
 def test_a_subset_report_says_which_records_it_dropped_from_the_summary(tiny_run, tmp_path):
     import shutil
 

@@ -391,3 +391,59 @@ def test_reused_evaluation_envs_give_the_same_episodes():
     np.testing.assert_array_equal(first.lengths, again.lengths)
     np.testing.assert_array_equal(first.success, again.success)
     assert ENV_POOL._free, "envs are kept for reuse"
+
+
+@pytest.mark.parametrize("lengths", [(7, 6, 6, 3, 1), (2, 5, 5, 7, 1), (4, 4, 4, 4, 4)])
+def test_gru_unroll_equals_nn_gru_and_its_gradients(lengths):
+    """The hand-written backward gives autograd's gradients through ``nn.GRU`` (float64), rows in any order."""
+    from policies.gru_unroll import gru_unroll
+
+    th.manual_seed(0)
+    gru = th.nn.GRU(6, 8, batch_first=True).double()
+    steps = max(lengths)
+    inputs = th.randn(len(lengths), steps, 6, dtype=th.double, requires_grad=True)
+    mask = (th.arange(steps)[None, :] < th.tensor(lengths)[:, None]).double()
+    weights = th.randn(len(lengths), steps, 8, dtype=th.double)
+
+    def gradients(out):
+        ((out * weights).sum(-1) * mask).sum().backward()
+        grads = [p.grad.clone() for p in gru.parameters()] + [inputs.grad.clone()]
+        gru.zero_grad()
+        inputs.grad = None
+        return grads
+
+    reference, _ = gru(inputs, th.zeros(1, len(lengths), 8, dtype=th.double))
+    expected = gradients(reference)
+    out = gru_unroll(gru, inputs, th.tensor(lengths))
+    th.testing.assert_close(out, reference * mask[..., None], rtol=1e-12, atol=1e-12)  # 0 past each row's end
+    for got, want in zip(gradients(out), expected, strict=True):
+        th.testing.assert_close(got, want, rtol=1e-10, atol=1e-12)
+
+
+def test_gru_sequence_loss_refuses_a_mask_with_gaps():
+    name = env_id("panda", 1, "NoHint")
+    batch = list(demos(name, 2))
+    agent = train_recurrent_bc(name, batch, hidden_size=8, epochs=1, seed=0)
+    obs, acts, mask = pad_sequences(batch)
+    mask[0, 0] = 0.0
+    with pytest.raises(ValueError, match="first steps"):
+        agent.module.sequence_log_prob(obs, acts, mask)
+
+
+def test_gru_training_loss_equals_the_nn_gru_reference_and_its_gradients():
+    name = env_id("panda", 2, "NoHint")
+    batch = list(demos(name, 4))
+    module = train_recurrent_bc(name, batch, hidden_size=16, epochs=1, seed=0).module
+    obs, acts, mask = pad_sequences(batch)
+    assert mask.sum() < mask.numel()  # the batch has padded steps
+
+    def loss_and_grads(loss):
+        module.zero_grad()
+        loss.backward()
+        return loss.item(), [p.grad.clone() for p in module.parameters()]
+
+    fast, fast_grads = loss_and_grads(module.sequence_log_prob(obs, acts, mask))
+    slow, slow_grads = loss_and_grads(module.sequence_log_prob_reference(obs, acts, mask))
+    assert fast == pytest.approx(slow, rel=1e-6)
+    for got, want in zip(fast_grads, slow_grads, strict=True):
+        th.testing.assert_close(got, want, rtol=1e-4, atol=1e-6)
