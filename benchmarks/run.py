@@ -180,6 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance with --workers CPUs)")
     parser.add_argument("--out", type=Path, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
+    parser.add_argument("--cost", action="store_true",
+                        help="print the CPU time the profile's finished cells took and an estimate of what is left; runs nothing")
     return parser
 
 
@@ -201,9 +203,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.workers < 1:
         problems.append(f"--workers: must be >= 1, got {args.workers}")
     out = args.out or Path("results") / args.profile
-    if args.report_only:
+    if args.report_only or args.cost:
         if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
-            problems.append(f"--report-only: {out} holds no cells and no summary.json; run without --report-only first")
+            flag = "--cost" if args.cost else "--report-only"
+            problems.append(f"{flag}: {out} holds no cells and no summary.json; run without {flag} first")
     elif (problem := _check_out(out)) is not None:
         problems.append(problem)
     if problems:
@@ -213,6 +216,13 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     cells = make_cells(profile)
     published = summary_records(out)  # read once: the report below rewrites the file
+    if args.cost:
+        from benchmarks.cost import cost_table
+
+        records = {c.key: r for c in cells if (r := store.read(c) or published.get(c.key)) is not None}
+        print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
+        print(cost_table(cells, records))
+        return 0
     restored = restore_from_summary(store, cells, published)
     if restored:
         print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")

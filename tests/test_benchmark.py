@@ -181,7 +181,8 @@ def make_cells_for_tiny():
     from benchmarks.profiles import profile_from_args
     from benchmarks.run import build_parser
 
-    args = build_parser().parse_args([a for a in TINY if a not in ("--workers", "2")])
+    i = TINY.index("--workers")
+    args = build_parser().parse_args(TINY[:i] + TINY[i + 2 :])  # the run's flags but its worker count
     return make_cells(profile_from_args(PROFILES["quick"], args, tuple(EXPERIMENTS)))
 
 
@@ -349,3 +350,34 @@ def test_a_subset_report_says_which_records_it_dropped_from_the_summary(tiny_run
     full = _run(out, "--report-only")
     assert full.returncode == 0 and "do not cover" not in full.stdout
     assert (out / "summary.json").read_text() == (tiny_run / "summary.json").read_text()
+
+
+def test_cost_counts_spent_cpu_and_estimates_what_is_left_from_finished_cells_of_its_class():
+    from benchmarks.cost import cost_rows
+    from benchmarks.experiments import get_experiment
+
+    cells = make_cells_for_tiny()
+    done, pending = [c for c in cells if c.experiment == "within" and c.agent == "oracle" and c.depth == 1]
+    assert {done.arm, pending.arm} == {"panda", "ur10e"}
+    row = cost_rows(cells, {done.key: {"seconds": 9.0, "cpu_seconds": 4.0}})["within"]
+    assert row["done"] == 1 and row["spent"] == 4.0 and row["wall_only"] == 0
+    assert row["left"] == row["cells"] - 1 and row["estimate"] == 4.0  # the other arm's cell, from its class
+    assert row["unmeasured"] == row["left"] - 1
+    # an old record without a CPU figure counts its wall seconds, flagged
+    old = cost_rows(cells, {done.key: {"seconds": 9.0}})["within"]
+    assert old["spent"] == 9.0 and old["wall_only"] == 1
+    # a cell whose twin is finished (or scheduled) costs nothing: the runner reuses the twin's record
+    budget = [c for c in cells if c.experiment == "budget"]
+    twins = {get_experiment("budget").twin(c).key: {"seconds": 1.0} for c in budget if c.arm == "panda"}
+    assert cost_rows(cells, {})["budget"]["unmeasured"] == len(budget)
+    assert cost_rows(cells, twins)["budget"]["unmeasured"] == len(budget) - len(twins) > 0
+
+
+def test_cost_flag_reports_a_finished_run_and_runs_nothing(tiny_run):
+    stamps = {p: p.stat().st_mtime_ns for p in (tiny_run / "cells").glob("*.json")}
+    result = _run(tiny_run, "--cost")
+    assert result.returncode == 0, result.stderr[-2000:]
+    total = next(line for line in result.stdout.splitlines() if line.startswith("| **total**"))
+    n = len(make_cells_for_tiny())
+    assert f"| {n} / {n} |" in total and total.split("|")[4].strip() == "0"
+    assert {p: p.stat().st_mtime_ns for p in (tiny_run / "cells").glob("*.json")} == stamps

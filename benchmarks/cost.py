@@ -1,0 +1,77 @@
+"""What a run has cost and what is left, from its cells' own CPU figures (``run.py --cost``).
+
+A finished cell records the CPU seconds its worker spent on it (``cpu_seconds``;
+records written before that field existed have only their wall ``seconds``,
+counted and flagged). A cell not yet run is estimated from its class, the
+finished cells of the same experiment, agent, depth and budget (their median,
+across arms and seeds); a cell whose twin is finished or also in the run costs
+nothing (the runner reuses the twin's record). A class with no finished cell is
+not guessed: its cells are counted as unmeasured.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import defaultdict
+
+from benchmarks.cells import Cell
+from benchmarks.experiments import get_experiment
+
+
+def _class(cell: Cell) -> tuple:
+    return cell.experiment, cell.agent, cell.depth, cell.budget
+
+
+def _twin(cell: Cell) -> Cell | None:
+    twin = get_experiment(cell.experiment).twin
+    return twin(cell) if twin is not None else None
+
+
+def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
+    """Per experiment (in run order): cells, done, CPU seconds spent, of them wall-only, left, estimated
+    CPU seconds left and cells left with no measured class."""
+    keys = {c.key for c in cells}
+    samples = defaultdict(list)
+    for cell in cells:
+        record = records.get(cell.key)
+        if record is not None and "twin" not in record and "seconds" in record:
+            samples[_class(cell)].append(record.get("cpu_seconds", record["seconds"]))
+    rows: dict[str, dict] = {}
+    for cell in cells:
+        row = rows.setdefault(cell.experiment, dict.fromkeys(("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured"), 0))
+        row["cells"] += 1
+        record = records.get(cell.key)
+        if record is not None:
+            row["done"] += 1
+            row["spent"] += record.get("cpu_seconds", record.get("seconds", 0.0))
+            row["wall_only"] += "cpu_seconds" not in record
+            continue
+        row["left"] += 1
+        twin = _twin(cell)
+        if twin is not None and (twin.key in keys or twin.key in records):
+            continue  # the twin's record will be reused
+        if samples[_class(cell)]:
+            row["estimate"] += statistics.median(samples[_class(cell)])
+        else:
+            row["unmeasured"] += 1
+    return rows
+
+
+def cost_table(cells: list[Cell], records: dict[str, dict]) -> str:
+    """The per-experiment cost table in Markdown, with a total row."""
+    rows = cost_rows(cells, records)
+    total = {k: sum(r[k] for r in rows.values()) for k in ("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured")}
+    lines = [
+        "| experiment | cells done | CPU-h spent | cells left | CPU-h left (estimated) | left, no finished cell of their class |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in [*rows.items(), ("**total**", total)]:
+        spent = f"{r['spent'] / 3600:.2f}" + (f" ({r['wall_only']} cells: wall time)" if r["wall_only"] else "")
+        lines.append(f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | {r['unmeasured']} |")
+    lines += [
+        "",
+        "Spent: each finished cell's worker CPU seconds (wall seconds for records older than that field). "
+        "Left: the median of finished cells of the same experiment, agent, depth and budget; twins of finished "
+        "or scheduled cells cost nothing; cells of a class with no finished cell are not estimated.",
+    ]
+    return "\n".join(lines)
