@@ -11,13 +11,14 @@ from pathlib import Path
 
 from benchmarks.experiments import EXPERIMENTS
 from benchmarks.results import Results, fmt
+from benchmarks.stats import MIN_GATE_UNITS
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
 
 GATE_HEADER = [
     "# Acceptance gate",
     "",
     "A claim passes only if it beats its strongest baseline with a paired bootstrap 95% CI excluding zero",
-    "over independent arms, and its pre-registered control holds.",
+    f"over independent arms (at least {MIN_GATE_UNITS}), and its pre-registered control holds.",
     "",
     "The controls are our pre-registration, fixed before any run (the paper reports a depth-1 control gap",
     "but states no margin): the cross row's depth-1 gap must lie within ±0.05, and the coding row's V2 must",
@@ -56,7 +57,7 @@ def gate_markdown(rows) -> str:
         lines.append(
             f"| {r.claim} | {r.claim_mean:.3f} | {r.baseline} | {r.baseline_mean:.3f} | {fmt(r.gap, True)} | "
             f"{r.p_sign_flip:.4f} | {r.control} ({'holds' if r.control_holds else 'fails'}) | {cv} | "
-            f"**{'PASS' if r.passed else 'FAIL'}** |"
+            f"**{r.verdict}** |"
         )
     if not rows:
         lines.append("| (no cross or coding cells in this run) | | | | | | | | |")

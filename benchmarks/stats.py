@@ -16,6 +16,9 @@ import numpy as np
 
 N_BOOTSTRAP = 10_000
 CONFIDENCE = 0.95
+# A bootstrap over one or two arms has no spread to speak of (over one, every resample is that arm, so
+# any positive gap "excludes zero"): the gate judges a claim only on at least this many independent arms.
+MIN_GATE_UNITS = 3
 
 
 @dataclass(frozen=True)
@@ -147,8 +150,8 @@ class GateRow:
     """One claim put through the acceptance gate.
 
     The claim passes only if it beats its strongest baseline with a paired
-    bootstrap CI excluding zero on independent units, and its pre-registered
-    control holds.
+    bootstrap CI excluding zero on at least :data:`MIN_GATE_UNITS` independent
+    units, and its pre-registered control holds.
     """
 
     claim: str
@@ -162,11 +165,21 @@ class GateRow:
     control_holds: bool
 
     @property
+    def enough_units(self) -> bool:
+        return self.gap.n_units >= MIN_GATE_UNITS
+
+    @property
     def passed(self) -> bool:
-        return self.gap.low > 0 and self.control_holds
+        return self.enough_units and self.gap.low > 0 and self.control_holds
+
+    @property
+    def verdict(self) -> str:
+        if not self.enough_units:
+            return f"FAIL ({self.gap.n_units} arm{'s' if self.gap.n_units != 1 else ''}; the gate needs {MIN_GATE_UNITS})"
+        return "PASS" if self.passed else "FAIL"
 
     def to_dict(self) -> dict:
-        return {**asdict(self), "gap": self.gap.to_dict(), "passed": self.passed}
+        return {**asdict(self), "gap": self.gap.to_dict(), "passed": self.passed, "verdict": self.verdict}
 
 
 def acceptance_gate(

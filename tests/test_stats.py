@@ -60,6 +60,15 @@ def test_gate_passes_and_fails_on_constructed_cases():
     assert row.gap.low > 0 and not row.passed
 
 
+def test_gate_does_not_judge_a_claim_on_too_few_arms():
+    """Over one arm every bootstrap resample is that arm: a positive gap would 'exclude zero' by construction."""
+    for n in (1, 2):
+        row = acceptance_gate("d", [0.9] * n, {"reactive": [0.0] * n}, control="c", control_value=0.0, control_holds=True)
+        assert row.gap.low > 0 and not row.passed and row.verdict.startswith(f"FAIL ({n} arm")
+    row = acceptance_gate("d", [0.9, 0.8, 0.95], {"reactive": [0.0, 0.1, 0.0]}, control="c", control_value=0.0, control_holds=True)
+    assert row.passed and row.verdict == "PASS"
+
+
 def test_rliable_aggregates_are_seeded():
     rng = np.random.default_rng(0)
     scores = {"a": rng.uniform(size=(6, 4)), "b": rng.uniform(size=(6, 4)) * 0.5}
