@@ -210,13 +210,16 @@ def test_the_shared_budget_is_the_convergence_studys_choice():
     assert budget == curves["budget"]
 
 
-@pytest.mark.skipif(not (ROOT / "results" / "paper" / "summary.json").is_file(), reason="no published paper run in this checkout")
-def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path):
+@pytest.mark.parametrize("published", ["paper", "paper-workspace"])
+def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path, published):
     from benchmarks.report import build_report, records_from_summary
 
-    build_report(records_from_summary(ROOT / "results" / "paper" / "summary.json"), tmp_path)
+    folder = ROOT / "results" / published
+    if not (folder / "summary.json").is_file():
+        pytest.skip(f"no published {published} run in this checkout")
+    build_report(records_from_summary(folder / "summary.json"), tmp_path)
     for name in ("tables.md", "gate.md"):
-        assert (tmp_path / name).read_text() == (ROOT / "results" / "paper" / name).read_text(), name
+        assert (tmp_path / name).read_text() == (folder / name).read_text(), name
 
 
 def test_agents_flag_keeps_the_named_agents_and_names_the_choices():
