@@ -136,7 +136,8 @@ class Profile:
             all(h >= 1 for h in grid["hidden_sizes"]) and all(lr > 0 for lr in grid["lrs"]) and grid["epochs"] >= 1,
             f"--tune-grid: hidden sizes and epochs must be >= 1 and learning rates > 0, got {grid}",
         )
-        check(set(self.tuned_seeds) <= set(self.seeds), f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}")
+        check("recurrent" not in self.experiments or set(self.tuned_seeds) <= set(self.seeds),
+              f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}")  # only the tuned GRU reads them
         check(self.rl_steps >= 1, f"--rl-steps: must be >= 1, got {self.rl_steps}")
         check(self.regime in TARGET_SAMPLINGS, f"--regime: unknown {self.regime!r}; choose from {', '.join(TARGET_SAMPLINGS)}")
         return out

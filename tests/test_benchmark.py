@@ -130,6 +130,10 @@ def test_tuned_gru_trains_on_its_own_seeds():
     assert {c.seed for c in make_cells(paper) if c.agent == "gru_matched"} == {0, 1, 2}
     wider = dataclasses.replace(paper, tuned_seeds=(0, 2))
     assert {c.seed for c in make_cells(wider) if c.agent == "gru_tuned"} == {0, 2}
+    # the tuned seeds constrain --seeds only where the tuned GRU runs
+    known = tuple(EXPERIMENTS)
+    assert dataclasses.replace(paper, seeds=(1, 2)).problems(known)
+    assert not dataclasses.replace(paper, seeds=(1, 2), experiments=("within",)).problems(known)
 
 
 def test_paper_profile_cell_keys_are_pinned():
