@@ -15,16 +15,11 @@ import statistics
 from collections import defaultdict
 
 from benchmarks.cells import Cell
-from benchmarks.experiments import get_experiment
+from benchmarks.experiments import twin_of
 
 
 def _class(cell: Cell) -> tuple:
     return cell.experiment, cell.agent, cell.depth, cell.budget
-
-
-def _twin(cell: Cell) -> Cell | None:
-    twin = get_experiment(cell.experiment).twin
-    return twin(cell) if twin is not None else None
 
 
 def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
@@ -47,7 +42,7 @@ def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
             row["wall_only"] += "cpu_seconds" not in record
             continue
         row["left"] += 1
-        twin = _twin(cell)
+        twin = twin_of(cell)
         if twin is not None and (twin.key in keys or twin.key in records):
             continue  # the twin's record will be reused
         if samples[_class(cell)]:

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import torch as th
 
 from benchmarks.cells import Cell, CellStore
-from benchmarks.experiments import get_experiment
+from benchmarks.experiments import get_experiment, twin_of
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from policies import AgentConfig, collect_demos, evaluate, load, load_demos, save, save_demos, train_bc, transfer
 from policies.demos import view_demos
@@ -132,7 +132,7 @@ class CellRunner:
         start, cpu_start = time.perf_counter(), time.process_time()
         config = AgentConfig.from_dict(dict(cell.config))
         experiment = get_experiment(cell.experiment)
-        twin = experiment.twin(cell) if experiment.twin is not None else None
+        twin = twin_of(cell)
         if twin is not None and (done := self.store.read(twin)) is not None:
             # the same computation, finished under another experiment's name: its record, not a second run
             kept = {k: v for k, v in done.items() if k not in ("cell", "key", "seconds", "cpu_seconds", "twin")}

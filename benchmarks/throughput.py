@@ -353,11 +353,11 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
         demos = collect_demos(key, n_demos, seed=0)
         lengths = np.array([len(t) for t in demos])
         order = np.random.default_rng(0).permutation(len(demos))
-        padded = sum(lengths[order[i : i + 8]].max() * len(order[i : i + 8]) for i in range(0, len(order), 8))
+        batches = [pad_sequences([demos[i] for i in order[j : j + 8]]) for j in range(0, len(order), 8)]
+        padded = sum(mask.numel() for *_, mask in batches)
         start = time.perf_counter()
         agent = train_recurrent_bc(key, demos, hidden_size=256, epochs=n_epochs, seed=0)
         rate = n_epochs * lengths.sum() / (time.perf_counter() - start)
-        batches = [pad_sequences([demos[i] for i in order[j : j + 8]]) for j in range(0, len(order), 8)]
         engine, reference = _gru_loss_rates(agent.module, batches, ("sequence_log_prob", "sequence_log_prob_reference"))
         rows.append(f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} | {engine:,.0f} vs {reference:,.0f}: {engine / reference:.2f}× |")
     return "\n".join(rows)

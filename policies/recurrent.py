@@ -67,18 +67,14 @@ class GRUSequencePolicy(nn.Module):
 
     def forward_sequence(self, obs: th.Tensor, state: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Means ``(B, T, A)`` and final state ``(1, B, H)`` for observations ``(B, T, D)``."""
-        b, t, d = obs.shape
-        features = self.encoder(obs.reshape(b * t, d)).reshape(b, t, -1)
-        out, state = self.gru(features, state)
+        out, state = self.gru(self._features(obs), state)
         return self.head(out), state
 
     def sequence_log_prob(self, obs, actions, mask):
-        b, t, d = obs.shape
         lengths = mask.sum(1).round().to(th.int64)
-        if not th.equal(mask != 0, th.arange(t)[None, :] < lengths[:, None]):
+        if not th.equal(mask != 0, th.arange(obs.shape[1])[None, :] < lengths[:, None]):
             raise ValueError("mask must mark each sequence's first steps and nothing after them, as pad_sequences does")
-        features = self.encoder(obs.reshape(b * t, d)).reshape(b, t, -1)
-        means = self.head(gru_unroll(self.gru, features, lengths))  # forward_sequence's means on the valid steps
+        means = self.head(gru_unroll(self.gru, self._features(obs), lengths))  # forward_sequence's means on the valid steps
         return self._mean_log_prob(means, actions, mask)
 
     def sequence_log_prob_reference(self, obs, actions, mask):
@@ -86,6 +82,10 @@ class GRUSequencePolicy(nn.Module):
         :meth:`sequence_log_prob` is tested and timed against)."""
         means, _ = self.forward_sequence(obs, th.zeros(1, obs.shape[0], self.hidden_size))
         return self._mean_log_prob(means, actions, mask)
+
+    def _features(self, obs):
+        b, t, d = obs.shape
+        return self.encoder(obs.reshape(b * t, d)).reshape(b, t, -1)
 
     def _mean_log_prob(self, means, actions, mask):
         dist = th.distributions.Normal(means, self.log_std.exp())

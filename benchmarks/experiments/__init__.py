@@ -43,6 +43,12 @@ def get_experiment(name: str) -> Experiment:
         raise UnknownExperimentError(f"unknown experiment {name!r}; choose from {', '.join(EXPERIMENTS)}") from None
 
 
+def twin_of(cell):
+    """The cell of another experiment that computes the same thing as ``cell`` (its record is reused), or None."""
+    twin = get_experiment(cell.experiment).twin
+    return twin(cell) if twin is not None else None
+
+
 def run_order() -> list[Experiment]:
     return sorted(EXPERIMENTS.values(), key=lambda e: e.run_order)
 
@@ -79,4 +85,4 @@ def schedule_key(profile: Profile):
     return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms.get(c.arm, len(arms)), c.arm)
 
 
-__all__ = ["EXPERIMENTS", "Built", "Experiment", "get_experiment", "make_cells", "run_order", "schedule_key"]
+__all__ = ["EXPERIMENTS", "Built", "Experiment", "get_experiment", "make_cells", "run_order", "schedule_key", "twin_of"]
