@@ -388,3 +388,29 @@ def test_cost_flag_reports_a_finished_run_and_runs_nothing(tiny_run):
     n = len(make_cells_for_tiny())
     assert f"| {n} / {n} |" in total and total.split("|")[4].strip() == "0"
     assert {p: p.stat().st_mtime_ns for p in (tiny_run / "cells").glob("*.json")} == stamps
+
+
+def test_init_spread_retrains_each_view_on_the_cells_own_demos(tmp_path):
+    """One demo set, several training seeds: a seed repeats exactly, the demos are the cache's, bad names are refused."""
+    import numpy as np
+
+    from benchmarks.init_spread import init_spread, spread_table
+    from benchmarks.runner import CellRunner
+    from policies import AgentConfig
+    from seqreach_gym.errors import InvalidArgumentError
+
+    runner = CellRunner(CellStore(tmp_path))
+    config = AgentConfig(n_epochs=3, min_gradient_steps=0)
+    args = dict(arm="panda", depth=1, demo_seed=0, n_demos=3, n_episodes=4, regime="near_home", config=config)
+    spreads = init_spread(runner, views=("AgentPointer", "NoHint"), train_seeds=(5, 6, 5), **args)
+    assert [s.view for s in spreads] == ["AgentPointer", "NoHint"]
+    for s in spreads:
+        assert s.episodes.shape == (3, 4) and np.allclose(s.success, s.episodes.mean(axis=1))
+        assert np.array_equal(s.episodes[0], s.episodes[2])  # the same training seed, the same model
+    assert len(list((tmp_path / "cache" / "demos" / "near_home").glob("*-n3-s0.npz"))) == 1  # recorded once, for both views
+    table = spread_table(spreads)
+    assert table.count("\n") == 3 and "| AgentPointer |" in table
+    with pytest.raises(InvalidArgumentError, match="unknown view 'Hnit'.*NoHint"):
+        init_spread(runner, views=("Hnit",), train_seeds=(0,), **args)
+    with pytest.raises(InvalidArgumentError, match="regime must be one of"):
+        init_spread(runner, views=("NoHint",), train_seeds=(0,), **{**args, "regime": "far"})
