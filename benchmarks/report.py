@@ -22,9 +22,11 @@ GATE_HEADER = [
     "",
     "The controls are our pre-registration, fixed before any run (the paper reports a depth-1 control gap",
     "but states no margin): the cross row's depth-1 gap must lie within ±0.05, and the coding row's V2 must",
-    "clear the cross reactive floor with a CI excluding zero.",
+    "clear the cross reactive floor with a CI excluding zero. Each control's own paired bootstrap CI is shown",
+    "beside its value (the verdict reads the value, as pre-registered): a CI wider than the margin means the",
+    "control cannot tell a gap of that size from noise.",
     "",
-    "| claim | claim mean | strongest baseline | baseline mean | gap [95% CI] | exact sign-flip p | control | control value | result |",
+    "| claim | claim mean | strongest baseline | baseline mean | gap [95% CI] | exact sign-flip p | control | control value [95% CI] | result |",
     "|---|---|---|---|---|---|---|---|---|",
 ]
 
@@ -53,7 +55,7 @@ def budget_line(records: list[dict]) -> str:
 def gate_markdown(rows) -> str:
     lines = list(GATE_HEADER)
     for r in rows:
-        cv = "n/a" if r.control_value is None else f"{r.control_value:+.3f}"
+        cv = "n/a" if r.control_value is None else fmt(r.control_ci, True) if r.control_ci else f"{r.control_value:+.3f}"
         lines.append(
             f"| {r.claim} | {r.claim_mean:.3f} | {r.baseline} | {r.baseline_mean:.3f} | {fmt(r.gap, True)} | "
             f"{r.p_sign_flip:.4f} | {r.control} ({'holds' if r.control_holds else 'fails'}) | {cv} | "

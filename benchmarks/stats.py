@@ -163,6 +163,7 @@ class GateRow:
     control: str
     control_value: float | None
     control_holds: bool
+    control_ci: Estimate | None = None
 
     @property
     def enough_units(self) -> bool:
@@ -179,7 +180,8 @@ class GateRow:
         return "PASS" if self.passed else "FAIL"
 
     def to_dict(self) -> dict:
-        return {**asdict(self), "gap": self.gap.to_dict(), "passed": self.passed, "verdict": self.verdict}
+        return {**asdict(self), "gap": self.gap.to_dict(), "control_ci": self.control_ci and self.control_ci.to_dict(),
+                "passed": self.passed, "verdict": self.verdict}
 
 
 def acceptance_gate(
@@ -190,9 +192,14 @@ def acceptance_gate(
     control: str,
     control_value: float | None,
     control_holds: bool,
+    control_ci: Estimate | None = None,
     seed: int = 0,
 ) -> GateRow:
-    """Gate ``claim`` (per-unit values) against the strongest of ``baselines`` (same units)."""
+    """Gate ``claim`` (per-unit values) against the strongest of ``baselines`` (same units).
+
+    ``control_ci`` is the control's own bootstrap CI where it is a paired gap, shown beside its
+    value so a reader sees how much noise the control can tell apart; the verdict does not read it.
+    """
     if not baselines:
         raise ValueError("the gate needs at least one baseline")
     claim_values = np.asarray(claim_values, dtype=np.float64)
@@ -209,4 +216,5 @@ def acceptance_gate(
         control=control,
         control_value=control_value,
         control_holds=bool(control_holds),
+        control_ci=control_ci,
     )

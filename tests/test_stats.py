@@ -100,3 +100,17 @@ def test_fast_rliable_statistics_are_rliables_bit_for_bit():
     )
     assert ours == {k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
                     for k in scores}
+
+
+def test_gate_row_shows_the_controls_own_ci_without_judging_by_it():
+    from benchmarks.report import gate_markdown
+
+    gap = np.array([0.1, -0.2, 0.15, -0.1])
+    row = acceptance_gate("d", [0.9] * 4, {"reactive": [0.0] * 4}, control="depth-1 gap", control_value=float(gap.mean()),
+                          control_holds=True, control_ci=paired_difference(gap, np.zeros(4)))
+    assert row.passed and row.control_ci.low < -0.05 < 0.05 < row.control_ci.high  # wide, yet the value holds
+    assert row.to_dict()["control_ci"]["mean"] == pytest.approx(gap.mean())
+    line = gate_markdown([row]).splitlines()[-3]
+    assert f"| {row.control_ci.mean:+.3f} [{row.control_ci.low:+.2f}, {row.control_ci.high:+.2f}] |" in line
+    bare = acceptance_gate("d", [0.9] * 3, {"reactive": [0.0] * 3}, control="c", control_value=0.01, control_holds=True)
+    assert bare.to_dict()["control_ci"] is None and "| +0.010 |" in gate_markdown([bare])

@@ -61,13 +61,14 @@ def gate(results: Results) -> list:
         return []
     floor = [reactive.get(a) for a in arms]
     v2_arr = np.array([v2[a] for a in arms])
-    holds = None not in floor and paired_difference(v2_arr, np.array(floor)).low > 0
+    clearance = None if None in floor else paired_difference(v2_arr, np.array(floor))
+    holds = clearance is not None and clearance.low > 0
     return [acceptance_gate(
         "structured coding V1, cross-morphology, pooled K=2..4",
         [v1[a] for a in arms], {"V2 token": v2_arr, "V3 latent": np.array([v3[a] for a in arms])},
         control="V2 clears the cross reactive floor, CI excludes 0 (our pre-registration)",
         control_value=None if None in floor else float(np.mean(v2_arr - np.array(floor))),
-        control_holds=bool(holds),
+        control_holds=bool(holds), control_ci=clearance,
     )]
 
 

@@ -11,7 +11,7 @@ import numpy as np
 from benchmarks.experiments.base import Experiment, agent_sweep
 from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, sections
 from benchmarks.results import Results, depth_figure
-from benchmarks.stats import acceptance_gate
+from benchmarks.stats import acceptance_gate, paired_difference
 
 # Our pre-registration, fixed before any run (the paper gives no margin): a depth-1 gap
 # within this is "no gap", so the control holds.
@@ -36,11 +36,12 @@ def gate(results: Results) -> list:
         return []
     c1, r1 = results.paired(("cross", "deliberative", 1), ("cross", "reactive", 1))
     control = float(np.mean(c1 - r1)) if len(c1) else None
+    control_ci = paired_difference(c1, r1) if len(c1) else None
     return [acceptance_gate(
         "cross-morphology deliberative, pooled K=2..4",
         [delib[a] for a in arms], {"reactive": np.array([reactive[a] for a in arms])},
         control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN} (our pre-registration)", control_value=control,
-        control_holds=control is not None and abs(control) <= CONTROL_MARGIN,
+        control_holds=control is not None and abs(control) <= CONTROL_MARGIN, control_ci=control_ci,
     )]
 
 
