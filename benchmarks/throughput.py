@@ -8,7 +8,9 @@
 * Agent-wrapper overhead per step, timed on recorded bare observations.
 * Evaluation vs raw physics: 60 episodes of a trained deliberative agent side
   by side, counting only steps of unfinished episodes (the useful work), beside
-  60 ``MjData`` stepped the same number of control steps.
+  60 ``MjData`` stepped the same number of control steps; then where a useful
+  step's time goes (physics, the rest of ``env.step``, the policy, stacking),
+  each part timed inside an instrumented copy of the loop.
 * Demo collection vs raw physics: the batched DLS expert.
 * BC samples/s: ``train_bc`` (lean engine) and imitation's ``bc.BC`` against a
   plain torch loop with the same network widths, Gaussian log-likelihood and
@@ -226,6 +228,7 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         demo_rate = max(demo_rate, demo_steps / (time.perf_counter() - start))
         raw = max(raw, raw_rate_many(arm, depth, n_episodes, useful))
         replayed = max(replayed, _replayed_rate(arm, depth, episodes))
+    parts = evaluation_parts(agent, key, n_episodes, 10_000, repeats)
     rows = [
         f"| phase (best of {repeats}, interleaved) | control steps | steps/s | raw physics steps/s | ratio |",
         "|---|---|---|---|---|",
@@ -237,6 +240,78 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_rate:,.0f} | "
         f"{raw:,.0f} | {demo_rate / raw:.2f} |",
     ]
+    return "\n".join(rows) + "\n\nWhere an evaluation step's time goes (the same episodes, each part timed in the loop):\n" + \
+        evaluation_parts_table(parts, n_episodes)
+
+
+def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: int = 3) -> dict[str, float]:
+    """Microseconds per useful step of each part of an evaluation, timed inside an instrumented copy of its loop.
+
+    ``physics`` is ``mj_step`` timed where the env calls it (two clock reads included), the work the
+    replay baseline times; ``env.step, the rest`` is what the env, the agent view and Gymnasium's
+    wrappers add around it. The fastest of ``repeats`` loops is kept.
+    """
+    from policies.evaluation import _rows, _stack
+    from seqreach_gym.registration import make
+
+    envs = [make(key) for _ in range(n_episodes)]
+    real_step, clock, best, parts = mujoco.mj_step, time.perf_counter, None, {}
+
+    def timed_step(*args, **kwargs):
+        start = clock()
+        real_step(*args, **kwargs)
+        parts["physics"] += clock() - start
+
+    try:
+        mujoco.mj_step = timed_step
+        for _ in range(repeats):
+            parts.update(dict.fromkeys(("physics", "step", "policy", "stack"), 0.0))
+            observations = [env.reset(seed=seed + i)[0] for i, env in enumerate(envs)]
+            active, state, starts, useful, began = np.arange(n_episodes), None, np.ones(n_episodes, bool), 0, clock()
+            while len(active):
+                t0 = clock()
+                batch = _stack([observations[i] for i in active])
+                t1 = clock()
+                actions, state = agent.predict(batch, state=state, episode_start=starts, deterministic=True)
+                t2 = clock()
+                going = []
+                for j, i in enumerate(active):
+                    observations[i], _, terminated, truncated, _ = envs[i].step(actions[j])
+                    if not (terminated or truncated):
+                        going.append(j)
+                parts["stack"] += t1 - t0
+                parts["policy"] += t2 - t1
+                parts["step"] += clock() - t2
+                useful += len(active)
+                going = np.asarray(going, dtype=np.int64)
+                active, state, starts = active[going], _rows(state, going), np.zeros(len(going), bool)
+            total = clock() - began
+            if best is None or total < best["total"]:
+                best = {**parts, "total": total, "useful": useful}
+    finally:
+        mujoco.mj_step = real_step
+        for env in envs:
+            env.close()
+    us = 1e6 / best["useful"]
+    physics = best["physics"] * us
+    return {
+        "physics": physics,
+        "env.step, the rest": best["step"] * us - physics,
+        "policy": best["policy"] * us,
+        "stacking observations": best["stack"] * us,
+        "loop bookkeeping": (best["total"] - best["step"] - best["policy"] - best["stack"]) * us,
+        "total": best["total"] * us,
+        "useful steps": best["useful"],
+    }
+
+
+def evaluation_parts_table(parts: dict[str, float], n_episodes: int) -> str:
+    """Where a useful evaluation step's time goes, and physics' share of it."""
+    rows = [f"| part of a useful step ({n_episodes} episodes side by side, {parts['useful steps']:,} useful steps) | µs | share |",
+            "|---|---|---|"]
+    for name in ("physics", "env.step, the rest", "policy", "stacking observations", "loop bookkeeping"):
+        rows.append(f"| {name} | {parts[name]:.1f} | {parts[name] / parts['total']:.0%} |")
+    rows.append(f"| total (physics / total = {parts['physics'] / parts['total']:.2f}) | {parts['total']:.1f} | 100% |")
     return "\n".join(rows)
 
 

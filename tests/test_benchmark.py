@@ -329,9 +329,13 @@ def test_throughput_agents_table_runs_and_reports_each_ratio():
     from policies import AgentConfig
 
     table = agents_table("panda", 1, 2, 3, repeats=1, config=AgentConfig(n_epochs=2, min_gradient_steps=0))
-    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    ratios, parts = table.split("\n\n")
+    rows = [line for line in ratios.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 3 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
     assert "replaying those episodes' own commands" in table
+    shares = [line for line in parts.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert [row.split("|")[1].strip() for row in shares][:2] == ["physics", "env.step, the rest"], parts
+    assert all(float(row.split("|")[2]) > 0 for row in shares[:3]) and "physics / total = 0." in shares[-1], parts
 
 
 def test_throughput_gru_table_compares_the_engine_with_nn_gru():
