@@ -34,10 +34,8 @@ from benchmarks.profiles import PROFILES  # noqa: E402
 from benchmarks.runner import CellRunner  # noqa: E402
 from policies import AgentConfig, DeliberativeAgent, evaluate, train_bc  # noqa: E402
 from seqreach_gym.errors import InvalidArgumentError  # noqa: E402
-from seqreach_gym.keys import TaskKey  # noqa: E402
+from seqreach_gym.keys import TARGET_SAMPLINGS, TaskKey  # noqa: E402
 from wrappers.table import WRAPPERS, get_wrapper_spec  # noqa: E402
-
-REGIMES = ("near_home", "workspace")
 
 
 @dataclass(frozen=True)
@@ -79,8 +77,8 @@ def init_spread(runner: CellRunner, *, arm: str, depth: int, views: tuple[str, .
     for view in views:
         if view not in WRAPPERS:
             raise InvalidArgumentError(f"unknown view {view!r}; accepted: {', '.join(WRAPPERS)}")
-    if regime not in REGIMES:
-        raise InvalidArgumentError(f"regime must be one of {REGIMES}, got {regime!r}")
+    if regime not in TARGET_SAMPLINGS:
+        raise InvalidArgumentError(f"regime must be one of {TARGET_SAMPLINGS}, got {regime!r}")
     if not train_seeds:
         raise InvalidArgumentError("train_seeds must name at least one seed")
     th.set_num_threads(1)  # as a cell trains
@@ -122,7 +120,7 @@ def _ints(text: str) -> tuple[int, ...]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--profile", choices=sorted(PROFILES), default="paper", help="whose shared budget and demo count")
-    parser.add_argument("--regime", choices=REGIMES, default="near_home")
+    parser.add_argument("--regime", choices=TARGET_SAMPLINGS, default="near_home")
     parser.add_argument("--arm", default="panda")
     parser.add_argument("--depth", type=int, default=1)
     parser.add_argument("--views", default="AgentPointer,NoHint", help=f"comma-separated, from {', '.join(WRAPPERS)}")

@@ -67,7 +67,7 @@ def gate(results: Results) -> list:
         "structured coding V1, cross-morphology, pooled K=2..4",
         [v1[a] for a in arms], {"V2 token": v2_arr, "V3 latent": np.array([v3[a] for a in arms])},
         control="V2 clears the cross reactive floor, CI excludes 0 (our pre-registration)",
-        control_value=None if None in floor else float(np.mean(v2_arr - np.array(floor))),
+        control_value=clearance and clearance.mean,
         control_holds=bool(holds), control_ci=clearance,
     )]
 

@@ -10,8 +10,8 @@ import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
 from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, sections
-from benchmarks.results import Results, depth_figure
-from benchmarks.stats import acceptance_gate, paired_difference
+from benchmarks.results import Results, depth_figure, diff
+from benchmarks.stats import acceptance_gate
 
 # Our pre-registration, fixed before any run (the paper gives no margin): a depth-1 gap
 # within this is "no gap", so the control holds.
@@ -35,8 +35,8 @@ def gate(results: Results) -> list:
     if not arms:
         return []
     c1, r1 = results.paired(("cross", "deliberative", 1), ("cross", "reactive", 1))
-    control = float(np.mean(c1 - r1)) if len(c1) else None
-    control_ci = paired_difference(c1, r1) if len(c1) else None
+    control_ci = diff(c1, r1)
+    control = control_ci.mean if control_ci else None
     return [acceptance_gate(
         "cross-morphology deliberative, pooled K=2..4",
         [delib[a] for a in arms], {"reactive": np.array([reactive[a] for a in arms])},
