@@ -418,3 +418,21 @@ def test_init_spread_retrains_each_view_on_the_cells_own_demos(tmp_path):
         init_spread(runner, views=("Hnit",), train_seeds=(0,), **args)
     with pytest.raises(InvalidArgumentError, match="regime must be one of"):
         init_spread(runner, views=("NoHint",), train_seeds=(0,), **{**args, "regime": "far"})
+
+
+def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
+    """The K = 1 contrasts are paired per arm (means over seeds), and a run without K = 1 has no such table."""
+    from benchmarks.experiments.within import depth1_views_table
+    from benchmarks.results import Results
+
+    success = {"reactive": (0.2, 0.4), "oracle": (0.6, 0.6), "deliberative": (0.7, 0.5)}
+    records = [
+        {"cell": {"experiment": "cross", "agent": agent, "arm": arm, "depth": 1, "budget": 100, "seed": seed}, "success": value + shift}
+        for agent, values in success.items() for seed, value in enumerate(values)
+        for arm, shift in (("panda", 0.0), ("ur10e", 0.2), ("sawyer", -0.1))
+    ]
+    text, out = depth1_views_table(Results(records), "cross")
+    assert out["oracle-reactive"]["mean"] == pytest.approx(0.3) and out["deliberative-oracle"]["mean"] == pytest.approx(0.0)
+    assert "| deliberative − reactive | the offset (this is the gate's depth-1 control) | +0.300 [+0.30, +0.30] |" in text
+    deeper = [{**r, "cell": {**r["cell"], "depth": 2}} for r in records]
+    assert depth1_views_table(Results(deeper), "cross") == ("", {})

@@ -108,6 +108,35 @@ def supervision_table(results: Results, experiment: str) -> str:
     return "\n".join(lines)
 
 
+def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
+    """The three views' paired gaps at K = 1, where they differ only in the offset channel.
+
+    At K = 1 the skill's view is the reactive view plus the offset (target minus
+    end effector), and the oracle's is the skill's plus a subgoal index that is
+    always 0 (the env's active index cannot pass K - 1). So oracle − reactive measures the offset
+    channel, and delib. − oracle two views of the same information (a null pair:
+    what one initialisation and training seed against another gives).
+    """
+    contrasts = (
+        ("oracle", "reactive", "the offset, and a subgoal index that is always 0 at K = 1"),
+        ("deliberative", "reactive", "the offset (this is the gate's depth-1 control)"),
+        ("deliberative", "oracle", "nothing but the all-zero index column: a null pair"),
+    )
+    if 1 not in results.depths(experiment) or not all(results.units(experiment, a, 1) for a in AGENTS):
+        return "", {}
+    lines = ["| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] |", "|---|---|---|"]
+    out = {}
+    for a, b, adds in contrasts:
+        d = diff(*results.paired((experiment, a, 1), (experiment, b, 1)))
+        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} |")
+        out[f"{a}-{b}"] = d.to_dict() if d else None
+    lines.append("\nThe offset is the difference of two fields the reactive view already has (the end effector "
+                 "and the target), so it adds no information: a gap it opens is one of learning, not of what "
+                 "the agent can know. The null pair shows how large a gap "
+                 "training seeds alone open with these arms and seeds.")
+    return "\n".join(lines), out
+
+
 def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
     """Every arm's success per agent and depth (means over seeds), with the paper's where it has one."""
     depths = results.depths(experiment)
@@ -188,6 +217,10 @@ def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, di
     if rows:
         text += "\n\nFurther rows (mean [95% CI over arms]; Δ paired with the deliberative agent):\n\n" + rows
         aggregates["rows"] = rows_out
+    views, views_out = depth1_views_table(results, experiment)
+    if views:
+        text += "\n\nWhat the views add at K = 1 (paired over arms):\n\n" + views
+        aggregates["depth1_views"] = views_out
     supervision = supervision_table(results, experiment)
     if supervision:
         text += "\n\nTraining supervision per cell (means over arms and seeds):\n\n" + supervision
