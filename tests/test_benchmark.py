@@ -433,6 +433,7 @@ def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
     ]
     text, out = depth1_views_table(Results(records), "cross")
     assert out["oracle-reactive"]["mean"] == pytest.approx(0.3) and out["deliberative-oracle"]["mean"] == pytest.approx(0.0)
-    assert "| deliberative − reactive | the offset (this is the gate's depth-1 control) | +0.300 [+0.30, +0.30] |" in text
+    assert "| deliberative − reactive | the offset (this is the gate's depth-1 control) | +0.300 [+0.30, +0.30] | 0.2500 |" in text
+    assert out["oracle-reactive"]["sign_flip_p"] == pytest.approx(0.25) and "2/2^3 = 0.2500" in text
     deeper = [{**r, "cell": {**r["cell"], "depth": 2}} for r in records]
     assert depth1_views_table(Results(deeper), "cross") == ("", {})

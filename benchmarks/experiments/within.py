@@ -18,7 +18,7 @@ import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
 from benchmarks.results import Results, depth_figure, diff, estimate, fmt, paper_value
-from benchmarks.stats import probability_of_improvement, rliable_aggregates
+from benchmarks.stats import probability_of_improvement, rliable_aggregates, sign_flip_test
 
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
 EXTRA_ROWS = {
@@ -124,16 +124,18 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
     )
     if 1 not in results.depths(experiment) or not all(results.units(experiment, a, 1) for a in AGENTS):
         return "", {}
-    lines = ["| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] |", "|---|---|---|"]
+    lines = ["| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] | exact sign-flip p |", "|---|---|---|---|"]
     out = {}
     for a, b, adds in contrasts:
-        d = diff(*results.paired((experiment, a, 1), (experiment, b, 1)))
-        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} |")
-        out[f"{a}-{b}"] = d.to_dict() if d else None
+        x, y = results.paired((experiment, a, 1), (experiment, b, 1))
+        d, p = diff(x, y), sign_flip_test(x - y)
+        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} | {p:.4f} |")
+        out[f"{a}-{b}"] = {**d.to_dict(), "sign_flip_p": p}
     lines.append("\nThe offset is the difference of two fields the reactive view already has (the end effector "
                  "and the target), so it adds no information: a gap it opens is one of learning, not of what "
                  "the agent can know. The null pair shows how large a gap "
-                 "training seeds alone open with these arms and seeds.")
+                 f"training seeds alone open with these arms and seeds. Over {len(x)} arms the bootstrap CI runs "
+                 f"narrow; the exact test's smallest possible p is 2/2^{len(x)} = {2 / 2 ** len(x):.4f}.")
     return "\n".join(lines), out
 
 
