@@ -54,6 +54,8 @@ def test_tiny_run_produces_every_output(tiny_run):
     assert "0.631" in tables, "the paper's values sit beside ours"
     assert "GRU (tuned): 2 arms x seeds [0] (4 cells)" in tables
     assert "| panda | 16 | 0.001 | 2 |" in tables, "each arm's tuned configuration is listed"
+    assert "V2: 2 arms x seeds [0] (4 cells)" in tables and "oracle: 2 arms x seeds [0] (4 cells)" in tables
+    assert tables.count("What the views add at K = 1") == 2, "within and cross each pair their K = 1 views"
 
 
 def test_tables_rebuild_from_summary_alone(tiny_run, tmp_path):

@@ -95,6 +95,8 @@ def table3(results: Results) -> tuple[str, dict]:
             f"{fmt(d, True)} | {paper_value(PAPER['delib-oracle'], i)} |"
         )
         aggregates[f"n{b}"] = {**{a: e and e.to_dict() for a, e in est.items()}, "delib-oracle": d and d.to_dict()}
+    if results.has("budget"):
+        lines += ["", "; ".join(f"{a}: {results.coverage('budget', a)}" for a in AGENTS) + "."]
     r = ratios(results)
     if r:
         lines += ["", f"The oracle's best mean is {r['oracle_best']:.3f}, at {r['oracle_best_budget']} rollouts."]

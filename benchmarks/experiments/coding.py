@@ -49,6 +49,9 @@ def table4(results: Results) -> tuple[str, dict]:
             f"{'n/a' if p is None else f'{p:.4f}'} | {'–' if j is None else format(PAPER['p'][j], '.4f')} |"
         )
         aggregates[str(k)] = {**{v: e and e.to_dict() for v, e in est.items()}, "V1-V2": d and d.to_dict(), "p": p}
+    if rows:
+        lines += ["", "; ".join(f"{v}: {results.coverage('coding', v)}" for v in VIEWS)
+                  + ". Each Δ and p pairs V1 with V2 on the arms both have."]
     return "\n".join(lines), aggregates
 
 
