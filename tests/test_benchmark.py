@@ -439,3 +439,7 @@ def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
     assert out["oracle-reactive"]["sign_flip_p"] == pytest.approx(0.25) and "2/2^3 = 0.2500" in text
     deeper = [{**r, "cell": {**r["cell"], "depth": 2}} for r in records]
     assert depth1_views_table(Results(deeper), "cross") == ("", {})
+    disjoint = [r for r in records if not (r["cell"]["agent"] == "oracle" and r["cell"]["arm"] != "panda")
+                and not (r["cell"]["agent"] == "reactive" and r["cell"]["arm"] == "panda")]
+    text, out = depth1_views_table(Results(disjoint), "cross")
+    assert out["oracle-reactive"] is None and "| oracle − reactive | the offset, and a subgoal index that is always 0 at K = 1 | n/a | n/a |" in text

@@ -113,9 +113,10 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
 
     At K = 1 the skill's view is the reactive view plus the offset (target minus
     end effector), and the oracle's is the skill's plus a subgoal index that is
-    always 0 (the env's active index cannot pass K - 1). So oracle − reactive measures the offset
-    channel, and delib. − oracle two views of the same information (a null pair:
-    what one initialisation and training seed against another gives).
+    always 0 (the env's active index cannot pass K - 1). So oracle − reactive
+    measures the offset channel, and delib. − oracle compares two views of the
+    same information (a null pair: what one initialisation and training seed
+    against another gives). Arms a pair does not share are left out of it.
     """
     contrasts = (
         ("oracle", "reactive", "the offset, and a subgoal index that is always 0 at K = 1"),
@@ -126,16 +127,18 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
         return "", {}
     lines = ["| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] | exact sign-flip p |", "|---|---|---|---|"]
     out = {}
+    n_arms = 0
     for a, b, adds in contrasts:
         x, y = results.paired((experiment, a, 1), (experiment, b, 1))
-        d, p = diff(x, y), sign_flip_test(x - y)
-        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} | {p:.4f} |")
-        out[f"{a}-{b}"] = {**d.to_dict(), "sign_flip_p": p}
+        d, p = diff(x, y), sign_flip_test(x - y) if len(x) else None
+        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} | {'n/a' if p is None else f'{p:.4f}'} |")
+        out[f"{a}-{b}"] = d and {**d.to_dict(), "sign_flip_p": p}
+        n_arms = max(n_arms, len(x))
     lines.append("\nThe offset is the difference of two fields the reactive view already has (the end effector "
                  "and the target), so it adds no information: a gap it opens is one of learning, not of what "
                  "the agent can know. The null pair shows how large a gap "
-                 f"training seeds alone open with these arms and seeds. Over {len(x)} arms the bootstrap CI runs "
-                 f"narrow; the exact test's smallest possible p is 2/2^{len(x)} = {2 / 2 ** len(x):.4f}.")
+                 f"training seeds alone open with these arms and seeds. Over {n_arms} arms the bootstrap CI runs "
+                 f"narrow; the exact test's smallest possible p is 2/2^{n_arms} = {2 / 2 ** n_arms:.4f}.")
     return "\n".join(lines), out
 
 
