@@ -437,8 +437,14 @@ def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
     assert out["oracle-reactive"]["mean"] == pytest.approx(0.3) and out["deliberative-oracle"]["mean"] == pytest.approx(0.0)
     assert "| deliberative − reactive | the offset (this is the gate's depth-1 control) | +0.300 [+0.30, +0.30] | 0.2500 |" in text
     assert out["oracle-reactive"]["sign_flip_p"] == pytest.approx(0.25) and "2/2^3 = 0.2500" in text
+    assert "difference in differences" not in text, "no K = 2..4 cells, no gap beyond K = 1"
     deeper = [{**r, "cell": {**r["cell"], "depth": 2}} for r in records]
     assert depth1_views_table(Results(deeper), "cross") == ("", {})
+    multi = [{"cell": {**r["cell"], "depth": 2}, "success": {"deliberative": 0.9, "reactive": 0.1}.get(r["cell"]["agent"], 0.5)}
+             for r in records]
+    text, out = depth1_views_table(Results(records + multi), "cross")
+    assert out["delib-reactive_pooled_less_K1"]["mean"] == pytest.approx(0.8 - 0.3)
+    assert "(a difference in differences over 3 arms; not a gate row): +0.500" in text
     disjoint = [r for r in records if not (r["cell"]["agent"] == "oracle" and r["cell"]["arm"] != "panda")
                 and not (r["cell"]["agent"] == "reactive" and r["cell"]["arm"] == "panda")]
     text, out = depth1_views_table(Results(disjoint), "cross")
