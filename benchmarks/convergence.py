@@ -45,6 +45,7 @@ from pathlib import Path
 # Run as a script, this folder would come first on sys.path and its modules could shadow the
 # standard library; the project root takes its place.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
+import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
 import numpy as np  # noqa: E402
 

@@ -28,16 +28,7 @@ from pathlib import Path
 # Run as a script, this folder would come first on sys.path and its modules could shadow the
 # standard library; the project root takes its place.
 sys.path[0] = str(Path(__file__).resolve().parents[1])
-
-# gymnasium-robotics 1.2.x prints a notice about its Adroit envs, which SeqReach never uses, each time
-# it is imported: twice per process, in the main process and every worker (spawned workers run this
-# module's top level too). Only this command drops it; importing gymnasium elsewhere is untouched.
-try:
-    import farama_notifications
-
-    farama_notifications.notifications.pop("gymnasium_robotics", None)
-except ImportError:  # pragma: no cover - gymnasium always brings it
-    pass
+import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
 # Only what parsing the command line needs is imported here, so --help answers at once;
 # the experiments (torch, SB3, MuJoCo) load after the arguments are read.

@@ -449,3 +449,12 @@ def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
                 and not (r["cell"]["agent"] == "reactive" and r["cell"]["arm"] == "panda")]
     text, out = depth1_views_table(Results(disjoint), "cross")
     assert out["oracle-reactive"] is None and "| oracle − reactive | the offset, and a subgoal index that is always 0 at K = 1 | n/a | n/a |" in text
+
+
+@pytest.mark.parametrize("tool", ["throughput", "init_spread", "expert_success"])
+def test_benchmark_tools_drop_gymnasium_robotics_notice(tool):
+    """Each tool imports gymnasium (and so gymnasium-robotics) at start-up; the package drops its Adroit notice."""
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / f"{tool}.py"), "--help"],
+                            capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert result.returncode == 0 and "usage:" in result.stdout, result.stderr[-2000:]
+    assert "AdroitHand" not in result.stderr
