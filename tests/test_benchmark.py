@@ -458,3 +458,20 @@ def test_benchmark_tools_drop_gymnasium_robotics_notice(tool):
                             capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert result.returncode == 0 and "usage:" in result.stdout, result.stderr[-2000:]
     assert "AdroitHand" not in result.stderr
+
+
+def test_budget_ratios_compare_the_agents_on_the_arms_both_have():
+    """A partial sweep with the deliberative agent on more arms than the oracle reads both on their common arms."""
+    from benchmarks.experiments.budget import BUDGET_DEPTH, ratios
+    from benchmarks.results import Results
+
+    def record(agent, arm, budget, success):
+        return {"cell": {"experiment": "budget", "agent": agent, "arm": arm, "depth": BUDGET_DEPTH, "budget": budget, "seed": 0},
+                "success": success}
+
+    records = [record("deliberative", "panda", 10, 0.5), record("deliberative", "ur10e", 10, 0.1),
+               record("deliberative", "panda", 30, 0.9), record("deliberative", "ur10e", 30, 0.3),
+               record("oracle", "panda", 10, 0.25), record("oracle", "panda", 30, 0.5)]
+    r = ratios(Results(records))
+    assert r["at10_values"] == (0.5, 0.25) and r["at10"] == 2.0  # ur10e has no oracle cell and is left out
+    assert r["oracle_best"] == 0.5 and r["delib_budget"] == 10 and r["raw"] == 3.0

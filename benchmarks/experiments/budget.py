@@ -52,18 +52,20 @@ def twin(cell):
     return dataclasses.replace(cell, experiment="within", agent="deliberative_k4" if cell.agent == "deliberative" else cell.agent)
 
 
-def means(results: Results, agent: str) -> dict[int, float]:
-    out = {}
+def paired_means(results: Results) -> tuple[dict[int, float], dict[int, float]]:
+    """Per budget, the deliberative and oracle means over the arms both have there (a partial run mixes arms)."""
+    delib, oracle = {}, {}
     for b in results.budgets("budget"):
-        units = results.units("budget", agent, BUDGET_DEPTH, b)
-        if units:
-            out[b] = float(np.mean(list(units.values())))
-    return out
+        ud, uo = (results.units("budget", a, BUDGET_DEPTH, b) for a in ("deliberative", "oracle"))
+        arms = sorted(set(ud) & set(uo))
+        if arms:
+            delib[b], oracle[b] = float(np.mean([ud[a] for a in arms])), float(np.mean([uo[a] for a in arms]))
+    return delib, oracle
 
 
 def ratios(results: Results) -> dict:
     """The paper's budget ratios, from our cells: peak matching and the success ratio at 10 rollouts."""
-    delib, oracle = means(results, "deliberative"), means(results, "oracle")
+    delib, oracle = paired_means(results)
     if not delib or not oracle:
         return {}
     best_budget = max(oracle, key=lambda b: (oracle[b], -b))
@@ -99,7 +101,8 @@ def table3(results: Results) -> tuple[str, dict]:
         lines += ["", "; ".join(f"{a}: {results.coverage('budget', a)}" for a in AGENTS) + "."]
     r = ratios(results)
     if r:
-        lines += ["", f"The oracle's best mean is {r['oracle_best']:.3f}, at {r['oracle_best_budget']} rollouts."]
+        lines += ["", f"On the arms both agents have at each budget, the oracle's best mean is {r['oracle_best']:.3f}, "
+                      f"at {r['oracle_best_budget']} rollouts."]
         if "raw" in r:
             lines.append(
                 f"The deliberative agent first reaches it at {r['delib_budget']} rollouts: a factor of {r['raw']:.1f} in raw "
