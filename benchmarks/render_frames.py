@@ -12,12 +12,11 @@ import argparse
 import sys
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 # Run as a script, this folder would come first on sys.path and its modules could shadow the
 # standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
+sys.path[0] = str(ROOT)
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def expert_frames(env_id: str, seed: int) -> list:
