@@ -136,9 +136,9 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
         n_arms = max(n_arms, len(x))
     beyond = _gap_beyond_depth1(results, experiment)
     if beyond is not None:
-        d, p, n = beyond
+        d, p = beyond
         lines.append(f"\nThe deliberative agent's pooled K = 2..4 gap to the reactive one, less each arm's K = 1 gap "
-                     f"(a difference in differences over {n} arms; not a gate row): {fmt(d, True)}, exact sign-flip p {p:.4f}.")
+                     f"(a difference in differences over {d.n_units} arms; not a gate row): {fmt(d, True)}, exact sign-flip p {p:.4f}.")
         out["delib-reactive_pooled_less_K1"] = {**d.to_dict(), "sign_flip_p": p}
     lines.append("\nThe offset is the difference of two fields the reactive view already has (the end effector "
                  "and the target), so it adds no information: a gap it opens is one of learning, not of what "
@@ -149,14 +149,14 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
 
 
 def _gap_beyond_depth1(results: Results, experiment: str):
-    """Per arm, (delib. − reactive pooled over K = 2..4) − (delib. − reactive at K = 1): its CI, exact p and arm count."""
+    """Per arm, (delib. − reactive pooled over K = 2..4) − (delib. − reactive at K = 1): its estimate and exact p."""
     pooled = {a: results.pooled(experiment, a) for a in ("deliberative", "reactive")}
     single = {a: results.units(experiment, a, 1) for a in ("deliberative", "reactive")}
     arms = sorted(set.intersection(*(set(u) for u in (*pooled.values(), *single.values()))))
     if not arms:
         return None
     gaps = np.array([pooled["deliberative"][x] - pooled["reactive"][x] - single["deliberative"][x] + single["reactive"][x] for x in arms])
-    return diff(gaps, np.zeros(len(arms))), sign_flip_test(gaps), len(arms)
+    return estimate(gaps), sign_flip_test(gaps)
 
 
 def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
