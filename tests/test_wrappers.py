@@ -134,6 +134,27 @@ def test_token_rows_are_one_hots_with_the_offsets_direction():
     assert token_index(np.array([0.0, 0.0, 0.05])) == token_index(np.array([0.0, 0.0, 0.09]))
 
 
+def test_tokens_decode_to_their_direction_times_their_bins_length():
+    from wrappers.coding import decode_token_offset, token_lengths
+
+    assert token_lengths() == pytest.approx((0.05, 0.175, 0.25))  # midpoints of [0, .1), [.1, .25); the top bin's edge
+    for offset, length in ((np.array([0.0, 0.0, 0.03]), 0.05), (np.array([0.2, 0.0, 0.0]), 0.175),
+                           (np.array([-0.4, -0.4, 0.0]), 0.25)):
+        decoded = decode_token_offset(token_index(offset))
+        assert np.linalg.norm(decoded) == pytest.approx(length)
+        assert decoded @ offset / np.linalg.norm(decoded) / np.linalg.norm(offset) == pytest.approx(1.0)
+
+
+def test_latent_codes_decode_to_their_centroid_mean():
+    from wrappers.coding import LatentCodebook
+
+    centroids = np.arange(24.0).reshape(8, 3) / 100
+    codebook = LatentCodebook(centroids, 1e-4)
+    np.testing.assert_allclose(codebook.decode(np.eye(8)), centroids)
+    np.testing.assert_allclose(codebook.decode(codebook.encode(centroids[3])), centroids[3], atol=1e-9)
+    np.testing.assert_allclose(codebook.decode(np.full(8, 1 / 8)), centroids.mean(axis=0))
+
+
 def test_latent_codes_are_deterministic_probability_vectors():
     env, layout, obs, _ = _layout_and_obs(env_id("sawyer", 2, "Latent"), seed=1)
     again = gym.make(env_id("sawyer", 2, "Latent")).reset(seed=1)[0]

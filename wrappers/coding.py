@@ -45,6 +45,18 @@ def decode_token(index: int, magnitude_edges=DEFAULT_MAGNITUDE_EDGES) -> tuple[n
     return TOKEN_DIRECTIONS[index // n_magnitudes], index % n_magnitudes
 
 
+def token_lengths(magnitude_edges=DEFAULT_MAGNITUDE_EDGES) -> tuple[float, ...]:
+    """One length (m) standing for each magnitude bin: a bounded bin's midpoint, the open top bin's lower edge."""
+    edges = (0.0, *(float(e) for e in magnitude_edges))
+    return (*((low + high) / 2 for low, high in itertools.pairwise(edges)), edges[-1])
+
+
+def decode_token_offset(index: int, magnitude_edges=DEFAULT_MAGNITUDE_EDGES) -> np.ndarray:
+    """The offset a token stands for: its unit direction times its bin's length (:func:`token_lengths`)."""
+    direction, magnitude = decode_token(index, magnitude_edges)
+    return direction * token_lengths(magnitude_edges)[magnitude]
+
+
 def encode_token(offset: np.ndarray, magnitude_edges=DEFAULT_MAGNITUDE_EDGES) -> np.ndarray:
     """The 78-way one-hot of an offset, float32."""
     one_hot = np.zeros(len(TOKEN_DIRECTIONS) * (len(magnitude_edges) + 1), dtype=np.float32)
@@ -79,6 +91,10 @@ class LatentCodebook:
         weights = np.exp(logits - logits.max())
         weights /= weights.sum()
         return weights.astype(np.float32)
+
+    def decode(self, weights: np.ndarray) -> np.ndarray:
+        """The offset a code stands for: the centroids' mean under its weights (shape (..., 8) to (..., 3), m)."""
+        return np.asarray(weights, dtype=np.float64) @ self.centroids
 
     def to_json(self, **provenance) -> str:
         return json.dumps(
