@@ -27,6 +27,7 @@ _LAZY = {
     "view_demos": "policies.demos",
     "EvalResult": "policies.evaluation",
     "evaluate": "policies.evaluation",
+    "CodedChannelExpert": "policies.expert",
     "DLSExpert": "policies.expert",
     "SeqReachPolicy": "policies.network",
     "RECURRENT_CELLS": "policies.recurrent",

@@ -10,9 +10,15 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from seqreach_gym.env import SeqReachEnv
-from seqreach_gym.errors import AgentEnvMismatchError
+from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError
 from seqreach_gym.goto import GotoEnv, rotate_to_body
 from seqreach_gym.walkreach import WalkReachEnv
+from wrappers.coding import (
+    DEFAULT_MAGNITUDE_EDGES,
+    decode_token_offset,
+    default_latent_codebook,
+    token_index,
+)
 
 
 class _Expert:
@@ -109,12 +115,57 @@ class DLSExpert(_Expert):
         self.dls = _DLS(damping, gain, nullspace_gain)
         self.damping, self.gain, self.nullspace_gain = self.dls.damping, self.dls.gain, self.dls.nullspace_gain
 
+    def channel(self, offset: np.ndarray) -> np.ndarray:
+        """The active-target offset the expert steers on (the exact one)."""
+        return offset
+
     def compute_action(self, env: SeqReachEnv) -> np.ndarray:
         """The expert's normalized action for ``env``'s current state."""
         am = env.arm_model
-        error = env.active_target - env.data.site_xpos[am.ee_site_id]
+        error = self.channel(env.active_target - env.data.site_xpos[am.ee_site_id])
         return self.dls.joint_step(am.model, env.data.qpos, am.qpos_adr, am.dof_adr, am.ee_site_id, error,
                                    am.home_qpos[am.qpos_adr], env.max_joint_delta)
+
+
+CHANNEL_CODINGS = ("AgentPointer", "Token", "Latent")  # V1 structured, V2 token, V3 latent
+
+
+class CodedChannelExpert(DLSExpert):
+    """The DLS expert steering on what a coded planner-to-skill channel carries (a diagnostic reader).
+
+    Each step it codes the active offset as the skill's view would
+    (``AgentPointer``: the offset itself; ``Token``: the 78-way token;
+    ``Latent``: the 8-centroid soft code), decodes it by a fixed rule (the
+    token's direction times its bin's length, :func:`wrappers.coding.token_lengths`;
+    the latent's centroid mean under its weights) and solves DLS for the decoded
+    offset. It reads what the skill reads (the coded offset and the arm's own
+    state), so its success says how much of the task a channel's information
+    supports for a scripted reader; it is not an agent of the paper.
+
+    Args:
+        env: As for :class:`DLSExpert`.
+        coding: One of :data:`CHANNEL_CODINGS`.
+        magnitude_edges: The token's magnitude bins (``Token``).
+        codebook: The latent codebook (``Latent``; default: the shipped one, as the ``Latent`` view's).
+        damping, gain, nullspace_gain: As for :class:`DLSExpert`.
+    """
+
+    def __init__(self, env, coding: str, *, magnitude_edges=None, codebook=None, damping: float = 0.05,
+                 gain: float = 1.0, nullspace_gain: float = 0.1):
+        if coding not in CHANNEL_CODINGS:
+            raise InvalidArgumentError(f"coding must be one of {', '.join(CHANNEL_CODINGS)}, got {coding!r}")
+        super().__init__(env, damping=damping, gain=gain, nullspace_gain=nullspace_gain)
+        self.coding = coding
+        self.magnitude_edges = tuple(DEFAULT_MAGNITUDE_EDGES if magnitude_edges is None else magnitude_edges)
+        self.codebook = (codebook or default_latent_codebook()) if coding == "Latent" else None
+
+    def channel(self, offset: np.ndarray) -> np.ndarray:
+        """The offset as the reader gets it back from the channel."""
+        if self.coding == "Token":
+            return decode_token_offset(token_index(offset, self.magnitude_edges), self.magnitude_edges)
+        if self.coding == "Latent":
+            return self.codebook.decode(self.codebook.encode(offset))
+        return offset
 
 
 def goto_command(x: float, y: float, yaw: float, waypoint: np.ndarray, max_speed: float, max_turn_rate: float,

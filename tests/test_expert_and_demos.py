@@ -1,3 +1,4 @@
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -12,6 +13,28 @@ from seqreach_gym.errors import DemoFormatError
 @pytest.mark.parametrize("arm", SOURCE_ARMS)
 def test_expert_solves_source_arms(arm, depth):
     assert evaluate(DLSExpert, env_id(arm, depth), n_episodes=10, seed=0).success_rate >= 0.9
+
+
+def test_the_channel_readers_steer_on_what_each_coding_carries():
+    import functools
+
+    from policies.expert import CodedChannelExpert
+    from seqreach_gym.errors import InvalidArgumentError
+
+    key = TaskKey("panda", 2)
+    exact = evaluate(DLSExpert, key, n_episodes=6, seed=3)
+    structured = evaluate(functools.partial(CodedChannelExpert, coding="AgentPointer"), key, n_episodes=6, seed=3)
+    assert exact.to_dict() == structured.to_dict(), "the structured channel is the exact offset"
+    token = evaluate(functools.partial(CodedChannelExpert, coding="Token"), key, n_episodes=6, seed=3)
+    assert token.success_rate == 1.0 and token.lengths.sum() > exact.lengths.sum(), "snapped directions take longer"
+    env = gym.make(env_id("panda", 2))
+    env.reset(seed=0)
+    reader = CodedChannelExpert(env, "Latent")
+    offset = np.array([0.01, -0.02, 0.03])
+    np.testing.assert_allclose(reader.channel(offset), reader.codebook.decode(reader.codebook.encode(offset)))
+    assert not np.allclose(reader.channel(offset), offset), "eight centroids lose the small offset"
+    with pytest.raises(InvalidArgumentError, match="AgentPointer, Token, Latent.*'Hint'"):
+        CodedChannelExpert(env, "Hint")
 
 
 def test_demos_are_successful_deterministic_and_round_trip(tmp_path):
