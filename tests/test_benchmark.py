@@ -45,7 +45,7 @@ def test_tiny_run_produces_every_output(tiny_run):
     for record in summary["cells"]:
         assert set(record["cell"]) >= {"experiment", "agent", "arm", "depth", "seed", "budget", "regime", "protocol"}
         assert 0.0 <= record["success"] <= 1.0 and record["n_episodes"] == 3
-        if record["cell"]["agent"] not in ("expert",):
+        if not record["cell"]["agent"].startswith("expert"):
             assert set(record["train"]) == {"n_trajectories", "n_samples", "n_epochs", "n_gradient_steps"}
     assert len(summary["gate"]) == 2 and all("passed" in row for row in summary["gate"])
     tables = (tiny_run / "tables.md").read_text()
@@ -56,6 +56,8 @@ def test_tiny_run_produces_every_output(tiny_run):
     assert "| panda | 16 | 0.001 | 2 |" in tables, "each arm's tuned configuration is listed"
     assert "V2: 2 arms x seeds [0] (4 cells)" in tables and "oracle: 2 arms x seeds [0] (4 cells)" in tables
     assert tables.count("What the views add at K = 1") == 2, "within and cross each pair their K = 1 views"
+    assert "| K | expert reading V1 | V2 | V3 | skill on V1 | V2 | V3 |" in tables
+    assert "expert_V3: 2 arms x seeds [0] (4 cells)" in tables
 
 
 def test_tables_rebuild_from_summary_alone(tiny_run, tmp_path):
@@ -142,13 +144,17 @@ def test_paper_profile_cell_keys_are_pinned():
     """The cells (and so the cached results) of the paper profile change only on purpose.
 
     Last changed for protocol 2 (issue 11: per-depth matched skills, the converged budget,
-    regimes, the new experiments); the committed results/paper cells carry these keys.
+    regimes, the new experiments); the committed results/paper cells carry these keys. Then the
+    coding experiment's scripted channel readers added 216 cells, leaving the 1,967 before them
+    and their order as they were.
     """
     import hashlib
 
-    keys = "\n".join(c.key for c in make_cells(PROFILES["paper"]))
-    assert len(make_cells(PROFILES["paper"])) == 1967
-    assert hashlib.sha256(keys.encode()).hexdigest()[:16] == "721befa4b9ceb03e"
+    cells = make_cells(PROFILES["paper"])
+    assert len(cells) == 2183
+    assert hashlib.sha256("\n".join(c.key for c in cells).encode()).hexdigest()[:16] == "d1176fff9fc1b036"
+    before = "\n".join(c.key for c in cells if not c.agent.startswith("expert_V"))
+    assert hashlib.sha256(before.encode()).hexdigest()[:16] == "721befa4b9ceb03e"
 
 
 def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():
@@ -279,12 +285,13 @@ def test_runner_reads_each_demo_file_once_per_view_and_sees_a_rebuilt_file(tmp_p
 
 
 def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_path):
-    """Budget cells at depth 3 and the pointer check's agent side are within cells under another name:
-    reused when done, identical either way."""
+    """Budget cells at depth 3, the pointer check's agent side and the expert reading V1 are within
+    cells under another name: reused when done, identical either way."""
     import dataclasses
 
     from benchmarks.experiments.base import make_cell
     from benchmarks.experiments.budget import twin as budget_twin
+    from benchmarks.experiments.coding import twin as coding_twin
     from benchmarks.experiments.pointer import twin as pointer_twin
     from benchmarks.runner import CellRunner
     from policies import AgentConfig
@@ -293,12 +300,14 @@ def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_
                                   config=AgentConfig(n_epochs=2, min_gradient_steps=0))
     assert budget_twin(make_cell(profile, "budget", "oracle", "panda", 2, 0, 3)) is None  # the sweep is at depth 3 only
     assert pointer_twin(make_cell(profile, "pointer", "env_side", "panda", 3, 0, 3)) is None  # what the check measures
-    for experiment, agent, twin_agent, twin_of in (
-        ("budget", "oracle", "oracle", budget_twin),
-        ("budget", "deliberative", "deliberative_k4", budget_twin),  # the depth-4 skill
-        ("pointer", "agent_side", "deliberative", pointer_twin),
+    assert coding_twin(make_cell(profile, "coding", "expert_V2", "panda", 3, 0, 3, "ur10e")) is None  # a coded channel
+    for experiment, agent, twin_agent, twin_of, source in (
+        ("budget", "oracle", "oracle", budget_twin, None),
+        ("budget", "deliberative", "deliberative_k4", budget_twin, None),  # the depth-4 skill
+        ("pointer", "agent_side", "deliberative", pointer_twin, None),
+        ("coding", "expert_V1", "expert", coding_twin, "ur10e"),  # the exact offset: the expert, no transfer
     ):
-        cell = make_cell(profile, experiment, agent, "panda", 3, 0, 3)
+        cell = make_cell(profile, experiment, agent, "panda", 3, 0, 3, source)
         twin = twin_of(cell)
         fresh = CellRunner(CellStore(tmp_path / f"fresh-{agent}")).run(cell)
         runner = CellRunner(CellStore(tmp_path / f"shared-{agent}"))
@@ -306,7 +315,7 @@ def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_
         reused = runner.run(cell)
         assert (twin.experiment, twin.agent) == ("within", twin_agent)
         assert "twin" not in fresh and reused["twin"] == twin.key
-        assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh["train"] == reused["train"]
+        assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh.get("train") == reused.get("train")
         assert CellStore(tmp_path / f"shared-{agent}").read(cell)["cell"]["experiment"] == experiment
 
 

@@ -2,19 +2,47 @@
 
 The deliberative skill's planner-to-skill channel coded three ways at identical
 upstream information (V1 structured coordinates, V2 78-way token, V3 8-centroid
-latent), each under the cross-morphology protocol.
+latent), each under the cross-morphology protocol. Beside the skills, a
+scripted reader of each channel (the DLS expert steering on the decoded offset;
+a diagnostic row, not an agent of the paper) shows how much of the task each
+channel's information supports without learning.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+
 import numpy as np
 
-from benchmarks.experiments.base import Experiment, agent_sweep, deliberative
+from benchmarks.cells import Cell
+from benchmarks.experiments.base import (
+    Builder,
+    Built,
+    Experiment,
+    agent_sweep,
+    deliberative,
+)
 from benchmarks.results import Results, diff, estimate, fmt, paper_value
 from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
+from seqreach_gym.keys import TaskKey
 
 VIEWS = {"V1": "AgentPointer", "V2": "Token", "V3": "Latent"}
-AGENTS = {name: deliberative(view) for name, view in VIEWS.items()}
+READERS = {f"expert_{name}": view for name, view in VIEWS.items()}
+
+
+def reader(view: str) -> Builder:
+    """The DLS expert steering on the offset decoded from ``view``'s channel (:class:`policies.expert.CodedChannelExpert`)."""
+
+    def build(runner, cell: Cell, config) -> Built:
+        from policies.expert import CodedChannelExpert
+
+        return Built(functools.partial(CodedChannelExpert, coding=view), TaskKey(cell.arm, cell.depth))
+
+    return build
+
+
+AGENTS = {**{name: deliberative(view) for name, view in VIEWS.items()}, **{name: reader(v) for name, v in READERS.items()}}
 
 # Last entry: pooled K = 2..4.
 PAPER = {
@@ -52,7 +80,37 @@ def table4(results: Results) -> tuple[str, dict]:
     if rows:
         lines += ["", "; ".join(f"{v}: {results.coverage('coding', v)}" for v in VIEWS)
                   + ". Each Δ and p pairs V1 with V2 on the arms both have."]
-    return "\n".join(lines), aggregates
+    reader_lines, aggregates["readers"] = readers_table(results)
+    return "\n".join(lines + reader_lines), aggregates
+
+
+def twin(cell: Cell) -> Cell | None:
+    """The expert reading V1 reads the exact offset: the within experiment's expert cell (same task, same episodes)."""
+    if cell.agent != "expert_V1":
+        return None
+    return dataclasses.replace(cell, experiment="within", agent="expert", source=None)
+
+
+def readers_table(results: Results) -> tuple[list[str], dict]:
+    """Each channel read by the scripted DLS reader, beside the skill trained on it."""
+    depths = [k for k in results.depths("coding") if any(results.units("coding", r, k) for r in READERS)]
+    if not depths:
+        return [], {}
+    lines = [
+        "",
+        ("What each channel lets a scripted reader do: the DLS expert steering on the offset decoded from the "
+         "channel (the token's direction times its bin's length; the latent's centroid mean under its weights). "
+         "A diagnostic, not an agent of the paper."),
+        "",
+        "| K | expert reading V1 | V2 | V3 | skill on V1 | V2 | V3 |", "|---|---|---|---|---|---|---|",
+    ]
+    aggregates = {}
+    for k in depths:
+        est = {a: estimate(results.units("coding", a, k).values()) for a in (*READERS, *VIEWS)}
+        lines.append(f"| {k} | " + " | ".join(fmt(est[a]) for a in (*READERS, *VIEWS)) + " |")
+        aggregates[str(k)] = {a: est[a] and est[a].to_dict() for a in READERS}
+    lines += ["", "; ".join(f"{a}: {results.coverage('coding', a)}" for a in READERS) + "."]
+    return lines, aggregates
 
 
 def gate(results: Results) -> list:
@@ -84,4 +142,5 @@ CODING = Experiment(
     gate=gate,
     paper=PAPER,
     run_order=8,
+    twin=twin,
 )
