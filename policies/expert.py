@@ -13,12 +13,7 @@ from seqreach_gym.env import SeqReachEnv
 from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError
 from seqreach_gym.goto import GotoEnv, rotate_to_body
 from seqreach_gym.walkreach import WalkReachEnv
-from wrappers.coding import (
-    DEFAULT_MAGNITUDE_EDGES,
-    decode_token_offset,
-    default_latent_codebook,
-    token_index,
-)
+from wrappers.coding import DEFAULT_MAGNITUDE_EDGES, decode_token_offset, default_latent_codebook, token_index
 
 
 class _Expert:

@@ -16,13 +16,7 @@ import functools
 import numpy as np
 
 from benchmarks.cells import Cell
-from benchmarks.experiments.base import (
-    Builder,
-    Built,
-    Experiment,
-    agent_sweep,
-    deliberative,
-)
+from benchmarks.experiments.base import Builder, Built, Experiment, agent_sweep, deliberative
 from benchmarks.results import Results, diff, estimate, fmt, paper_value
 from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
 from seqreach_gym.keys import TaskKey
