@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -30,7 +31,8 @@ from policies.config import AgentConfig, TrainStats
 from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
 from policies.progress import bar
-from seqreach_gym.errors import DemoMismatchError
+from policies.resume import ResumePoint, data_digest, module_digest
+from seqreach_gym.errors import DemoMismatchError, InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.table import get_wrapper_spec
@@ -89,16 +91,22 @@ def bc_loss(policy: SeqReachPolicy, obs: th.Tensor, acts: th.Tensor, ent_weight:
 
 
 def _fit_lean(policy: SeqReachPolicy, obs: np.ndarray, acts: np.ndarray, config: AgentConfig, n_epochs: int,
-              seed: int, on_epoch: Callable[[int], None] | None, progress: bool | None = None) -> int:
+              seed: int, on_epoch: Callable[[int], None] | None, progress: bool | None = None,
+              resume: ResumePoint | None = None) -> int:
     obs, acts = th.tensor(obs, dtype=th.float32), th.tensor(acts, dtype=th.float32)
     n = len(obs)
     batch = min(config.batch_size, n)
     per_epoch = steps_per_epoch(n, config.batch_size)
     generator = th.Generator().manual_seed(seed)
     optimizer = adam(policy.parameters(), config.learning_rate)
+    first = 0
+    if resume is not None and (restored := resume.restore(policy, optimizer)) is not None:
+        first, rng_state = restored
+        generator.set_state(rng_state)
     policy.set_training_mode(True)
     shown = bar(n_epochs, "BC epochs", progress, unit="epoch")
-    for epoch in range(n_epochs):
+    shown.update(first)
+    for epoch in range(first, n_epochs):
         shown.update()
         order = th.randperm(n, generator=generator)
         for step in range(per_epoch):
@@ -111,7 +119,11 @@ def _fit_lean(policy: SeqReachPolicy, obs: np.ndarray, acts: np.ndarray, config:
             policy.set_training_mode(False)
             on_epoch(epoch)
             policy.set_training_mode(True)
+        if resume is not None:
+            resume.save_if_due(epoch + 1, policy, optimizer, generator.get_state())
     shown.close()
+    if resume is not None:
+        resume.clear()
     return n_epochs * per_epoch
 
 
@@ -149,19 +161,29 @@ def epochs_for(n_samples: int, config: AgentConfig) -> int:
 
 
 def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], config: AgentConfig, *, seed: int,
-           engine: str = "lean", on_epoch: Callable[[int], None] | None = None, progress: bool | None = None) -> TrainStats:
+           engine: str = "lean", on_epoch: Callable[[int], None] | None = None, progress: bool | None = None,
+           resume: str | Path | None = None) -> TrainStats:
     """Train ``policy`` in place on ``demos``; returns what it trained on.
 
     The same seed gives the same minibatch order and bit-identical weights.
     ``on_epoch(epoch)`` (lean engine only) is called after each epoch.
+    ``resume`` (lean engine, without ``on_epoch``): a resume file
+    (:class:`policies.resume.ResumePoint`); a killed training goes on from its
+    last saved epoch with the same result, and the file is deleted at the end.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if resume is not None and (engine != "lean" or on_epoch is not None):
+        raise InvalidArgumentError("resume works with the lean engine and no on_epoch callback (the epochs "
+                                   f"before the resume point are not run again); got engine={engine!r}, on_epoch={on_epoch!r}")
     transitions = rollout.flatten_trajectories(list(demos))
     policy.encoder.fit_normalization(transitions.obs)
     n_epochs = epochs_for(len(transitions), config)
     if engine == "lean":
-        steps = _fit_lean(policy, transitions.obs, transitions.acts, config, n_epochs, seed, on_epoch, progress)
+        point = None if resume is None else ResumePoint(resume, {
+            "trainer": "bc-lean", "seed": int(seed), "n_epochs": n_epochs, "config": config.to_dict(),
+            "data": data_digest(transitions.obs, transitions.acts), "start": module_digest(policy)})
+        steps = _fit_lean(policy, transitions.obs, transitions.acts, config, n_epochs, seed, on_epoch, progress, point)
     else:
         steps = _fit_imitation(policy, env, transitions, config, n_epochs, seed)
     policy.set_training_mode(False)
@@ -169,12 +191,13 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
 
 
 def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, config: AgentConfig | None = None,
-             engine: str = "lean", progress: bool | None = None) -> BCAgent:
+             engine: str = "lean", progress: bool | None = None, resume: str | Path | None = None) -> BCAgent:
     """Behavior-clone the agent whose view is ``key`` (a key with a view, or its env id).
 
     Flat views (Hint = oracle-flat, NoHint = reactive) train on whole rollouts;
     plan-driven views (AgentPointer, Token, Latent) train the deliberative
     agent's depth-1 reach skill on the rollouts' per-subgoal segments.
+    ``resume``: a resume file, as for :func:`fit_bc`.
     """
     config = config or AgentConfig()
     key = TaskKey.coerce(key)
@@ -183,6 +206,7 @@ def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, conf
     env = make(key)
     check_demos(key, demos, env)
     policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
-    stats = fit_bc(policy, env, training_trajectories(key.view, demos), config, seed=seed, engine=engine, progress=progress)
+    stats = fit_bc(policy, env, training_trajectories(key.view, demos), config, seed=seed, engine=engine, progress=progress,
+                   resume=resume)
     env.close()
     return BCAgent(policy=policy, key=key, config=config, train_stats=stats)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 from imitation.data.types import Trajectory
 
@@ -14,12 +15,14 @@ from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
 
-def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: Sequence[Trajectory], *, seed: int):
+def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: Sequence[Trajectory], *, seed: int,
+             resume: str | Path | None = None):
     """A copy of ``agent`` for the target arm: frozen source trunk, fresh encoder and head.
 
     The new encoder and head are initialized from ``seed`` and trained by BC on
     the target demonstrations (Section 3.3); the trunk's weights are not touched.
-    Returns an agent of the same kind as ``agent``.
+    Returns an agent of the same kind as ``agent``. ``resume``: a resume file, as
+    for :func:`policies.bc.fit_bc`.
     """
     target = TaskKey.coerce(target)
     source = agent.bc
@@ -31,6 +34,6 @@ def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: S
     policy.trunk.load_state_dict(source.policy.trunk.state_dict())
     for parameter in policy.trunk.parameters():
         parameter.requires_grad_(False)
-    stats = fit_bc(policy, env, training_trajectories(target.view, demos), source.config, seed=seed)
+    stats = fit_bc(policy, env, training_trajectories(target.view, demos), source.config, seed=seed, resume=resume)
     env.close()
     return agent.retargeted(policy, target, stats)

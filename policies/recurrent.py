@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
 import gymnasium as gym
@@ -32,7 +33,8 @@ from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
 from policies.network import MorphologyEncoder
 from policies.progress import bar
-from seqreach_gym.errors import AgentEnvMismatchError, SeqReachError
+from policies.resume import ResumePoint, data_digest, module_digest
+from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
@@ -241,16 +243,23 @@ def train_recurrent_bc(
     sequences_per_batch: int = 8,
     on_epoch: Callable[[int, RecurrentAgent], None] | None = None,
     progress: bool | None = None,
+    resume: str | Path | None = None,
 ) -> RecurrentAgent:
     """Sequence BC of a recurrent policy on NoHint demonstrations (whole-episode batches).
 
     ``on_epoch(epoch, agent)``, if given, is called after each epoch (for
     checkpoint selection; it may return True to stop training there); the same
-    seed gives bit-identical weights.
+    seed gives bit-identical weights. ``resume`` (without ``on_epoch``): a
+    resume file (:class:`policies.resume.ResumePoint`); a killed training goes
+    on from its last saved epoch with the same result, and the file is deleted
+    at the end.
     """
     key = TaskKey.coerce(key)
     if key.view != "NoHint":
         raise AgentEnvMismatchError(f"recurrent controls train on the NoHint view, got {key}")
+    if resume is not None and on_epoch is not None:
+        raise InvalidArgumentError("resume works without an on_epoch callback (the epochs before the resume point "
+                                   "are not run again)")
     env = make(key)
     check_demos(key, demos, env)
     th.manual_seed(seed)
@@ -261,9 +270,21 @@ def train_recurrent_bc(
     agent = RecurrentAgent(module, key, cell, TrainStats(len(demos), n_samples, 0, 0))
     optimizer = adam(module.parameters(), lr)
     rng = np.random.default_rng(seed)
+    point, first = None, 0
+    if resume is not None:
+        lengths = np.array([len(t) for t in demos])
+        point = ResumePoint(resume, {
+            "trainer": "sequence-bc", "cell": cell, "hidden_size": int(hidden_size), "lr": float(lr),
+            "epochs": int(epochs), "seed": int(seed), "sequences_per_batch": int(sequences_per_batch),
+            "data": data_digest(lengths, *(t.obs for t in demos), *(t.acts for t in demos)), "start": module_digest(module)})
+        if (restored := point.restore(module, optimizer)) is not None:
+            first, rng_state = restored
+            rng.bit_generator.state = rng_state
     module.train()
     shown = bar(epochs, f"{cell.upper()} epochs", progress, unit="epoch")
-    for epoch in range(epochs):
+    shown.update(first)
+    agent.train_stats = TrainStats(len(demos), n_samples, first, first * per_epoch)
+    for epoch in range(first, epochs):
         shown.update()
         order = rng.permutation(len(demos))
         for start in range(0, len(order), sequences_per_batch):
@@ -279,7 +300,11 @@ def train_recurrent_bc(
             module.train()
             if stop:
                 break
+        if point is not None:
+            point.save_if_due(epoch + 1, module, optimizer, rng.bit_generator.state)
     shown.close()
+    if point is not None:
+        point.clear()
     module.eval()
     return agent
 

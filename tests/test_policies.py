@@ -447,3 +447,68 @@ def test_gru_training_loss_equals_the_nn_gru_reference_and_its_gradients():
     assert fast == pytest.approx(slow, rel=1e-6)
     for got, want in zip(fast_grads, slow_grads, strict=True):
         th.testing.assert_close(got, want, rtol=1e-4, atol=1e-6)
+
+
+class _Killed(Exception):
+    pass
+
+
+def _trainers(tmp_path):
+    """A lean-BC run, a cross-body transfer and a GRU run on small data, each taking ``resume``."""
+    flat, nohint = env_id("panda", 2, "Hint"), env_id("panda", 2, "NoHint")
+    config = AgentConfig(n_epochs=6, min_gradient_steps=0)
+    source = train_bc(env_id("ur10e", 2, "Hint"), demos(env_id("ur10e", 2, "Hint"), 4), seed=1, config=config)
+    return {
+        "bc": lambda **kw: train_bc(flat, demos(flat, 6), seed=3, config=config, **kw).policy,
+        "transfer": lambda **kw: transfer(source, flat, demos(flat, 6), seed=3, **kw).policy,
+        "gru": lambda **kw: train_recurrent_bc(nohint, list(demos(nohint, 6)), hidden_size=32, epochs=5, seed=3, **kw).module,
+    }
+
+
+def test_a_killed_training_resumes_after_its_last_saved_epoch_with_bit_identical_weights(tmp_path, monkeypatch):
+    import policies.resume
+
+    monkeypatch.setattr(policies.resume, "DEFAULT_EVERY_S", 0.0)  # save after every epoch
+    save_point = policies.resume.ResumePoint.save
+    for name, train in _trainers(tmp_path).items():
+        through = train().state_dict()
+        saved = []
+
+        def save_then_die(self, next_epoch, *args, saved=saved):
+            save_point(self, next_epoch, *args)
+            saved.append(next_epoch)
+            if len(saved) == 3:
+                raise _Killed
+
+        path = tmp_path / f"{name}.pt"
+        monkeypatch.setattr(policies.resume.ResumePoint, "save", save_then_die)
+        with pytest.raises(_Killed):
+            train(resume=path)
+        assert path.is_file() and saved == [1, 2, 3]
+        resumed = train(resume=path).state_dict()
+        assert saved[3] == 4, f"{name}: the second run goes on from epoch 4, it does not start over"
+        assert not path.is_file(), "a finished training deletes its resume point"
+        for key in through:
+            assert th.equal(through[key], resumed[key]), (name, key)
+        monkeypatch.setattr(policies.resume.ResumePoint, "save", save_point)
+
+
+def test_a_resume_point_of_another_training_is_not_resumed(tmp_path, monkeypatch):
+    import policies.resume
+    from seqreach_gym.errors import InvalidArgumentError
+
+    monkeypatch.setattr(policies.resume, "DEFAULT_EVERY_S", 0.0)
+    flat = env_id("panda", 2, "Hint")
+    config = AgentConfig(n_epochs=3, min_gradient_steps=0)
+    path = tmp_path / "point.pt"
+    point = policies.resume.ResumePoint(path, {"trainer": "bc-lean", "seed": 99})
+    policy = train_bc(flat, demos(flat, 6), seed=4, config=config).policy
+    point.save(2, policy, th.optim.Adam(policy.parameters()), th.Generator().get_state())
+    fresh = train_bc(flat, demos(flat, 6), seed=3, config=config).policy.state_dict()
+    over = train_bc(flat, demos(flat, 6), seed=3, config=config, resume=path).policy.state_dict()
+    assert all(th.equal(fresh[k], over[k]) for k in fresh) and not path.is_file()
+    path.write_bytes(b"not a checkpoint")  # unreadable: trained from the start, then replaced and deleted
+    again = train_bc(flat, demos(flat, 6), seed=3, config=config, resume=path).policy.state_dict()
+    assert all(th.equal(fresh[k], again[k]) for k in fresh)
+    with pytest.raises(InvalidArgumentError, match="lean engine and no on_epoch"):
+        train_bc(flat, demos(flat, 6), seed=3, config=config, engine="imitation", resume=path)

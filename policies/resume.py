@@ -1,0 +1,102 @@
+"""Resume points: a training that is killed picks up after its last whole epoch, with the same result.
+
+A :class:`ResumePoint` holds, in one file, what a training loop needs to go on
+exactly as if it had never stopped: the module's and the optimizer's state,
+the minibatch RNG's state and the next epoch. The loops save one at an epoch
+boundary at most every ``every_s`` seconds, and delete it when they finish.
+When to save changes nothing the loop computes, so a resumed training gives
+bit-identical weights to one that ran through (tested).
+
+The file records what training it belongs to (``fingerprint``); a file of
+another training (other data, config or seed) is never resumed, only replaced.
+It is read with ``torch.load(weights_only=True)``: no pickled code runs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import pickle
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from torch import nn
+
+from policies.io import atomic_path
+from seqreach_gym.errors import InvalidArgumentError
+
+DEFAULT_EVERY_S = 60.0  # SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
+
+
+class ResumePoint:
+    """One training's resume file.
+
+    Args:
+        path: Where the file lives (its folder is created on the first save).
+        fingerprint: What identifies the training (JSON-like: str, int, float, bool,
+            lists and dicts of them); a file whose fingerprint differs is ignored.
+        every_s: Wall seconds between saves (0: after every epoch; None: ``SEQREACH_RESUME_EVERY_S``
+            from the environment, else :data:`DEFAULT_EVERY_S`).
+    """
+
+    def __init__(self, path: str | Path, fingerprint: dict, *, every_s: float | None = None):
+        self.path, self.fingerprint = Path(path), dict(fingerprint)
+        if every_s is None:
+            every_s = os.environ.get("SEQREACH_RESUME_EVERY_S", DEFAULT_EVERY_S)
+        try:
+            self.every_s = float(every_s)
+        except ValueError:
+            raise InvalidArgumentError(f"SEQREACH_RESUME_EVERY_S must be a number of seconds, got {every_s!r}") from None
+        self._last_save = time.monotonic()
+
+    def restore(self, module: nn.Module, optimizer: th.optim.Optimizer) -> tuple[int, Any] | None:
+        """Load a saved point into ``module`` and ``optimizer``: ``(next_epoch, rng_state)``, or None to start afresh."""
+        if not self.path.is_file():
+            return None
+        try:
+            saved = th.load(self.path, weights_only=True)
+            if saved.get("fingerprint") != self.fingerprint:
+                return None
+            module.load_state_dict(saved["module"])
+            optimizer.load_state_dict(saved["optimizer"])
+            return int(saved["next_epoch"]), saved["rng"]
+        except (OSError, RuntimeError, KeyError, ValueError, AttributeError, EOFError, pickle.UnpicklingError):
+            return None  # unreadable or from another build of the module: train from the start
+
+    def save_if_due(self, next_epoch: int, module: nn.Module, optimizer: th.optim.Optimizer, rng_state: Any) -> bool:
+        """Save after a whole epoch if ``every_s`` has passed since the last save; True if it saved."""
+        if time.monotonic() - self._last_save < self.every_s:
+            return False
+        self.save(next_epoch, module, optimizer, rng_state)
+        return True
+
+    def save(self, next_epoch: int, module: nn.Module, optimizer: th.optim.Optimizer, rng_state: Any) -> None:
+        payload = {"fingerprint": self.fingerprint, "next_epoch": int(next_epoch), "module": module.state_dict(),
+                   "optimizer": optimizer.state_dict(), "rng": rng_state}
+        with atomic_path(self.path) as tmp:
+            th.save(payload, tmp)
+        self._last_save = time.monotonic()
+
+    def clear(self) -> None:
+        """Delete the file (the training finished)."""
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
+
+
+def data_digest(*arrays: np.ndarray) -> str:
+    """A short hash of arrays' shapes, dtypes and bytes (a resume fingerprint's data part)."""
+    digest = hashlib.sha256()
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        digest.update(f"{array.shape}{array.dtype}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()[:16]
+
+
+def module_digest(module: nn.Module) -> str:
+    """A short hash of a module's state (a resume fingerprint's starting point: a transfer's trunk, say)."""
+    return data_digest(*(t.detach().cpu().numpy() for t in module.state_dict().values()))
