@@ -94,6 +94,10 @@ class CellRunner:
         path = self.store.cache / "models" / f"{name}.safetensors"
         return self._cached(path, f"model-{name}", lambda: save(build(), path), load, (CheckpointError,))
 
+    def resume_path(self, name: str):
+        """Where the training of cached agent ``name`` keeps its resume point while it runs (built under its lock)."""
+        return self.store.cache / "resume" / f"{name}.pt"
+
     def cached_json(self, name: str, build: Callable[[], dict]) -> dict:
         path = self.store.cache / f"{name}.json"
 
@@ -106,16 +110,19 @@ class CellRunner:
         return self._cached(path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))
 
     def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
+        name = f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}"
         return self.cached_agent(
-            f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
-            lambda: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config),
+            name,
+            lambda: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=self.resume_path(name)),
         )
 
     def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
+        name = f"xfer-{regime}-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}"
         return self.cached_agent(
-            f"xfer-{regime}-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
+            name,
             lambda: transfer(
-                self.bc_agent(key.with_arm(source), n, seed, config, regime), key, self.demos(key, n, seed, regime), seed=seed
+                self.bc_agent(key.with_arm(source), n, seed, config, regime), key, self.demos(key, n, seed, regime), seed=seed,
+                resume=self.resume_path(name),
             ),
         )
 

@@ -103,6 +103,35 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     assert len(list((out / "cells").glob("*.json"))) == _n_cells(args)
 
 
+def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tmp_path):
+    """SIGKILL inside a cell's BC training: the rerun goes on from the resume point and gives the
+    uninterrupted run's record (the same episodes), leaving no resume file behind."""
+    args = ["--experiments", "within", "--agents", "reactive", "--arms", "panda", "--depths", "1", "--seeds", "0",
+            "--episodes", "4", "--demos", "20", "--epochs", "400", "--min-steps", "0", "--workers", "1"]
+    env = {**os.environ, "SEQREACH_RESUME_EVERY_S": "0"}
+    command = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args]
+    killed = tmp_path / "killed"
+    run = subprocess.Popen([*command, "--out", str(killed)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and run.poll() is None and not list((killed / "cache" / "resume").glob("*.pt")):
+        time.sleep(0.05)
+    assert run.poll() is None, "the training ended before a resume point was seen"
+    time.sleep(0.5)
+    os.killpg(run.pid, signal.SIGKILL)
+    run.wait(timeout=30)
+    points = list((killed / "cache" / "resume").glob("*.pt"))
+    assert len(points) == 1 and not list((killed / "cells").glob("*.json")), "killed inside the training"
+    assert 0 < th.load(points[0], weights_only=True)["next_epoch"] < 400
+    resumed = subprocess.run([*command, "--out", str(killed)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    through = subprocess.run([*command, "--out", str(tmp_path / "through")], cwd=ROOT, capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0 and through.returncode == 0, resumed.stderr[-2000:] + through.stderr[-2000:]
+    assert not list((killed / "cache" / "resume").glob("*.pt"))
+    records = [json.loads(next((out / "cells").glob("*.json")).read_text()) for out in (killed, tmp_path / "through")]
+    assert records[0]["episodes"] == records[1]["episodes"] and records[0]["train"] == records[1]["train"]
+
+
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("small")
