@@ -94,9 +94,9 @@ class CellRunner:
         path = self.store.cache / "models" / f"{name}.safetensors"
         return self._cached(path, f"model-{name}", lambda: save(build(), path), load, (CheckpointError,))
 
-    def resume_path(self, name: str):
-        """Where the training of cached agent ``name`` keeps its resume point while it runs (built under its lock)."""
-        return self.store.cache / "resume" / f"{name}.pt"
+    def resume_path(self, name: str, suffix: str = ".pt"):
+        """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under its lock)."""
+        return self.store.cache / "resume" / f"{name}{suffix}"
 
     def cached_json(self, name: str, build: Callable[[], dict]) -> dict:
         path = self.store.cache / f"{name}.json"

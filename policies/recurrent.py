@@ -14,6 +14,8 @@ the same shape (SB3 has no GRU policy). Either way the memory lives in
 from __future__ import annotations
 
 import copy
+import json
+import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +33,7 @@ from policies.bc import adam, check_demos
 from policies.config import TrainStats
 from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
+from policies.io import write_json_atomic
 from policies.network import MorphologyEncoder
 from policies.progress import bar
 from policies.resume import ResumePoint, data_digest, module_digest
@@ -333,6 +336,7 @@ def tune_recurrent_bc(
     n_val_episodes: int = 20,
     env_kwargs: dict | None = None,
     progress: bool | None = None,
+    resume: str | Path | None = None,
 ) -> tuple[RecurrentAgent, TunedRecurrentConfig]:
     """Grid-search hidden size x learning rate, selecting the checkpoint by rollout success.
 
@@ -341,16 +345,27 @@ def tune_recurrent_bc(
     earlier (smaller, faster) candidate. Once a checkpoint scores 1.0 nothing
     later can win (a tie keeps the earlier), so the search stops there: the
     same choice as the full grid, for less work. ``env_kwargs`` go to the
-    validation envs.
+    validation envs. ``resume``: a folder where the search records each
+    finished configuration and the best checkpoint so far; a killed search
+    skips what it finished (a configuration in flight is trained again) and
+    makes the same choice. The folder is deleted at the end.
     """
     key = TaskKey.coerce(key)
     best: dict = {"score": -1.0}
+    search = None if resume is None else _SearchRecord(Path(resume), {
+        "key": key.env_id(), "seed": int(seed), "val_seed": int(val_seed), "cell": cell,
+        "hidden_sizes": [int(h) for h in hidden_sizes], "lrs": [float(x) for x in lrs], "epochs": int(epochs),
+        "select_every": int(select_every), "n_val_episodes": int(n_val_episodes), "env_kwargs": env_kwargs or {},
+        "data": data_digest(np.array([len(t) for t in demos]), *(t.obs for t in demos), *(t.acts for t in demos))})
+    done = set() if search is None else search.restore(best)
     shown = bar(len(hidden_sizes) * len(lrs), f"tuning {key}", progress, unit="config")
     for hidden_size in hidden_sizes:
         for lr in lrs:
             shown.update()
             if best["score"] >= 1.0:
                 break
+            if (int(hidden_size), float(lr)) in done:
+                continue
 
             def select(epoch: int, agent: RecurrentAgent, hidden_size=hidden_size, lr=lr) -> bool:
                 if (epoch + 1) % select_every and epoch + 1 != epochs:
@@ -362,6 +377,51 @@ def tune_recurrent_bc(
 
             train_recurrent_bc(key, demos, cell=cell, hidden_size=hidden_size, lr=lr, epochs=epochs, seed=seed,
                                on_epoch=select, progress=False)
+            done.add((int(hidden_size), float(lr)))
+            if search is not None:
+                search.save(done, best)
     shown.close()
+    if search is not None:
+        search.clear()
     hidden_size, lr, n_epochs = best["config"]
     return best["agent"], TunedRecurrentConfig(hidden_size, lr, n_epochs, best["score"])
+
+
+class _SearchRecord:
+    """A tuning's finished configurations and best checkpoint, in a folder (``search.json`` names the checkpoint)."""
+
+    def __init__(self, folder: Path, fingerprint: dict):
+        self.folder, self.fingerprint = folder, json.loads(json.dumps(fingerprint))
+
+    def restore(self, best: dict) -> set[tuple[int, float]]:
+        """Fill ``best`` from the record and return the finished configurations (none for another search's record)."""
+        from policies.checkpoints import load
+
+        try:
+            record = json.loads((self.folder / "search.json").read_text())
+            if record["fingerprint"] != self.fingerprint:
+                return set()
+            if record["best"] is not None:
+                agent = load(self.folder / record["best"]["file"], kind="recurrent")
+                best.update(score=float(record["best"]["score"]), agent=agent, config=tuple(record["best"]["config"]))
+            return {(int(h), float(lr)) for h, lr in record["done"]}
+        except (OSError, ValueError, KeyError, TypeError, SeqReachError):
+            best.clear()
+            best["score"] = -1.0
+            return set()
+
+    def save(self, done: set, best: dict) -> None:
+        from policies.checkpoints import save
+
+        entry = None
+        if "agent" in best:
+            hidden_size, lr, n_epochs = best["config"]
+            name = f"best-h{hidden_size}-lr{lr}-e{n_epochs}.safetensors"
+            if not (self.folder / name).is_file():
+                save(best["agent"], self.folder / name)
+            entry = {"file": name, "score": best["score"], "config": list(best["config"])}
+        write_json_atomic(self.folder / "search.json",
+                          {"fingerprint": self.fingerprint, "done": sorted(done), "best": entry})
+
+    def clear(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)

@@ -512,3 +512,32 @@ def test_a_resume_point_of_another_training_is_not_resumed(tmp_path, monkeypatch
     assert all(th.equal(fresh[k], again[k]) for k in fresh)
     with pytest.raises(InvalidArgumentError, match="lean engine and no on_epoch"):
         train_bc(flat, demos(flat, 6), seed=3, config=config, engine="imitation", resume=path)
+
+
+def test_a_killed_gru_tuning_skips_the_configurations_it_finished_and_chooses_the_same(tmp_path, monkeypatch):
+    import policies.recurrent
+    from policies.recurrent import tune_recurrent_bc
+
+    nohint = env_id("panda", 1, "NoHint")
+    grid = {"hidden_sizes": (16, 32), "lrs": (1e-3, 3e-4), "epochs": 4, "select_every": 2, "n_val_episodes": 3}
+    through, chosen = tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, **grid)
+    trained = []
+    train = policies.recurrent.train_recurrent_bc
+
+    def train_then_die(*args, **kwargs):
+        if len(trained) == 2:
+            raise _Killed
+        trained.append((kwargs["hidden_size"], kwargs["lr"]))
+        return train(*args, **kwargs)
+
+    monkeypatch.setattr(policies.recurrent, "train_recurrent_bc", train_then_die)
+    folder = tmp_path / "search"
+    with pytest.raises(_Killed):
+        tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, resume=folder, **grid)
+    assert (folder / "search.json").is_file() and trained == [(16, 1e-3), (16, 3e-4)]
+    monkeypatch.setattr(policies.recurrent, "train_recurrent_bc", lambda *a, **kw: trained.append(kw["hidden_size"]) or train(*a, **kw))
+    resumed, again = tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, resume=folder, **grid)
+    assert again == chosen and not folder.exists()
+    assert trained[2:] == ([32, 32] if chosen.val_success < 1.0 else []), "the finished configurations are not trained again"
+    a, b = through.module.state_dict(), resumed.module.state_dict()
+    assert all(th.equal(a[k], b[k]) for k in a) and through.train_stats == resumed.train_stats

@@ -45,6 +45,7 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
     model instead of being trained twice.
     """
     key = TaskKey(arm, TUNING_DEPTH, "NoHint")
+    name = f"tuning/gru-{regime}-{arm}-n{n}-{runner.tag(grid)}"
 
     def tune() -> dict:
         from policies import tune_recurrent_bc
@@ -52,12 +53,12 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
         agent, chosen = tune_recurrent_bc(
             key, runner.demos(key, n, 0, regime), val_seed=VAL_SEED_BASE, seed=0,
             hidden_sizes=grid["hidden_sizes"], lrs=grid["lrs"], epochs=grid["epochs"],
-            env_kwargs={"target_sampling": regime},
+            env_kwargs={"target_sampling": regime}, resume=runner.resume_path(name, suffix=""),
         )
         runner.cached_agent(_tuned_name(regime, arm, TUNING_DEPTH, n, 0, chosen.__dict__), lambda: agent)
         return chosen.__dict__
 
-    return runner.cached_json(f"tuning/gru-{regime}-{arm}-n{n}-{runner.tag(grid)}", tune)
+    return runner.cached_json(name, tune)
 
 
 def tuned(runner, cell, config: AgentConfig) -> Built:
