@@ -50,7 +50,10 @@ class ResumePoint:
         try:
             self.every_s = float(every_s)
         except ValueError:
-            raise InvalidArgumentError(f"SEQREACH_RESUME_EVERY_S must be a number of seconds, got {every_s!r}") from None
+            self.every_s = float("nan")
+        if not self.every_s >= 0:
+            raise InvalidArgumentError("the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
+                                       f"must be a number of seconds >= 0, got {every_s!r}")
         self._last_save = time.monotonic()
 
     def restore(self, module: nn.Module, optimizer: th.optim.Optimizer) -> tuple[int, Any] | None:

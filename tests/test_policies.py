@@ -541,3 +541,15 @@ def test_a_killed_gru_tuning_skips_the_configurations_it_finished_and_chooses_th
     assert trained[2:] == ([32, 32] if chosen.val_success < 1.0 else []), "the finished configurations are not trained again"
     a, b = through.module.state_dict(), resumed.module.state_dict()
     assert all(th.equal(a[k], b[k]) for k in a) and through.train_stats == resumed.train_stats
+
+
+def test_a_bad_resume_interval_is_a_typed_error_naming_the_variable(tmp_path, monkeypatch):
+    from policies.resume import ResumePoint
+    from seqreach_gym.errors import InvalidArgumentError
+
+    for bad in ("soon", "-1", "nan"):
+        monkeypatch.setenv("SEQREACH_RESUME_EVERY_S", bad)
+        with pytest.raises(InvalidArgumentError, match=f"SEQREACH_RESUME_EVERY_S in the environment\\) must be a number of seconds >= 0, got '{bad}'"):
+            ResumePoint(tmp_path / "p.pt", {})
+    monkeypatch.setenv("SEQREACH_RESUME_EVERY_S", "2.5")
+    assert ResumePoint(tmp_path / "p.pt", {}).every_s == 2.5
