@@ -234,6 +234,11 @@ def pad_sequences(demos: Sequence[Trajectory]) -> tuple[th.Tensor, th.Tensor, th
     return th.as_tensor(obs), th.as_tensor(acts), th.as_tensor(mask)
 
 
+def _demos_digest(demos: Sequence[Trajectory]) -> str:
+    """What identifies a set of demonstrations in a resume fingerprint: their lengths, observations and actions."""
+    return data_digest(np.array([len(t) for t in demos]), *(t.obs for t in demos), *(t.acts for t in demos))
+
+
 def train_recurrent_bc(
     key: TaskKey | str,
     demos: Sequence[Trajectory],
@@ -275,11 +280,10 @@ def train_recurrent_bc(
     rng = np.random.default_rng(seed)
     point, first = None, 0
     if resume is not None:
-        lengths = np.array([len(t) for t in demos])
         point = ResumePoint(resume, {
             "trainer": "sequence-bc", "cell": cell, "hidden_size": int(hidden_size), "lr": float(lr),
             "epochs": int(epochs), "seed": int(seed), "sequences_per_batch": int(sequences_per_batch),
-            "data": data_digest(lengths, *(t.obs for t in demos), *(t.acts for t in demos)), "start": module_digest(module)})
+            "data": _demos_digest(demos), "start": module_digest(module)})
         if (restored := point.restore(module, optimizer)) is not None:
             first, rng_state = restored
             rng.bit_generator.state = rng_state
@@ -356,7 +360,7 @@ def tune_recurrent_bc(
         "key": key.env_id(), "seed": int(seed), "val_seed": int(val_seed), "cell": cell,
         "hidden_sizes": [int(h) for h in hidden_sizes], "lrs": [float(x) for x in lrs], "epochs": int(epochs),
         "select_every": int(select_every), "n_val_episodes": int(n_val_episodes), "env_kwargs": env_kwargs or {},
-        "data": data_digest(np.array([len(t) for t in demos]), *(t.obs for t in demos), *(t.acts for t in demos))})
+        "data": _demos_digest(demos)})
     done = set() if search is None else search.restore(best)
     shown = bar(len(hidden_sizes) * len(lrs), f"tuning {key}", progress, unit="config")
     for hidden_size in hidden_sizes:
