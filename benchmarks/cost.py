@@ -52,8 +52,20 @@ def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
     return rows
 
 
-def cost_table(cells: list[Cell], records: dict[str, dict]) -> str:
-    """The per-experiment cost table in Markdown, with a total row."""
+def cpu_share(records: dict[str, dict]) -> float | None:
+    """The median over finished cells of the CPU their worker got per second of wall time (None: no cell has both).
+
+    A cell's share falls below 1 for waits on shared artifacts, other work on
+    the machine or a paused run; the median is what a typical cell got, not
+    the mean of a history that may include runs side by side.
+    """
+    shares = [r["cpu_seconds"] / r["seconds"] for r in records.values()
+              if "cpu_seconds" in r and r.get("seconds", 0) > 0 and "twin" not in r]
+    return statistics.median(shares) if shares else None
+
+
+def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None = None) -> str:
+    """The per-experiment cost table in Markdown, with a total row (and, given ``workers``, the wall time left)."""
     rows = cost_rows(cells, records)
     total = {k: sum(r[k] for r in rows.values()) for k in ("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured")}
     lines = [
@@ -69,4 +81,9 @@ def cost_table(cells: list[Cell], records: dict[str, dict]) -> str:
         "Left: the median of finished cells of the same experiment, agent, depth and budget; twins of finished "
         "or scheduled cells cost nothing; cells of a class with no finished cell are not estimated.",
     ]
+    share = cpu_share(records)
+    if workers and share and total["estimate"]:
+        hours = total["estimate"] / 3600 / (workers * share)
+        lines += ["", f"Wall time left at {workers} workers: about {hours:.1f} h, at the {share:.2f} CPU per wall second "
+                      "a worker got in a typical finished cell (the median; a machine shared with other work gives less)."]
     return "\n".join(lines)

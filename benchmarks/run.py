@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
 
         records = {c.key: r for c in cells if (r := store.read(c) or published.get(c.key)) is not None}
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
-        print(cost_table(cells, records))
+        print(cost_table(cells, records, workers=args.workers))
         return 0
     restored = restore_from_summary(store, cells, published)
     if restored:

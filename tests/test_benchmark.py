@@ -395,6 +395,19 @@ def test_cost_counts_spent_cpu_and_estimates_what_is_left_from_finished_cells_of
     assert cost_rows(cells, twins)["budget"]["unmeasured"] == len(budget) - len(twins) > 0
 
 
+def test_cost_turns_the_cpu_left_into_wall_time_at_the_workers_measured_share():
+    from benchmarks.cost import cost_table, cpu_share
+
+    cells = make_cells_for_tiny()
+    done = [c for c in cells if c.experiment == "within" and c.agent == "oracle" and c.depth == 1][0]
+    records = {done.key: {"seconds": 3600.0 * 4 / 3, "cpu_seconds": 3600.0}, "twin": {"seconds": 1.0, "cpu_seconds": 0.0, "twin": "x"}}
+    assert cpu_share(records) == pytest.approx(0.75)  # a twin's copy is not a measurement
+    assert cpu_share({**records, "a": {"seconds": 10.0, "cpu_seconds": 9.0}, "b": {"seconds": 1e4, "cpu_seconds": 1.0}}) == 0.75
+    table = cost_table(cells, records, workers=2)
+    assert "Wall time left at 2 workers: about 0.7 h, at the 0.75 CPU per wall second" in table  # 1 CPU-h / (2 x 0.75)
+    assert "Wall time left" not in cost_table(cells, records) and cpu_share({}) is None
+
+
 def test_cost_flag_reports_a_finished_run_and_runs_nothing(tiny_run):
     stamps = {p: p.stat().st_mtime_ns for p in (tiny_run / "cells").glob("*.json")}
     result = _run(tiny_run, "--cost")
