@@ -393,6 +393,43 @@ def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
     return "\n".join(rows)
 
 
+def resume_table(arm: str, depth: int, n_demos: int, n_epochs: int, n_saves: int = 20) -> str:
+    """What resume points cost: one save of a trained skill's point against one epoch of its training.
+
+    The runner saves at most once a minute (:data:`policies.resume.DEFAULT_EVERY_S`),
+    so one save's time over a minute is the share of training time they take.
+    """
+    import tempfile
+
+    import torch as th
+
+    from policies import AgentConfig, collect_demos, train_bc
+    from policies.bc import adam, bc_loss
+    from policies.resume import DEFAULT_EVERY_S, ResumePoint
+
+    key = TaskKey(arm, depth, "AgentPointer")
+    demos = collect_demos(key, n_demos, seed=0)
+    config = AgentConfig(n_epochs=n_epochs, min_gradient_steps=0)
+    start = time.perf_counter()
+    agent = train_bc(key, demos, seed=0, config=config)
+    epoch = (time.perf_counter() - start) / n_epochs
+    policy, optimizer = agent.policy, adam(agent.policy.parameters(), config.learning_rate)
+    obs = th.zeros((8, *agent.policy.observation_space.shape))
+    bc_loss(policy, obs, th.zeros((8, *agent.policy.action_space.shape)), config.ent_weight, config.l2_weight).backward()
+    optimizer.step()  # the optimizer now holds its moments, as a training's does
+    with tempfile.TemporaryDirectory() as folder:
+        point = ResumePoint(Path(folder) / "point.pt", {"trainer": "throughput"}, every_s=0)
+        start = time.perf_counter()
+        for _ in range(n_saves):
+            point.save(1, policy, optimizer, th.Generator().get_state())
+        save = (time.perf_counter() - start) / n_saves
+        size = point.path.stat().st_size
+    return "\n".join([
+        "| one epoch | one save | point size | share of training at one save a minute |", "|---|---|---|---|",
+        f"| {epoch:.3f} s | {1e3 * save:.1f} ms | {size / 1e6:.2f} MB | {save / DEFAULT_EVERY_S:.1e} |",
+    ])
+
+
 def _gru_loss_rates(module, batches, loss_names: tuple[str, ...], repeats: int = 3) -> list[float]:
     """Real steps/s of loss, backward and Adam over ``batches`` for each of ``module``'s losses, timed in turn
     ``repeats`` times (best of each)."""
@@ -504,6 +541,8 @@ def main(argv: list[str] | None = None) -> None:
         print(bc_table(arm, args.depth, n_demos=30, n_epochs=30))
         print(f"\nGRU sequence BC ({arm}, 100 demos, 3 epochs, one thread):")
         print(gru_table(arm, n_demos=100, n_epochs=3))
+        print(f"\nResume points ({arm}, K=4 skill, 100 demos, 5 epochs; 20 saves):")
+        print(resume_table(arm, 4, n_demos=100, n_epochs=5))
     if args.only in (None, "rl"):
         arm = args.arms.split(",")[0]
         print(f"\nRL learn() env steps/s ({arm}, K=2, NoHint, 4 envs, 4,096 steps, hidden 256):")

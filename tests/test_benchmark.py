@@ -358,6 +358,14 @@ def test_throughput_gru_table_compares_the_engine_with_nn_gru():
     assert all(float(row.rstrip(" |").rsplit(":", 1)[1].rstrip("×")) > 0 for row in rows), table
 
 
+def test_throughput_resume_table_times_one_save_against_one_epoch():
+    from benchmarks.throughput import resume_table
+
+    table = resume_table("panda", 2, n_demos=3, n_epochs=1, n_saves=2)
+    epoch, save, size, share = (cell.strip() for cell in table.splitlines()[-1].strip("| ").split("|"))
+    assert epoch.endswith(" s") and save.endswith(" ms") and size.endswith(" MB") and float(share) > 0, table
+
+
 def test_a_subset_report_says_which_records_it_dropped_from_the_summary(tiny_run, tmp_path):
     import shutil
 
