@@ -98,6 +98,10 @@ class CellRunner:
         """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under its lock)."""
         return self.store.cache / "resume" / f"{name}{suffix}"
 
+    def cached_training(self, name: str, train: Callable):
+        """:meth:`cached_agent` for a training: ``train(resume_path)`` builds it, resuming from that point if killed."""
+        return self.cached_agent(name, lambda: train(self.resume_path(name)))
+
     def cached_json(self, name: str, build: Callable[[], dict]) -> dict:
         path = self.store.cache / f"{name}.json"
 
@@ -110,19 +114,17 @@ class CellRunner:
         return self._cached(path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))
 
     def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
-        name = f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}"
-        return self.cached_agent(
-            name,
-            lambda: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=self.resume_path(name)),
+        return self.cached_training(
+            f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
+            lambda resume: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=resume),
         )
 
     def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
-        name = f"xfer-{regime}-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}"
-        return self.cached_agent(
-            name,
-            lambda: transfer(
+        return self.cached_training(
+            f"xfer-{regime}-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
+            lambda resume: transfer(
                 self.bc_agent(key.with_arm(source), n, seed, config, regime), key, self.demos(key, n, seed, regime), seed=seed,
-                resume=self.resume_path(name),
+                resume=resume,
             ),
         )
 

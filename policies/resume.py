@@ -101,5 +101,7 @@ def data_digest(*arrays: np.ndarray) -> str:
 
 
 def module_digest(module: nn.Module) -> str:
-    """A short hash of a module's state (a resume fingerprint's starting point: a transfer's trunk, say)."""
-    return data_digest(*(t.detach().cpu().numpy() for t in module.state_dict().values()))
+    """A module's state as checkpoints hash it (a resume fingerprint's starting point: a transfer's trunk, say)."""
+    from policies.checkpoints import tensor_digest  # checkpoints imports the trainers that import this module
+
+    return tensor_digest(module.state_dict())

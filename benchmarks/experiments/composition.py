@@ -44,15 +44,14 @@ PAPER = {
 def locomotion_skill(runner, cell, config: AgentConfig):
     """One BaseFrame skill trained on the quadrupeds' depth-4 Goto demonstrations (their reach segments), pooled."""
     key = TaskKey(QUADRUPEDS[0], SKILL_DEPTH, "BaseFrame", "Goto")
-    name = f"loco-{cell.regime}-{'+'.join(QUADRUPEDS)}-K{SKILL_DEPTH}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}"
 
-    def build():
+    def build(resume):
         from policies import train_bc
 
         demos = [d for base in QUADRUPEDS for d in runner.demos(key.with_arm(base), cell.budget, cell.seed, cell.regime)]
-        return train_bc(key, demos, seed=cell.seed, config=config, resume=runner.resume_path(name))
+        return train_bc(key, demos, seed=cell.seed, config=config, resume=resume)
 
-    return runner.cached_agent(name, build)
+    return runner.cached_training(f"loco-{cell.regime}-{'+'.join(QUADRUPEDS)}-K{SKILL_DEPTH}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}", build)
 
 
 def manipulation_skill(runner, cell, config: AgentConfig):
@@ -92,11 +91,10 @@ def arm_transfer(runner, cell, config: AgentConfig) -> Built:
 
     key = TaskKey(ARM, 1, "AgentPointer")
     source = runner.bc_agent(key.with_arm(ARM_SOURCE), 100, cell.seed, config, cell.regime)
-    name = f"arm-xfer-{cell.regime}-{ARM_SOURCE}-to-{ARM}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}"
-    agent = runner.cached_agent(
-        name,
-        lambda: transfer(source, key, runner.demos(key, cell.budget, cell.seed, cell.regime), seed=cell.seed,
-                         resume=runner.resume_path(name)),
+    agent = runner.cached_training(
+        f"arm-xfer-{cell.regime}-{ARM_SOURCE}-to-{ARM}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
+        lambda resume: transfer(source, key, runner.demos(key, cell.budget, cell.seed, cell.regime), seed=cell.seed,
+                                resume=resume),
     )
     return Built(agent, key)
 

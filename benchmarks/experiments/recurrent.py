@@ -22,12 +22,11 @@ def matched(runner, cell, config: AgentConfig) -> Built:
     from policies import train_recurrent_bc
 
     key = TaskKey(cell.arm, cell.depth, "NoHint")
-    name = f"gru-matched-{cell.regime}-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}"
-    agent = runner.cached_agent(
-        name,
-        lambda: train_recurrent_bc(
+    agent = runner.cached_training(
+        f"gru-matched-{cell.regime}-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
+        lambda resume: train_recurrent_bc(
             key, runner.demos(key, cell.budget, cell.seed, cell.regime), cell="gru", hidden_size=config.trunk_sizes[0],
-            lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed, resume=runner.resume_path(name),
+            lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed, resume=resume,
         ),
     )
     return Built(agent, key)
@@ -67,12 +66,11 @@ def tuned(runner, cell, config: AgentConfig) -> Built:
 
     chosen = tuned_config(runner, cell.arm, cell.budget, dict(cell.tuning), cell.regime)
     key = TaskKey(cell.arm, cell.depth, "NoHint")
-    name = _tuned_name(cell.regime, cell.arm, cell.depth, cell.budget, cell.seed, chosen)
-    agent = runner.cached_agent(
-        name,
-        lambda: train_recurrent_bc(
+    agent = runner.cached_training(
+        _tuned_name(cell.regime, cell.arm, cell.depth, cell.budget, cell.seed, chosen),
+        lambda resume: train_recurrent_bc(
             key, runner.demos(key, cell.budget, cell.seed, cell.regime), cell="gru", hidden_size=chosen["hidden_size"],
-            lr=chosen["lr"], epochs=chosen["epochs"], seed=cell.seed, resume=runner.resume_path(name),
+            lr=chosen["lr"], epochs=chosen["epochs"], seed=cell.seed, resume=resume,
         ),
     )
     return Built(agent, key, {"tuned_config": chosen})  # the report lists what each arm's tuning chose

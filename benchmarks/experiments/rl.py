@@ -54,12 +54,10 @@ def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
     hidden = config.trunk_sizes[0]
     if agent == "rppo_scratch":
         return RecurrentPPO(LSTMSequencePolicy, venv, policy_kwargs=lstm_policy_kwargs(hidden), **common)
-    name = f"lstm-bc-{cell.regime}-{key.arm}-K{key.depth}-n{100}-s{cell.seed}-{runner.tag(config)}"
-    bc = runner.cached_agent(
-        name,
-        lambda: train_recurrent_bc(key, runner.demos(key, 100, cell.seed, cell.regime), cell="lstm", hidden_size=hidden,
-                                   lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed,
-                                   resume=runner.resume_path(name)),
+    bc = runner.cached_training(
+        f"lstm-bc-{cell.regime}-{key.arm}-K{key.depth}-n{100}-s{cell.seed}-{runner.tag(config)}",
+        lambda resume: train_recurrent_bc(key, runner.demos(key, 100, cell.seed, cell.regime), cell="lstm", hidden_size=hidden,
+                                          lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed, resume=resume),
     )
     return to_recurrent_ppo(bc, venv, **common)
 
