@@ -19,6 +19,7 @@ from policies.progress import bar
 from seqreach_gym.errors import DemoFormatError, DemoMismatchError, ExpertFailureError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
+from wrappers.batch import ViewBatch, batchable
 
 DEMO_FORMAT_VERSION = 1
 MAX_ATTEMPTS_PER_DEMO = 100  # an expert below 1% success cannot give demonstrations
@@ -43,7 +44,61 @@ def expert_episodes(key: TaskKey, seed: int, indices: range, *, batch: int = 16,
 
     Episode ``j`` is reset with :func:`episode_seed` ``(seed, j)``, so each
     episode is the same whatever the batch size or which other episodes run.
+    A task the batched path steps (:func:`wrappers.batch.batchable`) runs as one
+    :class:`~wrappers.batch.ViewBatch`, any other as ``gym.make`` envs; both
+    give the same episodes.
     """
+    if batchable(key, env_kwargs):
+        return _batched_expert_episodes(key, seed, indices, batch, env_kwargs)
+    return _per_env_expert_episodes(key, seed, indices, batch, env_kwargs)
+
+
+def _trajectory_of(episode: dict, terminated: bool) -> Trajectory:
+    return Trajectory(obs=_stack_obs(episode["obs"]), acts=np.stack(episode["acts"]), infos=np.array(episode["infos"]),
+                      terminal=bool(terminated))
+
+
+def _row(observation, j: int):
+    return {k: v[j] for k, v in observation.items()} if isinstance(observation, dict) else observation[j]
+
+
+def _batched_expert_episodes(key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict) -> list[tuple[Trajectory, bool]]:
+    from policies.evaluation import EpisodeBatch
+
+    views = ViewBatch(key, min(batch, len(indices)), **env_kwargs)
+    pending = list(indices)
+    results: dict[int, tuple[Trajectory, bool]] = {}
+    running: dict[int, dict] = {}  # row -> the episode it is playing
+    active = EpisodeBatch(views.envs)
+    expert = EXPERTS[key.task](active)
+    try:
+        while pending or running:
+            free = [row for row in range(views.n) if row not in running][: len(pending)]
+            if free:
+                starting = [pending.pop(0) for _ in free]
+                observation, _ = views.reset(free, seeds=[episode_seed(seed, j) for j in starting])
+                for k, (row, j) in enumerate(zip(free, starting, strict=True)):
+                    running[row] = {"index": j, "obs": [_row(observation, k)], "acts": [], "infos": []}
+            rows = np.array(sorted(running))
+            active.active = rows
+            actions, _ = expert.predict(None)
+            out = views.step(actions, rows)
+            kept = {k: out.info[k].tolist() for k in KEPT_INFO_KEYS if k in out.info}
+            done, success = out.done.tolist(), out.info["is_success"].tolist()
+            for j, row in enumerate(rows.tolist()):
+                episode = running[row]
+                episode["obs"].append(_row(out.observation, j))
+                episode["acts"].append(actions[j])
+                episode["infos"].append({k: column[j] for k, column in kept.items()})
+                if done[j]:
+                    results[episode["index"]] = (_trajectory_of(episode, out.terminated[j]), bool(success[j]))
+                    del running[row]
+    finally:
+        views.close()
+    return [results[j] for j in indices]
+
+
+def _per_env_expert_episodes(key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict) -> list[tuple[Trajectory, bool]]:
     from policies.evaluation import EpisodeBatch
 
     envs = [make(key, **env_kwargs) for _ in range(min(batch, len(indices)))]
@@ -69,9 +124,7 @@ def expert_episodes(key: TaskKey, seed: int, indices: range, *, batch: int = 16,
                 episode["acts"].append(action)
                 episode["infos"].append({k: int(info[k]) for k in KEPT_INFO_KEYS if k in info})
                 if terminated or truncated:
-                    traj = Trajectory(obs=_stack_obs(episode["obs"]), acts=np.stack(episode["acts"]),
-                                      infos=np.array(episode["infos"]), terminal=bool(terminated))
-                    results[episode["index"]] = (traj, bool(info["is_success"]))
+                    results[episode["index"]] = (_trajectory_of(episode, terminated), bool(info["is_success"]))
                     del running[slot]
     finally:
         for env in envs:

@@ -3,7 +3,10 @@
 Only episodes still running are stepped and fed to the policy: a finished
 episode costs nothing while the longest one goes on (a vector env would keep
 stepping and auto-resetting it). Episode ``i`` is always reset with seed
-``seed + i``, so outcomes do not depend on how many run side by side.
+``seed + i``, so outcomes do not depend on how many run side by side. The
+episodes of a SeqReach task advance as one :class:`~wrappers.batch.ViewBatch`
+(one Python call per step for all of them); other families step their
+``gym.make`` envs one by one. Both give the same episodes (tested).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from policies.agents import check_agent_serves
 from policies.progress import bar
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
+from wrappers.batch import ViewBatch, batchable
 
 MAX_SIDE_BY_SIDE = 64  # episodes stepped together; more run in further batches (about 1.4 MB of env each)
 POOLED_TASKS = 3  # the envs of this many recent (key, kwargs) stay built for the next evaluation
@@ -26,24 +30,42 @@ POOLED_TASKS = 3  # the envs of this many recent (key, kwargs) stay built for th
 class EnvPool:
     """Built envs kept for reuse: building one costs milliseconds (two ``MjData`` arenas, Gymnasium's
     space reprs), and a seeded ``reset`` restores an env's whole state, so a reused env plays exactly
-    the episode a fresh one would."""
+    the episode a fresh one would. A task the batched path steps is kept as one :class:`ViewBatch`
+    (the largest taken so far), any other as ``gym.make`` envs."""
 
     def __init__(self, tasks: int = POOLED_TASKS):
         self.tasks = tasks
-        self._free: dict[tuple, list[gym.Env]] = {}
+        self._free: dict[tuple, list] = {}
 
-    def take(self, key: TaskKey, env_kwargs: dict, n: int) -> list[gym.Env]:
-        slot = (key, tuple(sorted(env_kwargs.items())))
+    def _slot(self, key: TaskKey, env_kwargs: dict, kind: str) -> list:
+        slot = (kind, key, tuple(sorted(env_kwargs.items())))
         free = self._free.pop(slot, [])
         self._free[slot] = free  # most recently used last
         while len(self._free) > self.tasks:
-            for env in self._free.pop(next(iter(self._free))):
-                env.close()
+            for held in self._free.pop(next(iter(self._free))):
+                held.close()
+        return free
+
+    def take(self, key: TaskKey, env_kwargs: dict, n: int) -> list[gym.Env]:
+        free = self._slot(key, env_kwargs, "envs")
         taken, free[:] = free[:n], free[n:]
         return taken + [make(key, **env_kwargs) for _ in range(n - len(taken))]
 
     def give_back(self, key: TaskKey, env_kwargs: dict, envs: list[gym.Env]) -> None:
-        self._free.setdefault((key, tuple(sorted(env_kwargs.items()))), []).extend(envs)
+        self._free.setdefault(("envs", key, tuple(sorted(env_kwargs.items()))), []).extend(envs)
+
+    def take_batch(self, key: TaskKey, env_kwargs: dict, n: int) -> ViewBatch:
+        """A :class:`ViewBatch` of ``key`` with at least ``n`` rows (its first ``n`` are the ones to use)."""
+        free = self._slot(key, env_kwargs, "batch")
+        if free and free[0].n >= n:
+            return free.pop()
+        for held in free:
+            held.close()
+        free.clear()
+        return ViewBatch(key, n, **env_kwargs)
+
+    def give_back_batch(self, key: TaskKey, env_kwargs: dict, batch: ViewBatch) -> None:
+        self._free.setdefault(("batch", key, tuple(sorted(env_kwargs.items()))), []).append(batch)
 
 
 ENV_POOL = EnvPool()
@@ -119,7 +141,49 @@ def _rows(state, rows: np.ndarray):
     return state[:, rows]
 
 
+def _take_rows(observation, rows: np.ndarray):
+    if isinstance(observation, dict):
+        return {k: v[rows] for k, v in observation.items()}
+    return observation[rows]
+
+
 def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
+    """The episodes of ``seeds`` side by side: as one :class:`ViewBatch` where the task allows, else per env."""
+    if batchable(key, env_kwargs):
+        return _run_view_batch(agent, key, seeds, build, env_kwargs, shown)
+    return _run_env_list(agent, key, seeds, build, env_kwargs, shown)
+
+
+def _run_view_batch(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
+    n = len(seeds)
+    views = ENV_POOL.take_batch(key, env_kwargs, n)
+    batch = EpisodeBatch(views.envs[:n])
+    try:
+        if build is not None:
+            agent = _build_from_batch(build, batch)
+        rows = np.arange(n)
+        observations, _ = views.reset(rows, seeds=list(seeds))
+        success, reached, lengths = np.zeros(n, bool), np.zeros(n, np.int64), np.zeros(n, np.int64)
+        state, episode_start = None, np.ones(n, dtype=bool)
+        while len(rows):
+            actions, state = agent.predict(observations, state=state, episode_start=episode_start, deterministic=True)
+            out = views.step(actions, rows)
+            lengths[rows] += 1
+            observations, done = out.observation, out.done
+            if done.any():
+                ended = rows[done]
+                success[ended], reached[ended] = out.info["is_success"][done], out.info["subgoals_reached"][done]
+                shown.update(len(ended))
+                still = np.flatnonzero(~done)
+                rows, observations, state = rows[still], _take_rows(observations, still), _rows(state, still)
+                batch.active = rows
+            episode_start = np.zeros(len(rows), dtype=bool)
+        return success, reached, lengths
+    finally:
+        ENV_POOL.give_back_batch(key, env_kwargs, views)
+
+
+def _run_env_list(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
     envs = ENV_POOL.take(key, env_kwargs, len(seeds))
     batch = EpisodeBatch(envs)
     try:

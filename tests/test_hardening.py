@@ -493,8 +493,8 @@ def test_evaluate_runs_large_counts_in_capped_batches_with_the_same_seeds(monkey
     whole = evaluate(agent, name, n_episodes=10, seed=50)
     monkeypatch.setattr(evaluation_module, "MAX_SIDE_BY_SIDE", 3)
     taken = []
-    real_take = evaluation_module.ENV_POOL.take
-    monkeypatch.setattr(evaluation_module.ENV_POOL, "take", lambda key, kwargs, n: taken.append(n) or real_take(key, kwargs, n))
+    real_take = evaluation_module.ENV_POOL.take_batch
+    monkeypatch.setattr(evaluation_module.ENV_POOL, "take_batch", lambda key, kwargs, n: taken.append(n) or real_take(key, kwargs, n))
     batched = evaluate(agent, name, n_episodes=10, seed=50)
     assert taken == [3, 3, 3, 1]
     np.testing.assert_array_equal(whole.lengths, batched.lengths)

@@ -26,6 +26,8 @@ class NoHintObservation(gym.ObservationWrapper):
         (9,)
     """
 
+    observes_batches = True  # ``observation`` takes a batch too (wrappers.batch steps many envs through it)
+
     def __init__(self, env: gym.Env):
         super().__init__(env)
         dict_obs = DictObs.of(env)
@@ -40,7 +42,8 @@ class NoHintObservation(gym.ObservationWrapper):
         return [], []
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return np.concatenate((observation["observation"], observation["targets"]), dtype=np.float32)
+        """The view of one bare observation, or of a batch of them (every entry with a leading axis)."""
+        return np.concatenate((observation["observation"], observation["targets"]), axis=-1, dtype=np.float32)
 
 
 class HintObservation(NoHintObservation):
@@ -59,7 +62,7 @@ class HintObservation(NoHintObservation):
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         error = observation["desired_goal"] - observation["achieved_goal"]
         index = observation["active_index"] / self._depth
-        return np.concatenate((observation["observation"], observation["targets"], error, index), dtype=np.float32)
+        return np.concatenate((observation["observation"], observation["targets"], error, index), axis=-1, dtype=np.float32)
 
 
 class HintNoTargetsObservation(NoHintObservation):
@@ -82,4 +85,4 @@ class HintNoTargetsObservation(NoHintObservation):
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         error = observation["desired_goal"] - observation["achieved_goal"]
         index = observation["active_index"] / self._depth
-        return np.concatenate((observation["observation"], error, index), dtype=np.float32)
+        return np.concatenate((observation["observation"], error, index), axis=-1, dtype=np.float32)

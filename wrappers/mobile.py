@@ -38,6 +38,7 @@ class BaseFrameObservation(PlanObservation):
     """
 
     body_invariant = True
+    observes_batches = False  # its own _observe, for a task the batch does not step
 
     def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent"):
         super().__init__(env, plan_depth, pointer)

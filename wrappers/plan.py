@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seqreach_gym.distance import point_distance
+from seqreach_gym.distance import goal_distance, point_distance
 from seqreach_gym.errors import PlanMismatchError
 
 
@@ -78,3 +78,40 @@ class ReachPlan:
             return False
         self.completed += 1
         return True
+
+
+class PlanBatch:
+    """:class:`ReachPlan` for ``n`` episodes at once, as arrays: the same pointer, advanced by the same test.
+
+    Attributes:
+        targets: ``(n, K, 3)`` each row's subgoals (m).
+        completed: ``(n,)`` each row's pointer, as :attr:`ReachPlan.completed`.
+    """
+
+    def __init__(self, n: int, depth: int, threshold: float):
+        self.depth, self.threshold = int(depth), float(threshold)
+        self.targets = np.zeros((n, self.depth, 3))
+        self.completed = np.zeros(n, np.int64)
+
+    def start(self, rows: np.ndarray, targets: np.ndarray) -> None:
+        """Fresh plans for ``rows`` over their flat ``(m, 3K)`` targets."""
+        targets = np.asarray(targets, dtype=np.float64)
+        if targets.shape != (len(rows), 3 * self.depth):
+            raise PlanMismatchError(f"the plans are built for K={self.depth}: targets must have shape "
+                                    f"{(len(rows), 3 * self.depth)}, got {targets.shape}")
+        self.targets[rows] = targets.reshape(len(rows), self.depth, 3)
+        self.completed[rows] = 0
+
+    def active_index(self, rows: np.ndarray) -> np.ndarray:
+        return np.minimum(self.completed[rows], self.depth - 1)
+
+    def active_target(self, rows: np.ndarray) -> np.ndarray:
+        return self.targets[rows, self.active_index(rows)]
+
+    def update(self, rows: np.ndarray, ee_pos: np.ndarray) -> np.ndarray:
+        """:meth:`ReachPlan.update` of each row with its ``ee_pos`` (``(m, 3)``); which rows advanced."""
+        completed = self.completed[rows]
+        distance = goal_distance(ee_pos, self.targets[rows, np.minimum(completed, self.depth - 1)])
+        advanced = (completed < self.depth) & (distance < self.threshold)
+        self.completed[rows] = completed + advanced
+        return advanced

@@ -49,6 +49,7 @@ class PlanObservation(gym.Wrapper):
     """
 
     POINTERS = ("agent", "env")
+    observes_batches = True  # observe_batch gives many envs' views at once (wrappers.batch)
 
     def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent"):
         if pointer not in self.POINTERS:
@@ -63,6 +64,7 @@ class PlanObservation(gym.Wrapper):
         self.plan_depth = dict_obs.depth
         self.success_threshold = float(env.unwrapped.success_threshold)  # public task parameter
         fields, bounds = self._channel_space(dict_obs)
+        self._channel_size = sum(size for _, size in fields)
         self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), *fields])
         self.observation_space = dict_obs.box(*bounds)
         self.plan: ReachPlan | None = None
@@ -77,6 +79,18 @@ class PlanObservation(gym.Wrapper):
     def encode_channel(self, target: np.ndarray, ee_pos: np.ndarray) -> np.ndarray:
         """The skill's view of the active subgoal."""
         raise NotImplementedError
+
+    def encode_channels(self, targets: np.ndarray, ee_pos: np.ndarray) -> np.ndarray:
+        """:meth:`encode_channel` of each row of ``(m, 3)`` targets and end-effector positions."""
+        if not len(targets):
+            return np.zeros((0, self._channel_size))
+        return np.stack([self.encode_channel(t, e) for t, e in zip(targets, ee_pos, strict=True)])
+
+    def observe_batch(self, observation: dict[str, np.ndarray], targets: np.ndarray) -> np.ndarray:
+        """The skill's views of bare observations whose entries have a leading ``(m,)`` axis, each row
+        seeing its own ``targets`` row (what :meth:`skill_target` gives one env)."""
+        channel = self.encode_channels(targets, observation["achieved_goal"])
+        return np.concatenate((observation["observation"], channel), axis=-1, dtype=np.float32)
 
     def skill_target(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """The active target as the skill receives it: the plan's (or the env's), through any injected distortion."""
@@ -125,7 +139,10 @@ class AgentPointerObservation(PlanObservation):
         return [("active_target", 3), ("active_error", 3)], [(goal.low, goal.high), (-span, span)]
 
     def encode_channel(self, target, ee_pos):
-        return np.concatenate((target, target - ee_pos))
+        return np.concatenate((target, target - ee_pos), axis=-1)
+
+    def encode_channels(self, targets, ee_pos):
+        return self.encode_channel(targets, ee_pos)  # elementwise: one call codes every row
 
 
 class TokenObservation(PlanObservation):

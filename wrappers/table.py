@@ -44,6 +44,11 @@ class WrapperSpec:
         """Whether the view holds nothing a body owns, so one policy on it serves every body of its family."""
         return bool(getattr(self.wrapper_class, "body_invariant", False))
 
+    @property
+    def observes_batches(self) -> bool:
+        """Whether the view can show many envs at once (:class:`wrappers.batch.ViewBatch`), read off the class."""
+        return bool(getattr(self.wrapper_class, "observes_batches", False))
+
     def wrap(self, env: gym.Env, **kwargs) -> gym.Wrapper:
         return self.wrapper_class(env, **kwargs)
 
@@ -82,11 +87,21 @@ def get_wrapper_class(name: str) -> type[gym.Wrapper]:
     return get_wrapper_spec(name).wrapper_class
 
 
+def bare_env_class(task: str, view: str | None) -> type[gym.Env]:
+    """The env class an id of ``task`` builds under ``view``: SeqReach views wrap the plain :class:`SeqReachEnv`,
+    its bare ids are the goal env; other families have one class."""
+    return SeqReachEnv if task == "SeqReach" and view is not None else task_env_class(task)
+
+
+def split_view_kwargs(spec: WrapperSpec | None, kwargs: dict) -> tuple[dict, dict]:
+    """``(env kwargs, view kwargs)``: each keyword goes to the view's wrapper if it accepts it, else to the env."""
+    accepted = spec.wrapper_kwargs() if spec is not None else set()
+    return {k: v for k, v in kwargs.items() if k not in accepted}, {k: v for k, v in kwargs.items() if k in accepted}
+
+
 def make_wrapped_env(arm: str, depth: int, wrapper: str, *, task: str = "SeqReach", **kwargs) -> gym.Wrapper:
     """A bare env of ``task`` (SeqReach: the plain :class:`SeqReachEnv`) inside view ``wrapper``;
     kwargs go to whichever accepts them."""
     spec = get_wrapper_spec(wrapper)
-    accepted = spec.wrapper_kwargs()
-    wrapper_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in accepted}
-    env_class = SeqReachEnv if task == "SeqReach" else task_env_class(task)
-    return spec.wrap(env_class(arm, depth, **kwargs), **wrapper_kwargs)
+    env_kwargs, wrapper_kwargs = split_view_kwargs(spec, kwargs)
+    return spec.wrap(bare_env_class(task, wrapper)(arm, depth, **env_kwargs), **wrapper_kwargs)
