@@ -8,9 +8,12 @@ log-std). imitation's BC trains it unchanged and any SB3 algorithm can load it.
 
 from __future__ import annotations
 
+import inspect
+
 import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
@@ -66,7 +69,40 @@ class TrunkAndCritic(nn.Module):
         return self.critic(features)
 
 
-class SeqReachPolicy(ActorCriticPolicy):
+def with_foreach_optimizer(kwargs: dict) -> dict:
+    """SB3 policy kwargs whose optimizer uses torch's multi-tensor (``foreach``) update where it offers one.
+
+    On the CPU torch defaults to the per-tensor loop, which gives the same
+    weights bit for bit (tested) at several times the cost for a policy of
+    many small tensors. A ``foreach`` the caller sets is kept.
+    """
+    optimizer_class = kwargs.get("optimizer_class", th.optim.Adam)
+    if "foreach" not in inspect.signature(optimizer_class).parameters:
+        return kwargs
+    return {**kwargs, "optimizer_kwargs": {"foreach": True, **(kwargs.get("optimizer_kwargs") or {})}}
+
+
+class UnvalidatedGaussian:
+    """Mixin for SB3 actor-critic policies: the diagonal Gaussian SB3 builds, without torch's argument checks.
+
+    ``DiagGaussianDistribution`` builds ``Normal(mean, ones_like(mean) * exp(log_std))``
+    at every forward, and torch validates both arguments each time (an
+    all-reduce per check, most of a small batch's forward). The distribution
+    here is the same ``Normal`` of the same tensors, so its samples, log
+    probabilities and entropies are the same; only the checks are skipped.
+    Other distributions are SB3's own.
+    """
+
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor):
+        if type(self.action_dist) is not DiagGaussianDistribution:
+            return super()._get_action_dist_from_latent(latent_pi)
+        mean_actions = self.action_net(latent_pi)
+        std = th.ones_like(mean_actions) * self.log_std.exp()
+        self.action_dist.distribution = th.distributions.Normal(mean_actions, std, validate_args=False)
+        return self.action_dist
+
+
+class SeqReachPolicy(UnvalidatedGaussian, ActorCriticPolicy):
     """The agents' ``ActorCriticPolicy``; ``policy.mlp_extractor.trunk`` is the shared trunk.
 
     Args (beyond ``ActorCriticPolicy``'s): ``encoder_dim``, ``trunk_sizes``,
@@ -90,7 +126,7 @@ class SeqReachPolicy(ActorCriticPolicy):
         self.activation = activation
         kwargs.setdefault("features_extractor_class", MorphologyEncoder)
         kwargs.setdefault("features_extractor_kwargs", {"encoder_dim": encoder_dim, "activation": activation})
-        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+        super().__init__(observation_space, action_space, lr_schedule, **with_foreach_optimizer(kwargs))
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = TrunkAndCritic(self.features_dim, self.trunk_sizes, self.critic_sizes, self.activation)

@@ -34,7 +34,7 @@ from policies.config import TrainStats
 from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
 from policies.io import write_json_atomic
-from policies.network import MorphologyEncoder
+from policies.network import MorphologyEncoder, UnvalidatedGaussian, with_foreach_optimizer
 from policies.progress import bar
 from policies.resume import ResumePoint, data_digest, module_digest
 from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError, SeqReachError
@@ -108,8 +108,19 @@ class GRUSequencePolicy(nn.Module):
         return np.clip(actions.numpy(), -1.0, 1.0), hidden.numpy()
 
 
-class LSTMSequencePolicy(RecurrentActorCriticPolicy):
-    """sb3-contrib's LSTM actor-critic with the :class:`SequencePolicy` methods; ``RecurrentPPO`` runs it."""
+class LSTMSequencePolicy(UnvalidatedGaussian, RecurrentActorCriticPolicy):
+    """sb3-contrib's LSTM actor-critic with the :class:`SequencePolicy` methods; ``RecurrentPPO`` runs it.
+
+    The same network as sb3-contrib's ``MlpLstmPolicy``, with three changes of
+    speed, not of function: the training pass runs each sequence in one LSTM
+    call (:meth:`_process_sequence`), a rollout's one-step pass is the LSTM cell
+    itself (oneDNN's sequence kernel costs several times more for one step), and
+    the optimizer and the Gaussian are the fast forms of the same ones
+    (:func:`~policies.network.with_foreach_optimizer`, :class:`~policies.network.UnvalidatedGaussian`).
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, *args, **kwargs):
+        super().__init__(observation_space, action_space, lr_schedule, *args, **with_foreach_optimizer(kwargs))
 
     @classmethod
     def build(cls, observation_space, action_space, hidden_size: int) -> "LSTMSequencePolicy":
@@ -133,16 +144,10 @@ class LSTMSequencePolicy(RecurrentActorCriticPolicy):
         sequence; resetting the state there is resetting the initial state, and
         the whole sequence runs in one call: the same function with far fewer
         LSTM calls in ``RecurrentPPO.train`` (the step loop was most of an
-        update). A start anywhere else falls back to sb3-contrib's loop.
+        update). A start anywhere else falls back to sb3-contrib's loop. A
+        rollout's one step without gradients is the LSTM cell itself.
         """
-        n_seq = lstm_states[0].shape[1]
-        starts = episode_starts.reshape((n_seq, -1))
-        if starts.shape[1] > 1 and th.any(starts[:, 1:] != 0.0):
-            return RecurrentActorCriticPolicy._process_sequence(features, lstm_states, episode_starts, lstm)
-        keep = (1.0 - starts[:, 0]).view(1, n_seq, 1)
-        sequence = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)
-        output, states = lstm(sequence, (keep * lstm_states[0], keep * lstm_states[1]))
-        return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
+        return lstm_pass(features, lstm_states, episode_starts, lstm, one_step_cell=True)
 
     def sequence_log_prob(self, obs, actions, mask):
         """Through the policy's own ``_process_sequence`` with zero initial states, exactly as
@@ -158,6 +163,28 @@ class LSTMSequencePolicy(RecurrentActorCriticPolicy):
 
     def step(self, obs, state, episode_start, deterministic):
         return self.predict(obs, state, episode_start, deterministic)
+
+
+def lstm_pass(features, lstm_states, episode_starts, lstm: nn.LSTM, *, one_step_cell: bool):
+    """:meth:`LSTMSequencePolicy._process_sequence`; ``one_step_cell=False`` runs one step through the module too."""
+    n_seq = lstm_states[0].shape[1]
+    starts = episode_starts.reshape((n_seq, -1))
+    if starts.shape[1] > 1 and th.any(starts[:, 1:] != 0.0):
+        return RecurrentActorCriticPolicy._process_sequence(features, lstm_states, episode_starts, lstm)
+    keep = (1.0 - starts[:, 0]).view(1, n_seq, 1)
+    sequence = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)
+    h0, c0 = keep * lstm_states[0], keep * lstm_states[1]
+    if one_step_cell and len(sequence) == 1 and not th.is_grad_enabled() and _single_cell(lstm):
+        # oneDNN's sequence kernel, which the module uses, costs several times the cell's for one step.
+        h, c = th.lstm_cell(sequence[0], (h0[0], c0[0]), lstm.weight_ih_l0, lstm.weight_hh_l0, lstm.bias_ih_l0, lstm.bias_hh_l0)
+        return h, (h[None], c[None])
+    output, states = lstm(sequence, (h0, c0))
+    return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
+
+
+def _single_cell(lstm: nn.LSTM) -> bool:
+    """Whether ``lstm`` is one plain cell (what ``th.lstm_cell`` computes): one layer, one direction, biases, no projection."""
+    return lstm.num_layers == 1 and not lstm.bidirectional and lstm.bias and lstm.proj_size == 0
 
 
 RECURRENT_CELLS: dict[str, type] = {"gru": GRUSequencePolicy, "lstm": LSTMSequencePolicy}

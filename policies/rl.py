@@ -20,6 +20,20 @@ def to_ppo(agent: BCAgent | DeliberativeAgent, env: gym.Env | str, **ppo_kwargs)
     return model
 
 
+def recurrent_ppo(env, **kwargs) -> RecurrentPPO:
+    """``RecurrentPPO`` on :class:`~policies.recurrent.LSTMSequencePolicy`: with default ``policy_kwargs``, the
+    network of sb3-contrib's stock ``"MlpLstmPolicy"`` (the same function), with the fast passes.
+
+    ``kwargs`` are ``RecurrentPPO``'s. For the suite's own encoder and sizes, pass
+    ``policy_kwargs=lstm_policy_kwargs(hidden_size)``.
+
+    Example:
+        >>> venv = make_vec_env("SeqReach-panda-K2-NoHint-v0", n_envs=4, seed=0)
+        >>> model = recurrent_ppo(venv, n_steps=128, batch_size=128, seed=0).learn(512)
+    """
+    return RecurrentPPO(LSTMSequencePolicy, env, **kwargs)
+
+
 def to_recurrent_ppo(agent: RecurrentAgent, env: gym.Env | str, **ppo_kwargs) -> RecurrentPPO:
     """A ``RecurrentPPO`` whose LSTM policy starts from the agent's sequence-BC weights."""
     if not isinstance(agent.module, LSTMSequencePolicy):

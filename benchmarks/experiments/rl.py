@@ -65,15 +65,14 @@ def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
 def compute(runner, cell, config) -> dict:
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from policies import evaluate
-    from seqreach_gym.registration import make
+    from policies import evaluate, make_vec_env
 
     th.manual_seed(cell.seed)
     steps = cell.budget
     key = TaskKey(cell.arm, cell.depth, VIEWS[cell.agent])
-    venv = DummyVecEnv([lambda: make(key, target_sampling=cell.regime) for _ in range(N_ENVS)])
+    # The batched vector env: the transitions of a DummyVecEnv of gym.make envs, stepped in one call.
+    venv = make_vec_env(key, N_ENVS, monitor=False, target_sampling=cell.regime)
     model = _model(cell.agent, key, venv, runner, cell, config)
     curve: list[tuple[int, float]] = []
     every = max(1, steps // N_CHECKPOINTS)
