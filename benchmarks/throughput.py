@@ -7,29 +7,36 @@
   the actuator command, the physics, forward kinematics and the observation.
 * Agent-wrapper overhead per step, timed on recorded bare observations.
 * Evaluation vs raw physics: 60 episodes of a trained deliberative agent side
-  by side, counting only steps of unfinished episodes (the useful work), beside
-  60 ``MjData`` stepped the same number of control steps; then where a useful
-  step's time goes (physics, the rest of ``env.step``, the policy, stacking),
-  each part timed inside an instrumented copy of the loop.
-* Demo collection vs raw physics: the batched DLS expert.
+  by side on the batched step path (``wrappers.batch.ViewBatch``), counting only
+  steps of unfinished episodes (the useful work), beside bare ``mj_step``
+  replaying those episodes' own commands; the per-env path (``gym.make`` envs
+  stepped one by one) beside it; then where a useful step's time goes
+  (physics, the rest of the batched step, the policy), each part timed inside
+  an instrumented copy of the loop.
+* Demo collection vs raw physics: the batched DLS expert, and the per-env path.
 * BC samples/s: ``train_bc`` (lean engine) and imitation's ``bc.BC`` against a
   plain torch loop with the same network widths, Gaussian log-likelihood and
   entropy terms (the lean limit); one thread, two threads, and two one-thread
   processes side by side (what the benchmark's two workers do).
 * GRU sequence BC samples/s (matched budget, hidden 256).
-* RL env steps/s of ``learn`` (4 envs, the rl record's settings): PPO, and
-  RecurrentPPO with the suite's one-call LSTM pass and with sb3-contrib's
-  step-by-step loop, against the same 4 envs stepped with random actions.
+* RL env steps/s of ``learn`` (4 envs, the rl record's settings) against the
+  4 envs stepped alone (batched and per-env): PPO and RecurrentPPO as the rl
+  record runs them, each as it ran before this path, and RecurrentPPO with
+  sb3-contrib's stock ``MlpLstmPolicy`` as a user drops it in.
+* Two worker processes against one: evaluation and PPO, each process on one
+  thread, started together.
 
     python benchmarks/throughput.py                 # every table, one run
     python benchmarks/throughput.py --only env      # env, wrapper
     python benchmarks/throughput.py --only agents   # evaluation, demos, BC, GRU
     python benchmarks/throughput.py --only rl       # PPO and RecurrentPPO
+    python benchmarks/throughput.py --only scaling  # 2 processes against 1
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -202,6 +209,20 @@ def _replayed_rate(arm: str, depth: int, episodes) -> float:
     return steps / (time.perf_counter() - start)
 
 
+@contextlib.contextmanager
+def _per_env_path():
+    """Evaluation and demo collection on ``gym.make`` envs stepped one by one (the path before the batch), for comparison."""
+    import policies.demos
+    import policies.evaluation
+
+    saved = policies.evaluation.batchable, policies.demos.batchable
+    policies.evaluation.batchable = policies.demos.batchable = lambda *_: False
+    try:
+        yield
+    finally:
+        policies.evaluation.batchable, policies.demos.batchable = saved
+
+
 def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: int = 3, config=None) -> str:
     """Evaluation and demo collection against raw physics, on one trained deliberative agent.
 
@@ -218,7 +239,7 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
     agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=config or AgentConfig(n_epochs=30)))
     evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the env pool, as a worker's first cell does
     episodes = _episode_commands(agent, key, n_episodes, 10_000)  # the evaluation's own episodes, for a replay
-    eval_rate = demo_rate = raw = replayed = 0.0
+    eval_rate = demo_rate = raw = replayed = eval_per_env = demo_per_env = 0.0
     for _ in range(repeats):
         start = time.perf_counter()
         result = evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
@@ -229,6 +250,13 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         demo_rate = max(demo_rate, demo_steps / (time.perf_counter() - start))
         raw = max(raw, raw_rate_many(arm, depth, n_episodes, useful))
         replayed = max(replayed, _replayed_rate(arm, depth, episodes))
+        with _per_env_path():
+            start = time.perf_counter()
+            evaluate(agent, key, n_episodes=n_episodes, seed=10_000)
+            eval_per_env = max(eval_per_env, useful / (time.perf_counter() - start))
+            start = time.perf_counter()
+            collect_demos(key.bare, n_demos, seed=0)
+            demo_per_env = max(demo_per_env, demo_steps / (time.perf_counter() - start))
     parts = evaluation_parts(agent, key, n_episodes, 10_000, repeats)
     rows = [
         f"| phase (best of {repeats}, interleaved) | control steps | steps/s | raw physics steps/s | ratio |",
@@ -238,8 +266,11 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         f"{eval_rate:,.0f} | {raw:,.0f} | {eval_rate / raw:.2f} |",
         f"| the same, against bare `mj_step` replaying those episodes' own commands | {useful:,} | {eval_rate:,.0f} | "
         f"{replayed:,.0f} | {eval_rate / replayed:.2f} |",
+        f"| evaluation on the per-env path (`gym.make` envs stepped one by one), against the replay | {useful:,} | "
+        f"{eval_per_env:,.0f} | {replayed:,.0f} | {eval_per_env / replayed:.2f} |",
         f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_rate:,.0f} | "
         f"{raw:,.0f} | {demo_rate / raw:.2f} |",
+        f"| demo collection on the per-env path | {demo_steps:,} | {demo_per_env:,.0f} | {raw:,.0f} | {demo_per_env / raw:.2f} |",
     ]
     return "\n".join(rows) + "\n\nWhere an evaluation step's time goes (the same episodes, each part timed in the loop):\n" + \
         evaluation_parts_table(parts, n_episodes)
@@ -248,14 +279,15 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
 def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: int = 3) -> dict[str, float]:
     """Microseconds per useful step of each part of an evaluation, timed inside an instrumented copy of its loop.
 
-    ``physics`` is ``mj_step`` timed where the env calls it (two clock reads included), the work the
-    replay baseline times; ``env.step, the rest`` is what the env, the agent view and Gymnasium's
-    wrappers add around it. The fastest of ``repeats`` loops is kept.
+    The loop is ``evaluate``'s batched one (:class:`wrappers.batch.ViewBatch`): ``physics`` is ``mj_step``
+    timed where the batch calls it (two clock reads included), the work the replay baseline times;
+    ``batched step, the rest`` is what the batch adds around it (actuator commands, kinematics, the
+    subgoal and plan arrays, the view). The fastest of ``repeats`` loops is kept.
     """
-    from policies.evaluation import _rows, _stack
-    from seqreach_gym.registration import make
+    from policies.evaluation import _rows, _take_rows
+    from wrappers.batch import ViewBatch
 
-    envs = [make(key) for _ in range(n_episodes)]
+    views = ViewBatch(key, n_episodes)
     real_step, clock, best, parts = mujoco.mj_step, time.perf_counter, None, {}
 
     def timed_step(*args, **kwargs):
@@ -266,41 +298,34 @@ def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: i
     try:
         mujoco.mj_step = timed_step
         for _ in range(repeats):
-            parts.update(dict.fromkeys(("physics", "step", "policy", "stack"), 0.0))
-            observations = [env.reset(seed=seed + i)[0] for i, env in enumerate(envs)]
-            active, state, starts, useful, began = np.arange(n_episodes), None, np.ones(n_episodes, bool), 0, clock()
-            while len(active):
-                t0 = clock()
-                batch = _stack([observations[i] for i in active])
+            parts.update(dict.fromkeys(("physics", "step", "policy"), 0.0))
+            rows = np.arange(n_episodes)
+            observations, _ = views.reset(rows, seeds=[seed + i for i in range(n_episodes)])
+            state, starts, useful, began = None, np.ones(n_episodes, bool), 0, clock()
+            while len(rows):
                 t1 = clock()
-                actions, state = agent.predict(batch, state=state, episode_start=starts, deterministic=True)
+                actions, state = agent.predict(observations, state=state, episode_start=starts, deterministic=True)
                 t2 = clock()
-                going = []
-                for j, i in enumerate(active):
-                    observations[i], _, terminated, truncated, _ = envs[i].step(actions[j])
-                    if not (terminated or truncated):
-                        going.append(j)
-                parts["stack"] += t1 - t0
+                out = views.step(actions, rows)
                 parts["policy"] += t2 - t1
                 parts["step"] += clock() - t2
-                useful += len(active)
-                going = np.asarray(going, dtype=np.int64)
-                active, state, starts = active[going], _rows(state, going), np.zeros(len(going), bool)
+                useful += len(rows)
+                going = np.flatnonzero(~out.done)
+                rows, observations = rows[going], _take_rows(out.observation, going)
+                state, starts = _rows(state, going), np.zeros(len(going), bool)
             total = clock() - began
             if best is None or total < best["total"]:
                 best = {**parts, "total": total, "useful": useful}
     finally:
         mujoco.mj_step = real_step
-        for env in envs:
-            env.close()
+        views.close()
     us = 1e6 / best["useful"]
     physics = best["physics"] * us
     return {
         "physics": physics,
-        "env.step, the rest": best["step"] * us - physics,
+        "batched step, the rest": best["step"] * us - physics,
         "policy": best["policy"] * us,
-        "stacking observations": best["stack"] * us,
-        "loop bookkeeping": (best["total"] - best["step"] - best["policy"] - best["stack"]) * us,
+        "loop bookkeeping": (best["total"] - best["step"] - best["policy"]) * us,
         "total": best["total"] * us,
         "useful steps": best["useful"],
     }
@@ -310,7 +335,7 @@ def evaluation_parts_table(parts: dict[str, float], n_episodes: int) -> str:
     """Where a useful evaluation step's time goes, and physics' share of it."""
     rows = [f"| part of a useful step ({n_episodes} episodes side by side, {parts['useful steps']:,} useful steps) | µs | share |",
             "|---|---|---|"]
-    for name in ("physics", "env.step, the rest", "policy", "stacking observations", "loop bookkeeping"):
+    for name in ("physics", "batched step, the rest", "policy", "loop bookkeeping"):
         rows.append(f"| {name} | {parts[name]:.1f} | {parts[name] / parts['total']:.0%} |")
     rows.append(f"| total (physics / total = {parts['physics'] / parts['total']:.2f}) | {parts['total']:.1f} | 100% |")
     return "\n".join(rows)
@@ -476,49 +501,159 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
     return "\n".join(rows)
 
 
-def rl_table(arm: str, depth: int, n_steps: int) -> str:
-    """Env steps/s of ``learn`` for the rl record's algorithms, against the 4 envs stepped alone."""
+def _rl_models(key: TaskKey, n_envs: int) -> dict:
+    """The learners of the RL table, each a ``venv -> model`` builder, and the envs each steps on."""
+    import functools
+
     from sb3_contrib import RecurrentPPO
-    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
     from stable_baselines3 import PPO
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from policies import AgentConfig, recurrent_ppo
+    from policies.network import SeqReachPolicy, policy_kwargs
+    from policies.recurrent import LSTMSequencePolicy, lstm_pass, lstm_policy_kwargs
+
+    class PolicyBefore(SeqReachPolicy):  # SB3's validated Gaussian (and, below, the per-tensor Adam): before this change
+        _get_action_dist_from_latent = ActorCriticPolicy._get_action_dist_from_latent
+
+    class LSTMBefore(LSTMSequencePolicy):
+        _get_action_dist_from_latent = ActorCriticPolicy._get_action_dist_from_latent
+        _process_sequence = staticmethod(functools.partial(lstm_pass, one_step_cell=False))
+
+    before = {"optimizer_kwargs": {"foreach": False}}
+    common = {"n_steps": 512, "batch_size": 256, "seed": 0, "device": "cpu"}
+    ppo_kwargs = policy_kwargs(AgentConfig())
+    return {
+        "PPO, the rl record's policy": ("batched", lambda v: PPO(SeqReachPolicy, v, policy_kwargs=ppo_kwargs, **common)),
+        "PPO as before (DummyVecEnv, per-tensor Adam, validated Gaussian)":
+            ("per-env", lambda v: PPO(PolicyBefore, v, policy_kwargs={**ppo_kwargs, **before}, **common)),
+        "RecurrentPPO, the rl record's LSTMSequencePolicy (hidden 256)":
+            ("batched", lambda v: RecurrentPPO(LSTMSequencePolicy, v, policy_kwargs=lstm_policy_kwargs(256), **common)),
+        "RecurrentPPO as before (DummyVecEnv, oneDNN one-step pass, per-tensor Adam, validated Gaussian)":
+            ("per-env", lambda v: RecurrentPPO(LSTMBefore, v, policy_kwargs={**lstm_policy_kwargs(256), **before}, **common)),
+        "RecurrentPPO, `recurrent_ppo(venv)` (the stock network, fast passes)": ("batched", lambda v: recurrent_ppo(v, **common)),
+        'RecurrentPPO, `"MlpLstmPolicy"` as a user drops it in': ("batched", lambda v: RecurrentPPO("MlpLstmPolicy", v, **common)),
+    }
+
+
+def _venv(key: TaskKey, n_envs: int, path: str):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from policies import AgentConfig
-    from policies.network import SeqReachPolicy, policy_kwargs
-    from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
+    from policies.vec_env import SeqReachVecEnv
     from seqreach_gym.registration import make
 
-    class SteppedLSTMPolicy(LSTMSequencePolicy):  # sb3-contrib's own pass, for comparison
-        _process_sequence = staticmethod(RecurrentActorCriticPolicy._process_sequence)
+    return SeqReachVecEnv(key, n_envs) if path == "batched" else DummyVecEnv([lambda: make(key) for _ in range(n_envs)])
 
-    key = TaskKey(arm, depth, "NoHint")
 
-    def venv():
-        return DummyVecEnv([lambda: make(key) for _ in range(4)])
-
-    envs = venv()
-    envs.seed(0)
-    envs.reset()
-    actions = np.random.default_rng(0).uniform(-1, 1, (n_steps // 4, 4, envs.action_space.shape[0])).astype(np.float32)
+def _stepped_alone(venv, n_steps: int) -> float:
+    """Env steps/s of ``venv`` stepped with uniform random actions in [-1, 1] (what a fresh policy sends)."""
+    venv.seed(0)
+    venv.reset()
+    actions = np.random.default_rng(0).uniform(-1, 1, (n_steps // venv.num_envs, venv.num_envs, *venv.action_space.shape))
     start = time.perf_counter()
-    for a in actions:
-        envs.step(a)
-    limit = len(actions) * 4 / (time.perf_counter() - start)
-    common = {"n_steps": 512, "batch_size": 256, "seed": 0, "device": "cpu"}
-    models = {
-        "PPO (feed-forward)": lambda: PPO(SeqReachPolicy, venv(), policy_kwargs=policy_kwargs(AgentConfig()), **common),
-        "RecurrentPPO, one-call LSTM pass": lambda: RecurrentPPO(LSTMSequencePolicy, venv(), policy_kwargs=lstm_policy_kwargs(256), **common),
-        "RecurrentPPO, sb3-contrib's step loop": lambda: RecurrentPPO(SteppedLSTMPolicy, venv(), policy_kwargs=lstm_policy_kwargs(256), **common),
-    }
-    lines = ["| learner | env steps/s | ratio to stepping the envs alone |", "|---|---|---|",
-             f"| 4 envs, random actions (the limit) | {limit:,.0f} | 1.00 |"]
-    for name, build in models.items():
-        model = build()
+    for action in actions.astype(np.float32):
+        venv.step(action)
+    return len(actions) * venv.num_envs / (time.perf_counter() - start)
+
+
+def _learn_rate(build, venv, n_steps: int) -> float:
+    import warnings
+
+    model = build(venv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the stock LSTM policy's warning, on purpose here
         start = time.perf_counter()
         model.learn(n_steps)
-        rate = model.num_timesteps / (time.perf_counter() - start)
-        lines.append(f"| {name} | {rate:,.0f} | {rate / limit:.3f} |")
+    return model.num_timesteps / (time.perf_counter() - start)
+
+
+def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int = 2) -> str:
+    """Env steps/s of ``learn`` (the rl record's settings) against the ``n_envs`` envs stepped alone, in one run.
+
+    Every learner and both limits are timed in turn ``repeats`` times, each keeping its best;
+    the stock ``MlpLstmPolicy``, at a tenth of the others' speed, is timed once.
+    """
+    import torch as th
+
+    th.set_num_threads(1)
+    key = TaskKey(arm, depth, "NoHint")
+    models = _rl_models(key, n_envs)
+    limits = {path: 0.0 for path in ("batched", "per-env")}
+    rates = dict.fromkeys(models, 0.0)
+    for repeat in range(repeats):
+        for path in limits:
+            limits[path] = max(limits[path], _stepped_alone(_venv(key, n_envs, path), n_steps))
+        for name, (path, build) in models.items():
+            if "MlpLstmPolicy" in name and repeat:
+                continue
+            rates[name] = max(rates[name], _learn_rate(build, _venv(key, n_envs, path), n_steps))
+    lines = [f"| learner ({n_envs} envs, {n_steps:,} env steps; best of {repeats}) | env steps/s | ratio to the batched envs "
+             "stepped alone | ratio to the per-env envs stepped alone |", "|---|---|---|---|"]
+    for path, rate in limits.items():
+        lines.append(f"| {n_envs} envs stepped alone, random actions ({path} path) | {rate:,.0f} | "
+                     f"{rate / limits['batched']:.2f} | {rate / limits['per-env']:.2f} |")
+    for name, rate in rates.items():
+        lines.append(f"| {name} | {rate:,.0f} | {rate / limits['batched']:.3f} | {rate / limits['per-env']:.3f} |")
     return "\n".join(lines)
+
+
+def _scaling_worker(job: tuple) -> float:
+    """One process's rate of ``job`` (``("evaluation", checkpoint, key, n)`` or ``("ppo", key, n_steps)``),
+    timed after every process has warmed up, all starting together at the barrier."""
+    import torch as th
+
+    th.set_num_threads(1)
+    kind, barrier = job[0], job[-1]
+    if kind == "evaluation":
+        from policies import evaluate, load
+
+        _, checkpoint, key, n_episodes, _ = job
+        agent = load(checkpoint)
+        evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the pooled batch, as a worker's first cell does
+        barrier.wait()
+        start = time.perf_counter()
+        useful = int(evaluate(agent, key, n_episodes=n_episodes, seed=10_000).lengths.sum())
+        return useful / (time.perf_counter() - start)
+    _, key, n_steps, _ = job
+    build = _rl_models(key, 4)["PPO, the rl record's policy"][1]
+    venv = _venv(key, 4, "batched")
+    _learn_rate(build, venv, 1024)  # first backward and first rollout, before the clock
+    barrier.wait()
+    return _learn_rate(build, venv, n_steps)
+
+
+def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 8192, repeats: int = 2) -> str:
+    """Evaluation and PPO throughput of 2 worker processes side by side against 1 process alone (best of ``repeats``)."""
+    import tempfile
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from policies import AgentConfig, DeliberativeAgent, collect_demos, save, train_bc
+    from policies.demos import view_demos
+
+    skill = TaskKey(arm, 1, "AgentPointer")
+    agent = DeliberativeAgent(train_bc(skill, view_demos(collect_demos(skill.bare, 30, seed=0), skill), seed=0,
+                                       config=AgentConfig(n_epochs=40, min_gradient_steps=200)))
+    context = get_context("spawn")
+    rows = ["| work (one thread a process) | 1 process | 2 processes side by side (sum) | speed-up |", "|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as folder, context.Manager() as manager:
+        checkpoint = save(agent, Path(folder) / "skill.safetensors")
+        jobs = {
+            f"evaluation, {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)":
+                lambda barrier: ("evaluation", checkpoint, TaskKey(arm, depth, "AgentPointer"), n_episodes, barrier),
+            f"PPO learn, 4 envs of {TaskKey(arm, 2, 'NoHint')}, {n_steps:,} steps (env steps/s)":
+                lambda barrier: ("ppo", TaskKey(arm, 2, "NoHint"), n_steps, barrier),
+        }
+        for name, job in jobs.items():
+            one = two = 0.0
+            for _ in range(repeats):
+                with ProcessPoolExecutor(1, mp_context=context) as pool:
+                    one = max(one, pool.submit(_scaling_worker, job(manager.Barrier(1))).result())
+                with ProcessPoolExecutor(2, mp_context=context) as pool:
+                    barrier = manager.Barrier(2)
+                    two = max(two, sum(pool.map(_scaling_worker, [job(barrier), job(barrier)])))
+            rows.append(f"| {name} | {one:,.0f} | {two:,.0f} | {two / one:.2f}x |")
+    return "\n".join(rows)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -526,7 +661,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--arms", default=",".join(SOURCE_ARMS))
     parser.add_argument("--depth", type=int, default=3)
     parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--only", choices=("env", "agents", "rl"), help="run one group of tables")
+    parser.add_argument("--only", choices=("env", "agents", "rl", "scaling"), help="run one group of tables")
     args = parser.parse_args(argv)
     if args.only in (None, "env"):
         print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 5:")
@@ -545,8 +680,12 @@ def main(argv: list[str] | None = None) -> None:
         print(resume_table(arm, 4, n_demos=100, n_epochs=5))
     if args.only in (None, "rl"):
         arm = args.arms.split(",")[0]
-        print(f"\nRL learn() env steps/s ({arm}, K=2, NoHint, 4 envs, 4,096 steps, hidden 256):")
+        print(f"\nRL learn() env steps/s ({arm}, K=2, NoHint, 4 envs, n_steps 512, batch 256):")
         print(rl_table(arm, 2, 4096))
+    if args.only in (None, "scaling"):
+        arm = args.arms.split(",")[0]
+        print(f"\nTwo worker processes against one ({arm}):")
+        print(scaling_table(arm, args.depth))
 
 
 if __name__ == "__main__":

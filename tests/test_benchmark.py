@@ -342,11 +342,25 @@ def test_throughput_agents_table_runs_and_reports_each_ratio():
     table = agents_table("panda", 1, 2, 3, repeats=1, config=AgentConfig(n_epochs=2, min_gradient_steps=0))
     ratios, parts = table.split("\n\n")
     rows = [line for line in ratios.splitlines() if line.startswith("| ") and "---" not in line][1:]
-    assert len(rows) == 3 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
-    assert "replaying those episodes' own commands" in table
+    assert len(rows) == 5 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
+    assert "replaying those episodes' own commands" in table and "per-env path" in table
     shares = [line for line in parts.splitlines() if line.startswith("| ") and "---" not in line][1:]
-    assert [row.split("|")[1].strip() for row in shares][:2] == ["physics", "env.step, the rest"], parts
+    assert [row.split("|")[1].strip() for row in shares][:2] == ["physics", "batched step, the rest"], parts
     assert all(float(row.split("|")[2]) > 0 for row in shares[:3]) and "physics / total = 0." in shares[-1], parts
+
+
+@pytest.mark.slow
+def test_throughput_rl_and_scaling_tables_report_every_learner():
+    """The RL table (the stock LSTM policy alone takes most of a minute) and the two-process table, at small sizes."""
+    from benchmarks.throughput import rl_table, scaling_table
+
+    table = rl_table("panda", 1, 2048, n_envs=4, repeats=1)
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == 8 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
+    assert "MlpLstmPolicy" in rows[-1] and "as before" in rows[3], table
+    table = scaling_table("panda", 1, n_episodes=4, n_steps=2048, repeats=1)
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == 2 and all(row.rstrip(" |").endswith("x") for row in rows), table
 
 
 def test_throughput_gru_table_compares_the_engine_with_nn_gru():
