@@ -604,6 +604,11 @@ def _scaling_worker(job: tuple) -> float:
 
     th.set_num_threads(1)
     kind, barrier = job[0], job[-1]
+    if kind == "physics":
+        _, key, n_datas, n_control_steps, _ = job
+        raw_rate_many(key.arm, key.depth, n_datas, n_datas)  # compiles the model before the clock
+        barrier.wait()
+        return raw_rate_many(key.arm, key.depth, n_datas, n_control_steps)
     if kind == "evaluation":
         from policies import evaluate, load
 
@@ -622,8 +627,10 @@ def _scaling_worker(job: tuple) -> float:
     return _learn_rate(build, venv, n_steps)
 
 
-def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 8192, repeats: int = 2) -> str:
-    """Evaluation and PPO throughput of 2 worker processes side by side against 1 process alone (best of ``repeats``)."""
+def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 8192, repeats: int = 3) -> str:
+    """Evaluation and PPO throughput of 2 worker processes side by side against 1 process alone, beside bare
+    ``mj_step`` of as many datas in the same two settings (the machine's own limit on scaling); each setting
+    keeps its best of ``repeats``, the jobs timed in turn."""
     import tempfile
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
@@ -639,20 +646,23 @@ def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 819
     with tempfile.TemporaryDirectory() as folder, context.Manager() as manager:
         checkpoint = save(agent, Path(folder) / "skill.safetensors")
         jobs = {
+            f"bare `mj_step`, {n_episodes} datas of {arm} round robin (control steps/s; the limit)":
+                lambda barrier: ("physics", TaskKey(arm, depth), n_episodes, 12_000, barrier),
             f"evaluation, {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)":
                 lambda barrier: ("evaluation", checkpoint, TaskKey(arm, depth, "AgentPointer"), n_episodes, barrier),
             f"PPO learn, 4 envs of {TaskKey(arm, 2, 'NoHint')}, {n_steps:,} steps (env steps/s)":
                 lambda barrier: ("ppo", TaskKey(arm, 2, "NoHint"), n_steps, barrier),
         }
-        for name, job in jobs.items():
-            one = two = 0.0
-            for _ in range(repeats):
+        one, two = dict.fromkeys(jobs, 0.0), dict.fromkeys(jobs, 0.0)
+        for _ in range(repeats):
+            for name, job in jobs.items():
                 with ProcessPoolExecutor(1, mp_context=context) as pool:
-                    one = max(one, pool.submit(_scaling_worker, job(manager.Barrier(1))).result())
+                    one[name] = max(one[name], pool.submit(_scaling_worker, job(manager.Barrier(1))).result())
                 with ProcessPoolExecutor(2, mp_context=context) as pool:
                     barrier = manager.Barrier(2)
-                    two = max(two, sum(pool.map(_scaling_worker, [job(barrier), job(barrier)])))
-            rows.append(f"| {name} | {one:,.0f} | {two:,.0f} | {two / one:.2f}x |")
+                    two[name] = max(two[name], sum(pool.map(_scaling_worker, [job(barrier), job(barrier)])))
+        for name in jobs:
+            rows.append(f"| {name} | {one[name]:,.0f} | {two[name]:,.0f} | {two[name] / one[name]:.2f}x |")
     return "\n".join(rows)
 
 

@@ -360,7 +360,7 @@ def test_throughput_rl_and_scaling_tables_report_every_learner():
     assert "MlpLstmPolicy" in rows[-1] and "as before" in rows[3], table
     table = scaling_table("panda", 1, n_episodes=4, n_steps=2048, repeats=1)
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
-    assert len(rows) == 2 and all(row.rstrip(" |").endswith("x") for row in rows), table
+    assert len(rows) == 3 and all(row.rstrip(" |").endswith("x") for row in rows) and "the limit" in rows[0], table
 
 
 def test_throughput_gru_table_compares_the_engine_with_nn_gru():
