@@ -520,7 +520,7 @@ def _rl_models(key: TaskKey, n_envs: int) -> dict:
         _get_action_dist_from_latent = ActorCriticPolicy._get_action_dist_from_latent
         _process_sequence = staticmethod(functools.partial(lstm_pass, one_step_cell=False))
 
-    before = {"optimizer_kwargs": {"foreach": False}}
+    before = {"optimizer_kwargs": {"eps": 1e-5, "foreach": False}}  # what SB3 builds when given no optimizer_kwargs
     common = {"n_steps": 512, "batch_size": 256, "seed": 0, "device": "cpu"}
     ppo_kwargs = policy_kwargs(AgentConfig())
     return {

@@ -74,12 +74,17 @@ def with_foreach_optimizer(kwargs: dict) -> dict:
 
     On the CPU torch defaults to the per-tensor loop, which gives the same
     weights bit for bit (tested) at several times the cost for a policy of
-    many small tensors. A ``foreach`` the caller sets is kept.
+    many small tensors. A ``foreach`` the caller sets is kept. SB3 sets Adam's
+    ``eps`` to 1e-5 only when it gets no ``optimizer_kwargs``, so where none
+    are given that default is written out here.
     """
     optimizer_class = kwargs.get("optimizer_class", th.optim.Adam)
     if "foreach" not in inspect.signature(optimizer_class).parameters:
         return kwargs
-    return {**kwargs, "optimizer_kwargs": {"foreach": True, **(kwargs.get("optimizer_kwargs") or {})}}
+    given = kwargs.get("optimizer_kwargs")
+    if given is None:
+        given = {"eps": 1e-5} if optimizer_class == th.optim.Adam else {}  # ActorCriticPolicy.__init__'s own default
+    return {**kwargs, "optimizer_kwargs": {"foreach": True, **given}}
 
 
 class UnvalidatedGaussian:

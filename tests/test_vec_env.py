@@ -72,18 +72,27 @@ class _SB3Gaussian(SeqReachPolicy):
     _get_action_dist_from_latent = ActorCriticPolicy._get_action_dist_from_latent
 
 
-def test_ppo_on_the_batched_env_learns_the_reference_weights_bit_for_bit():
-    """PPO on SeqReachVecEnv with the fast optimizer and Gaussian = PPO on a DummyVecEnv as SB3 builds it."""
+def test_ppo_on_the_batched_env_learns_the_reference_weights_bit_for_bit(monkeypatch):
+    """PPO on SeqReachVecEnv with the fast optimizer and Gaussian = PPO on a DummyVecEnv as SB3 builds it
+    (its own optimizer defaults, Adam's eps of 1e-5 among them)."""
+    import policies.network
+
     key = TaskKey("panda", 1, "Hint")
     config = policy_kwargs(AgentConfig(encoder_dim=32, trunk_sizes=(32, 32), critic_sizes=(32,)))
-    runs = []
-    for policy, venv, extra in (
-        (_SB3Gaussian, DummyVecEnv([lambda: make(key) for _ in range(2)]), {"optimizer_kwargs": {"foreach": False}}),
-        (SeqReachPolicy, SeqReachVecEnv(key, 2), {}),
+    runs, optimizers = [], []
+    for policy, venv, reference in (
+        (_SB3Gaussian, DummyVecEnv([lambda: make(key) for _ in range(2)]), True),
+        (SeqReachPolicy, SeqReachVecEnv(key, 2), False),
     ):
-        model = PPO(policy, venv, policy_kwargs={**config, **extra}, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
+        with monkeypatch.context() as patch:
+            if reference:
+                patch.setattr(policies.network, "with_foreach_optimizer", lambda kwargs: kwargs)
+            model = PPO(policy, venv, policy_kwargs=config, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
         model.learn(512)
         runs.append(th.cat([p.detach().flatten() for p in model.policy.parameters()]))
+        optimizers.append(model.policy.optimizer.defaults)
+    assert not optimizers[0]["foreach"] and optimizers[1]["foreach"]
+    assert optimizers[0]["eps"] == optimizers[1]["eps"] == 1e-5
     assert th.equal(*runs)
 
 
