@@ -79,16 +79,27 @@ class CellRunner:
         )
 
     def _viewed(self, path, n: int, key: TaskKey) -> list:
-        """The first ``n`` rollouts of the demo file ``path``, seen through ``key``'s view; memoized per file version."""
+        """The first ``n`` rollouts of the demo file ``path``, seen through ``key``'s view; memoized per file version
+        (the file's own read too, so the views of one task read it once)."""
         stat = path.stat()
-        memo_key = (str(path), stat.st_mtime_ns, stat.st_size, n, key)
+        version = (str(path), stat.st_mtime_ns, stat.st_size)
+        memo_key = (*version, n, key)
         if memo_key not in self._memo:
-            trajectories = load_demos(path)[0][:n]
-            self._memo[memo_key] = trajectories if key.view is None else view_demos(trajectories, key)
-            while len(self._memo) > self.MEMO_SIZE:
-                self._memo.popitem(last=False)
+            trajectories = self._remembered(version, lambda: load_demos(path)[0])[:n]
+            self._remember(memo_key, trajectories if key.view is None else view_demos(trajectories, key))
         self._memo.move_to_end(memo_key)
         return list(self._memo[memo_key])
+
+    def _remembered(self, memo_key: tuple, read: Callable[[], list]) -> list:
+        if memo_key not in self._memo:
+            self._remember(memo_key, read())
+        self._memo.move_to_end(memo_key)
+        return self._memo[memo_key]
+
+    def _remember(self, memo_key: tuple, value: list) -> None:
+        self._memo[memo_key] = value
+        while len(self._memo) > self.MEMO_SIZE:
+            self._memo.popitem(last=False)
 
     def cached_agent(self, name: str, build: Callable):
         path = self.store.cache / "models" / f"{name}.safetensors"
