@@ -229,8 +229,11 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
     The three are timed in turn ``repeats`` times and each keeps its best rate, so a
     slow spell of a shared host does not land on one side of a ratio only.
     """
+    import torch as th
+
     from policies import AgentConfig, DeliberativeAgent, collect_demos, evaluate, train_bc
 
+    th.set_num_threads(1)  # as every benchmark worker runs (benchmarks/runner.py)
     key = TaskKey(arm, depth, "AgentPointer")
     bare = collect_demos(key.bare, n_demos, seed=0)  # also compiles the arm's model, as a worker's first cell does
     demo_steps = sum(len(t) for t in bare)
@@ -616,8 +619,9 @@ def _scaling_worker(job: tuple) -> float:
         agent = load(checkpoint)
         evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the pooled batch, as a worker's first cell does
         barrier.wait()
-        start = time.perf_counter()
-        useful = int(evaluate(agent, key, n_episodes=n_episodes, seed=10_000).lengths.sum())
+        start, useful = time.perf_counter(), 0
+        for seed in (10_000, 11_000, 12_000):  # a few seconds of work, so that the start-up skew of two processes is small
+            useful += int(evaluate(agent, key, n_episodes=n_episodes, seed=seed).lengths.sum())
         return useful / (time.perf_counter() - start)
     _, key, n_steps, _ = job
     build = _rl_models(key, 4)["PPO, the rl record's policy"][1]
@@ -648,7 +652,7 @@ def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 819
         jobs = {
             f"bare `mj_step`, {n_episodes} datas of {arm} round robin (control steps/s; the limit)":
                 lambda barrier: ("physics", TaskKey(arm, depth), n_episodes, 12_000, barrier),
-            f"evaluation, {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)":
+            f"evaluation, 3 x {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)":
                 lambda barrier: ("evaluation", checkpoint, TaskKey(arm, depth, "AgentPointer"), n_episodes, barrier),
             f"PPO learn, 4 envs of {TaskKey(arm, 2, 'NoHint')}, {n_steps:,} steps (env steps/s)":
                 lambda barrier: ("ppo", TaskKey(arm, 2, "NoHint"), n_steps, barrier),
