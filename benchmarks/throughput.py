@@ -600,6 +600,39 @@ def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int =
     return "\n".join(lines)
 
 
+def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
+    """Where an env step of PPO's and RecurrentPPO's ``learn`` goes: the envs' step, the rest of the rollout
+    (the policy's forward, SB3's buffer), and the update, each timed around the algorithm's own calls."""
+    import torch as th
+
+    th.set_num_threads(1)
+    key = TaskKey(arm, depth, "NoHint")
+    models = _rl_models(key, n_envs)
+    rows = ["| learner | envs' step (µs per env step) | rest of the rollout | update | total |", "|---|---|---|---|---|"]
+    for name in ("PPO, the rl record's policy", "RecurrentPPO, the rl record's LSTMSequencePolicy (hidden 256)"):
+        path, build = models[name]
+        venv = _venv(key, n_envs, path)
+        model = build(venv)
+        spent = dict.fromkeys(("env", "rollout", "train"), 0.0)
+
+        def timed(part, call):
+            def run(*args, **kwargs):
+                start = time.perf_counter()
+                out = call(*args, **kwargs)
+                spent[part] += time.perf_counter() - start
+                return out
+            return run
+
+        venv.step_wait = timed("env", venv.step_wait)
+        model.collect_rollouts = timed("rollout", model.collect_rollouts)
+        model.train = timed("train", model.train)
+        model.learn(n_steps)
+        us = 1e6 / model.num_timesteps
+        env, rollout, train = spent["env"] * us, (spent["rollout"] - spent["env"]) * us, spent["train"] * us
+        rows.append(f"| {name} | {env:.0f} | {rollout:.0f} | {train:.0f} | {env + rollout + train:.0f} |")
+    return "\n".join(rows)
+
+
 def _scaling_worker(job: tuple) -> float:
     """One process's rate of ``job`` (``("evaluation", checkpoint, key, n)`` or ``("ppo", key, n_steps)``),
     timed after every process has warmed up, all starting together at the barrier."""
@@ -696,6 +729,8 @@ def main(argv: list[str] | None = None) -> None:
         arm = args.arms.split(",")[0]
         print(f"\nRL learn() env steps/s ({arm}, K=2, NoHint, 4 envs, n_steps 512, batch 256):")
         print(rl_table(arm, 2, 4096))
+        print("\nWhere a learner's env step goes (the same settings, 8,192 steps):")
+        print(rl_parts(arm, 2, 8192))
     if args.only in (None, "scaling"):
         arm = args.arms.split(",")[0]
         print(f"\nTwo worker processes against one ({arm}):")
