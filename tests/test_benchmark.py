@@ -269,19 +269,19 @@ def test_runner_reads_each_demo_file_once_per_view_and_sees_a_rebuilt_file(tmp_p
     reads = []
     real = benchmarks.runner.load_demos
     monkeypatch.setattr(benchmarks.runner, "load_demos", lambda path: reads.append(path) or real(path))
-    again, fewer = runner.demos(key, 3, 0), runner.demos(key, 2, 0)
-    assert reads == [next((tmp_path / "cache" / "demos" / "near_home").glob("*.npz"))]  # only the 2-rollout slice is new
-    assert len(again) == 3 and len(fewer) == 2 and again is not first
+    again, fewer, hinted = runner.demos(key, 3, 0), runner.demos(key, 2, 0), runner.demos(key.with_view("Hint"), 3, 0)
+    assert reads == []  # another slice and another view of the same file version: the file is not read again
+    assert len(again) == 3 and len(fewer) == 2 and len(hinted) == 3 and again is not first
     for a, b in zip(first, again, strict=True):
         assert np.array_equal(a.obs, b.obs) and np.array_equal(a.acts, b.acts)
-    path = reads[0]
+    path = next((tmp_path / "cache" / "demos" / "near_home").glob("*.npz"))
     import os
 
     stat = path.stat()
     path.write_bytes(path.read_bytes())  # rewritten in place: a new version of the file
     os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))  # whatever the filesystem's time resolution
     runner.demos(key, 3, 0)
-    assert len(reads) == 2
+    assert reads == [path]
 
 
 def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_path):
