@@ -28,6 +28,7 @@ def recurrent_ppo(env, **kwargs) -> RecurrentPPO:
     ``policy_kwargs=lstm_policy_kwargs(hidden_size)``.
 
     Example:
+        >>> from policies import make_vec_env
         >>> venv = make_vec_env("SeqReach-panda-K2-NoHint-v0", n_envs=4, seed=0)
         >>> model = recurrent_ppo(venv, n_steps=128, batch_size=128, seed=0).learn(512)
     """
