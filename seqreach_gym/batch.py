@@ -34,14 +34,14 @@ import mujoco
 import numpy as np
 
 from seqreach_gym.distance import goal_distance
-from seqreach_gym.env import SeqReachEnv
+from seqreach_gym.env import SeqReachEnv, SeqReachGoalEnv
 from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, ResetNeededError
 
-INFO_KEYS = ("is_success", "subgoals_reached", "active_index", "distance", "reward_distance", "reward_subgoal",
-             "subgoal_reached")
-# The per-env info's Python types, so that info_dicts() equals what env.step returns, key by key.
+# The per-env info's Python types, so that info_dicts() equals what env.step returns, key by key
+# (which reward terms a step has depends on the env's reward_type; array entries stay arrays).
 _INFO_TYPES = {"is_success": bool, "subgoals_reached": int, "active_index": int, "distance": float,
-               "reward_distance": float, "reward_subgoal": float, "subgoal_reached": bool}
+               "reward_progress": float, "reward_sparse": float, "reward_distance": float, "reward_subgoal": float,
+               "subgoal_reached": bool}
 
 # Episode state of a row (the env's ``_episode_over``: None before the first reset, then whether it ended).
 _NEVER_RESET, _RUNNING, _OVER = -1, 0, 1
@@ -56,7 +56,7 @@ class BatchStep:
         reward: ``(m,)`` float64, each row's ``env.step`` reward.
         terminated: ``(m,)`` bool.
         truncated: ``(m,)`` bool.
-        info: The keys of ``env.step``'s info (:data:`INFO_KEYS`), each an ``(m,)`` array.
+        info: The keys of ``env.step``'s info, each an array with a leading ``(m,)`` axis.
     """
 
     observation: dict[str, np.ndarray]
@@ -71,7 +71,8 @@ class BatchStep:
 
     def info_dicts(self) -> list[dict[str, Any]]:
         """One info dict per row, equal (keys, values and Python types) to what ``env.step`` returns."""
-        columns = {k: [_INFO_TYPES.get(k, _identity)(v) for v in self.info[k].tolist()] for k in self.info}
+        columns = {k: list(v.copy()) if v.ndim > 1 else [_INFO_TYPES.get(k, _identity)(x) for x in v.tolist()]
+                   for k, v in self.info.items()}
         return [dict(zip(columns, values, strict=True)) for values in zip(*columns.values(), strict=True)]
 
 
@@ -93,7 +94,8 @@ class SeqReachBatch:
         if not envs or not all(isinstance(env, SeqReachEnv) for env in envs):
             raise InvalidArgumentError(f"a SeqReachBatch needs one or more SeqReachEnv, got {[type(e).__name__ for e in envs]}")
         first = envs[0]
-        fields = ("arm", "depth", "success_threshold", "max_joint_delta", "frame_skip", "subgoal_bonus", "max_episode_steps")
+        fields = ("arm", "depth", "success_threshold", "max_joint_delta", "frame_skip", "subgoal_bonus", "reward_type",
+                  "max_episode_steps")
         for env in envs[1:]:
             differing = [f for f in fields if getattr(env, f) != getattr(first, f)]
             if differing or env.model is not first.model:
@@ -104,7 +106,8 @@ class SeqReachBatch:
         self.model, self.frame_skip = first.model, first.frame_skip
         self.max_joint_delta = first.max_joint_delta
         self.success_threshold = float(first.success_threshold)
-        self.subgoal_bonus = first.subgoal_bonus
+        self.subgoal_bonus, self.reward_type = first.subgoal_bonus, first.reward_type
+        self._goal_env = isinstance(first, SeqReachGoalEnv)  # adds the end effector before each step to its info
         self.max_episode_steps = first.max_episode_steps
         self.action_shape = first.action_space.shape
         am = first.arm_model
@@ -158,9 +161,9 @@ class SeqReachBatch:
         row_list = rows.tolist()
         observation = np.empty((m, 2 * n + 3))
         if self._views is not None:
-            self._step_views(row_list, actions, observation)
+            before = self._step_views(row_list, actions, observation)
         else:
-            self._step_indexed(row_list, actions, observation)
+            before = self._step_indexed(row_list, actions, observation)
         ee = observation[:, 2 * n :]
 
         elapsed = self.elapsed[rows] + 1
@@ -175,11 +178,10 @@ class SeqReachBatch:
             active = np.where(reached_now, np.minimum(reached, depth - 1), active)
             distance = np.where(reached_now, goal_distance(ee, targets[index, active]), distance)
             self.reached[rows], self.active[rows] = reached, active
-        reward_distance = -distance
-        reward_subgoal = self.subgoal_bonus * reached.astype(np.float64)
         terminated = reached == depth
         truncated = ~terminated & (elapsed >= self.max_episode_steps)
         done = terminated | truncated
+        reward, terms = self._reward(before, ee, targets[index, active], distance, reached_now, reached, terminated)
         self.elapsed[rows] = elapsed
         if done.any():
             self.state[rows[done]] = _OVER
@@ -196,7 +198,7 @@ class SeqReachBatch:
                 "targets": targets.reshape(m, 3 * depth),
                 "active_index": active[:, None].copy(),
             },
-            reward=reward_distance + reward_subgoal,
+            reward=reward,
             terminated=terminated,
             truncated=truncated,
             info={
@@ -204,11 +206,23 @@ class SeqReachBatch:
                 "subgoals_reached": reached.copy(),
                 "active_index": active.copy(),
                 "distance": distance,
-                "reward_distance": reward_distance,
-                "reward_subgoal": reward_subgoal,
+                **terms,
                 "subgoal_reached": reached_now,
+                **({"previous_achieved_goal": before} if self._goal_env else {}),
             },
         )
+
+    def _reward(self, before, ee, active_targets, distance, reached_now, reached, terminated) -> tuple[np.ndarray, dict]:
+        """:meth:`SubgoalEnv._reward <seqreach_gym.subgoal_env.SubgoalEnv._reward>` of every row (the same operations)."""
+        if self.reward_type == "dense":
+            progress = goal_distance(before, active_targets) - distance
+            subgoal = self.subgoal_bonus * reached_now.astype(np.float64)
+            return progress + subgoal, {"reward_progress": progress, "reward_subgoal": subgoal}
+        if self.reward_type == "sparse":
+            sparse = np.where(terminated, 0.0, -1.0)
+            return sparse, {"reward_sparse": sparse}
+        reward_distance, reward_subgoal = -distance, self.subgoal_bonus * reached.astype(np.float64)
+        return reward_distance + reward_subgoal, {"reward_distance": reward_distance, "reward_subgoal": reward_subgoal}
 
     def rows(self, rows: Sequence[int] | np.ndarray | None) -> np.ndarray:
         """``rows`` as an index array (None: every row), each in range and given once."""
@@ -227,9 +241,11 @@ class SeqReachBatch:
             np.minimum(np.maximum(command, self._ctrl_low, out=command), self._ctrl_high, out=command)
         return command
 
-    def _step_views(self, row_list: list[int], actions: np.ndarray, observation: np.ndarray) -> None:
+    def _step_views(self, row_list: list[int], actions: np.ndarray, observation: np.ndarray) -> np.ndarray:
+        """Step the rows, writing their new proprioception into ``observation``; the end effectors before the step."""
         n, views = self.n_joints, self._views
         handles = [views[i] for i in row_list]
+        before = np.array([h[4] for h in handles]).reshape(len(row_list), 3)
         command = self._commands(np.array([h[2] for h in handles]).reshape(len(row_list), n), actions)
         model, nstep, step, kinematics = self.model, self.frame_skip, mujoco.mj_step, mujoco.mj_kinematics
         for row, c, (data, ctrl, qpos, qvel, ee) in zip(observation, command, handles, strict=True):
@@ -239,9 +255,11 @@ class SeqReachBatch:
             row[:n] = qpos
             row[n : 2 * n] = qvel
             row[2 * n :] = ee
+        return before
 
-    def _step_indexed(self, row_list: list[int], actions: np.ndarray, observation: np.ndarray) -> None:
+    def _step_indexed(self, row_list: list[int], actions: np.ndarray, observation: np.ndarray) -> np.ndarray:
         n, datas = self.n_joints, [self.envs[i].data for i in row_list]
+        before = np.array([d.site_xpos[self._ee_site] for d in datas]).reshape(len(row_list), 3)
         command = self._commands(np.array([d.qpos[self._qpos_index] for d in datas]).reshape(len(row_list), n), actions)
         for row, c, data in zip(observation, command, datas, strict=True):
             data.ctrl[self._ctrl_index] = c
@@ -250,6 +268,7 @@ class SeqReachBatch:
             row[:n] = data.qpos[self._qpos_index]
             row[n : 2 * n] = data.qvel[self._qvel_index]
             row[2 * n :] = data.site_xpos[self._ee_site]
+        return before
 
     def _validated(self, actions, rows: np.ndarray) -> np.ndarray:
         """The rows' actions as ``env.step`` checks them: a real dtype, one action per row, finite; clipped to [-1, 1]."""
@@ -275,4 +294,4 @@ class SeqReachBatch:
         raise ResetNeededError(f"step() called on row {int(rows[j])} {when}; reset that row to start an episode")
 
 
-__all__ = ["INFO_KEYS", "BatchStep", "SeqReachBatch"]
+__all__ = ["BatchStep", "SeqReachBatch"]

@@ -11,10 +11,18 @@ from gymnasium_robotics.core import GoalEnv
 
 from seqreach_gym.arms import ARMS
 from seqreach_gym.distance import goal_distance
+from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import validate_depth
 from seqreach_gym.models import ArmModel, load_arm_model
 from seqreach_gym.registration import max_episode_steps
-from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, checked_float, display_available  # noqa: F401
+from seqreach_gym.subgoal_env import (  # noqa: F401
+    REWARD_TYPES,
+    SubgoalEnv,
+    check_render_mode,
+    check_reward_type,
+    checked_float,
+    display_available,
+)
 from seqreach_gym.workspace import TargetSampler
 
 DEFAULT_SUCCESS_THRESHOLD = 0.05
@@ -69,12 +77,18 @@ class SeqReachEnv(SubgoalEnv):
     The active-target error is ``desired_goal - achieved_goal``.
 
     ## Rewards
-    Dense, for RL: ``-distance(end effector, active target) + subgoal_bonus *
-    subgoals_reached``, both after the step. Each reached subgoal raises every
-    later reward by ``subgoal_bonus`` (1.0, more than any target-to-target
-    distance, so reaching always pays). The terms are in
-    ``info["reward_distance"]`` and ``info["reward_subgoal"]``. The registered
-    bare ids are :class:`SeqReachGoalEnv`, which adds the goal-env API for HER.
+    ``reward_type="dense"`` (the default): ``subgoal_bonus`` (1.0) once, on the
+    step that reaches a subgoal, plus the step's progress towards the subgoal
+    active after it (its distance from the end effector before the step minus
+    after). An episode's return is the bonus per subgoal reached plus the distance
+    closed, so finishing pays most. ``"sparse"``: -1 on every step until the
+    last subgoal is reached, 0 on that step (Fetch's sparse reward at K = 1).
+    ``"cumulative"``: ``-distance + subgoal_bonus * subgoals_reached``, the reward
+    of the first releases, which pays an agent to stall before the last target
+    for K >= 2 (kept for results recorded with it). The terms are in ``info``
+    (see :class:`~seqreach_gym.subgoal_env.SubgoalEnv`). The BC agents never read
+    the reward. The registered bare ids are :class:`SeqReachGoalEnv`, which adds
+    the goal-env API for HER.
 
     ## Starting State
     The arm's home configuration, each driven joint perturbed by
@@ -88,7 +102,8 @@ class SeqReachEnv(SubgoalEnv):
     ``arm`` (a name of :data:`seqreach_gym.arms.ARMS`), ``depth`` (K >= 1),
     ``success_threshold`` (m, default 0.05), ``max_joint_delta`` (rad, 0.05),
     ``control_dt`` (s, 0.04), ``min_separation`` (m, 0.1), ``subgoal_bonus``
-    (1.0), ``reset_noise_scale`` (rad, 0.02), ``target_sampling`` (``"near_home"``,
+    (1.0), ``reward_type`` (``"dense"``, ``"sparse"`` or ``"cumulative"``; see Rewards),
+    ``reset_noise_scale`` (rad, 0.02), ``target_sampling`` (``"near_home"``,
     the default, or ``"workspace"``: targets over the arm's full joint range, the
     paper's harder regime; see :mod:`seqreach_gym.workspace`), ``render_mode`` (``"rgb_array"`` or
     ``"human"``; frames are :data:`seqreach_gym.models.RENDER_SIZE`).
@@ -104,11 +119,13 @@ class SeqReachEnv(SubgoalEnv):
         control_dt: float = 0.04,
         min_separation: float = 0.1,
         subgoal_bonus: float = 1.0,
+        reward_type: str = "dense",
         reset_noise_scale: float = 0.02,
         target_sampling: str = "near_home",
         render_mode: str | None = None,
     ):
         self.depth = validate_depth(depth)
+        self.reward_type = check_reward_type(reward_type)
         self.success_threshold = checked_float("success_threshold", success_threshold, positive=True)
         self.max_joint_delta = checked_float("max_joint_delta", max_joint_delta, positive=True)
         control_dt = checked_float("control_dt", control_dt, positive=True)
@@ -222,21 +239,43 @@ class SeqReachEnv(SubgoalEnv):
 class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
     """:class:`SeqReachEnv` with gymnasium-robotics' goal-env API, so SB3's HER can relabel goals.
 
-    ``compute_reward(achieved_goal, desired_goal, info)`` is the dense reward
-    for any goal, ``-distance + subgoal_bonus * info["subgoals_reached"]``; for
-    the step's own goals it equals the step reward. The progress term comes from
-    ``info``, so HER relabels only the distance term. ``info`` may be one dict or
-    an array of them (SB3 passes a batch). The agent wrappers wrap the plain
+    ``compute_reward(achieved_goal, desired_goal, info)`` is the reward for any
+    goal under the env's ``reward_type``; for the step's own goals it equals the
+    step reward. What it needs beyond the two goals comes from ``info``: the
+    end effector before the step (``info["previous_achieved_goal"]``, which only
+    this env adds) and the step's subgoal counts, so HER relabels the distance
+    and progress terms and keeps the transition's own reach bonus (``"dense"``)
+    and progress count (``"cumulative"``). ``info`` may be one dict or an array
+    of them (SB3 passes a batch). The agent wrappers wrap the plain
     :class:`SeqReachEnv`: their flat views are not goal envs.
     """
 
+    def step(self, action):
+        observation, reward, terminated, truncated, info = super().step(action)
+        info["previous_achieved_goal"] = self._previous_achieved.copy()
+        return observation, reward, terminated, truncated, info
+
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
         distance = goal_distance(achieved_goal, desired_goal)
-        if isinstance(info, dict):
-            reached = info.get("subgoals_reached", 0)
+        infos = [info] if isinstance(info, dict) else list(info)
+
+        def column(name):
+            return np.array([i.get(name, 0) for i in infos], dtype=np.float64).reshape(np.shape(distance))
+
+        if self.reward_type == "dense":
+            if any("previous_achieved_goal" not in i for i in infos):
+                raise InvalidArgumentError(
+                    "compute_reward under reward_type='dense' reads info['previous_achieved_goal'] (the progress term), "
+                    "and these infos lack it; SB3's HerReplayBuffer keeps infos only with "
+                    "replay_buffer_kwargs={'copy_info_dict': True}, or make the env with reward_type='sparse' "
+                    "(a function of the two goals alone, as Fetch's)")
+            previous = np.array([i["previous_achieved_goal"] for i in infos], dtype=np.float64).reshape(np.shape(achieved_goal))
+            reward = (goal_distance(previous, desired_goal) - distance) + self.subgoal_bonus * column("subgoal_reached")
+        elif self.reward_type == "sparse":
+            before = column("subgoals_reached") - column("subgoal_reached")
+            reward = np.where((distance < self.success_threshold) & (before == self.depth - 1), 0.0, -1.0)
         else:
-            reached = np.array([i.get("subgoals_reached", 0) for i in info], dtype=np.float64)
-        reward = -distance + self.subgoal_bonus * np.asarray(reached, dtype=np.float64)
+            reward = -distance + self.subgoal_bonus * column("subgoals_reached")
         return reward if np.ndim(reward) else float(reward)
 
     def compute_terminated(self, achieved_goal, desired_goal, info) -> bool:
@@ -248,4 +287,4 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
         return self.elapsed_steps >= self.max_episode_steps
 
 
-__all__ = ["ARMS", "SeqReachEnv", "SeqReachGoalEnv", "display_available", "goal_distance", "validate_depth"]
+__all__ = ["ARMS", "REWARD_TYPES", "SeqReachEnv", "SeqReachGoalEnv", "display_available", "goal_distance", "validate_depth"]

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from seqreach_gym.keys import validate_depth
 from seqreach_gym.models import BaseModel, load_base_model
 from seqreach_gym.registration import max_episode_steps
-from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, checked_float
+from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, check_reward_type, checked_float
 
 POSITION_BOUND = 10.0
 VELOCITY_BOUND = 10.0
@@ -84,14 +84,15 @@ class GotoEnv(SubgoalEnv):
     ``active_index`` (1).
 
     ## Rewards, Episode End
-    As the arm tasks: ``-distance + subgoal_bonus * subgoals_reached``;
-    terminates on the last waypoint, truncates after 150 K steps of 40 ms.
+    As the arm tasks (``reward_type``: ``"dense"``, ``"sparse"`` or ``"cumulative"``,
+    see :class:`~seqreach_gym.subgoal_env.SubgoalEnv`); terminates on the last
+    waypoint, truncates after 150 K steps of 40 ms.
 
     ## Arguments
     ``body`` (a name of :data:`seqreach_gym.bases.BASES`), ``depth`` (K >= 1),
     ``success_threshold`` (m, 0.15), ``max_speed`` (m/s, 0.5), ``max_turn_rate``
     (rad/s, 1.0), ``control_dt`` (s, 0.04), ``subgoal_bonus`` (1.0),
-    ``render_mode`` (``"rgb_array"``, or ``"human"`` with a display).
+    ``reward_type`` (``"dense"``), ``render_mode`` (``"rgb_array"``, or ``"human"`` with a display).
     """
 
     def __init__(
@@ -104,6 +105,7 @@ class GotoEnv(SubgoalEnv):
         max_turn_rate: float = 1.0,
         control_dt: float = 0.04,
         subgoal_bonus: float = 1.0,
+        reward_type: str = "dense",
         target_sampling: str = "near_home",
         render_mode: str | None = None,
     ):
@@ -111,6 +113,7 @@ class GotoEnv(SubgoalEnv):
         self.success_threshold = checked_float("success_threshold", success_threshold, positive=True)
         self.control_dt = checked_float("control_dt", control_dt, positive=True)
         self.subgoal_bonus = checked_float("subgoal_bonus", subgoal_bonus)
+        self.reward_type = check_reward_type(reward_type)
         self.target_sampling = target_sampling  # one regime: waypoints are not sampled from a joint box
         modes = check_render_mode(render_mode)
         self.render_mode = render_mode

@@ -45,6 +45,16 @@ def checked_float(name: str, value: object, *, minimum: float | None = None, pos
     return number
 
 
+REWARD_TYPES: tuple[str, ...] = ("dense", "sparse", "cumulative")
+
+
+def check_reward_type(reward_type: object) -> str:
+    """``reward_type`` if it is one of :data:`REWARD_TYPES`, else :class:`InvalidArgumentError` naming them."""
+    if not isinstance(reward_type, str) or reward_type not in REWARD_TYPES:
+        raise InvalidArgumentError(f"reward_type must be one of {', '.join(map(repr, REWARD_TYPES))}, got {reward_type!r}")
+    return reward_type
+
+
 def check_render_mode(render_mode: str | None) -> list[str]:
     """The render modes this machine offers; :class:`RenderUnavailableError` for ``human`` without a display."""
     modes = ["human", "rgb_array"] if display_available() else ["rgb_array"]
@@ -62,10 +72,32 @@ class SubgoalEnv(gym.Env):
     """Reach ``depth`` subgoals in order (see the module docstring for the hooks).
 
     Subclasses set, before using the lifecycle: ``depth``, ``thresholds`` (one
-    success radius per subgoal, m), ``subgoal_bonus``, ``max_episode_steps``,
-    ``model``, ``data``, ``render_mode``, ``action_space``, ``observation_space``
-    and ``targets`` (``(depth, 3)``), then call :meth:`_init_episode_state`.
+    success radius per subgoal, m), ``subgoal_bonus``, ``reward_type`` (one of
+    :data:`REWARD_TYPES`), ``max_episode_steps``, ``model``, ``data``,
+    ``render_mode``, ``action_space``, ``observation_space`` and ``targets``
+    (``(depth, 3)``), then call :meth:`_init_episode_state`.
+
+    Rewards (``reward_type``; the terms are also in ``info``):
+
+    * ``"dense"`` (the default): ``subgoal_bonus`` once, on the step that reaches a
+      subgoal (``info["reward_subgoal"]``), plus the step's progress towards the
+      subgoal active after it, the distance from the point before the step minus
+      the distance after (``info["reward_progress"]``). Progress telescopes within
+      a subgoal, so an episode's return is ``subgoal_bonus`` per subgoal reached
+      plus the distance it closed: stalling earns nothing and finishing pays most
+      (tested for K up to 8). At K = 1 this is potential-based shaping (Ng, Harada
+      and Russell, 1999) of a sparse bonus on reaching the target.
+    * ``"sparse"``: -1 on every step that does not complete the task, 0 on the step
+      that does (``info["reward_sparse"]``); at K = 1 this is Fetch's sparse reward.
+    * ``"cumulative"``: ``-distance + subgoal_bonus * subgoals_reached``, the
+      reward of the first releases (``info["reward_distance"]``,
+      ``info["reward_subgoal"]``). Each reached subgoal raises every later step's
+      reward, and reaching the last one ends that stream, so for K >= 2 an agent
+      that stalls before the last target earns more than one that finishes: kept
+      to reproduce results recorded with it, not for learning.
     """
+
+    reward_type = "dense"
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
@@ -150,29 +182,45 @@ class SubgoalEnv(gym.Env):
         if self._episode_over is not False:
             when = "before the first reset()" if self._episode_over is None else "after the episode ended"
             raise ResetNeededError(f"step() called {when}; call reset() to start an episode")
-        self._apply_action(self._validated_action(action))
+        action = self._validated_action(action)
+        k = self.active_index
+        following = min(k + 1, self.depth - 1)
+        before = self._achieved(k).copy()  # the points that must reach the active subgoal and the next, before the step
+        before_following = before if following == k else self._achieved(following).copy()
+        self._apply_action(action)
         self.elapsed_steps += 1
 
-        k = self.active_index
         distance = point_distance(self._achieved(k), self.active_target)
         reached = distance < self.thresholds[k]
         if reached:
             self.subgoals_reached += 1
             self.active_index = min(self.subgoals_reached, self.depth - 1)
             distance = point_distance(self._achieved(self.active_index), self.active_target)
-        reward_distance = -distance
-        reward_subgoal = self.subgoal_bonus * self.subgoals_reached
+        self._previous_achieved = before_following if reached else before  # for the subgoal active after the step
         terminated = self.subgoals_reached == self.depth
         truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
         self._episode_over = terminated or truncated
+        reward, terms = self._reward(bool(reached), distance, terminated)
 
         info = self._get_info(distance)
-        info["reward_distance"] = reward_distance
-        info["reward_subgoal"] = reward_subgoal
+        info.update(terms)
         info["subgoal_reached"] = bool(reached)
         if self.render_mode == "human":
             self.render()
-        return self._get_obs(), float(reward_distance + reward_subgoal), bool(terminated), bool(truncated), info
+        return self._get_obs(), reward, bool(terminated), bool(truncated), info
+
+    def _reward(self, reached: bool, distance: float, terminated: bool) -> tuple[float, dict[str, float]]:
+        """The step's reward under ``reward_type`` and its terms (see the class docstring); ``distance`` is the
+        achieved point's distance to the subgoal active after the step."""
+        if self.reward_type == "dense":
+            progress = point_distance(self._previous_achieved, self.active_target) - distance
+            subgoal = self.subgoal_bonus * reached
+            return float(progress + subgoal), {"reward_progress": progress, "reward_subgoal": subgoal}
+        if self.reward_type == "sparse":
+            sparse = 0.0 if terminated else -1.0
+            return sparse, {"reward_sparse": sparse}
+        reward_distance, reward_subgoal = -distance, self.subgoal_bonus * self.subgoals_reached
+        return float(reward_distance + reward_subgoal), {"reward_distance": reward_distance, "reward_subgoal": reward_subgoal}
 
     # ------------------------------------------------------------- rendering
     def render(self):

@@ -13,7 +13,7 @@ from seqreach_gym.bases import get_base
 from seqreach_gym.goto import KinematicBaseMover, rotate_to_body
 from seqreach_gym.keys import TASKS
 from seqreach_gym.models import _index_model, load_arm_model, load_base_model
-from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, checked_float
+from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, check_reward_type, checked_float
 from seqreach_gym.workspace import TargetSampler
 
 BOUND = 10.0
@@ -46,8 +46,8 @@ class WalkReachEnv(SubgoalEnv):
     (the active phase's point and goal), ``targets`` (6), ``active_index`` (1).
 
     ## Rewards, Episode End
-    ``-distance + subgoal_bonus * subgoals_reached``; terminates when both phases
-    are done, truncates after 150 + 90 steps of 40 ms.
+    As the arm tasks (``reward_type``, see :class:`~seqreach_gym.subgoal_env.SubgoalEnv`);
+    terminates when both phases are done, truncates after 150 + 90 steps of 40 ms.
     """
 
     def __init__(
@@ -62,6 +62,7 @@ class WalkReachEnv(SubgoalEnv):
         max_joint_delta: float = 0.05,
         control_dt: float = 0.04,
         subgoal_bonus: float = 1.0,
+        reward_type: str = "dense",
         target_sampling: str = "near_home",
         render_mode: str | None = None,
     ):
@@ -75,6 +76,7 @@ class WalkReachEnv(SubgoalEnv):
         self.max_joint_delta = checked_float("max_joint_delta", max_joint_delta, positive=True)
         control_dt = checked_float("control_dt", control_dt, positive=True)
         self.subgoal_bonus = checked_float("subgoal_bonus", subgoal_bonus)
+        self.reward_type = check_reward_type(reward_type)
         self.target_sampling = target_sampling
         modes = check_render_mode(render_mode)
         self.render_mode = render_mode

@@ -32,6 +32,16 @@ def _assert_same_observation(expected, got):
     np.testing.assert_array_equal(got, expected)
 
 
+def _assert_same_info(expected: dict, got: dict) -> None:
+    assert expected.keys() == got.keys()
+    for name, value in expected.items():
+        assert type(got[name]) is type(value), name
+        if isinstance(value, np.ndarray):
+            _assert_same_observation(value, got[name])
+        else:
+            assert got[name] == value, name
+
+
 def _play_both(key: TaskKey, n: int, steps: int, seed: int, **kwargs) -> dict:
     """Step ``n`` gym.make envs and one ViewBatch with the same (noisy expert) actions through resets; count events."""
     envs = [make(key, **kwargs) for _ in range(n)]
@@ -41,7 +51,7 @@ def _play_both(key: TaskKey, n: int, steps: int, seed: int, **kwargs) -> dict:
     observation, infos = batch.reset(seeds=seeds)
     for i in range(n):
         _assert_same_observation(expected[i][0], _row(observation, i))
-        assert infos[i] == expected[i][1]
+        _assert_same_info(expected[i][1], infos[i])
     expert, rng = DLSExpert(EpisodeBatch(envs)), np.random.default_rng(seed)
     counts = {"advances": 0, "ends": 0}
     for _ in range(steps):
@@ -53,14 +63,14 @@ def _play_both(key: TaskKey, n: int, steps: int, seed: int, **kwargs) -> dict:
             observation_i, reward, terminated, truncated, info = env.step(actions[i])
             _assert_same_observation(observation_i, _row(out.observation, i))
             assert (reward, terminated, truncated) == (out.reward[i], out.terminated[i], out.truncated[i])
-            assert info == infos[i] and [type(v) for v in info.values()] == [type(infos[i][k]) for k in info]
+            _assert_same_info(info, infos[i])
             counts["advances"] += info["subgoal_reached"]
             if terminated or truncated:
                 counts["ends"] += 1
                 fresh, fresh_info = env.reset()
                 again, again_infos = batch.reset([i])
                 _assert_same_observation(fresh, _row(again, 0))
-                assert again_infos[0] == fresh_info
+                _assert_same_info(fresh_info, again_infos[0])
     return counts
 
 
@@ -80,6 +90,8 @@ def test_batched_episodes_equal_gym_make_envs_bit_for_bit(view, regime):
     (TaskKey("ur10e", 2, "Token"), {"magnitude_edges": (0.05, 0.2)}),
     (TaskKey("sawyer", 2, "Latent"), {"temperature": 0.01}),
     (TaskKey("ur5e", 2, "Hint"), {"success_threshold": 0.08, "max_joint_delta": 0.03, "control_dt": 0.02}),
+    (TaskKey("panda", 2), {"reward_type": "sparse"}),
+    (TaskKey("panda", 3, "NoHint"), {"reward_type": "cumulative", "subgoal_bonus": 0.5}),
 ])
 def test_batched_episodes_follow_the_view_and_env_arguments(key, kwargs):
     counts = _play_both(key, 2, 120, seed=3, **kwargs)

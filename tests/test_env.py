@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from seqreach_gym import SeqReachEnv, SeqReachGoalEnv, env_id
+from seqreach_gym.env import REWARD_TYPES
 from seqreach_gym.errors import InvalidActionError, InvalidDepthError, ModelNotFoundError, UnknownArmError
 
 
@@ -49,7 +50,7 @@ def test_reset_restores_full_physics_state():
 
 
 def test_observation_layout_and_subgoal_advance():
-    env = SeqReachEnv("kinova_gen3", 3)
+    env = SeqReachGoalEnv("kinova_gen3", 3)
     obs, info = env.reset(seed=0)
     n = env.arm_model.n_joints
     np.testing.assert_array_equal(obs["observation"][2 * n :], obs["achieved_goal"])
@@ -66,20 +67,35 @@ def test_observation_layout_and_subgoal_advance():
     assert obs["active_index"][0] == 1
     np.testing.assert_array_equal(obs["desired_goal"], env.targets[1])
     assert info["reward_subgoal"] == env.subgoal_bonus
-    assert reward == pytest.approx(info["reward_distance"] + info["reward_subgoal"])
-    assert reward == SeqReachGoalEnv.compute_reward(env, obs["achieved_goal"], obs["desired_goal"], info)
+    assert reward == info["reward_progress"] + info["reward_subgoal"]
+    assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
     assert not terminated
 
 
-def test_compute_reward_matches_step_reward_and_batches():
-    env = SeqReachGoalEnv("panda", 1)
+@pytest.mark.parametrize("reward_type", REWARD_TYPES)
+def test_compute_reward_matches_step_reward_and_batches(reward_type):
+    """For the step's own goals compute_reward is the step reward, bit for bit, advances and the last reach included;
+    a batch of infos gives each one's reward."""
+    from policies.expert import DLSExpert
+
     assert isinstance(gym.make(env_id("panda", 1)).unwrapped, SeqReachGoalEnv)
-    obs, _ = env.reset(seed=0)
-    obs, reward, _, _, info = env.step(np.zeros(7, dtype=np.float32))
-    assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
-    infos = np.array([{"subgoals_reached": k} for k in range(5)])
-    batch = env.compute_reward(np.zeros((5, 3)), np.zeros((5, 3)), infos)
-    np.testing.assert_array_equal(batch, np.arange(5.0))
+    rng = np.random.default_rng(0)
+    for depth in (1, 2):
+        env, seen = SeqReachGoalEnv("panda", depth, reward_type=reward_type), []
+        obs, _ = env.reset(seed=depth)
+        expert, done = DLSExpert(env), False
+        while not done:
+            action = np.clip(expert.predict(obs)[0] + rng.normal(0, 0.2, 7), -1, 1).astype(np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+            seen.append((obs["achieved_goal"], obs["desired_goal"], info, reward))
+            done = terminated or truncated
+        assert terminated, "the noisy expert finishes"
+        achieved, desired, infos, rewards = (np.array(column) for column in zip(*seen, strict=True))
+        np.testing.assert_array_equal(env.compute_reward(achieved, desired, infos), rewards)
+    if reward_type == "cumulative":
+        batch = env.compute_reward(np.zeros((5, 3)), np.zeros((5, 3)), np.array([{"subgoals_reached": k} for k in range(5)]))
+        np.testing.assert_array_equal(batch, np.arange(5.0))
 
 
 def test_truncates_at_90_steps_per_subgoal():
@@ -151,19 +167,28 @@ def test_missing_model_says_how_to_get_it(monkeypatch, tmp_path):
         models.load_arm_model.cache_clear()
 
 
-def test_sb3_her_learns_on_the_goal_env():
+@pytest.mark.parametrize("reward_type, copy_info_dict", [("sparse", False), ("dense", True), ("dense", False)])
+def test_sb3_her_learns_on_the_goal_env(reward_type, copy_info_dict):
+    """HER relabels with compute_reward: the sparse reward from the goals alone, the dense one from the kept infos;
+    the dense one without infos says what to pass."""
     from stable_baselines3 import SAC, HerReplayBuffer
 
-    env = gym.make(env_id("panda", 1))
+    from seqreach_gym.errors import InvalidArgumentError
+
+    env = gym.make(env_id("panda", 1), reward_type=reward_type)
     model = SAC(
         "MultiInputPolicy",
         env,
         replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future", "copy_info_dict": copy_info_dict},
         learning_starts=100,  # HER samples only from finished episodes (at most 90 steps at K=1)
         batch_size=32,
         policy_kwargs={"net_arch": [32, 32]},
         seed=0,
     )
+    if reward_type == "dense" and not copy_info_dict:
+        with pytest.raises(InvalidArgumentError, match="copy_info_dict"):
+            model.learn(200)
+        return
     model.learn(200)
     assert model.replay_buffer.size() == 200

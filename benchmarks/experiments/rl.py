@@ -24,6 +24,8 @@ from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
 
 DEPTHS = (2, 3)
+# The reward the committed record was computed with; the env's default is now "dense" (seqreach_gym.subgoal_env).
+REWARD_TYPE = "cumulative"
 N_ENVS = 4
 N_CHECKPOINTS = 5
 VIEWS = {"rppo_scratch": "NoHint", "rppo_bc": "NoHint", "ppo_nohint": "NoHint", "ppo_hint": "Hint"}
@@ -72,7 +74,7 @@ def compute(runner, cell, config) -> dict:
     steps = cell.budget
     key = TaskKey(cell.arm, cell.depth, VIEWS[cell.agent])
     # The batched vector env: the transitions of a DummyVecEnv of gym.make envs, stepped in one call.
-    venv = make_vec_env(key, N_ENVS, monitor=False, target_sampling=cell.regime)
+    venv = make_vec_env(key, N_ENVS, monitor=False, target_sampling=cell.regime, reward_type=REWARD_TYPE)
     model = _model(cell.agent, key, venv, runner, cell, config)
     curve: list[tuple[int, float]] = []
     every = max(1, steps // N_CHECKPOINTS)
