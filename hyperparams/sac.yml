@@ -1,0 +1,19 @@
+# SAC with HER on the SeqReach goal view (the bare ids), in RL Baselines3 Zoo's format:
+#   python -m rl_zoo3.train --algo sac --env SeqReach-panda-K1-v0 --gym-packages seqreach_gym -conf hyperparams/sac.yml
+# tqc.yml's settings with SAC's critics (the Zoo's FetchReach SAC entry is the same but for the
+# algorithm), on the env's sparse reward.
+default:
+  policy: 'MultiInputPolicy'
+  n_timesteps: !!float 1e5
+  buffer_size: 1000000
+  ent_coef: 'auto'
+  batch_size: 256
+  gamma: 0.95
+  learning_rate: !!float 1e-3
+  learning_starts: 1000
+  normalize: true
+  replay_buffer_class: HerReplayBuffer
+  replay_buffer_kwargs: "dict(goal_selection_strategy='future', n_sampled_goal=4)"
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  env_kwargs:
+    reward_type: sparse

@@ -1,0 +1,200 @@
+"""RL learners from RL Baselines3 Zoo's hyperparameter files, on the batched vector env.
+
+The files are the Zoo's own (``hyperparams/<algo>.yml``, one entry per env id or
+the Zoo's ``default`` entry), so ``python -m rl_zoo3.train --algo ppo --env
+SeqReach-panda-K2-Hint-v0 --gym-packages seqreach_gym -conf hyperparams/ppo.yml``
+trains with them. :func:`make_learner` reads the same entry and builds the same
+learner the Zoo would (the algorithm, its keyword arguments, ``VecNormalize``
+where ``normalize`` says so, the env's ``env_kwargs``) on
+:func:`~policies.vec_env.make_vec_env`'s batched envs instead of the Zoo's
+``DummyVecEnv`` (the same transitions). The Zoo's keys read here: ``policy``,
+``n_envs``, ``n_timesteps``, ``normalize``, ``env_kwargs``, ``policy_kwargs``,
+``replay_buffer_class``, ``replay_buffer_kwargs``, ``train_freq``, schedules
+written ``lin_<value>``; every other key is the algorithm's own argument. Other
+Zoo keys (wrappers, callbacks, frame stacking, action noise) are refused by name.
+
+Example:
+    >>> learner = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0)
+    >>> learner.model.learn(1024)  # doctest: +ELLIPSIS
+    <stable_baselines3.ppo.ppo.PPO object at ...>
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from policies.vec_env import make_vec_env
+from seqreach_gym.errors import InvalidArgumentError, SeqReachError
+from seqreach_gym.keys import TaskKey
+
+HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams"  # the repository's folder, beside the packages
+UNSUPPORTED_KEYS = ("env_wrapper", "vec_env_wrapper", "callback", "frame_stack", "noise_type", "noise_std", "monitor_kwargs")
+
+
+class HyperparamsError(SeqReachError, ValueError):
+    """A hyperparameter file, entry or key that cannot be read; the message names it."""
+
+
+def algorithms() -> dict[str, type]:
+    """The Zoo's algorithm names this suite runs, and their classes."""
+    from sb3_contrib import TQC, RecurrentPPO
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"ppo": PPO, "ppo_lstm": RecurrentPPO, "sac": SAC, "td3": TD3, "tqc": TQC}
+
+
+def _evaluated(value: Any, name: str) -> Any:
+    """The Zoo writes dicts and classes as Python expressions in strings; plain YAML mappings pass through."""
+    if not isinstance(value, str):
+        return value
+    from stable_baselines3 import HerReplayBuffer
+    from torch import nn
+
+    try:
+        return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "HerReplayBuffer": HerReplayBuffer})  # noqa: S307
+    except Exception as exc:  # a Zoo expression we cannot read
+        raise HyperparamsError(f"{name}: cannot read {value!r} ({type(exc).__name__}: {exc})") from None
+
+
+def _schedule(value: Any) -> Any:
+    if isinstance(value, str) and value.startswith("lin_"):
+        start = float(value.split("_", 1)[1])
+        return lambda progress_remaining: progress_remaining * start
+    return value
+
+
+@dataclass(frozen=True)
+class ZooEntry:
+    """One entry of a Zoo hyperparameter file, read as the Zoo reads it.
+
+    Attributes:
+        algo: The Zoo's algorithm name (``ppo``, ``ppo_lstm``, ``sac``, ``td3``, ``tqc``).
+        key: The task it is for.
+        source: The file and the entry used (the env id, or ``default``).
+        hyperparams: The entry as written.
+    """
+
+    algo: str
+    key: TaskKey
+    source: str
+    hyperparams: dict = field(repr=False)
+
+    @property
+    def n_timesteps(self) -> int:
+        return int(float(self.hyperparams["n_timesteps"]))
+
+    @property
+    def n_envs(self) -> int:
+        return int(self.hyperparams.get("n_envs", 1))
+
+    @property
+    def env_kwargs(self) -> dict:
+        return dict(self.hyperparams.get("env_kwargs") or {})
+
+    def normalize_kwargs(self) -> dict | None:
+        """``VecNormalize``'s arguments, or None without normalization (the Zoo passes ``gamma`` on)."""
+        normalize = _evaluated(self.hyperparams.get("normalize", False), "normalize")
+        if not normalize:
+            return None
+        kwargs = dict(normalize) if isinstance(normalize, dict) else {}
+        if "gamma" in self.hyperparams:
+            kwargs["gamma"] = self.hyperparams["gamma"]
+        return kwargs
+
+    def algorithm_kwargs(self) -> dict:
+        """The algorithm's own arguments: the entry less the Zoo's keys, expressions read, schedules made."""
+        zoo_keys = {"policy", "n_envs", "n_timesteps", "normalize", "env_kwargs"}
+        kwargs = {}
+        for name, value in self.hyperparams.items():
+            if name in zoo_keys:
+                continue
+            if name in ("policy_kwargs", "replay_buffer_class", "replay_buffer_kwargs"):
+                value = _evaluated(value, name)
+            elif name == "train_freq" and isinstance(value, list):
+                value = tuple(value)
+            elif name in ("learning_rate", "clip_range"):
+                value = _schedule(value)
+            kwargs[name] = value
+        return kwargs
+
+
+def read_entry(algo: str, key: TaskKey | str, path: str | os.PathLike | None = None) -> ZooEntry:
+    """The entry of ``hyperparams/<algo>.yml`` (or ``path``) for ``key``: its env id's, else the Zoo's ``default``."""
+    key = TaskKey.coerce(key)
+    known = algorithms()
+    if algo not in known:
+        raise HyperparamsError(f"algo must be one of {', '.join(known)}, got {algo!r}")
+    path = Path(path) if path is not None else HYPERPARAMS / f"{algo}.yml"
+    try:
+        entries = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise HyperparamsError(f"{path}: not a readable hyperparameter file ({type(exc).__name__}: {exc})") from None
+    if not isinstance(entries, dict):
+        raise HyperparamsError(f"{path}: a Zoo file maps env ids (or 'default') to settings; got {type(entries).__name__}")
+    name = key.env_id() if key.env_id() in entries else "default"
+    if name not in entries:
+        raise HyperparamsError(f"{path} has no entry for {key.env_id()} and no 'default' entry")
+    hyperparams = dict(entries[name])
+    refused = [k for k in UNSUPPORTED_KEYS if k in hyperparams]
+    if refused:
+        raise HyperparamsError(f"{path} [{name}]: keys {refused} are the Zoo's, not read by make_learner")
+    if "n_timesteps" not in hyperparams or "policy" not in hyperparams:
+        raise HyperparamsError(f"{path} [{name}]: an entry needs 'policy' and 'n_timesteps', as the Zoo's do")
+    return ZooEntry(algo, key, f"{path} [{name}]", hyperparams)
+
+
+@dataclass
+class Learner:
+    """A model built from a Zoo entry, its (possibly normalized) training envs, and a ``predict`` for ``evaluate``.
+
+    ``predict`` normalizes observations with the training envs' current statistics (frozen, as the Zoo's
+    evaluation does), so ``evaluate(learner, key, ...)`` scores the policy on raw env observations.
+    """
+
+    entry: ZooEntry
+    model: Any
+    venv: VecEnv
+
+    @property
+    def normalizer(self) -> VecNormalize | None:
+        return self.venv if isinstance(self.venv, VecNormalize) else None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self.normalizer is not None:
+            observation = self.normalizer.normalize_obs(observation)
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def make_learner(algo: str, key: TaskKey | str, *, seed: int, path: str | os.PathLike | None = None,
+                 env_kwargs: dict | None = None, **overrides) -> Learner:
+    """The Zoo's learner for ``key`` from ``hyperparams/<algo>.yml``, on the batched envs, seeded with ``seed``.
+
+    ``env_kwargs`` are added to the entry's (e.g. ``target_sampling``); ``overrides`` replace entry keys.
+    """
+    entry = read_entry(algo, key, path)
+    if overrides:
+        entry = ZooEntry(entry.algo, entry.key, entry.source + " with " + ", ".join(sorted(overrides)), {**entry.hyperparams, **overrides})
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidArgumentError(f"seed must be an int >= 0, got {seed!r}")
+    venv = make_vec_env(entry.key, entry.n_envs, seed=int(seed), **{**entry.env_kwargs, **(env_kwargs or {})})
+    normalize = entry.normalize_kwargs()
+    if normalize is not None:
+        venv = VecNormalize(venv, **normalize)
+    policy = entry.hyperparams["policy"]
+    if isinstance(policy, str) and "." in policy:  # a class by its dotted path, as the Zoo allows
+        import importlib
+
+        module, _, name = policy.rpartition(".")
+        policy = getattr(importlib.import_module(module), name)
+    model = algorithms()[algo](policy, venv, seed=int(seed), device="cpu", verbose=0, **entry.algorithm_kwargs())
+    return Learner(entry, model, venv)
+
+
+__all__ = ["HYPERPARAMS", "HyperparamsError", "Learner", "ZooEntry", "algorithms", "make_learner", "read_entry"]

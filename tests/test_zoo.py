@@ -1,0 +1,68 @@
+"""The shipped RL Zoo hyperparameter files: read as the Zoo reads them, and they train (the Zoo's own CLI included)."""
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from stable_baselines3.common.vec_env import VecNormalize
+
+from policies import evaluate
+from policies.recurrent import LSTMSequencePolicy
+from policies.zoo import HYPERPARAMS, HyperparamsError, make_learner, read_entry
+from seqreach_gym import TaskKey
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_shipped_file_has_an_entry_for_the_tasks_it_serves():
+    for algo, key in (("ppo", "SeqReach-ur10e-K3-Hint-v0"), ("ppo_lstm", "SeqReach-panda-K2-NoHint-v0"),
+                      ("tqc", "SeqReach-kinova_gen3-K1-v0"), ("sac", "SeqReach-panda-K1-v0")):
+        entry = read_entry(algo, key)
+        assert entry.n_timesteps > 0 and entry.env_kwargs["reward_type"] in ("dense", "sparse"), entry
+        assert entry.source.startswith(str(HYPERPARAMS / f"{algo}.yml"))
+    assert sorted(p.stem for p in HYPERPARAMS.glob("*.yml")) == ["ppo", "ppo_lstm", "sac", "tqc"]
+
+
+def test_bad_files_and_names_are_typed_errors(tmp_path):
+    with pytest.raises(HyperparamsError, match="algo must be one of"):
+        read_entry("dqn", "SeqReach-panda-K1-v0")
+    with pytest.raises(HyperparamsError, match="not a readable"):
+        read_entry("ppo", "SeqReach-panda-K1-v0", tmp_path / "missing.yml")
+    listed = tmp_path / "listed.yml"
+    listed.write_text("SeqReach-ur10e-K1-v0:\n  policy: MlpPolicy\n  n_timesteps: 10\n")
+    with pytest.raises(HyperparamsError, match="no entry for SeqReach-panda-K1-v0 and no 'default'"):
+        read_entry("ppo", "SeqReach-panda-K1-v0", listed)
+    wrapped = tmp_path / "wrapped.yml"
+    wrapped.write_text("default:\n  policy: MlpPolicy\n  n_timesteps: 10\n  frame_stack: 4\n")
+    with pytest.raises(HyperparamsError, match="frame_stack"):
+        read_entry("ppo", "SeqReach-panda-K1-v0", wrapped)
+
+
+def test_shipped_learners_build_as_the_zoo_would_and_train():
+    ppo = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0)
+    assert isinstance(ppo.venv, VecNormalize) and ppo.venv.num_envs == 4 and ppo.model.n_steps == 512
+    assert ppo.venv.venv.get_attr("reward_type") == ["dense"] * 4
+    ppo.model.learn(2048)
+    assert 0 <= evaluate(ppo, "SeqReach-panda-K1-Hint-v0", n_episodes=3, seed=7).success_rate <= 1
+    recurrent = make_learner("ppo_lstm", "SeqReach-panda-K1-NoHint-v0", seed=0, n_steps=64, batch_size=64)
+    assert isinstance(recurrent.model.policy, LSTMSequencePolicy)
+    recurrent.model.learn(256)
+    tqc = make_learner("tqc", "SeqReach-panda-K1-v0", seed=0, learning_starts=100)
+    assert tqc.model.replay_buffer_class.__name__ == "HerReplayBuffer" and tqc.model.gamma == 0.95
+    tqc.model.learn(200)
+    assert evaluate(tqc, "SeqReach-panda-K1-v0", n_episodes=2, seed=7, env_kwargs=tqc.entry.env_kwargs).n_episodes == 2
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 is installed --no-deps by .ci/run")
+def test_the_rl_zoo_cli_trains_and_saves_with_the_shipped_file(tmp_path):
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", "SeqReach-panda-K1-v0", "--gym-packages",
+               "seqreach_gym", "-conf", str(HYPERPARAMS / "sac.yml"), "-n", "1200", "-f", str(tmp_path), "--seed", "0",
+               "--eval-freq", "-1", "--num-threads", "1"]
+    result = subprocess.run(command, capture_output=True, text=True, cwd=ROOT, timeout=600,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert list(tmp_path.glob("sac/SeqReach-panda-K1-v0_1/SeqReach-panda-K1-v0.zip"))
