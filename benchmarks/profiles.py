@@ -88,6 +88,12 @@ class Profile:
     )
     # RL runs of the recurrent-gap experiment: 100k env steps each (16 runs take about an hour of CPU).
     rl_steps: int = field(default=100_000, metadata=_flag("--rl-steps", int, "env-step budget of each RL run"))
+    # rl_gap's runs: the smallest budget of rl_targets' grid at which PPO on Hint meets its K = 2 target
+    # (a test holds this equal to the committed rl_targets row).
+    rl_gap_steps: int = field(default=1_000_000, metadata=_flag("--rl-gap-steps", int, "env-step budget of each rl_gap run"))
+    rl_scale: int = field(
+        default=1, metadata=_flag("--rl-scale", int, "divide every rl_targets and rl_gap budget by this (a smoke run)")
+    )
     vlm_endpoint: str = field(
         default="", metadata=_flag("--vlm-endpoint", str, "an OpenAI-compatible chat endpoint serving a vision model (grounding)")
     )
@@ -139,6 +145,8 @@ class Profile:
         check("recurrent" not in self.experiments or set(self.tuned_seeds) <= set(self.seeds),
               f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}")  # only the tuned GRU reads them
         check(self.rl_steps >= 1, f"--rl-steps: must be >= 1, got {self.rl_steps}")
+        check(self.rl_gap_steps >= 1, f"--rl-gap-steps: must be >= 1, got {self.rl_gap_steps}")
+        check(self.rl_scale >= 1, f"--rl-scale: must be >= 1, got {self.rl_scale}")
         check(self.regime in TARGET_SAMPLINGS, f"--regime: unknown {self.regime!r}; choose from {', '.join(TARGET_SAMPLINGS)}")
         return out
 
@@ -198,7 +206,7 @@ PROFILES: dict[str, Profile] = {
     ),
     "paper": Profile(
         ("within", "cross", "recurrent", "budget", "coding", "pointer", "zeroshot", "composition",
-         "diagnosis", "grounding", "feasibility", "rl", "depth"), SOURCE_ARMS, DEPTHS, (0, 1, 2), n_episodes=60,
+         "diagnosis", "grounding", "feasibility", "rl", "rl_targets", "rl_gap", "depth"), SOURCE_ARMS, DEPTHS, (0, 1, 2), n_episodes=60,
         n_demos=100
     ),
 }

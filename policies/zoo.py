@@ -147,7 +147,11 @@ def read_entry(algo: str, key: TaskKey | str, path: str | os.PathLike | None = N
         raise HyperparamsError(f"{path} [{name}]: keys {refused} are the Zoo's, not read by make_learner")
     if "n_timesteps" not in hyperparams or "policy" not in hyperparams:
         raise HyperparamsError(f"{path} [{name}]: an entry needs 'policy' and 'n_timesteps', as the Zoo's do")
-    return ZooEntry(algo, key, f"{path} [{name}]", hyperparams)
+    try:  # the shipped files by their path in the repository, the same on every machine
+        shown = path.resolve().relative_to(HYPERPARAMS.parent)
+    except ValueError:
+        shown = path
+    return ZooEntry(algo, key, f"{shown} [{name}]", hyperparams)
 
 
 @dataclass
@@ -170,6 +174,32 @@ class Learner:
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def learn_with_checkpoints(learner: Learner, total_timesteps: int, checkpoints, score) -> list[tuple[int, Any]]:
+    """Train ``learner`` for ``total_timesteps`` env steps, calling ``score(learner)`` once the step count
+    first reaches each of ``checkpoints`` (env steps, ascending); returns ``[(env_steps, score), ...]``.
+
+    A checkpoint is taken at the first rollout step on or past it, so with ``n_envs`` envs it may fall
+    up to ``n_envs - 1`` steps late; the step count recorded is the true one. Scoring does not touch the
+    learner's random streams or its envs (``evaluate`` builds its own), so a run with checkpoints learns
+    exactly what one without them learns.
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    points = sorted(int(c) for c in checkpoints)
+    if any(c < 1 for c in points) or any(c > total_timesteps for c in points):
+        raise InvalidArgumentError(f"checkpoints must lie in 1..total_timesteps={total_timesteps}, got {points}")
+    curve: list[tuple[int, Any]] = []
+
+    class Checkpoints(BaseCallback):
+        def _on_step(self) -> bool:
+            while len(curve) < len(points) and self.num_timesteps >= points[len(curve)]:
+                curve.append((int(self.num_timesteps), score(learner)))
+            return True
+
+    learner.model.learn(total_timesteps=total_timesteps, callback=Checkpoints())
+    return curve
 
 
 def make_learner(algo: str, key: TaskKey | str, *, seed: int, path: str | os.PathLike | None = None,
@@ -197,4 +227,4 @@ def make_learner(algo: str, key: TaskKey | str, *, seed: int, path: str | os.Pat
     return Learner(entry, model, venv)
 
 
-__all__ = ["HYPERPARAMS", "HyperparamsError", "Learner", "ZooEntry", "algorithms", "make_learner", "read_entry"]
+__all__ = ["HYPERPARAMS", "HyperparamsError", "Learner", "ZooEntry", "algorithms", "learn_with_checkpoints", "make_learner", "read_entry"]

@@ -146,12 +146,15 @@ def test_paper_profile_cell_keys_are_pinned():
     Last changed for protocol 2 (issue 11: per-depth matched skills, the converged budget,
     regimes, the new experiments); the committed results/paper cells carry these keys. Then the
     coding experiment's scripted channel readers added 216 cells, leaving the 1,967 before them
-    and their order as they were.
+    and their order as they were; then the RL experiments of issue 29 (rl_targets, rl_gap) added
+    69, leaving the 2,183 before them and their order as they were.
     """
     import hashlib
 
     cells = make_cells(PROFILES["paper"])
-    assert len(cells) == 2183
+    assert len(cells) == 2252
+    assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 69
+    cells = [c for c in cells if c.experiment not in ("rl_targets", "rl_gap")]
     assert hashlib.sha256("\n".join(c.key for c in cells).encode()).hexdigest()[:16] == "d1176fff9fc1b036"
     before = "\n".join(c.key for c in cells if not c.agent.startswith("expert_V"))
     assert hashlib.sha256(before.encode()).hexdigest()[:16] == "721befa4b9ceb03e"

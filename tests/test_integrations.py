@@ -130,5 +130,5 @@ def test_tiny_rl_and_depth_runs_produce_their_records(tmp_path):
     assert {r["cell"]["agent"] for r in rl} == {"rppo_scratch", "rppo_bc", "ppo_nohint", "ppo_hint"}
     assert all(r["env_steps"] >= 2048 and r["curve"] and 0.0 <= r["success"] <= 1.0 for r in rl)
     assert {r["cell"]["depth"] for r in summary["cells"] if r["cell"]["experiment"] == "within"} == {6}
-    assert (out / "fig_rl.png").is_file()
-    assert "RL for the recurrent gap" in (out / "tables.md").read_text()
+    assert (out / "fig_rl_record.png").is_file()
+    assert "RL for the recurrent gap at 100k env steps" in (out / "tables.md").read_text()

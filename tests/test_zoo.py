@@ -22,7 +22,7 @@ def test_every_shipped_file_has_an_entry_for_the_tasks_it_serves():
                       ("tqc", "SeqReach-kinova_gen3-K1-v0"), ("sac", "SeqReach-panda-K1-v0")):
         entry = read_entry(algo, key)
         assert entry.n_timesteps > 0 and entry.env_kwargs["reward_type"] in ("dense", "sparse"), entry
-        assert entry.source.startswith(str(HYPERPARAMS / f"{algo}.yml"))
+        assert entry.source == f"hyperparams/{algo}.yml [default]"
     assert sorted(p.stem for p in HYPERPARAMS.glob("*.yml")) == ["ppo", "ppo_lstm", "sac", "tqc"]
 
 

@@ -20,6 +20,8 @@ from benchmarks.experiments.grounding import GROUNDING
 from benchmarks.experiments.pointer import POINTER
 from benchmarks.experiments.recurrent import RECURRENT
 from benchmarks.experiments.rl import RL
+from benchmarks.experiments.rl_gap import RL_GAP
+from benchmarks.experiments.rl_targets import RL_TARGETS
 from benchmarks.experiments.within import WITHIN
 from benchmarks.experiments.zeroshot import ZEROSHOT
 from benchmarks.profiles import Profile
@@ -27,7 +29,7 @@ from seqreach_gym.errors import SeqReachError
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     WITHIN, CROSS, RECURRENT, BUDGET, CODING, POINTER, ZEROSHOT, COMPOSITION, DIAGNOSIS, GROUNDING, FEASIBILITY, RL,
-    DEPTH,
+    RL_TARGETS, RL_GAP, DEPTH,
 )}
 
 

@@ -11,7 +11,12 @@ per reached subgoal) and a fixed env-step budget per run (``--rl-steps``):
 * ``ppo_hint``: feed-forward PPO on the Hint view, the informed control.
 
 Each run records success (20 episodes) every fifth of its budget, then a final
-evaluation on the held-out seed; ``fig_rl.png`` draws the curves.
+evaluation on the held-out seed; ``fig_rl_record.png`` draws the curves.
+
+The committed record ran on what is now ``reward_type="cumulative"``, which pays
+an agent never to finish (see ``seqreach_gym.subgoal_env``), without observation
+normalization: nothing learned. ``rl_targets`` and ``rl_gap`` are its successors,
+on the shipped RL Zoo settings; this record stays as it ran.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ DEPTHS = (2, 3)
 REWARD_TYPE = "cumulative"
 N_ENVS = 4
 N_CHECKPOINTS = 5
+RL_VAL_SEED = VAL_SEED_BASE + 7  # the validation episodes of every RL learning curve (and of benchmarks/rl_search.py)
 VIEWS = {"rppo_scratch": "NoHint", "rppo_bc": "NoHint", "ppo_nohint": "NoHint", "ppo_hint": "Hint"}
 
 
@@ -45,7 +51,6 @@ def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
     from sb3_contrib import RecurrentPPO
     from stable_baselines3 import PPO
 
-    from policies import train_recurrent_bc
     from policies.network import SeqReachPolicy, policy_kwargs
     from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
     from policies.rl import to_recurrent_ppo
@@ -53,15 +58,21 @@ def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
     common = {"n_steps": 512, "batch_size": 256, "seed": cell.seed, "verbose": 0, "device": "cpu"}
     if agent.startswith("ppo"):
         return PPO(SeqReachPolicy, venv, policy_kwargs=policy_kwargs(config), **common)
-    hidden = config.trunk_sizes[0]
     if agent == "rppo_scratch":
-        return RecurrentPPO(LSTMSequencePolicy, venv, policy_kwargs=lstm_policy_kwargs(hidden), **common)
-    bc = runner.cached_training(
+        return RecurrentPPO(LSTMSequencePolicy, venv, policy_kwargs=lstm_policy_kwargs(config.trunk_sizes[0]), **common)
+    return to_recurrent_ppo(sequence_bc(runner, cell, key, config), venv, **common)
+
+
+def sequence_bc(runner, cell, key: TaskKey, config: AgentConfig):
+    """The sequence-BC LSTM a warm-started RecurrentPPO starts from: the cell's seed's 100 demos of ``key``."""
+    from policies import train_recurrent_bc
+
+    hidden = config.trunk_sizes[0]
+    return runner.cached_training(
         f"lstm-bc-{cell.regime}-{key.arm}-K{key.depth}-n{100}-s{cell.seed}-{runner.tag(config)}",
         lambda resume: train_recurrent_bc(key, runner.demos(key, 100, cell.seed, cell.regime), cell="lstm", hidden_size=hidden,
                                           lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed, resume=resume),
     )
-    return to_recurrent_ppo(bc, venv, **common)
 
 
 def compute(runner, cell, config) -> dict:
@@ -82,7 +93,7 @@ def compute(runner, cell, config) -> dict:
     class Checkpoints(BaseCallback):
         def _on_step(self) -> bool:
             if self.num_timesteps // every > len(curve):
-                result = evaluate(SB3Agent(self.model, key), key, n_episodes=20, seed=VAL_SEED_BASE + 7,
+                result = evaluate(SB3Agent(self.model, key), key, n_episodes=20, seed=RL_VAL_SEED,
                                   env_kwargs={"target_sampling": cell.regime})
                 curve.append((int(self.num_timesteps), result.success_rate))
             return True
@@ -92,6 +103,19 @@ def compute(runner, cell, config) -> dict:
                      env_kwargs={"target_sampling": cell.regime})
     venv.close()
     return {"success": final.success_rate, "curve": curve, "env_steps": int(model.num_timesteps), "episodes": final.to_dict()}
+
+
+def steps_label(steps: int) -> str:
+    """``250000`` -> ``"250k"``, ``1000000`` -> ``"1M"``: env-step counts as tables and ticks show them."""
+    if steps >= 1_000_000 and steps % 100_000 == 0:
+        return f"{steps / 1_000_000:g}M"
+    return f"{steps / 1000:g}k" if steps >= 1000 else str(steps)
+
+
+def run_units(records: list[dict]) -> str:
+    """``"9 (3 arms x 3 seeds)"``: how many independent RL runs a row rests on."""
+    arms, seeds = {r["cell"]["arm"] for r in records}, {r["cell"]["seed"] for r in records}
+    return f"{len(records)} ({len(arms)} arms x {len(seeds)} seeds)"
 
 
 def cells(profile):
@@ -145,11 +169,11 @@ def fig_rl(results: Results):
 
 RL = Experiment(
     name="rl",
-    title="RL for the recurrent gap (beyond the paper)",
+    title="RL for the recurrent gap at 100k env steps on the cumulative reward (beyond the paper; superseded by rl_gap)",
     builders={agent: None for agent in VIEWS},
     cells=cells,
     table=table,
-    figures={"fig_rl.png": fig_rl},
+    figures={"fig_rl_record.png": fig_rl},
     run_order=9,
     compute=compute,
     budget_unit="env steps per RL run",

@@ -1,0 +1,227 @@
+"""The recurrent gap, answered with RL that learns (beyond the paper; it leaves this route untested, §6).
+
+"A recurrent policy trained by reinforcement learning could in principle
+recover progress tracking through exploration." The ``rl`` record asked this
+at 100k env steps on a reward that paid agents never to finish, where nothing
+learned, the informed control included. This experiment asks it again with
+the shipped RL Zoo settings (``hyperparams/ppo.yml``, ``ppo_lstm.yml``: the
+``dense`` reward, ``VecNormalize``) at the budget where PPO on ``Hint`` meets
+its K = 2 target in ``rl_targets`` (``--rl-gap-steps``):
+
+* ``rppo_scratch``: RecurrentPPO with sb3-contrib's MlpLstmPolicy network on ``NoHint``;
+* ``rppo_bc``: RecurrentPPO warm-started from the sequence-BC LSTM (the runner's
+  100 demos of the cell's seed). Its encoder normalizes with the demos'
+  statistics, so ``VecNormalize`` normalizes rewards only;
+* ``ppo_nohint``: feed-forward PPO on ``NoHint``, the memoryless control;
+* ``ppo_hint``: feed-forward PPO on ``Hint``, the informed control.
+
+Each run records validation success every tenth of its budget and test success
+(the protocol's held-out episodes) at a quarter, a half and all of it. Units
+are runs (arm x seed); gaps pair runs of the same arm and seed, which are
+scored on the same test episodes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.experiments.base import EVAL_SEED_BASE, Experiment, make_cell
+from benchmarks.experiments.rl import RL_VAL_SEED, run_units, sequence_bc, steps_label
+from benchmarks.results import Results, estimate, fmt
+from benchmarks.stats import paired_difference
+from seqreach_gym.keys import TaskKey
+
+DEPTHS = (2,)
+N_ARMS = 2
+N_CURVE = 10
+N_VALIDATION = 20
+TEST_FRACTIONS = (4, 2, 1)  # test success at budget / 4, budget / 2 and the budget
+LEVEL = 0.8  # the validation level whose steps the budget multiple compares
+AGENTS = {"rppo_scratch": ("ppo_lstm", "NoHint"), "rppo_bc": ("ppo_lstm", "NoHint"),
+          "ppo_nohint": ("ppo", "NoHint"), "ppo_hint": ("ppo", "Hint")}
+GAPS = (("rppo_scratch", "ppo_hint"), ("rppo_scratch", "ppo_nohint"), ("rppo_bc", "ppo_hint"), ("rppo_bc", "ppo_nohint"))
+STYLES = {"rppo_scratch": "tab:purple", "rppo_bc": "tab:red", "ppo_nohint": "tab:gray", "ppo_hint": "tab:green"}
+
+
+def compute(runner, cell, config) -> dict:
+    import time
+
+    import torch as th
+
+    from policies import evaluate
+    from policies.recurrent import lstm_policy_kwargs
+    from policies.zoo import learn_with_checkpoints, make_learner
+
+    th.manual_seed(cell.seed)
+    algo, view = AGENTS[cell.agent]
+    key = TaskKey(cell.arm, cell.depth, view)
+    overrides, bc = {}, None
+    if cell.agent == "rppo_bc":
+        bc = sequence_bc(runner, cell, key, config)
+        overrides = {"policy_kwargs": lstm_policy_kwargs(bc.hidden_size), "normalize": {"norm_obs": False}}
+    learner = make_learner(algo, key, seed=cell.seed, env_kwargs={"target_sampling": cell.regime}, **overrides)
+    if bc is not None:
+        learner.model.policy.load_state_dict(bc.module.state_dict())
+    env_kwargs = {**learner.entry.env_kwargs, "target_sampling": cell.regime}
+    tests = {max(1, cell.budget // f) for f in TEST_FRACTIONS}
+    points = sorted({max(1, cell.budget * i // N_CURVE) for i in range(1, N_CURVE + 1)} | tests)
+    n_validation = min(N_VALIDATION, cell.n_episodes)
+    evaluation_s, pending = [], iter(points)
+
+    def score(learner_) -> dict:  # called once per point, in order
+        start = time.perf_counter()
+        out = {"validation": evaluate(learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs).success_rate}
+        if next(pending) in tests:
+            out["test"] = evaluate(learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
+                                   env_kwargs=env_kwargs).to_dict()
+        evaluation_s.append(time.perf_counter() - start)
+        return out
+
+    start = time.perf_counter()
+    scored = learn_with_checkpoints(learner, cell.budget, points, score)
+    learner.venv.close()
+    test_points = [(steps, s["test"]) for steps, s in scored if "test" in s]
+    return {"success": test_points[-1][1]["success_rate"], "curve": [(steps, s["validation"]) for steps, s in scored],
+            "tests": [(steps, t["success_rate"]) for steps, t in test_points], "episodes": test_points[-1][1],
+            "env_steps": int(learner.model.num_timesteps), "hyperparams": learner.entry.source,
+            "learn_s": time.perf_counter() - start - sum(evaluation_s)}
+
+
+def cells(profile):
+    budget = max(1, profile.rl_gap_steps // profile.rl_scale)
+    for seed in profile.seeds:
+        for arm in profile.arms[:N_ARMS]:
+            for agent in AGENTS:
+                for depth in DEPTHS:
+                    yield make_cell(profile, "rl_gap", agent, arm, depth, seed, budget)
+
+
+def _runs(results: Results, agent: str, depth: int) -> dict[tuple[str, int], dict]:
+    return {(r["cell"]["arm"], r["cell"]["seed"]): r for r in results.records
+            if r["cell"]["experiment"] == "rl_gap" and r["cell"]["agent"] == agent and r["cell"]["depth"] == depth}
+
+
+def gap(results: Results, a: str, b: str, depth: int):
+    """``a - b`` over the runs both have (same arm and seed: the same test episodes), with its bootstrap CI."""
+    ra, rb = _runs(results, a, depth), _runs(results, b, depth)
+    common = sorted(set(ra) & set(rb))
+    if not common:
+        return None
+    return paired_difference([ra[u]["success"] for u in common], [rb[u]["success"] for u in common])
+
+
+def _steps_to(curve, level: float) -> int | None:
+    return next((int(steps) for steps, value in curve if value >= level), None)
+
+
+def budget_multiple(results: Results, agent: str, depth: int) -> str:
+    """How many times the informed control's env steps to :data:`LEVEL` on validation ``agent`` needs, as a phrase."""
+    control = [_steps_to(r["curve"], LEVEL) for r in _runs(results, "ppo_hint", depth).values()]
+    mine = list(_runs(results, agent, depth).values())
+    if not mine or not control or any(s is None for s in control):
+        return f"has no budget multiple to state: the informed control does not reach {LEVEL} on validation in every run"
+    reference = float(np.median(control))
+    reached = [_steps_to(r["curve"], LEVEL) for r in mine]
+    if all(s is not None for s in reached):
+        return f"needs {np.median(reached) / reference:.1f}x the informed control's env steps to reach {LEVEL} (medians)"
+    budget = max(r["cell"]["budget"] for r in mine)
+    return (f"would need more than {budget / reference:.1f}x the informed control's env steps to reach {LEVEL} "
+            f"({sum(s is None for s in reached)} of {len(reached)} runs never do)")
+
+
+def answer(results: Results, depth: int) -> str:
+    """The one-paragraph answer, read off the gaps by a fixed rule."""
+    runs = _runs(results, "ppo_hint", depth)
+    if not runs:
+        return ""
+    budget = steps_label(max(r["cell"]["budget"] for r in runs.values()))
+    parts = []
+    for agent in ("rppo_scratch", "rppo_bc"):
+        to_hint, to_nohint = gap(results, agent, "ppo_hint", depth), gap(results, agent, "ppo_nohint", depth)
+        if to_hint is None or to_nohint is None:
+            continue
+        if to_nohint.low > 0 and to_hint.high >= 0:
+            verdict = "recovers progress tracking: it beats the memoryless control and does not trail the informed one"
+        elif to_nohint.low > 0:
+            verdict = "recovers it in part: it beats the memoryless control but trails the informed one"
+        else:
+            verdict = "does not recover it: it does not beat the memoryless control"
+        parts.append(f"{agent} {verdict} (vs PPO-Hint {fmt(to_hint, signed=True)}, vs PPO-NoHint "
+                     f"{fmt(to_nohint, signed=True)}); on validation it {budget_multiple(results, agent, depth)}")
+    if not parts:
+        return ""
+    return (f"**The answer at K = {depth}, {budget} env steps per run.** " + "; ".join(parts) + ". "
+            "The rule: recovers where the gap to PPO-NoHint excludes zero upwards and the gap to PPO-Hint does not "
+            "exclude zero downwards; in part where only the first holds.")
+
+
+def table(results: Results) -> tuple[str, dict]:
+    lines, aggregates = [], {}
+    for depth in DEPTHS:
+        if not any(_runs(results, a, depth) for a in AGENTS):
+            continue
+        lines += [f"K = {depth}:", "", "| agent | view | runs | test success | per arm |", "|---|---|---|---|---|"]
+        for agent, (_, view) in AGENTS.items():
+            runs = _runs(results, agent, depth)
+            if not runs:
+                continue
+            e = estimate(r["success"] for r in runs.values())
+            arms = sorted({arm for arm, _ in runs})
+            per_arm = ", ".join(f"{arm} {np.mean([r['success'] for (a, _), r in runs.items() if a == arm]):.3f}" for arm in arms)
+            lines.append(f"| {agent} | {view} | {run_units(list(runs.values()))} | {fmt(e)} | {per_arm} |")
+            aggregates[f"{agent}/K{depth}"] = e and e.to_dict()
+        lines += ["", "| paired gap | mean [95% CI] | the first agent's env steps to "
+                  f"{LEVEL} on validation, against PPO-Hint's |", "|---|---|---|"]
+        for a, b in GAPS:
+            g = gap(results, a, b, depth)
+            aggregates[f"{a}-{b}/K{depth}"] = g and g.to_dict()
+            lines.append(f"| {a} − {b} | {fmt(g, signed=True)} | {budget_multiple(results, a, depth) if b == 'ppo_hint' else ''} |")
+        lines += ["", answer(results, depth), ""]
+    lines += ["Success on the held-out test episodes at the run's whole budget; CIs bootstrap over runs (arm x seed), "
+              "gaps over runs paired by arm and seed. Learning curves: fig_rl.png."]
+    return "\n".join(lines), aggregates
+
+
+def fig_rl(results: Results):
+    import matplotlib.pyplot as plt
+
+    depths = [d for d in DEPTHS if any(_runs(results, a, d) for a in AGENTS)]
+    if not depths:
+        return None
+    fig, axes = plt.subplots(1, len(depths), figsize=(6.5 * len(depths), 4.4), squeeze=False)
+    for ax, depth in zip(axes[0], depths, strict=True):
+        arms = set()
+        for agent, color in STYLES.items():
+            runs = list(_runs(results, agent, depth).values())
+            if not runs:
+                continue
+            arms |= {r["cell"]["arm"] for r in runs}
+            n = min(len(r["tests"]) for r in runs)
+            steps = np.array([s for s, _ in runs[0]["tests"][:n]])
+            values = np.array([[v for _, v in r["tests"][:n]] for r in runs])
+            ax.plot(steps, values.mean(0), marker="o", color=color, label=f"{agent} ({len(runs)} runs)")
+            ax.fill_between(steps, values.min(0), values.max(0), color=color, alpha=0.15)
+        deliberative = [r["success"] for r in results.records if r["cell"]["experiment"] == "within"
+                        and r["cell"]["agent"] == "deliberative" and r["cell"]["depth"] == depth and r["cell"]["arm"] in arms]
+        if deliberative:
+            ax.axhline(np.mean(deliberative), color="tab:blue", linestyle="--", linewidth=1,
+                       label=f"BC deliberative (within, {len(deliberative)} cells)")
+        ax.set(title=f"K = {depth}, arms {', '.join(sorted(arms))}", xlabel="env steps", ylabel="test success", ylim=(-0.02, 1.02))
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(int(x))))
+        ax.legend(fontsize=8, loc="upper left")
+    fig.text(0.01, 0.005, "Lines: mean test success over runs (arm x seed); bands: the range over runs.", fontsize=7)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
+
+
+RL_GAP = Experiment(
+    name="rl_gap",
+    title="The recurrent gap, answered with RL that learns (beyond the paper)",
+    builders={agent: None for agent in AGENTS},
+    cells=cells,
+    table=table,
+    figures={"fig_rl.png": fig_rl},
+    run_order=14,
+    compute=compute,
+    budget_unit="env steps per RL run",
+)

@@ -1,0 +1,203 @@
+"""RL that learns on the suite: the shipped RL Zoo settings against stated targets (beyond the paper).
+
+Each run trains one learner from ``hyperparams/<algo>.yml`` exactly as
+:func:`policies.zoo.make_learner` builds it (the settings
+``benchmarks/rl_search.py`` chose on validation episodes), on the cell's arm,
+depth and seed, in the cell's target regime. Along the way it records
+
+* a learning curve: success on ``N_VALIDATION`` validation episodes every
+  ``budget / N_CURVE`` env steps (:data:`~benchmarks.experiments.rl.RL_VAL_SEED`, never a test seed);
+* success on the cell's held-out test episodes (the protocol's: seed
+  ``EVAL_SEED_BASE + seed``) at each budget of its grid, the last of which is the
+  cell's ``success``.
+
+The targets, over three seeds on the profile's first three arms:
+
+* ``ppo_hint`` (PPO on ``Hint``): K = 1 >= 0.95 within 200k env steps; K = 2 >= 0.9
+  within 1M, at the smallest budget of the grid 0.25M / 0.5M / 1M; K = 3 and 4 at
+  their own smallest budgets of that grid;
+* the off-policy learner with HER on the K = 1 goal view: >= 0.9 within 100k.
+
+A target is met at a budget when the mean test success over the runs reaches it.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from benchmarks.experiments.base import EVAL_SEED_BASE, Experiment, make_cell
+from benchmarks.experiments.rl import RL_VAL_SEED, run_units, steps_label
+from benchmarks.results import Results, estimate, fmt
+from seqreach_gym.keys import TaskKey
+
+N_ARMS = 3
+N_CURVE = 20
+N_VALIDATION = 20
+OFF_POLICY = "tqc"  # the search's choice (results/rl-search/search.md)
+# agent: (Zoo algo, view (None: the goal view), {depth: (budget grid, target)})
+AGENTS = {
+    "ppo_hint": ("ppo", "Hint", {1: ((50_000, 100_000, 200_000), 0.95),
+                                 **{k: ((250_000, 500_000, 1_000_000), 0.9) for k in (2, 3, 4)}}),
+    f"{OFF_POLICY}_her": (OFF_POLICY, None, {1: ((25_000, 50_000, 100_000), 0.9)}),
+}
+
+
+def grid(agent: str, depth: int) -> tuple[tuple[int, ...], float]:
+    return AGENTS[agent][2][depth]
+
+
+def cell_grid(cell) -> tuple[int, ...]:
+    """The cell's grid: :func:`grid`'s budgets, scaled down as the cell's budget is (``--rl-scale``)."""
+    budgets, _ = grid(cell.agent, cell.depth)
+    return tuple(max(1, b * cell.budget // budgets[-1]) for b in budgets)
+
+
+def compute(runner, cell, config) -> dict:
+    import time
+
+    import torch as th
+
+    from policies import evaluate
+    from policies.zoo import learn_with_checkpoints, make_learner
+
+    th.manual_seed(cell.seed)
+    algo, view, _ = AGENTS[cell.agent]
+    budgets = cell_grid(cell)
+    key = TaskKey(cell.arm, cell.depth, view)
+    learner = make_learner(algo, key, seed=cell.seed, env_kwargs={"target_sampling": cell.regime})
+    env_kwargs = {**learner.entry.env_kwargs, "target_sampling": cell.regime}
+    points = sorted({max(1, cell.budget * i // N_CURVE) for i in range(1, N_CURVE + 1)} | set(budgets))
+    n_validation = min(N_VALIDATION, cell.n_episodes)
+    evaluation_s, pending = [], iter(points)
+
+    def score(learner_) -> dict:  # called once per point, in order
+        start = time.perf_counter()
+        out = {"validation": evaluate(learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs).success_rate}
+        if next(pending) in budgets:
+            out["test"] = evaluate(learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
+                                   env_kwargs=env_kwargs).to_dict()
+        evaluation_s.append(time.perf_counter() - start)
+        return out
+
+    start = time.perf_counter()
+    scored = learn_with_checkpoints(learner, cell.budget, points, score)
+    learner.venv.close()
+    curve = [(steps, s["validation"]) for steps, s in scored]
+    tests = [(steps, s["test"]) for steps, s in scored if "test" in s]
+    return {"success": tests[-1][1]["success_rate"], "curve": curve,
+            "grid": [(steps, t["success_rate"]) for steps, t in tests], "episodes": tests[-1][1],
+            "env_steps": int(learner.model.num_timesteps), "hyperparams": learner.entry.source,
+            "learn_s": time.perf_counter() - start - sum(evaluation_s)}
+
+
+class Cellish(NamedTuple):
+    """What :func:`cell_grid` reads of a cell, for a record's cell dict."""
+
+    agent: str
+    depth: int
+    budget: int
+
+
+def cells(profile):
+    for seed in profile.seeds:
+        for arm in profile.arms[:N_ARMS]:
+            for agent, (_, _, depths) in AGENTS.items():
+                for depth in profile.depths:
+                    if depth in depths:
+                        yield make_cell(profile, "rl_targets", agent, arm, depth, seed,
+                                        max(1, grid(agent, depth)[0][-1] // profile.rl_scale))
+
+
+def _records(results: Results, agent: str, depth: int) -> list[dict]:
+    return [r for r in results.records if r["cell"]["experiment"] == "rl_targets" and r["cell"]["agent"] == agent
+            and r["cell"]["depth"] == depth]
+
+
+def smallest_budget(records: list[dict], budgets, target: float) -> int | None:
+    """The smallest grid budget at which the runs' mean test success reaches ``target`` (None: none does)."""
+    for i, budget in enumerate(budgets):
+        values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
+        if len(values) == len(records) and values and np.mean(values) >= target:
+            return budget
+    return None
+
+
+def steps_to(curve, level: float) -> int | None:
+    """The first checkpoint at which a validation curve reaches ``level``."""
+    return next((int(steps) for steps, value in curve if value >= level), None)
+
+
+def table(results: Results) -> tuple[str, dict]:
+    lines = ["| agent | K | runs | test success at each budget of the grid | target | smallest budget meeting it | "
+             "validation steps to 0.9 (median over runs) |", "|---|---|---|---|---|---|---|"]
+    aggregates = {}
+    for agent in AGENTS:
+        for depth in AGENTS[agent][2]:
+            records = _records(results, agent, depth)
+            if not records:
+                continue
+            _, target = grid(agent, depth)
+            budgets = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
+            at = []
+            for i, budget in enumerate(budgets):
+                values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
+                e = estimate(values)
+                at.append(f"{steps_label(budget)}: {fmt(e)}")
+                aggregates[f"{agent}/K{depth}/{budget}"] = e and e.to_dict()
+            best = smallest_budget(records, budgets, target)
+            reached = [steps_to(r["curve"], 0.9) for r in records]
+            median = (steps_label(int(np.median([s for s in reached if s is not None]))) if all(s is not None for s in reached)
+                      else f"{sum(s is not None for s in reached)} of {len(reached)} runs reach it")
+            aggregates[f"{agent}/K{depth}/smallest_budget"] = best
+            lines.append(f"| {agent} | {depth} | {run_units(records)} | {'; '.join(at)} | {target} | "
+                         f"{steps_label(best) if best else 'not met'} | {median} |")
+    lines += ["", "Success on each run's held-out test episodes; CIs bootstrap over runs (arm x seed). The budget is met "
+              "where the runs' mean reaches the target. Curves: fig_rl_targets.png (validation episodes)."]
+    return "\n".join(lines), aggregates
+
+
+def fig_rl_targets(results: Results):
+    import matplotlib.pyplot as plt
+
+    panels = [(a, k) for a in AGENTS for k in AGENTS[a][2] if _records(results, a, k)]
+    if not panels:
+        return None
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
+    for ax, (agent, depth) in zip(axes[0], panels, strict=True):
+        records = _records(results, agent, depth)
+        for r in records:
+            steps, values = np.array(r["curve"]).T
+            ax.plot(steps, values, color="tab:gray", alpha=0.35, linewidth=0.8)
+        n = min(len(r["curve"]) for r in records)
+        steps = np.array(records[0]["curve"])[:n, 0]
+        ax.plot(steps, np.mean([np.array(r["curve"])[:n, 1] for r in records], axis=0), color="tab:blue", label="validation, mean")
+        _, target = grid(agent, depth)
+        budgets = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
+        for i, budget in enumerate(budgets):
+            values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
+            if values:
+                ax.errorbar([budget], [np.mean(values)], yerr=[[np.mean(values) - min(values)], [max(values) - np.mean(values)]],
+                            fmt="s", color="tab:green", capsize=3, label="test (range over runs)" if i == 0 else None)
+        ax.axhline(target, color="black", linestyle=":", linewidth=0.8, label=f"target {target}")
+        ax.set(title=f"{agent}, K = {depth}", xlabel="env steps", ylim=(-0.02, 1.02))
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(int(x))))
+        ax.legend(fontsize=7, loc="lower right")
+    axes[0][0].set_ylabel("success")
+    fig.text(0.01, 0.005, "Gray: each run's validation curve; blue: their mean; green: test success at the grid's budgets.", fontsize=7)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
+
+
+RL_TARGETS = Experiment(
+    name="rl_targets",
+    title="RL that learns: the shipped settings against their targets (beyond the paper)",
+    builders={agent: None for agent in AGENTS},
+    cells=cells,
+    table=table,
+    figures={"fig_rl_targets.png": fig_rl_targets},
+    run_order=13,
+    compute=compute,
+    budget_unit="env steps per RL run (the last of its grid)",
+)

@@ -1,0 +1,145 @@
+"""The search that chose the shipped RL settings (``hyperparams/*.yml``), on validation episodes only.
+
+The search, stated before any of its runs:
+
+1. Task and seed. One arm (panda), training seed 0, the near-home regime. PPO is
+   searched where the target is hardest of those it must meet (the ``Hint`` view
+   at K = 2); the off-policy learners on the K = 1 goal view (``SeqReach-panda-K1-v0``),
+   where HER applies.
+2. Candidates. PPO: the RL Zoo's usual set-up (``MlpPolicy``, 4 envs, ``n_steps`` 512,
+   ``batch_size`` 256, gamma 0.99), with and without ``VecNormalize``, on the
+   ``cumulative`` reward (the rl record's) and the ``dense`` one, plus the same with
+   16 envs of 128 steps (the same 2048 transitions a rollout, cheaper per step on
+   the batched envs). Off-policy: the Zoo's FetchReach/PandaReach settings (HER
+   ``future`` with 4 goals, gamma 0.95, lr 1e-3, ``[64, 64]``, ``VecNormalize``, the
+   ``sparse`` reward) for TQC and for SAC. Nothing else is tried.
+3. Score. Success on ``N_VALIDATION`` validation episodes (seeds
+   ``VALIDATION_SEED`` on; never a test seed) at checkpoints through a fixed
+   budget; a candidate's score is its mean over the last three checkpoints.
+4. Choice. Per group, the fastest candidate (env steps per second, measured in the
+   run) among those within ``TIE`` of the group's best score.
+
+RecurrentPPO is not searched: ``ppo_lstm.yml`` takes PPO's choice, so the recurrent
+agent differs from the feed-forward one by its memory alone.
+
+    python benchmarks/rl_search.py              # writes results/rl-search/{search.md,search.json}
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+sys.path[0] = str(Path(__file__).resolve().parents[1])
+import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+
+import numpy as np  # noqa: E402
+
+from benchmarks.experiments.rl import RL_VAL_SEED  # noqa: E402
+from benchmarks.workers import init_worker  # noqa: E402
+from policies.io import write_json_atomic, write_text_atomic  # noqa: E402
+
+ARM, TRAIN_SEED = "panda", 0
+VALIDATION_SEED, N_VALIDATION = RL_VAL_SEED, 30
+TIE = 0.05
+PPO_STEPS, PPO_EVERY = 300_000, 50_000
+OFF_STEPS, OFF_EVERY = 30_000, 5_000
+# name: (group, algo, view (None: the goal view), depth, overrides of the shipped entry, env kwargs)
+CANDIDATES = {
+    "ppo-raw-cumulative": ("ppo", "ppo", "Hint", 2, {"normalize": False}, {"reward_type": "cumulative"}),
+    "ppo-norm-cumulative": ("ppo", "ppo", "Hint", 2, {}, {"reward_type": "cumulative"}),
+    "ppo-raw-dense": ("ppo", "ppo", "Hint", 2, {"normalize": False}, {}),
+    "ppo-norm-dense": ("ppo", "ppo", "Hint", 2, {}, {}),
+    "ppo-norm-dense-16x128": ("ppo", "ppo", "Hint", 2, {"n_envs": 16, "n_steps": 128}, {}),
+    "tqc-her": ("off-policy", "tqc", None, 1, {}, {}),
+    "sac-her": ("off-policy", "sac", None, 1, {}, {}),
+}
+
+
+def run_candidate(name: str) -> dict:
+    """Train one candidate and score it on the validation episodes at each checkpoint."""
+    import torch as th
+
+    from policies import evaluate
+    from policies.zoo import learn_with_checkpoints, make_learner
+    from seqreach_gym.keys import TaskKey
+
+    th.set_num_threads(1)
+    group, algo, view, depth, overrides, env_kwargs = CANDIDATES[name]
+    key = TaskKey(ARM, depth, view)
+    steps, every = (PPO_STEPS, PPO_EVERY) if group == "ppo" else (OFF_STEPS, OFF_EVERY)
+    learner = make_learner(algo, key, seed=TRAIN_SEED, env_kwargs=env_kwargs, **overrides)
+    scored_kwargs = {**learner.entry.env_kwargs, **env_kwargs}
+    evaluation_s = []
+
+    def score(learner_) -> float:
+        start = time.perf_counter()
+        result = evaluate(learner_, key, n_episodes=N_VALIDATION, seed=VALIDATION_SEED, env_kwargs=scored_kwargs)
+        evaluation_s.append(time.perf_counter() - start)
+        return float(result.success_rate)
+
+    start = time.perf_counter()
+    curve = learn_with_checkpoints(learner, steps, range(every, steps + 1, every), score)
+    train_s = time.perf_counter() - start - sum(evaluation_s)
+    return {"name": name, "group": group, "algo": algo, "env_id": key.env_id(), "overrides": overrides,
+            "env_kwargs": scored_kwargs, "source": learner.entry.source, "curve": curve,
+            "score": float(np.mean([s for _, s in curve[-3:]])), "train_s": train_s, "steps_per_s": steps / train_s}
+
+
+def choose(results: list[dict]) -> dict[str, str]:
+    """Per group, the fastest candidate within :data:`TIE` of the group's best score."""
+    chosen = {}
+    for group in dict.fromkeys(r["group"] for r in results):
+        runs = [r for r in results if r["group"] == group]
+        best = max(r["score"] for r in runs)
+        chosen[group] = max((r for r in runs if r["score"] >= best - TIE), key=lambda r: r["steps_per_s"])["name"]
+    return chosen
+
+
+def report(results: list[dict], chosen: dict[str, str]) -> str:
+    rule = __doc__.split("The search, stated before any of its runs:")[1].split("RecurrentPPO is not")[0].strip()
+    lines = ["# The RL hyperparameter search", "", rule, "",
+             f"Validation: {N_VALIDATION} episodes from seed {VALIDATION_SEED}; arm {ARM}; training seed {TRAIN_SEED}.", ""]
+    for group in chosen:
+        runs = [r for r in results if r["group"] == group]
+        points = [s for s, _ in runs[0]["curve"]]
+        lines += [f"## {group} ({runs[0]['env_id']})", "",
+                  "| candidate | " + " | ".join(f"{s // 1000}k" for s in points) + " | score | env steps/s | chosen |",
+                  "|---" * (len(points) + 4) + "|"]
+        for r in runs:
+            lines.append(f"| {r['name']} | " + " | ".join(f"{v:.2f}" for _, v in r["curve"])
+                         + f" | {r['score']:.3f} | {r['steps_per_s']:.0f} | {'yes' if chosen[group] == r['name'] else ''} |")
+        lines.append("")
+    lines.append("Steps per second exclude the validation evaluations; both processes of the search ran side by side.")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("results/rl-search"))
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    args = parser.parse_args(argv)
+    runs_dir = args.out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    todo = [name for name in CANDIDATES if not (runs_dir / f"{name}.json").is_file()]
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"), initializer=init_worker, initargs=(os.getpid(),)) as pool:
+        for future in as_completed([pool.submit(run_candidate, name) for name in todo]):  # each saved as it ends
+            result = future.result()
+            write_json_atomic(runs_dir / f"{result['name']}.json", result)
+            print(f"{result['name']}: score {result['score']:.3f}, {result['steps_per_s']:.0f} env steps/s", flush=True)
+    results = [json.loads((runs_dir / f"{name}.json").read_text()) for name in CANDIDATES]
+    chosen = choose(results)
+    write_json_atomic(args.out / "search.json", {"candidates": results, "chosen": chosen})
+    write_text_atomic(args.out / "search.md", report(results, chosen))
+    print(f"chosen: {chosen}; wrote {args.out}/search.md, search.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
