@@ -50,13 +50,15 @@ VALIDATION_SEED, N_VALIDATION = RL_VAL_SEED, 30
 TIE = 0.05
 PPO_STEPS, PPO_EVERY = 300_000, 50_000
 OFF_STEPS, OFF_EVERY = 30_000, 5_000
-# name: (group, algo, view (None: the goal view), depth, overrides of the shipped entry, env kwargs)
+# name: (group, algo, view (None: the goal view), depth, overrides of the shipped entry, env kwargs); every PPO
+# candidate states its rollout and normalization, so it stays the same candidate whatever ppo.yml now ships.
+FOUR = {"n_envs": 4, "n_steps": 512}  # the Zoo's usual PPO rollout: 4 envs of 512 steps
 CANDIDATES = {
-    "ppo-raw-cumulative": ("ppo", "ppo", "Hint", 2, {"normalize": False}, {"reward_type": "cumulative"}),
-    "ppo-norm-cumulative": ("ppo", "ppo", "Hint", 2, {}, {"reward_type": "cumulative"}),
-    "ppo-raw-dense": ("ppo", "ppo", "Hint", 2, {"normalize": False}, {}),
-    "ppo-norm-dense": ("ppo", "ppo", "Hint", 2, {}, {}),
-    "ppo-norm-dense-16x128": ("ppo", "ppo", "Hint", 2, {"n_envs": 16, "n_steps": 128}, {}),
+    "ppo-raw-cumulative": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": False}, {"reward_type": "cumulative"}),
+    "ppo-norm-cumulative": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": True}, {"reward_type": "cumulative"}),
+    "ppo-raw-dense": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": False}, {"reward_type": "dense"}),
+    "ppo-norm-dense": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": True}, {"reward_type": "dense"}),
+    "ppo-norm-dense-16x128": ("ppo", "ppo", "Hint", 2, {"n_envs": 16, "n_steps": 128, "normalize": True}, {"reward_type": "dense"}),
     "tqc-her": ("off-policy", "tqc", None, 1, {}, {}),
     "sac-her": ("off-policy", "sac", None, 1, {}, {}),
 }

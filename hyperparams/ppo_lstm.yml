@@ -6,9 +6,9 @@
 default:
   policy: 'policies.recurrent.LSTMSequencePolicy'
   n_timesteps: !!float 1e6
-  n_envs: 4
+  n_envs: 16
   normalize: true
-  n_steps: 512
+  n_steps: 128
   batch_size: 256
   gamma: 0.99
   env_kwargs:

@@ -43,8 +43,8 @@ def test_bad_files_and_names_are_typed_errors(tmp_path):
 
 def test_shipped_learners_build_as_the_zoo_would_and_train():
     ppo = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0)
-    assert isinstance(ppo.venv, VecNormalize) and ppo.venv.num_envs == 4 and ppo.model.n_steps == 512
-    assert ppo.venv.venv.get_attr("reward_type") == ["dense"] * 4
+    assert isinstance(ppo.venv, VecNormalize) and ppo.venv.num_envs == 16 and ppo.model.n_steps == 128
+    assert ppo.venv.venv.get_attr("reward_type") == ["dense"] * 16
     ppo.model.learn(2048)
     assert 0 <= evaluate(ppo, "SeqReach-panda-K1-Hint-v0", n_episodes=3, seed=7).success_rate <= 1
     recurrent = make_learner("ppo_lstm", "SeqReach-panda-K1-NoHint-v0", seed=0, n_steps=64, batch_size=64)
