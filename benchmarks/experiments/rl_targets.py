@@ -16,7 +16,8 @@ The targets, over three seeds on the profile's first three arms:
 * ``ppo_hint`` (PPO on ``Hint``): K = 1 >= 0.95 within 200k env steps; K = 2 >= 0.9
   within 1M, at the smallest budget of the grid 0.25M / 0.5M / 1M; K = 3 and 4 at
   their own smallest budgets of that grid;
-* the off-policy learner with HER on the K = 1 goal view: >= 0.9 within 100k.
+* the off-policy learner with HER on the K = 1 goal view: >= 0.9 within 100k (its runs
+  stop at 50k, on a grid of 10k / 25k / 50k).
 
 A target is met at a budget when the mean test success over the runs reaches it.
 """
@@ -40,7 +41,9 @@ OFF_POLICY = "tqc"  # the search's choice (results/rl-search/search.md)
 AGENTS = {
     "ppo_hint": ("ppo", "Hint", {1: ((50_000, 100_000, 200_000), 0.95),
                                  **{k: ((250_000, 500_000, 1_000_000), 0.9) for k in (2, 3, 4)}}),
-    f"{OFF_POLICY}_her": (OFF_POLICY, None, {1: ((25_000, 50_000, 100_000), 0.9)}),
+    # Off-policy runs stop at 50k, half the target's allowance (the search reached 0.92 by 30k on panda);
+    # where the mean falls short at 50k, the target is not shown met, and a 100k grid would be the next run.
+    f"{OFF_POLICY}_her": (OFF_POLICY, None, {1: ((10_000, 25_000, 50_000), 0.9)}),
 }
 
 
