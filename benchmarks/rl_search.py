@@ -106,6 +106,8 @@ def choose(results: list[dict]) -> dict[str, str]:
 
 def report(results: list[dict], chosen: dict[str, str]) -> str:
     rule = __doc__.split("The search, stated before any of its runs:")[1].split("RecurrentPPO is not")[0].strip()
+    for name, value in (("N_VALIDATION", N_VALIDATION), ("VALIDATION_SEED", VALIDATION_SEED), ("TIE", TIE)):
+        rule = rule.replace(f"``{name}``", str(value))
     lines = ["# The RL hyperparameter search", "", rule, "",
              f"Validation: {N_VALIDATION} episodes from seed {VALIDATION_SEED}; arm {ARM}; training seed {TRAIN_SEED}.", ""]
     for group in chosen:
@@ -118,7 +120,8 @@ def report(results: list[dict], chosen: dict[str, str]) -> str:
             lines.append(f"| {r['name']} | " + " | ".join(f"{v:.2f}" for _, v in r["curve"])
                          + f" | {r['score']:.3f} | {r['steps_per_s']:.0f} | {'yes' if chosen[group] == r['name'] else ''} |")
         lines.append("")
-    lines.append("Steps per second exclude the validation evaluations; both processes of the search ran side by side.")
+    lines.append("Steps per second exclude the validation evaluations; both processes of the search ran side by side. "
+                 f"Cost: {sum(r['train_s'] for r in results) / 60:.0f} CPU-minutes of training, evaluations excluded.")
     return "\n".join(lines) + "\n"
 
 

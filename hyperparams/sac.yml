@@ -1,7 +1,8 @@
 # SAC with HER on the SeqReach goal view (the bare ids), in RL Baselines3 Zoo's format:
 #   python -m rl_zoo3.train --algo sac --env SeqReach-panda-K1-v0 --gym-packages seqreach_gym -conf hyperparams/sac.yml
-# tqc.yml's settings with SAC's critics (the Zoo's FetchReach SAC entry is the same but for the
-# algorithm), on the env's sparse reward.
+# The Zoo's FetchReach/PandaReach HER settings (tqc.yml's, with SAC's critics), on the env's sparse
+# reward: the off-policy choice of the search on validation episodes, benchmarks/rl_search.py
+# (results/rl-search/search.md), which tried TQC beside it.
 default:
   policy: 'MultiInputPolicy'
   n_timesteps: !!float 1e5

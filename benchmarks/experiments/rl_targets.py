@@ -36,12 +36,12 @@ from seqreach_gym.keys import TaskKey
 N_ARMS = 3
 N_CURVE = 20
 N_VALIDATION = 20
-OFF_POLICY = "tqc"  # the search's choice (results/rl-search/search.md)
+OFF_POLICY = "sac"  # the search's choice (results/rl-search/search.md)
 # agent: (Zoo algo, view (None: the goal view), {depth: (budget grid, target)})
 AGENTS = {
     "ppo_hint": ("ppo", "Hint", {1: ((50_000, 100_000, 200_000), 0.95),
                                  **{k: ((250_000, 500_000, 1_000_000), 0.9) for k in (2, 3, 4)}}),
-    # Off-policy runs stop at 50k, half the target's allowance (the search reached 0.92 by 30k on panda);
+    # Off-policy runs stop at 50k, half the target's allowance (the search's SAC held 1.00 from 20k to 30k on panda);
     # where the mean falls short at 50k, the target is not shown met, and a 100k grid would be the next run.
     f"{OFF_POLICY}_her": (OFF_POLICY, None, {1: ((10_000, 25_000, 50_000), 0.9)}),
 }
