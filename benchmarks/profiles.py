@@ -176,7 +176,10 @@ def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments
             problems.append(f"{flag['flag']}: cannot read {text!r} ({flag['help']})")
             continue
         current = changes.get(f.name, getattr(base, f.name))
-        changes[f.name] = flag["apply"](current, value) if flag["apply"] else value
+        try:
+            changes[f.name] = flag["apply"](current, value) if flag["apply"] else value
+        except SeqReachError as exc:  # a value the field's own type refuses (AgentConfig's checks)
+            problems.append(f"{flag['flag']}: {exc}")
     if problems:
         raise ProfileError(problems)
     if "agents" not in changes and base.agents and isinstance(known_experiments, dict):

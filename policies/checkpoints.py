@@ -27,7 +27,8 @@ from safetensors.torch import load_file, save_file
 
 from policies.agents import BCAgent, DeliberativeAgent
 from policies.bodygeneral import GraphReachSkill
-from policies.io import atomic_path
+from policies.config import MAX_LAYERS, MAX_WIDTH
+from policies.io import atomic_path, regular_file_problem
 from policies.recurrent import RECURRENT_CELLS, RecurrentAgent
 from seqreach_gym.arms import ARMS
 from seqreach_gym.errors import CheckpointError, SeqReachError
@@ -46,8 +47,6 @@ AGENT_KINDS: dict[str, type] = {
 }
 
 
-MAX_WIDTH = 8192  # widest layer a checkpoint may declare
-MAX_LAYERS = 16
 
 
 def tensor_digest(tensors: dict[str, th.Tensor]) -> str:
@@ -121,6 +120,8 @@ def check_header(meta: object) -> TaskKey:
 
 
 def _read_header(path: Path) -> tuple[dict, TaskKey, dict[str, tuple[int, ...]]]:
+    if (problem := regular_file_problem(path)) is not None:
+        raise CheckpointError(f"{path}: {problem}")
     try:
         with safe_open(str(path), framework="pt") as f:
             header = f.metadata() or {}

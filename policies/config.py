@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
+
+from seqreach_gym.errors import InvalidArgumentError
+
+MAX_WIDTH = 8192  # the widest layer a config (and so a checkpoint) may declare
+MAX_LAYERS = 16  # trunk and critic layers together
 
 
 @dataclass(frozen=True)
@@ -39,10 +45,32 @@ class AgentConfig:
     l2_weight: float = 0.0
 
     def __post_init__(self) -> None:
+        """Refuses, naming the field, what training could not use or :func:`policies.load` would not read back."""
         if self.activation not in ("relu", "tanh"):
-            raise ValueError(f"activation must be 'relu' or 'tanh', got {self.activation!r}")
-        object.__setattr__(self, "trunk_sizes", tuple(int(s) for s in self.trunk_sizes))
-        object.__setattr__(self, "critic_sizes", tuple(int(s) for s in self.critic_sizes))
+            raise InvalidArgumentError(f"activation must be 'relu' or 'tanh', got {self.activation!r}")
+        for name in ("trunk_sizes", "critic_sizes"):
+            sizes = getattr(self, name)
+            if isinstance(sizes, (str, bytes)) or not hasattr(sizes, "__iter__"):
+                raise InvalidArgumentError(f"{name} must be a sequence of ints, got {sizes!r}")
+            object.__setattr__(self, name, tuple(sizes))
+        if not self.trunk_sizes:
+            raise InvalidArgumentError("trunk_sizes must hold at least one layer, got ()")
+        if len(self.trunk_sizes) + len(self.critic_sizes) > MAX_LAYERS:
+            raise InvalidArgumentError(f"trunk_sizes and critic_sizes hold {len(self.trunk_sizes) + len(self.critic_sizes)} "
+                                       f"layers together; at most {MAX_LAYERS}")
+        for name, value in (("encoder_dim", self.encoder_dim), *((f"trunk_sizes[{i}]", w) for i, w in enumerate(self.trunk_sizes)),
+                            *((f"critic_sizes[{i}]", w) for i, w in enumerate(self.critic_sizes))):
+            _check_int(name, value, 1, MAX_WIDTH)
+        object.__setattr__(self, "trunk_sizes", tuple(int(w) for w in self.trunk_sizes))
+        object.__setattr__(self, "critic_sizes", tuple(int(w) for w in self.critic_sizes))
+        _check_int("batch_size", self.batch_size, 1, None)
+        _check_int("n_epochs", self.n_epochs, 1, None)
+        _check_int("min_gradient_steps", self.min_gradient_steps, 0, None)
+        for name, low_open in (("learning_rate", True), ("ent_weight", False), ("l2_weight", False)):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not ok or value < 0 or (low_open and value == 0):
+                raise InvalidArgumentError(f"{name} must be a finite number {'> 0' if low_open else '>= 0'}, got {value!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -50,6 +78,15 @@ class AgentConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "AgentConfig":
         return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__})
+
+
+def _check_int(name: str, value: object, low: int, high: int | None) -> None:
+    import numbers
+
+    ok = isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= low and (high is None or value <= high)
+    if not ok:
+        bounds = f"in {low}..{high}" if high is not None else f">= {low}"
+        raise InvalidArgumentError(f"{name} must be an int {bounds}, got {value!r}")
 
 
 @dataclass(frozen=True)

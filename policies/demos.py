@@ -14,7 +14,7 @@ import numpy as np
 from imitation.data.types import DictObs, Trajectory
 
 from policies.expert import EXPERTS
-from policies.io import atomic_path
+from policies.io import atomic_path, regular_file_problem
 from policies.progress import bar
 from seqreach_gym.errors import DemoFormatError, DemoMismatchError, ExpertFailureError, SeqReachError
 from seqreach_gym.keys import TaskKey
@@ -364,6 +364,8 @@ def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], TaskKey]:
     against the headers before anything is decompressed.
     """
     path = Path(path)
+    if (problem := regular_file_problem(path)) is not None:
+        raise DemoFormatError(f"{path}: {problem}")
     try:
         files = _read_members(path)
         meta = _meta(files)

@@ -10,6 +10,24 @@ from collections.abc import Iterator
 from pathlib import Path
 
 
+def regular_file_problem(path: str | os.PathLike) -> str | None:
+    """Why ``path`` cannot be read as a file (missing, a directory, a device, a FIFO...), or None if it can.
+
+    Stats without opening, so a FIFO (which would block) or ``/dev/zero`` (endless) is refused at once.
+    """
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        return f"cannot be read ({type(exc).__name__}: {exc.strerror or exc})"
+    if not stat.S_ISREG(mode):
+        kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode)
+                else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a plain file")
+        return f"is {kind}, not a regular file"
+    return None
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

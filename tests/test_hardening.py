@@ -522,3 +522,42 @@ def test_human_render_without_a_display_fails_politely_and_check_env_passes():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip().endswith("ok")
+
+
+# ---------------------------------------------------------------- round two: D1..D27 of the second red-team pass
+
+def _bounded(code: str, *, memory_gb: float = 2.0, timeout: float = 60) -> subprocess.CompletedProcess:
+    """``code`` in a fresh interpreter whose address space and wall time are capped (a regression cannot hang or OOM)."""
+    limit = int(memory_gb * 2**30)
+    preamble = f"import resource; resource.setrlimit(resource.RLIMIT_AS, ({limit}, {limit}))\n"
+    return subprocess.run([sys.executable, "-c", preamble + code], capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+                          env={**os.environ, "SEQREACH_PROGRESS": "0"})
+
+
+@pytest.mark.parametrize("loader", ["policies.demos:load_demos", "policies.checkpoints:load"])
+@pytest.mark.parametrize("special", ["/dev/zero", "fifo"])
+def test_d1_d14_loaders_refuse_what_is_not_a_regular_file_at_once(tmp_path, loader, special):
+    path = special
+    if special == "fifo":
+        path = str(tmp_path / "fifo")
+        os.mkfifo(path)
+    module, name = loader.split(":")
+    code = (f"from {module} import {name}\nfrom seqreach_gym.errors import SeqReachError\n"
+            f"try:\n    {name}({path!r})\nexcept SeqReachError as exc:\n    print(type(exc).__name__, exc)\n")
+    result = _bounded(code, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "not a regular file" in result.stdout and ("a device" in result.stdout or "a FIFO" in result.stdout), result.stdout
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"trunk_sizes": ()}, "trunk_sizes must hold at least one layer"),
+    ({"trunk_sizes": (8,) * 17}, "18 layers together; at most 16"),
+    ({"encoder_dim": 9000}, r"encoder_dim must be an int in 1..8192, got 9000"),
+    ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
+    ({"batch_size": -1}, "batch_size must be an int >= 1, got -1"),
+    ({"n_epochs": -5}, "n_epochs must be an int >= 1, got -5"),
+    ({"learning_rate": float("nan")}, "learning_rate must be a finite number > 0"),
+])
+def test_d8_d9_agent_config_refuses_what_training_or_load_cannot_use(kwargs, message):
+    with pytest.raises(InvalidArgumentError, match=message):
+        AgentConfig(**kwargs)
