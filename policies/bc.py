@@ -27,7 +27,7 @@ from imitation.data.types import Trajectory
 from imitation.util import logger as imit_logger
 
 from policies.agents import BCAgent
-from policies.config import AgentConfig, TrainStats
+from policies.config import AgentConfig, TrainStats, check_config, check_seed
 from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
 from policies.progress import bar
@@ -40,6 +40,12 @@ from wrappers.table import get_wrapper_spec
 
 def check_demos(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) -> None:
     """:class:`DemoMismatchError` unless ``demos`` are non-empty and in ``env``'s spaces."""
+    if demos is None or isinstance(demos, (str, bytes, dict)) or not hasattr(demos, "__len__"):
+        raise InvalidArgumentError(f"demos must be a list of imitation Trajectory objects (collect_demos gives one), "
+                                   f"got {type(demos).__name__}")
+    wrong = next((d for d in demos if not isinstance(d, Trajectory)), None)
+    if wrong is not None:
+        raise InvalidArgumentError(f"demos must hold imitation Trajectory objects, got a {type(wrong).__name__}")
     if len(demos) == 0:
         raise DemoMismatchError(f"no demonstrations given for {key}")
     obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
@@ -199,7 +205,7 @@ def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, conf
     agent's depth-1 reach skill on the rollouts' per-subgoal segments.
     ``resume``: a resume file, as for :func:`fit_bc`.
     """
-    config = config or AgentConfig()
+    config, seed = check_config(config), check_seed(seed)
     key = TaskKey.coerce(key)
     if key.view is None:
         raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")

@@ -89,6 +89,22 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> None:
         raise InvalidArgumentError(f"{name} must be an int {bounds}, got {value!r}")
 
 
+def check_seed(seed: object, name: str = "seed") -> int:
+    """``seed`` as an int, or :class:`InvalidArgumentError` unless it is an int >= 0 (not None, a string or a bool)."""
+    _check_int(name, seed, 0, None)
+    return int(seed)
+
+
+def check_config(config: object) -> "AgentConfig":
+    """``config`` itself, None as the default config, else :class:`InvalidArgumentError` (a dict is not a config)."""
+    if config is None:
+        return AgentConfig()
+    if not isinstance(config, AgentConfig):
+        raise InvalidArgumentError(f"config must be a policies.AgentConfig (or None for the default), got {type(config).__name__}; "
+                                   "for a dict use AgentConfig(**d)")
+    return config
+
+
 @dataclass(frozen=True)
 class TrainStats:
     """What one training run used: the supervision a cell records beside its success."""

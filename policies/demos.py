@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 from imitation.data.types import DictObs, Trajectory
 
+from policies.config import check_seed
 from policies.expert import EXPERTS
 from policies.io import atomic_path, regular_file_problem
 from policies.progress import bar
-from seqreach_gym.errors import DemoFormatError, DemoMismatchError, ExpertFailureError, SeqReachError
+from seqreach_gym.errors import DemoFormatError, DemoMismatchError, ExpertFailureError, InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.batch import ViewBatch, batchable
@@ -151,7 +152,8 @@ def collect_indexed_demos(key: TaskKey | str, n_episodes: int, *, seed: int, bat
                           **env_kwargs) -> list[tuple[int, Trajectory]]:
     """:func:`collect_demos` with each demo's episode index in the stream (its reset seed is ``episode_seed(seed, index)``)."""
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
-        raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
+        raise InvalidArgumentError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
+    seed = check_seed(seed)
     key = TaskKey.coerce(key)
     kept: list[tuple[int, Trajectory]] = []
     attempted = 0

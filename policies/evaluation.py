@@ -18,7 +18,9 @@ import gymnasium as gym
 import numpy as np
 
 from policies.agents import check_agent_serves
+from policies.config import check_seed
 from policies.progress import bar
+from seqreach_gym.errors import InvalidActionError, InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.batch import ViewBatch, batchable
@@ -167,7 +169,7 @@ def _run_view_batch(agent, key: TaskKey, seeds: range, build: Callable | None, e
         state, episode_start = None, np.ones(n, dtype=bool)
         while len(rows):
             actions, state = agent.predict(observations, state=state, episode_start=episode_start, deterministic=True)
-            out = views.step(actions, rows)
+            out = views.step(_batched_actions(actions, len(rows), views.envs[0].action_space.shape), rows)
             lengths[rows] += 1
             observations, done = out.observation, out.done
             if done.any():
@@ -197,6 +199,7 @@ def _run_env_list(agent, key: TaskKey, seeds: range, build: Callable | None, env
             active = batch.active
             actions, state = agent.predict(_stack([observations[i] for i in active]), state=state,
                                            episode_start=episode_start, deterministic=True)
+            actions = _batched_actions(actions, len(active), envs[0].action_space.shape)
             still = []
             for j, i in enumerate(active):
                 observations[i], _, terminated, truncated, info = envs[i].step(actions[j])
@@ -228,7 +231,12 @@ def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int, env_
     """
     key = TaskKey.coerce(key)
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
-        raise ValueError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
+        raise InvalidArgumentError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
+    seed = check_seed(seed)
+    if not callable(getattr(agent, "predict", None)) and not callable(agent):
+        raise InvalidArgumentError(
+            "agent must answer SB3's predict(observation, state, episode_start, deterministic), or be a factory that "
+            f"builds such an agent from the episodes' envs (as DLSExpert is); got {type(agent).__name__}")
     build = agent if isinstance(agent, type) or not hasattr(agent, "predict") else None
     if build is None:
         check_agent_serves(agent, key)  # before any env is built
@@ -240,6 +248,18 @@ def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int, env_
     shown.close()
     success, reached, lengths = (np.concatenate(column) for column in zip(*parts, strict=True))
     return EvalResult(key, seed, success, reached, lengths)
+
+
+def _batched_actions(actions, n: int, shape: tuple[int, ...]) -> np.ndarray:
+    """``predict``'s answer to a batch of ``n`` observations as ``(n, *shape)`` actions; one unbatched action
+    is accepted when ``n`` is 1, anything else is an :class:`InvalidActionError` saying what was asked."""
+    actions = np.asarray(actions)
+    if actions.shape == (n, *shape):
+        return actions
+    if n == 1 and actions.shape == tuple(shape):
+        return actions[None]
+    raise InvalidActionError(f"predict got a batch of {n} observations and must return {n} actions of shape {tuple(shape)} "
+                             f"(an array of shape {(n, *shape)}); it returned shape {actions.shape}")
 
 
 def _build_from_batch(factory: Callable, batch: EpisodeBatch):

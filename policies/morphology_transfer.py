@@ -8,9 +8,10 @@ from pathlib import Path
 from imitation.data.types import Trajectory
 
 from policies.agents import BCAgent, DeliberativeAgent
+from policies.config import check_seed
 from policies.bc import check_demos, fit_bc, training_trajectories
 from policies.network import build_policy
-from seqreach_gym.errors import AgentEnvMismatchError
+from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
@@ -24,6 +25,9 @@ def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: S
     Returns an agent of the same kind as ``agent``. ``resume``: a resume file, as
     for :func:`policies.bc.fit_bc`.
     """
+    if not isinstance(agent, (BCAgent, DeliberativeAgent)):
+        raise InvalidArgumentError(f"transfer needs a BCAgent or DeliberativeAgent to take the trunk from, got {type(agent).__name__}")
+    seed = check_seed(seed)
     target = TaskKey.coerce(target)
     source = agent.bc
     if target.view != source.key.view:

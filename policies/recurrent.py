@@ -30,7 +30,7 @@ from torch import nn
 
 from policies.agents import as_batch
 from policies.bc import adam, check_demos
-from policies.config import TrainStats
+from policies.config import TrainStats, check_seed
 from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
 from policies.io import write_json_atomic
@@ -289,6 +289,7 @@ def train_recurrent_bc(
     on from its last saved epoch with the same result, and the file is deleted
     at the end.
     """
+    seed = check_seed(seed)
     key = TaskKey.coerce(key)
     if key.view != "NoHint":
         raise AgentEnvMismatchError(f"recurrent controls train on the NoHint view, got {key}")

@@ -7,7 +7,7 @@ import importlib
 import gymnasium as gym
 
 from seqreach_gym.errors import RegisteredDepthError
-from seqreach_gym.keys import TASK, TASKS, TaskKey
+from seqreach_gym.keys import TASK, TASKS, TaskKey, validate_depth
 from seqreach_gym.registration import generic_env_id, max_episode_steps
 
 # Each family's env class, by dotted path (imported when one is made).
@@ -39,6 +39,6 @@ def check_registered_depth(arm: str, depth: int, registered_depth: int | None, v
 def make_task_env(arm: str, depth: int | None = None, *, task: str = TASK, registered_depth: int | None = None,
                   **kwargs) -> gym.Env:
     """The bare task of a registered id (a :class:`~seqreach_gym.env.SeqReachGoalEnv` for SeqReach)."""
-    depth = depth or TASKS[task].fixed_depth or 1
+    depth = (TASKS[task].fixed_depth or 1) if depth is None else validate_depth(depth)  # 0 or False is an error, not K = 1
     check_registered_depth(arm, depth, registered_depth, task=task)
     return task_env_class(task)(arm, depth, **kwargs)

@@ -22,11 +22,13 @@ from safetensors.torch import load_file, save_file
 from policies import AgentConfig, collect_demos, evaluate, load, save, save_demos, train_bc, train_recurrent_bc
 from policies import evaluation as evaluation_module
 from policies.demos import load_demos
+from policies.morphology_transfer import transfer
 from seqreach_gym import SeqReachEnv, env_id
 from seqreach_gym.errors import (
     AgentEnvMismatchError,
     CheckpointError,
     DemoFormatError,
+    InvalidActionError,
     InvalidArgumentError,
     InvalidDepthError,
     ModelCompileError,
@@ -561,3 +563,41 @@ def test_d1_d14_loaders_refuse_what_is_not_a_regular_file_at_once(tmp_path, load
 def test_d8_d9_agent_config_refuses_what_training_or_load_cannot_use(kwargs, message):
     with pytest.raises(InvalidArgumentError, match=message):
         AgentConfig(**kwargs)
+
+
+@pytest.mark.parametrize("env_id, depth", [("SeqReach-panda-v0", 0), ("SeqReach-panda-v0", False),
+                                           ("SeqReach-panda-NoHint-v0", 0), ("SeqReach-panda-K3-NoHint-v0", 0)])
+def test_d10_a_depth_of_zero_or_false_is_an_error_naming_it(env_id, depth):
+    with pytest.raises(InvalidDepthError, match=f"got {depth!r}"):
+        gym.make(env_id, depth=depth)
+
+
+class _OneAction:
+    """A policy that answers a batch with a single unbatched action."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(7, dtype=np.float32), None
+
+
+def test_d24_an_unbatched_action_is_taken_for_one_episode_and_explained_for_more():
+    assert evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1).n_episodes == 1
+    with pytest.raises(InvalidActionError, match=r"predict got a batch of 2 observations and must return 2 actions of shape \(7,\)"):
+        evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=2)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: evaluate(object(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1), "agent must answer SB3's predict"),
+    (lambda: evaluate(None, "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1), "got NoneType"),
+    (lambda: evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=None, n_episodes=1), "seed must be an int >= 0, got None"),
+    (lambda: evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed="0", n_episodes=1), "seed must be an int >= 0, got '0'"),
+    (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", [], seed=None), "seed must be an int >= 0, got None"),
+    (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", [], seed=0, config={}), "config must be a policies.AgentConfig"),
+    (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", None, seed=0), "demos must be a list of imitation Trajectory"),
+    (lambda: train_recurrent_bc("SeqReach-panda-K1-NoHint-v0", [], seed=None), "seed must be an int >= 0, got None"),
+    (lambda: transfer(None, "SeqReach-panda-K1-NoHint-v0", [], seed=0), "transfer needs a BCAgent or DeliberativeAgent"),
+    (lambda: collect_demos("SeqReach-panda-K1-NoHint-v0", 1, seed=None), "seed must be an int >= 0, got None"),
+], ids=["evaluate-object", "evaluate-None", "evaluate-seed-None", "evaluate-seed-str", "train_bc-seed", "train_bc-config",
+        "train_bc-demos", "recurrent-seed", "transfer-None", "collect-seed"])
+def test_d17_d25_bad_arguments_are_typed_errors_naming_them(call, message):
+    with pytest.raises(InvalidArgumentError, match=message):
+        call()
