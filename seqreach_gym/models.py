@@ -77,9 +77,27 @@ def _load_menagerie_spec(spec: ArmSpec) -> mujoco.MjSpec:
     import mujoco_menagerie
 
     try:
-        return mujoco_menagerie.get(spec.menagerie).spec(spec.entry)
+        robot = mujoco_menagerie.get(spec.menagerie)
+        return robot.spec(spec.entry)
     except (mujoco_menagerie.MenagerieError, OSError, ValueError) as exc:
+        xml = _entry_file(robot, spec) if isinstance(exc, ValueError) and "robot" in locals() else None
+        if xml is not None:  # the file is there, so downloading it again is not the advice: it does not parse
+            raise ModelCompileError(f"Menagerie model {spec.menagerie!r} for arm {spec.name!r}: {xml} is there but does not "
+                                    f"parse ({exc}); the file is corrupt or cut short, so restore it") from exc
         raise _not_found(spec, exc) from exc
+
+
+def _entry_file(robot, spec: ArmSpec):
+    """The entry's XML path where it exists as a file (without downloading anything), else None."""
+    import mujoco_menagerie
+
+    if not os.environ.get("MENAGERIE_ROOT"):
+        return None
+    try:
+        path = robot.xml(spec.entry)
+    except (mujoco_menagerie.MenagerieError, OSError, ValueError):
+        return None
+    return path if path.is_file() else None
 
 
 def _compile(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> mujoco.MjModel:

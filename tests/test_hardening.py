@@ -601,3 +601,23 @@ def test_d24_an_unbatched_action_is_taken_for_one_episode_and_explained_for_more
 def test_d17_d25_bad_arguments_are_typed_errors_naming_them(call, message):
     with pytest.raises(InvalidArgumentError, match=message):
         call()
+
+
+def test_d19_a_cut_model_file_is_a_compile_error_not_a_missing_one(panda_copy):
+    from seqreach_gym import models
+
+    xml = panda_copy / "panda_nohand.xml"
+    xml.write_bytes(xml.read_bytes()[:700])
+    with pytest.raises(ModelCompileError, match=r"panda_nohand.xml is there but does not parse"):
+        models.load_arm_model("panda")
+
+
+@pytest.mark.parametrize("env_id, kwargs, error, message", [
+    ("SeqReach-panda-K2-AgentPointer-v0", {"plan_depth": "2"}, "PlanMismatchError", "plan_depth must be an int"),
+    ("SeqReach-panda-K2-Token-v0", {"magnitude_edges": "abc"}, "CodebookError", "magnitude_edges must be two increasing"),
+])
+def test_d18_view_arguments_of_the_wrong_type_name_themselves(env_id, kwargs, error, message):
+    from seqreach_gym import errors
+
+    with pytest.raises(getattr(errors, error), match=message):
+        gym.make(env_id, **kwargs)

@@ -57,6 +57,8 @@ class PlanObservation(gym.Wrapper):
         self.pointer = pointer
         super().__init__(env)
         dict_obs = DictObs.of(env)
+        if plan_depth is not None and (isinstance(plan_depth, bool) or not isinstance(plan_depth, (int, np.integer))):
+            raise PlanMismatchError(f"plan_depth must be an int (the env's K) or None, got {plan_depth!r}")
         if plan_depth is not None and plan_depth != dict_obs.depth:
             raise PlanMismatchError(
                 f"the plan is built for K={plan_depth} but {env.spec.id if env.spec else env} has K={dict_obs.depth}"
@@ -158,8 +160,11 @@ class TokenObservation(PlanObservation):
 
     def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent",
                  magnitude_edges=DEFAULT_MAGNITUDE_EDGES):
-        edges = tuple(float(e) for e in magnitude_edges)
-        if len(edges) != 2 or not 0 < edges[0] < edges[1]:
+        try:
+            edges = tuple(float(e) for e in magnitude_edges)
+        except (TypeError, ValueError):  # not a sequence of numbers ("abc", None)
+            raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}") from None
+        if isinstance(magnitude_edges, str) or len(edges) != 2 or not 0 < edges[0] < edges[1]:
             raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}")
         self.magnitude_edges = edges
         super().__init__(env, plan_depth, pointer)
