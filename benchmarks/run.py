@@ -36,6 +36,7 @@ from benchmarks.cells import Cell, CellStore  # noqa: E402
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args  # noqa: E402
 from benchmarks.workers import init_worker, run_claimed  # noqa: E402
 
+
 _RUNNER = None
 def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
@@ -148,17 +149,31 @@ def restore_from_summary(store: CellStore, cells: list[Cell], records: dict[str,
     return restored
 
 
+STORE_FOLDERS = ("cells", "cache", "locks", "corrupt")  # what a CellStore writes under --out
+
+
 def _check_out(out: Path) -> str | None:
-    """Why results cannot be written to ``out``, or None."""
+    """Why results cannot be written to ``out`` (or to the store's folders in it), or None."""
     if out.exists() and not out.is_dir():
         return f"--out: {out} is a file, not a folder"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-check-"):
-            pass
-    except OSError as exc:
-        return f"--out: cannot write to {out} ({exc.strerror or exc})"
+    for folder in (out, *(out / name for name in STORE_FOLDERS)):
+        if folder.exists() and not folder.is_dir():
+            return f"--out: cannot write to {out} ({folder} is a file, not a folder)"
+        if folder != out and not folder.exists():
+            continue
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-check-"):
+                pass
+        except OSError as exc:
+            return f"--out: cannot write to {folder} ({exc.strerror or exc})"
     return None
+
+
+def _out_folder(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("give a folder; an empty --out would write into the current directory")
+    return Path(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -169,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="local: a process pool; ray: cells as Ray tasks (pip install -e '.[ray]')")
     parser.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance with --workers CPUs)")
-    parser.add_argument("--out", type=Path, help="output folder (default: results/<profile>)")
+    parser.add_argument("--out", type=_out_folder, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
     parser.add_argument("--cost", action="store_true",
                         help="print the CPU time the profile's finished cells took and an estimate of what is left; runs nothing")
@@ -193,11 +208,22 @@ def main(argv: list[str] | None = None) -> int:
         problems += exc.problems
     if args.workers < 1:
         problems.append(f"--workers: must be >= 1, got {args.workers}")
+    if args.ray_address and args.executor != "ray":
+        problems.append(f"--ray-address: only read with --executor ray (this run uses --executor {args.executor})")
+    from policies.resume import resume_interval
+    from seqreach_gym.errors import SeqReachError
+
+    try:  # read by every training's resume points, so a bad value fails here rather than in a worker
+        resume_interval()
+    except SeqReachError as exc:
+        problems.append(str(exc))
     out = args.out or Path("results") / args.profile
     if args.report_only or args.cost:
         if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
             flag = "--cost" if args.cost else "--report-only"
             problems.append(f"{flag}: {out} holds no cells and no summary.json; run without {flag} first")
+        elif args.report_only and (problem := _check_out(out)) is not None:  # the report is written there
+            problems.append(problem)
     elif (problem := _check_out(out)) is not None:
         problems.append(problem)
     if problems:

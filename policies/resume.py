@@ -32,6 +32,21 @@ from seqreach_gym.errors import InvalidArgumentError
 DEFAULT_EVERY_S = 60.0  # SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 
 
+def resume_interval(every_s: float | str | None = None) -> float:
+    """Seconds between resume saves: ``every_s``, else ``SEQREACH_RESUME_EVERY_S``, else :data:`DEFAULT_EVERY_S`;
+    :class:`InvalidArgumentError` unless it is a number >= 0."""
+    if every_s is None:
+        every_s = os.environ.get("SEQREACH_RESUME_EVERY_S", DEFAULT_EVERY_S)
+    try:
+        value = float(every_s)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not value >= 0:
+        raise InvalidArgumentError("the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
+                                   f"must be a number of seconds >= 0, got {every_s!r}")
+    return value
+
+
 class ResumePoint:
     """One training's resume file.
 
@@ -45,15 +60,7 @@ class ResumePoint:
 
     def __init__(self, path: str | Path, fingerprint: dict, *, every_s: float | None = None):
         self.path, self.fingerprint = Path(path), dict(fingerprint)
-        if every_s is None:
-            every_s = os.environ.get("SEQREACH_RESUME_EVERY_S", DEFAULT_EVERY_S)
-        try:
-            self.every_s = float(every_s)
-        except ValueError:
-            self.every_s = float("nan")
-        if not self.every_s >= 0:
-            raise InvalidArgumentError("the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
-                                       f"must be a number of seconds >= 0, got {every_s!r}")
+        self.every_s = resume_interval(every_s)
         self._last_save = time.monotonic()
 
     def restore(self, module: nn.Module, optimizer: th.optim.Optimizer) -> tuple[int, Any] | None:

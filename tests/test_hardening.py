@@ -185,7 +185,7 @@ def test_report_does_not_mix_configurations(small_run, tmp_path):
     (["--episodes", "0"], "--episodes: must be >= 1, got 0"),
     (["--demos", "0"], "--demos: must be >= 1, got 0"),
     (["--demos", "-3"], "--demos: must be >= 1, got -3"),
-    (["--epochs", "-1"], "--epochs: must be >= 1, got -1"),
+    (["--epochs", "-1"], "--epochs: n_epochs must be an int >= 1, got -1"),
     (["--workers", "0"], "--workers: must be >= 1, got 0"),
     (["--workers", "-2"], "--workers: must be >= 1, got -2"),
     (["--arms", "panda,ur11"], "--arms: unknown 'ur11'; known arms: panda"),
@@ -621,3 +621,39 @@ def test_d18_view_arguments_of_the_wrong_type_name_themselves(env_id, kwargs, er
 
     with pytest.raises(getattr(errors, error), match=message):
         gym.make(env_id, **kwargs)
+
+
+@pytest.mark.parametrize("setup, flags, message", [
+    ("cells-file", [], "cells is a file, not a folder"),
+    ("locks-file", [], "locks is a file, not a folder"),
+    ("cache-file", ["--report-only"], "cache is a file, not a folder"),
+    ("none", ["--ray-address", "127.0.0.1:1"], "--ray-address: only read with --executor ray"),
+    ("resume-every", [], "SEQREACH_RESUME_EVERY_S in the environment) must be a number of seconds >= 0, got 'abc'"),
+])
+def test_d12_d22_d23_unusable_out_folders_flags_and_settings_fail_in_one_line_before_any_work(tmp_path, setup, flags, message):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    if setup.endswith("-file"):
+        (out / setup.removesuffix("-file")).write_text("")
+    env = {**os.environ, "SEQREACH_RESUME_EVERY_S": "abc"} if setup == "resume-every" else None
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, *flags, "--out", str(out)],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
+    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_d23_an_empty_out_is_refused():
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", ""],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert result.returncode == 2 and "an empty --out would write into the current directory" in result.stderr
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes to read-only folders")
+def test_d12_a_read_only_cells_folder_is_a_one_line_error(tmp_path):
+    out = tmp_path / "out"
+    (out / "cells").mkdir(parents=True)
+    (out / "cells").chmod(0o555)
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", str(out)],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert result.returncode == 2 and "--out: cannot write to" in result.stderr
