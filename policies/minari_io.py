@@ -18,6 +18,7 @@ import numpy as np
 from imitation.data.types import DictObs, Trajectory
 
 from policies.demos import KEPT_INFO_KEYS, collect_indexed_demos, episode_seed
+from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
@@ -37,10 +38,32 @@ def _kept_infos_callback():
     return KeptInfos
 
 
+def check_export(dataset_id: str, n_episodes: int) -> None:
+    """:class:`InvalidArgumentError` unless ``dataset_id`` is a well-formed Minari id of no local dataset yet and
+    ``n_episodes`` an int >= 1."""
+    import minari
+    from minari.dataset.minari_dataset import parse_dataset_id
+
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+        raise InvalidArgumentError(f"n_episodes (--n) must be an int >= 1, got {n_episodes!r}")
+    try:
+        parse_dataset_id(dataset_id)
+    except (ValueError, TypeError):  # malformed, or no -v<version> (minari then fails on int(None))
+        raise InvalidArgumentError(f"dataset_id {dataset_id!r} is not a Minari id of the form (namespace/)name-v<version>, "
+                                   "e.g. seqreach/panda-K3-NoHint-v0") from None
+    if dataset_id in minari.list_local_datasets():
+        raise InvalidArgumentError(f"dataset_id {dataset_id!r} already exists locally; choose another id or remove it "
+                                   f"with minari.delete_dataset({dataset_id!r})")
+
+
 def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id: str, description: str | None = None):
-    """Write ``n_episodes`` expert demos of ``key`` as the Minari dataset ``dataset_id``; returns it."""
+    """Write ``n_episodes`` expert demos of ``key`` as the Minari dataset ``dataset_id``; returns it.
+
+    The id and the count are checked before any episode is collected.
+    """
     from minari import DataCollector
 
+    check_export(dataset_id, n_episodes)
     key = TaskKey.coerce(key)
     indexed = collect_indexed_demos(key, n_episodes, seed=seed)
     base = make(key)

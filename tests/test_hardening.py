@@ -657,3 +657,23 @@ def test_d12_a_read_only_cells_folder_is_a_one_line_error(tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", str(out)],
                             capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert result.returncode == 2 and "--out: cannot write to" in result.stderr
+
+
+@pytest.mark.parametrize("dataset_id, n, message", [
+    ("seqreach/exists-v0", "1", "already exists locally"),
+    ("../../x", "1", "is not a Minari id of the form"),
+    ("plainname", "1", "is not a Minari id of the form"),
+    ("seqreach/fresh-v0", "0", "n_episodes (--n) must be an int >= 1, got 0"),
+])
+def test_d13_demo_export_checks_its_id_and_count_before_collecting(tmp_path, dataset_id, n, message):
+    pytest.importorskip("minari")
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)}
+    if dataset_id.endswith("exists-v0"):
+        made = subprocess.run([sys.executable, "-m", "policies.demos", "export", "--env-id", "SeqReach-panda-K1-NoHint-v0",
+                               "--n", "1", "--dataset-id", dataset_id], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert made.returncode == 0, made.stderr[-2000:]
+    start = time.monotonic()
+    result = subprocess.run([sys.executable, "-m", "policies.demos", "export", "--env-id", "SeqReach-panda-K1-NoHint-v0",
+                             "--n", n, "--dataset-id", dataset_id], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert time.monotonic() - start < 30
