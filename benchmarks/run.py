@@ -40,13 +40,13 @@ from benchmarks.workers import init_worker, run_claimed  # noqa: E402
 _RUNNER = None
 def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
+    if parent is not None:  # first, before seconds of imports: a worker stopped during them still dies with the run
+        init_worker(parent)  # the main process handles Ctrl-C and stops the workers
     import torch
 
     from benchmarks.runner import CellRunner
 
     os.environ["SEQREACH_PROGRESS"] = "0"  # one bar, the main process's, over cells
-    if parent is not None:
-        init_worker(parent)  # the main process handles Ctrl-C and stops the workers
     torch.set_num_threads(1)
     _RUNNER = CellRunner(CellStore(Path(root)))
 

@@ -677,3 +677,27 @@ def test_d13_demo_export_checks_its_id_and_count_before_collecting(tmp_path, dat
                              "--n", n, "--dataset-id", dataset_id], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[-2000:]
     assert time.monotonic() - start < 30
+
+
+def test_d21_a_worker_stopped_early_in_its_start_still_dies_with_the_main_process(tmp_path):
+    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--workers", "2", "--out", str(tmp_path / "run")]
+    main = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline, workers = time.time() + 60, set()
+        while time.time() < deadline and not workers:
+            time.sleep(0.05)
+            workers = {c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")}
+        assert workers, "the pool did not start"
+        time.sleep(1.5)  # still importing torch and the runner: the old initializer set PDEATHSIG only after that
+        for w in workers:
+            os.kill(w, signal.SIGSTOP)
+        main.kill()
+        main.wait(timeout=30)
+        deadline = time.time() + 10
+        while time.time() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        assert not [w for w in workers if _alive(w)], "a stopped worker outlived the main process"
+    finally:
+        for w in workers:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)
