@@ -229,6 +229,11 @@ def main(argv: list[str] | None = None) -> int:
     if problems:
         return _fail(problems)
 
+    if not args.cost:  # what a killed run or report was writing (a figure, a cell, a cached model)
+        from policies.io import sweep_stale_temporaries
+
+        for stale in sweep_stale_temporaries(out):
+            print(f"removed {stale}, left by a writer that was killed", file=sys.stderr)
     store = CellStore(out)
     start = time.perf_counter()
     cells = make_cells(profile)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -44,7 +45,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{_host()}-{os.getpid()}.", suffix=".tmp")
     os.close(fd)
     try:
         yield Path(tmp)
@@ -54,6 +55,53 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _host() -> str:
+    """This host's name as a temporary's name carries it (with the writer's pid), so a sweep can tell a dead writer's."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9]", "_", socket.gethostname()) or "host"
+
+
+STALE_FOREIGN_S = 24 * 3600  # a temporary of another host (a shared filesystem) is stale after a day
+
+
+def sweep_stale_temporaries(root: str | os.PathLike) -> list[Path]:
+    """Remove the temporaries :func:`atomic_path` left under ``root`` when its writer was killed; returns them.
+
+    A temporary is stale when its writer, named in it, is a process of this host that is gone, or (a
+    temporary of another host, or one named before writers were) when it is older than a day; a live
+    writer's is never touched.
+    """
+    import re
+    import time
+
+    pattern = re.compile(r"^\..+\.(?P<host>[^.]+)-(?P<pid>\d+)\.[^.]+\.tmp$")
+    host, removed = _host(), []
+    for tmp in Path(root).rglob(".*.tmp"):
+        match = pattern.match(tmp.name)
+        try:
+            if match and match["host"] == host:
+                stale = not _pid_alive(int(match["pid"]))
+            else:
+                stale = time.time() - tmp.stat().st_mtime > STALE_FOREIGN_S
+            if stale and tmp.is_file():
+                tmp.unlink()
+                removed.append(tmp)
+        except OSError:  # gone meanwhile, or not ours to remove
+            continue
+    return removed
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

@@ -701,3 +701,24 @@ def test_d21_a_worker_stopped_early_in_its_start_still_dies_with_the_main_proces
         for w in workers:
             if _alive(w):
                 os.kill(w, signal.SIGKILL)
+
+
+def test_d20_a_killed_writers_temporaries_are_swept_at_start_and_a_live_ones_kept(tmp_path):
+    from policies.io import _host, atomic_path
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    out = tmp_path / "out"
+    (out / "cache" / "models").mkdir(parents=True)
+    (out / "summary.json").write_text("{}")
+    stale = [out / f".fig1a.png.{_host()}-{dead.pid}.x1y2.tmp", out / "cache" / "models" / f".m.st.{_host()}-{dead.pid}.abc.tmp"]
+    live = out / f".fig2.png.{_host()}-{os.getpid()}.q9.tmp"
+    for path in (*stale, live):
+        path.write_text("half")
+    with atomic_path(out / "x.json") as tmp:
+        assert f".{_host()}-{os.getpid()}." in tmp.name  # a temporary names its writer
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--report-only", "--out", str(out)],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert result.returncode == 2  # nothing to report; the sweep ran first
+    assert not any(p.exists() for p in stale) and live.exists()
+    assert result.stderr.count("left by a writer that was killed") == 2
