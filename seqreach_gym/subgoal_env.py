@@ -11,6 +11,7 @@ observes through a few hooks: ``_reset_physics``, ``_sample_targets``,
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from typing import Any
@@ -234,7 +235,9 @@ class SubgoalEnv(gym.Env):
         # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
         # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
         # mjv_initGeom initializes every field.
-        viewer._add_marker_to_scene = lambda marker: _add_sphere(viewer.scn, **marker)
+        # A partial over the scene alone: a lambda naming the viewer would make a cycle that keeps the
+        # viewer (and its GL context) alive after close() until a full garbage collection.
+        viewer._add_marker_to_scene = functools.partial(_add_marker, viewer.scn)
         viewer._markers.clear()  # the offscreen viewer never clears its markers itself
         for k, target in enumerate(self._marker_positions()):
             rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
@@ -247,6 +250,10 @@ class SubgoalEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _add_marker(scene: mujoco.MjvScene, marker: dict) -> None:
+    _add_sphere(scene, **marker)
 
 
 def _add_sphere(scene: mujoco.MjvScene, *, pos: np.ndarray, radius: float, rgba: np.ndarray) -> None:

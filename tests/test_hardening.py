@@ -722,3 +722,20 @@ def test_d20_a_killed_writers_temporaries_are_swept_at_start_and_a_live_ones_kep
     assert result.returncode == 2  # nothing to report; the sweep ran first
     assert not any(p.exists() for p in stale) and live.exists()
     assert result.stderr.count("left by a writer that was killed") == 2
+
+
+def test_d11_a_closed_rendered_env_frees_its_viewer_without_a_garbage_collection():
+    import gc
+    import weakref
+
+    env = gym.make("SeqReach-panda-K1-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.render().shape[-1] == 3
+    viewer = weakref.ref(env.unwrapped._renderer._get_viewer("rgb_array"))
+    gc.disable()
+    try:
+        env.close()
+        del env
+        assert viewer() is None, "the viewer is kept alive by a reference cycle"
+    finally:
+        gc.enable()
