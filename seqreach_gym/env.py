@@ -26,6 +26,8 @@ from seqreach_gym.subgoal_env import (  # noqa: F401
 from seqreach_gym.workspace import TargetSampler
 
 DEFAULT_SUCCESS_THRESHOLD = 0.05
+MAX_JOINT_DELTA = 0.5  # rad a control step, the most max_joint_delta may be
+MAX_CONTROL_DT = 1.0  # s, the longest control step
 # Finite observation bounds (the env checkers reject infinite ones): loose but true.
 POSITION_BOUND = 10.0  # m, any Cartesian position
 VELOCITY_BOUND = 1.0e3  # rad/s
@@ -127,8 +129,10 @@ class SeqReachEnv(SubgoalEnv):
         self.depth = validate_depth(depth)
         self.reward_type = check_reward_type(reward_type)
         self.success_threshold = checked_float("success_threshold", success_threshold, positive=True)
-        self.max_joint_delta = checked_float("max_joint_delta", max_joint_delta, positive=True)
-        control_dt = checked_float("control_dt", control_dt, positive=True)
+        # A joint moves at most MAX_JOINT_DELTA rad a control step (beyond it the position servos go unstable and
+        # observations leave their space), and a control step lasts up to MAX_CONTROL_DT s.
+        self.max_joint_delta = checked_float("max_joint_delta", max_joint_delta, positive=True, maximum=MAX_JOINT_DELTA)
+        control_dt = checked_float("control_dt", control_dt, positive=True, maximum=MAX_CONTROL_DT)
         min_separation = checked_float("min_separation", min_separation, minimum=0.0)
         self.subgoal_bonus = checked_float("subgoal_bonus", subgoal_bonus)
         self.reset_noise_scale = checked_float("reset_noise_scale", reset_noise_scale, minimum=0.0)
@@ -141,6 +145,9 @@ class SeqReachEnv(SubgoalEnv):
 
         self.model = self.arm_model.model
         self.data = mujoco.MjData(self.model)
+        if control_dt < self.model.opt.timestep:
+            raise InvalidArgumentError(f"control_dt must be at least the model's physics timestep "
+                                       f"({self.model.opt.timestep} s for {arm!r}), got {control_dt!r}")
         self.frame_skip = max(1, round(control_dt / self.model.opt.timestep))
         self.control_dt = self.frame_skip * self.model.opt.timestep
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / self.control_dt))}

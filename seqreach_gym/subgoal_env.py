@@ -33,15 +33,19 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def checked_float(name: str, value: object, *, minimum: float | None = None, positive: bool = False) -> float:
-    """``value`` as a finite float (``> 0`` if ``positive``, ``>= minimum`` if given), else :class:`InvalidArgumentError`."""
+def checked_float(name: str, value: object, *, minimum: float | None = None, positive: bool = False,
+                  maximum: float | None = None) -> float:
+    """``value`` as a finite float (``> 0`` if ``positive``, ``>= minimum`` and ``<= maximum`` if given), else
+    :class:`InvalidArgumentError`."""
     try:
         number = float(value)
     except (TypeError, ValueError):
         number = math.nan
-    ok = math.isfinite(number) and (not positive or number > 0) and (minimum is None or number >= minimum)
+    ok = (math.isfinite(number) and (not positive or number > 0) and (minimum is None or number >= minimum)
+          and (maximum is None or number <= maximum))
     if not ok:
-        wanted = "a finite number" + (" > 0" if positive else "") + (f" >= {minimum}" if minimum is not None else "")
+        wanted = ("a finite number" + (" > 0" if positive else "") + (f" >= {minimum}" if minimum is not None else "")
+                  + (f" and <= {maximum}" if maximum is not None else ""))
         raise InvalidArgumentError(f"{name} must be {wanted}, got {value!r}")
     return number
 

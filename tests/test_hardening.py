@@ -739,3 +739,13 @@ def test_d11_a_closed_rendered_env_frees_its_viewer_without_a_garbage_collection
         assert viewer() is None, "the viewer is kept alive by a reference cycle"
     finally:
         gc.enable()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"max_joint_delta": 1e6}, r"max_joint_delta must be a finite number > 0 and <= 0.5"),
+    ({"control_dt": 200}, r"control_dt must be a finite number > 0 and <= 1.0"),
+    ({"control_dt": 1e-9}, r"control_dt must be at least the model's physics timestep \(0.002 s"),
+])
+def test_d15_control_parameters_are_bounded(kwargs, message):
+    with pytest.raises(InvalidArgumentError, match=message):
+        gym.make("SeqReach-panda-K1-v0", **kwargs)
