@@ -37,7 +37,8 @@ from seqreach_gym.registration import make
 from wrappers.table import get_wrapper_spec
 
 FORMAT = "seqreach-agent"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the checksum covers the header as well as the tensors (1: the tensors alone, still read)
+READ_VERSIONS = (1, 2)
 AGENT_KINDS: dict[str, type] = {
     "flat": BCAgent,
     "skill": BCAgent,
@@ -59,6 +60,13 @@ def tensor_digest(tensors: dict[str, th.Tensor]) -> str:
     return digest.hexdigest()
 
 
+def checkpoint_digest(meta: dict, tensors: dict[str, th.Tensor]) -> str:
+    """SHA-256 over the header (every field but ``sha256``, as canonical JSON) and :func:`tensor_digest`, so
+    neither can be edited without the other: a header retargeted to another arm fails it."""
+    header = json.dumps({k: v for k, v in meta.items() if k != "sha256"}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(header.encode() + b"|" + tensor_digest(tensors).encode()).hexdigest()
+
+
 def save(agent, path: str | os.PathLike) -> Path:
     """Write ``agent`` to ``path`` atomically (temp file in the same folder, then rename)."""
     if getattr(agent, "kind", None) not in AGENT_KINDS or not hasattr(agent, "to_checkpoint"):
@@ -66,7 +74,8 @@ def save(agent, path: str | os.PathLike) -> Path:
     path = Path(path)
     meta, module = agent.to_checkpoint()
     tensors = {k: v.detach().contiguous().clone() for k, v in module.state_dict().items()}
-    meta = {"format": FORMAT, "version": FORMAT_VERSION, **meta, "sha256": tensor_digest(tensors)}
+    meta = {"format": FORMAT, "version": FORMAT_VERSION, **meta}
+    meta["sha256"] = checkpoint_digest(meta, tensors)
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata={"seqreach": json.dumps(meta)})
     return path
@@ -80,7 +89,7 @@ def check_header(meta: object) -> TaskKey:
     """The key of a well-formed checkpoint header; a ValueError says what is wrong with it."""
     if not isinstance(meta, dict):
         raise ValueError(f"the header must be a JSON object, got {type(meta).__name__}")
-    if meta.get("format") != FORMAT or meta.get("version") != FORMAT_VERSION:
+    if meta.get("format") != FORMAT or meta.get("version") not in READ_VERSIONS:
         raise ValueError(f"unknown checkpoint format {meta.get('format')!r} v{meta.get('version')!r}")
     kind = meta.get("kind")
     if kind not in AGENT_KINDS:
@@ -168,8 +177,9 @@ def load(path: str | os.PathLike, *, kind: str | None = None, arm: str | None = 
             tensors = load_file(str(path))
         except (SafetensorError, OSError, RuntimeError) as exc:
             raise CheckpointError(f"{path}: tensor data unreadable ({type(exc).__name__}: {exc})") from exc
-        if tensor_digest(tensors) != meta["sha256"]:
-            raise CheckpointError(f"{path}: the tensor data does not match its checksum (a corrupt or edited file)")
+        expected = tensor_digest(tensors) if meta["version"] == 1 else checkpoint_digest(meta, tensors)
+        if expected != meta["sha256"]:
+            raise CheckpointError(f"{path}: the header and tensor data do not match their checksum (a corrupt or edited file)")
         agent, module = _build(meta, env, "cpu")
         module.load_state_dict(tensors, strict=True)
     finally:

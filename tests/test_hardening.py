@@ -749,3 +749,20 @@ def test_d11_a_closed_rendered_env_frees_its_viewer_without_a_garbage_collection
 def test_d15_control_parameters_are_bounded(kwargs, message):
     with pytest.raises(InvalidArgumentError, match=message):
         gym.make("SeqReach-panda-K1-v0", **kwargs)
+
+
+@pytest.mark.parametrize("change", [lambda m: {**m, "env_id": m["env_id"].replace("panda", "kinova_gen3")},
+                                    lambda m: {**m, "config": {**m["config"], "activation": "tanh"}}],
+                         ids=["env_id", "activation"])
+def test_d16_an_edited_header_fails_the_checksum(checkpoints, tmp_path, change):
+    bad = _edit(checkpoints / "flat.safetensors", tmp_path / "bad.safetensors", change_meta=change)
+    with pytest.raises(CheckpointError, match="do not match their checksum"):
+        load(bad)
+
+
+def test_d16_a_version_1_checkpoint_with_its_tensor_checksum_still_loads(checkpoints, tmp_path):
+    from policies.checkpoints import tensor_digest
+
+    old = _edit(checkpoints / "flat.safetensors", tmp_path / "v1.safetensors",
+                change_meta=lambda m: {**m, "version": 1, "sha256": tensor_digest(load_file(str(checkpoints / "flat.safetensors")))})
+    assert load(old).key == load(checkpoints / "flat.safetensors").key
