@@ -9,15 +9,18 @@ bit-identical weights to one that ran through (tested).
 
 The file records what training it belongs to (``fingerprint``); a file of
 another training (other data, config or seed) is never resumed, only replaced.
-It is read with ``torch.load(weights_only=True)``: no pickled code runs.
+It is framed with a SHA-256 of its body (a damaged point is discarded, and that training starts
+again) and read with ``torch.load(weights_only=True)``: no pickled code runs.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import os
 import pickle
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -29,6 +32,7 @@ from torch import nn
 from policies.io import atomic_path
 from seqreach_gym.errors import InvalidArgumentError
 
+MAGIC = b"seqreach-resume-1\n"  # a resume file: this, the SHA-256 of the rest (64 hex digits), then torch's save
 DEFAULT_EVERY_S = 60.0  # SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 
 
@@ -68,7 +72,13 @@ class ResumePoint:
         if not self.path.is_file():
             return None
         try:
-            saved = th.load(self.path, weights_only=True)
+            framed = self.path.read_bytes()
+            body = framed[len(MAGIC) + 64:]
+            if not framed.startswith(MAGIC) or framed[len(MAGIC):len(MAGIC) + 64] != hashlib.sha256(body).hexdigest().encode():
+                print(f"warning: {self.path} fails its checksum (corrupt, cut short or of an older format); "
+                      "that training starts again from its first epoch", file=sys.stderr)
+                return None
+            saved = th.load(io.BytesIO(body), weights_only=True)
             if saved.get("fingerprint") != self.fingerprint:
                 return None
             module.load_state_dict(saved["module"])
@@ -87,8 +97,11 @@ class ResumePoint:
     def save(self, next_epoch: int, module: nn.Module, optimizer: th.optim.Optimizer, rng_state: Any) -> None:
         payload = {"fingerprint": self.fingerprint, "next_epoch": int(next_epoch), "module": module.state_dict(),
                    "optimizer": optimizer.state_dict(), "rng": rng_state}
-        with atomic_path(self.path) as tmp:
-            th.save(payload, tmp)
+        buffer = io.BytesIO()
+        th.save(payload, buffer)
+        body = buffer.getvalue()
+        with atomic_path(self.path) as tmp:  # the magic, the body's SHA-256 (hex), the body
+            tmp.write_bytes(MAGIC + hashlib.sha256(body).hexdigest().encode() + body)
         self._last_save = time.monotonic()
 
     def clear(self) -> None:

@@ -766,3 +766,23 @@ def test_d16_a_version_1_checkpoint_with_its_tensor_checksum_still_loads(checkpo
     old = _edit(checkpoints / "flat.safetensors", tmp_path / "v1.safetensors",
                 change_meta=lambda m: {**m, "version": 1, "sha256": tensor_digest(load_file(str(checkpoints / "flat.safetensors")))})
     assert load(old).key == load(checkpoints / "flat.safetensors").key
+
+
+@pytest.mark.parametrize("where", ["low byte", "last byte", "cut short"])
+def test_d7_a_damaged_resume_point_is_discarded_and_the_training_starts_again(tmp_path, capfd, where):
+    from policies.resume import ResumePoint
+
+    module = th.nn.Linear(3, 2)
+    optimizer = th.optim.Adam(module.parameters())
+    point = ResumePoint(tmp_path / "point.pt", {"trainer": "test"}, every_s=0)
+    point.save(4, module, optimizer, th.Generator().get_state())
+    assert point.restore(th.nn.Linear(3, 2), th.optim.Adam(th.nn.Linear(3, 2).parameters()))[0] == 4
+    data = bytearray((tmp_path / "point.pt").read_bytes())
+    if where == "cut short":
+        data = data[: len(data) // 2]
+    else:
+        i = len(data) // 2 if where == "low byte" else len(data) - 1
+        data[i] ^= 0x01
+    (tmp_path / "point.pt").write_bytes(bytes(data))
+    assert point.restore(th.nn.Linear(3, 2), th.optim.Adam(th.nn.Linear(3, 2).parameters())) is None
+    assert "fails its checksum" in capfd.readouterr().err
