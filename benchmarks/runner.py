@@ -14,6 +14,7 @@ import json
 import time
 from collections import OrderedDict
 from collections.abc import Callable
+from typing import Any
 
 import torch as th
 
@@ -85,12 +86,15 @@ class CellRunner:
         version = (str(path), stat.st_mtime_ns, stat.st_size)
         memo_key = (*version, n, key)
         if memo_key not in self._memo:
-            trajectories = self._remembered(version, lambda: load_demos(path)[0])[:n]
+            trajectories, held = self._remembered(version, lambda: load_demos(path))
+            if held != key.bare:  # a file of another task under this one's name: set aside and rebuilt
+                raise DemoFormatError(f"{path} holds demonstrations of {held}, not of {key.bare}")
+            trajectories = trajectories[:n]
             self._remember(memo_key, trajectories if key.view is None else view_demos(trajectories, key))
         self._memo.move_to_end(memo_key)
         return list(self._memo[memo_key])
 
-    def _remembered(self, memo_key: tuple, read: Callable[[], list]) -> list:
+    def _remembered(self, memo_key: tuple, read: Callable[[], Any]) -> Any:
         if memo_key not in self._memo:
             self._remember(memo_key, read())
         self._memo.move_to_end(memo_key)
@@ -101,17 +105,26 @@ class CellRunner:
         while len(self._memo) > self.MEMO_SIZE:
             self._memo.popitem(last=False)
 
-    def cached_agent(self, name: str, build: Callable):
+    def cached_agent(self, name: str, build: Callable, key: TaskKey | None = None):
+        """The agent cached as ``name``, built and saved first if absent. With ``key``, a cached agent for
+        another task (a file copied over this one's) is set aside and rebuilt like an unreadable one."""
         path = self.store.cache / "models" / f"{name}.safetensors"
-        return self._cached(path, f"model-{name}", lambda: save(build(), path), load, (CheckpointError,))
+
+        def read(p):
+            agent = load(p) if key is None else load(p, arm=key.arm)
+            if key is not None and getattr(agent, "key", key) != key:
+                raise CheckpointError(f"{p} holds an agent for {agent.key}, not for {key}")
+            return agent
+
+        return self._cached(path, f"model-{name}", lambda: save(build(), path), read, (CheckpointError,))
 
     def resume_path(self, name: str, suffix: str = ".pt"):
         """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under its lock)."""
         return self.store.cache / "resume" / f"{name}{suffix}"
 
-    def cached_training(self, name: str, train: Callable):
+    def cached_training(self, name: str, train: Callable, key: TaskKey | None = None):
         """:meth:`cached_agent` for a training: ``train(resume_path)`` builds it, resuming from that point if killed."""
-        return self.cached_agent(name, lambda: train(self.resume_path(name)))
+        return self.cached_agent(name, lambda: train(self.resume_path(name)), key)
 
     def cached_json(self, name: str, build: Callable[[], dict]) -> dict:
         path = self.store.cache / f"{name}.json"
@@ -127,7 +140,7 @@ class CellRunner:
     def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_training(
             f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
-            lambda resume: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=resume),
+            lambda resume: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=resume), key,
         )
 
     def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
@@ -136,7 +149,7 @@ class CellRunner:
             lambda resume: transfer(
                 self.bc_agent(key.with_arm(source), n, seed, config, regime), key, self.demos(key, n, seed, regime), seed=seed,
                 resume=resume,
-            ),
+            ), key,
         )
 
     def trained_for(self, cell: Cell, key: TaskKey, config: AgentConfig):

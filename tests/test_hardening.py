@@ -786,3 +786,40 @@ def test_d7_a_damaged_resume_point_is_discarded_and_the_training_starts_again(tm
     (tmp_path / "point.pt").write_bytes(bytes(data))
     assert point.restore(th.nn.Linear(3, 2), th.optim.Adam(th.nn.Linear(3, 2).parameters())) is None
     assert "fails its checksum" in capfd.readouterr().err
+
+
+def _cells_of(out: Path) -> dict[str, float]:
+    return {p.name: json.loads(p.read_text())["success"] for p in sorted((out / "cells").glob("*.json"))}
+
+
+def test_d5_demos_of_another_arm_under_a_tasks_cache_name_are_set_aside_and_rebuilt(small_run, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(small_run, out)
+    (out / "summary.json").unlink()
+    before = _cells_of(out)
+    panda = out / "cache" / "demos" / "near_home" / "SeqReach-panda-K1-v0-n2-s0.npz"
+    kinova = "SeqReach-kinova_gen3-K1-v0"
+    save_demos(collect_demos(kinova, 2, seed=0), panda, key=kinova)
+    for done in (*(out / "cells").glob("*K1*.json"), *(out / "cache" / "models").glob("*K1*")):  # so demos are read again
+        done.unlink()
+    result = _run(out, *SMALL, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert f"holds demonstrations of {kinova}, not of SeqReach-panda-K1-v0" in result.stderr
+    assert _cells_of(out) == before  # rebuilt from panda's own stream
+
+
+def test_d6_a_model_of_another_view_under_a_models_cache_name_is_set_aside_and_rebuilt(small_run, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(small_run, out)
+    (out / "summary.json").unlink()
+    before = _cells_of(out)
+    models = out / "cache" / "models"
+    nohint = next(models.glob("bc-near_home-NoHint-panda-K1-*.safetensors"))
+    pointer = next(models.glob("bc-near_home-AgentPointer-panda-K1-*.safetensors"))
+    shutil.copy(nohint, pointer)
+    for cell in (out / "cells").glob("*deliberative*K1*.json"):
+        cell.unlink()
+    result = _run(out, *SMALL, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "holds an agent for SeqReach-panda-K1-NoHint-v0, not for SeqReach-panda-K1-AgentPointer-v0" in result.stderr
+    assert _cells_of(out) == before
