@@ -101,7 +101,27 @@ def record_problem(record: object, path: Path) -> str | None:
         return f"success must be a number in [0, 1], got {success!r}"
     if not isinstance(n, int) or isinstance(n, bool) or n != cell.get("n_episodes"):
         return f"n_episodes must equal the cell's {cell.get('n_episodes')!r}, got {n!r}"
+    if "episodes" in record:  # per-episode outcomes, which the tables read
+        episodes = record["episodes"]
+        if not isinstance(episodes, dict):
+            return f"episodes must be an object, got {type(episodes).__name__}"
+        for name in EPISODE_FIELDS:
+            column = episodes.get(name)
+            if not isinstance(column, list) or len(column) != n or not all(_is_int(v) and v >= 0 for v in column):
+                return f"episodes.{name} must be a list of {n} ints >= 0"
+    if "train" in record:  # what training used, which the supervision tables read
+        train = record["train"]
+        if not isinstance(train, dict) or not all(_is_int(train.get(f)) and train[f] >= 0 for f in TRAIN_FIELDS):
+            return f"train must be an object of ints >= 0 with {', '.join(TRAIN_FIELDS)}"
     return None
+
+
+EPISODE_FIELDS = ("lengths", "subgoals_reached")
+TRAIN_FIELDS = ("n_trajectories", "n_samples", "n_epochs", "n_gradient_steps")
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 class FileLock:

@@ -121,31 +121,59 @@ def run_cells(cells: list[Cell], store: CellStore, workers: int, executor: str =
 
 
 def summary_records(out: Path) -> dict[str, dict]:
-    """The records ``<out>/summary.json`` holds, by cell key (none if it is absent or unreadable)."""
+    """The records ``<out>/summary.json`` holds, by cell key (none if it is absent or unreadable).
+
+    An unreadable summary is copied to ``<out>/corrupt/`` first: the report rewrites the file, and it may be the
+    only copy of its records.
+    """
     import json
 
-    try:
-        cells = json.loads((out / "summary.json").read_text()).get("cells", [])
-        return {r["key"]: r for r in cells if isinstance(r, dict) and "key" in r}
-    except (OSError, ValueError, AttributeError, TypeError):
+    path = out / "summary.json"
+    if not path.is_file():
         return {}
+    try:
+        cells = json.loads(path.read_text()).get("cells", [])
+        return {r["key"]: r for r in cells if isinstance(r, dict) and "key" in r}
+    except (OSError, ValueError, AttributeError, TypeError) as exc:
+        _preserve_summary(out, f"it is unreadable ({type(exc).__name__})")
+        return {}
+
+
+def _preserve_summary(out: Path, why: str) -> Path:
+    """Copy ``<out>/summary.json`` into ``<out>/corrupt/`` (the report will rewrite it) and say so."""
+    import shutil
+
+    folder = out / "corrupt"
+    folder.mkdir(parents=True, exist_ok=True)
+    target = folder / f"summary.json.{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+    shutil.copy2(out / "summary.json", target)
+    print(f"warning: {out / 'summary.json'} kept as {target}: {why}", file=sys.stderr)
+    return target
 
 
 def restore_from_summary(store: CellStore, cells: list[Cell], records: dict[str, dict]) -> int:
     """Write back, from the summary's ``records``, the finished cells of ``cells`` whose files are missing.
 
     A published run commits its summary (every cell's record) but not its cell
-    cache, so a fresh checkout resumes from it instead of recomputing.
+    cache, so a fresh checkout resumes from it instead of recomputing. Records
+    that are not finished cells are named, and the summary is kept in
+    ``corrupt/`` before anything rewrites it; their cells are computed again.
     """
     from benchmarks.cells import record_problem
 
-    restored = 0
+    restored, bad = 0, []
     for cell in cells:
         record = records.get(cell.key)
-        if record is None or store.path(cell).is_file() or record_problem(record, store.path(cell)) is not None:
+        if record is None or store.path(cell).is_file():
+            continue
+        if (problem := record_problem(record, store.path(cell))) is not None:
+            bad.append(f"{cell.key}: {problem}")
             continue
         store.write(cell, {k: v for k, v in record.items() if k not in ("cell", "key")})
         restored += 1
+    if bad:
+        _preserve_summary(store.root, f"{len(bad)} of its records are not finished cells and are computed again: "
+                          + "; ".join(bad[:5]) + (f"; and {len(bad) - 5} more" if len(bad) > 5 else ""))
     return restored
 
 

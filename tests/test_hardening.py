@@ -823,3 +823,42 @@ def test_d6_a_model_of_another_view_under_a_models_cache_name_is_set_aside_and_r
     assert result.returncode == 0, result.stderr[-2000:]
     assert "holds an agent for SeqReach-panda-K1-NoHint-v0, not for SeqReach-panda-K1-AgentPointer-v0" in result.stderr
     assert _cells_of(out) == before
+
+
+def test_d3_bad_records_of_an_only_summary_are_named_and_the_summary_kept(small_run, tmp_path):
+    out = tmp_path / "only-summary"
+    out.mkdir()
+    summary = json.loads((small_run / "summary.json").read_text())
+    for record, value in zip(summary["cells"][:3], (float("nan"), "0.5", 1.5), strict=True):
+        record["success"] = value
+    original = json.dumps(summary)
+    (out / "summary.json").write_text(original)
+    result = _run(out, *SMALL, "--report-only")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "3 of its records are not finished cells" in result.stderr
+    assert all(r["key"] in result.stderr for r in summary["cells"][:3])
+    kept = list((out / "corrupt").glob("summary.json.*"))
+    assert len(kept) == 1 and kept[0].read_text() == original
+
+
+def test_d3_an_unreadable_summary_is_kept_before_the_report_rewrites_it(small_run, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(small_run, out)
+    (out / "summary.json").write_text('{"cells": [ truncated')
+    result = _run(out, *SMALL, "--report-only")
+    assert result.returncode == 0 and "it is unreadable" in result.stderr
+    assert [p.read_text() for p in (out / "corrupt").glob("summary.json.*")] == ['{"cells": [ truncated']
+
+
+@pytest.mark.parametrize("field, value", [("episodes", {}), ("train", "x"), ("episodes", {"lengths": [1], "subgoals_reached": "a"})])
+def test_d4_a_cell_whose_report_fields_are_malformed_is_set_aside_and_recomputed(small_run, tmp_path, field, value):
+    out = tmp_path / "copy"
+    shutil.copytree(small_run, out)
+    (out / "summary.json").unlink()
+    before = _cells_of(out)
+    cell = next(p for p in sorted((out / "cells").glob("*.json")) if field in json.loads(p.read_text()))
+    cell.write_text(json.dumps({**json.loads(cell.read_text()), field: value}))
+    result = _run(out, *SMALL, "--workers", "1")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert str(cell) in result.stderr and "moved to" in result.stderr
+    assert _cells_of(out) == before
