@@ -39,6 +39,25 @@ def _run_cell(root: str, cell, block: bool) -> str:
     return run_claimed(_RUNNER, cell, block)
 
 
+CONNECT_TIMEOUT_S = 5.0
+
+
+def address_problem(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str | None:
+    """Why nothing answers at a ``--ray-address`` of the form ``[ray://]host:port``, or None (Ray's own names, such as
+    ``auto``, are left to Ray). Ray itself retries an unreachable address for minutes; this asks once, briefly."""
+    import socket
+
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if not sep or not port.isdigit():
+        return None
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout):
+            return None
+    except OSError as exc:
+        return f"--ray-address: no Ray cluster answers at {address} ({exc.strerror or type(exc).__name__} within {timeout:g} s)"
+
+
 def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:
     """Compute every unfinished cell as a Ray task; ``advance(outcome)`` is called as each ends."""
     try:

@@ -238,6 +238,11 @@ def main(argv: list[str] | None = None) -> int:
         problems.append(f"--workers: must be >= 1, got {args.workers}")
     if args.ray_address and args.executor != "ray":
         problems.append(f"--ray-address: only read with --executor ray (this run uses --executor {args.executor})")
+    elif args.ray_address and not (args.report_only or args.cost):
+        from benchmarks.ray_executor import address_problem
+
+        if (problem := address_problem(args.ray_address)) is not None:
+            problems.append(problem)
     from policies.resume import resume_interval
     from seqreach_gym.errors import SeqReachError
 

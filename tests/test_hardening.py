@@ -862,3 +862,12 @@ def test_d4_a_cell_whose_report_fields_are_malformed_is_set_aside_and_recomputed
     assert result.returncode == 0, result.stderr[-2000:]
     assert str(cell) in result.stderr and "moved to" in result.stderr
     assert _cells_of(out) == before
+
+
+def test_d2_an_unreachable_ray_address_is_one_line_within_seconds(tmp_path):
+    start = time.monotonic()
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--executor", "ray",
+                             "--ray-address", "127.0.0.1:1", "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert result.returncode == 2 and "--ray-address: no Ray cluster answers at 127.0.0.1:1" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and time.monotonic() - start < 30
