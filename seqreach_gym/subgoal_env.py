@@ -234,8 +234,17 @@ class SubgoalEnv(gym.Env):
         if self._renderer is None:
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
+            if self.render_mode == "rgb_array" and not os.environ.get("MUJOCO_GL") and not display_available():
+                # Headless, Gymnasium's viewer would reach for GLFW and fail; EGL renders offscreen. Gymnasium reads
+                # the variable when a viewer is made, so this sets it for the process (as a user would have to).
+                os.environ["MUJOCO_GL"] = "egl"
             self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
-        viewer = self._renderer._get_viewer(self.render_mode)
+        try:
+            viewer = self._renderer._get_viewer(self.render_mode)
+        except mujoco.FatalError as exc:
+            raise RenderUnavailableError(
+                f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
+                f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}") from exc
         # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
         # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
         # mjv_initGeom initializes every field.
@@ -248,7 +257,12 @@ class SubgoalEnv(gym.Env):
             if k == self.active_index and self.subgoals_reached < self.depth:
                 rgba = _ACTIVE_RGBA
             viewer.add_marker(pos=target, radius=self.thresholds[k], rgba=rgba)
-        return self._renderer.render(self.render_mode)
+        try:
+            return self._renderer.render(self.render_mode)
+        except mujoco.FatalError as exc:
+            raise RenderUnavailableError(
+                f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
+                f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}") from exc
 
     def close(self):
         if self._renderer is not None:

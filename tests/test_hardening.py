@@ -871,3 +871,18 @@ def test_d2_an_unreachable_ray_address_is_one_line_within_seconds(tmp_path):
                             capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert result.returncode == 2 and "--ray-address: no Ray cluster answers at 127.0.0.1:1" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and time.monotonic() - start < 30
+
+
+@pytest.mark.parametrize("gl, expected", [(None, "(480, 480, 3)"), ("glfw", "RenderUnavailableError")])
+def test_d26_headless_rendering_defaults_to_egl_or_says_what_to_set(gl, expected):
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    if gl:
+        env["MUJOCO_GL"] = gl
+    code = ("import gymnasium as gym\nfrom seqreach_gym.errors import RenderUnavailableError\n"
+            "env = gym.make('SeqReach-panda-K1-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
+            "try:\n    print(env.render().shape)\nexcept RenderUnavailableError as exc:\n    print('RenderUnavailableError', exc)\n")
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert expected in result.stdout, result.stdout
+    if gl:
+        assert "set MUJOCO_GL=egl" in result.stdout
