@@ -36,6 +36,7 @@ from seqreach_gym.keys import TaskKey
 N_ARMS = 3
 N_CURVE = 20
 N_VALIDATION = 20
+LEVELS = (0.8, 0.9)  # the validation levels whose first crossing the table reports
 OFF_POLICY = "sac"  # the search's choice (results/rl-search/search.md)
 # agent: (Zoo algo, view (None: the goal view), {depth: (budget grid, target)})
 AGENTS = {
@@ -134,7 +135,7 @@ def steps_to(curve, level: float) -> int | None:
 
 def table(results: Results) -> tuple[str, dict]:
     lines = ["| agent | K | runs | test success at each budget of the grid | target | smallest budget meeting it | "
-             "validation steps to 0.9 (median over runs) |", "|---|---|---|---|---|---|---|"]
+             "validation env steps to 0.8 / 0.9 (median over runs) |", "|---|---|---|---|---|---|---|"]
     aggregates = {}
     for agent in AGENTS:
         for depth in AGENTS[agent][2]:
@@ -150,12 +151,16 @@ def table(results: Results) -> tuple[str, dict]:
                 at.append(f"{steps_label(budget)}: {fmt(e)}")
                 aggregates[f"{agent}/K{depth}/{budget}"] = e and e.to_dict()
             best = smallest_budget(records, budgets, target)
-            reached = [steps_to(r["curve"], 0.9) for r in records]
-            median = (steps_label(int(np.median([s for s in reached if s is not None]))) if all(s is not None for s in reached)
-                      else f"{sum(s is not None for s in reached)} of {len(reached)} runs reach it")
+            medians = []
+            for level in LEVELS:
+                reached = [steps_to(r["curve"], level) for r in records]
+                done = [s for s in reached if s is not None]
+                aggregates[f"{agent}/K{depth}/steps_to_{level}"] = int(np.median(done)) if len(done) == len(reached) else None
+                medians.append(steps_label(int(np.median(done))) if len(done) == len(reached)
+                               else f"{len(done)} of {len(reached)} runs reach it")
             aggregates[f"{agent}/K{depth}/smallest_budget"] = best
             lines.append(f"| {agent} | {depth} | {run_units(records)} | {'; '.join(at)} | {target} | "
-                         f"{steps_label(best) if best else 'not met'} | {median} |")
+                         f"{steps_label(best) if best else 'not met'} | {' / '.join(medians)} |")
     lines += ["", "Success on each run's held-out test episodes; CIs bootstrap over runs (arm x seed). The budget is met "
               "where the runs' mean reaches the target. Curves: fig_rl_targets.png (validation episodes)."]
     return "\n".join(lines), aggregates
