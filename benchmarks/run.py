@@ -243,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
 
         if (problem := address_problem(args.ray_address)) is not None:
             problems.append(problem)
-    from policies.resume import resume_interval
+    from policies.config import resume_interval  # no torch: --help and bad flags stay fast
     from seqreach_gym.errors import SeqReachError
 
     try:  # read by every training's resume points, so a bad value fails here rather than in a worker

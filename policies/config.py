@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import asdict, dataclass
 
 from seqreach_gym.errors import InvalidArgumentError
 
 MAX_WIDTH = 8192  # the widest layer a config (and so a checkpoint) may declare
 MAX_LAYERS = 16  # trunk and critic layers together
+DEFAULT_EVERY_S = 60.0  # seconds between resume saves; SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ class AgentConfig:
         object.__setattr__(self, "trunk_sizes", tuple(int(w) for w in self.trunk_sizes))
         object.__setattr__(self, "critic_sizes", tuple(int(w) for w in self.critic_sizes))
         _check_int("batch_size", self.batch_size, 1, None)
-        _check_int("n_epochs", self.n_epochs, 1, None)
+        _check_int("n_epochs", self.n_epochs, 0, None)  # 0: no training (an untrained agent); the CLI asks for >= 1
         _check_int("min_gradient_steps", self.min_gradient_steps, 0, None)
         for name, low_open in (("learning_rate", True), ("ent_weight", False), ("l2_weight", False)):
             value = getattr(self, name)
@@ -116,3 +118,18 @@ class TrainStats:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def resume_interval(every_s: float | str | None = None, default: float | None = None) -> float:
+    """Seconds between resume saves: ``every_s``, else ``SEQREACH_RESUME_EVERY_S``, else ``default`` (None:
+    :data:`DEFAULT_EVERY_S`); :class:`InvalidArgumentError` unless it is a number >= 0."""
+    if every_s is None:
+        every_s = os.environ.get("SEQREACH_RESUME_EVERY_S", DEFAULT_EVERY_S if default is None else default)
+    try:
+        value = float(every_s)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not value >= 0:
+        raise InvalidArgumentError("the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
+                                   f"must be a number of seconds >= 0, got {every_s!r}")
+    return value

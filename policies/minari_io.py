@@ -63,8 +63,8 @@ def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id:
     """
     from minari import DataCollector
 
-    check_export(dataset_id, n_episodes)
     key = TaskKey.coerce(key)
+    check_export(dataset_id, n_episodes)
     indexed = collect_indexed_demos(key, n_episodes, seed=seed)
     base = make(key)
     env = DataCollector(base, step_data_callback=_kept_infos_callback(), record_infos=True)

@@ -29,26 +29,20 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from policies.config import DEFAULT_EVERY_S, resume_interval
 from policies.io import atomic_path
 from seqreach_gym.errors import InvalidArgumentError
 
 MAGIC = b"seqreach-resume-1\n"  # a resume file: this, the SHA-256 of the rest (64 hex digits), then torch's save
-DEFAULT_EVERY_S = 60.0  # SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 
 
-def resume_interval(every_s: float | str | None = None) -> float:
-    """Seconds between resume saves: ``every_s``, else ``SEQREACH_RESUME_EVERY_S``, else :data:`DEFAULT_EVERY_S`;
-    :class:`InvalidArgumentError` unless it is a number >= 0."""
-    if every_s is None:
-        every_s = os.environ.get("SEQREACH_RESUME_EVERY_S", DEFAULT_EVERY_S)
-    try:
-        value = float(every_s)
-    except (TypeError, ValueError):
-        value = float("nan")
-    if not value >= 0:
-        raise InvalidArgumentError("the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
-                                   f"must be a number of seconds >= 0, got {every_s!r}")
-    return value
+def load_point(path: str | Path) -> dict | None:
+    """The contents of the resume file at ``path``, or None when it fails its checksum (OSError if unreadable)."""
+    framed = Path(path).read_bytes()
+    body = framed[len(MAGIC) + 64:]
+    if not framed.startswith(MAGIC) or framed[len(MAGIC):len(MAGIC) + 64] != hashlib.sha256(body).hexdigest().encode():
+        return None
+    return th.load(io.BytesIO(body), weights_only=True)
 
 
 class ResumePoint:
@@ -64,7 +58,7 @@ class ResumePoint:
 
     def __init__(self, path: str | Path, fingerprint: dict, *, every_s: float | None = None):
         self.path, self.fingerprint = Path(path), dict(fingerprint)
-        self.every_s = resume_interval(every_s)
+        self.every_s = resume_interval(every_s, default=DEFAULT_EVERY_S)
         self._last_save = time.monotonic()
 
     def restore(self, module: nn.Module, optimizer: th.optim.Optimizer) -> tuple[int, Any] | None:
@@ -72,13 +66,11 @@ class ResumePoint:
         if not self.path.is_file():
             return None
         try:
-            framed = self.path.read_bytes()
-            body = framed[len(MAGIC) + 64:]
-            if not framed.startswith(MAGIC) or framed[len(MAGIC):len(MAGIC) + 64] != hashlib.sha256(body).hexdigest().encode():
+            saved = load_point(self.path)
+            if saved is None:
                 print(f"warning: {self.path} fails its checksum (corrupt, cut short or of an older format); "
                       "that training starts again from its first epoch", file=sys.stderr)
                 return None
-            saved = th.load(io.BytesIO(body), weights_only=True)
             if saved.get("fingerprint") != self.fingerprint:
                 return None
             module.load_state_dict(saved["module"])

@@ -124,7 +124,9 @@ def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tm
     run.wait(timeout=30)
     points = list((killed / "cache" / "resume").glob("*.pt"))
     assert len(points) == 1 and not list((killed / "cells").glob("*.json")), "killed inside the training"
-    assert 0 < th.load(points[0], weights_only=True)["next_epoch"] < 400
+    from policies.resume import load_point
+
+    assert 0 < load_point(points[0])["next_epoch"] < 400
     resumed = subprocess.run([*command, "--out", str(killed)], cwd=ROOT, capture_output=True, text=True, timeout=300)
     through = subprocess.run([*command, "--out", str(tmp_path / "through")], cwd=ROOT, capture_output=True, text=True,
                              timeout=300)
@@ -185,7 +187,7 @@ def test_report_does_not_mix_configurations(small_run, tmp_path):
     (["--episodes", "0"], "--episodes: must be >= 1, got 0"),
     (["--demos", "0"], "--demos: must be >= 1, got 0"),
     (["--demos", "-3"], "--demos: must be >= 1, got -3"),
-    (["--epochs", "-1"], "--epochs: n_epochs must be an int >= 1, got -1"),
+    (["--epochs", "-1"], "--epochs: n_epochs must be an int >= 0, got -1"),
     (["--workers", "0"], "--workers: must be >= 1, got 0"),
     (["--workers", "-2"], "--workers: must be >= 1, got -2"),
     (["--arms", "panda,ur11"], "--arms: unknown 'ur11'; known arms: panda"),
@@ -557,7 +559,7 @@ def test_d1_d14_loaders_refuse_what_is_not_a_regular_file_at_once(tmp_path, load
     ({"encoder_dim": 9000}, r"encoder_dim must be an int in 1..8192, got 9000"),
     ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
     ({"batch_size": -1}, "batch_size must be an int >= 1, got -1"),
-    ({"n_epochs": -5}, "n_epochs must be an int >= 1, got -5"),
+    ({"n_epochs": -5}, "n_epochs must be an int >= 0, got -5"),
     ({"learning_rate": float("nan")}, "learning_rate must be a finite number > 0"),
 ])
 def test_d8_d9_agent_config_refuses_what_training_or_load_cannot_use(kwargs, message):

@@ -131,5 +131,5 @@ RECURRENT = Experiment(
     cells=cells,
     table=table2,
     paper=PAPER,
-    run_order=12,
+    run_order=14,  # last: the costly tuning
 )

@@ -221,7 +221,7 @@ RL_GAP = Experiment(
     cells=cells,
     table=table,
     figures={"fig_rl.png": fig_rl},
-    run_order=14,
+    run_order=13,
     compute=compute,
     budget_unit="env steps per RL run",
 )

@@ -205,7 +205,7 @@ RL_TARGETS = Experiment(
     cells=cells,
     table=table,
     figures={"fig_rl_targets.png": fig_rl_targets},
-    run_order=13,
+    run_order=12,
     compute=compute,
     budget_unit="env steps per RL run (the last of its grid)",
 )
