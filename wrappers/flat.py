@@ -6,10 +6,11 @@ import gymnasium as gym
 import numpy as np
 
 from wrappers._dict_obs import DictObs
+from wrappers._spec import SettableSpec
 from wrappers.layout import ObservationLayout
 
 
-class NoHintObservation(gym.ObservationWrapper):
+class NoHintObservation(SettableSpec, gym.ObservationWrapper):
     """The reactive agent's view: configuration and all K targets, no progress state.
 
     Layout (float32, length ``2n + 3 + 3K``; also ``self.layout``):

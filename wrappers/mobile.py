@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from seqreach_gym.goto import rotate_to_body
+from wrappers._spec import SettableSpec
 from wrappers.layout import ObservationLayout
 from wrappers.plan import ReachPlan
 from wrappers.skill import PlanObservation
@@ -54,7 +55,7 @@ class BaseFrameObservation(PlanObservation):
         return base_features(state[0], state[1], state[2], state[3:6], target).astype(np.float32)
 
 
-class ComposedObservation(gym.Wrapper):
+class ComposedObservation(SettableSpec, gym.Wrapper):
     """The composed agent's view of ``WalkReach``: the plan ``goto`` then ``reach`` picks which skill acts.
 
     Layout (float32, length ``6 + (2n + 9) + 1``; also ``self.layout``): the
@@ -104,7 +105,7 @@ class ComposedObservation(gym.Wrapper):
         return self._observe(observation), reward, terminated, truncated, info
 
 
-class MonolithObservation(gym.ObservationWrapper):
+class MonolithObservation(SettableSpec, gym.ObservationWrapper):
     """A monolithic policy's view of ``WalkReach``: everything flat, with the env's phase (oracle-fed).
 
     Layout (float32, length ``6 + 2n + 3 + 3 + 3 + 3 + 1``; also ``self.layout``):

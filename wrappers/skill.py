@@ -25,6 +25,7 @@ import numpy as np
 
 from seqreach_gym.errors import CodebookError, PlanMismatchError
 from wrappers._dict_obs import DictObs
+from wrappers._spec import SettableSpec
 from wrappers.coding import (
     DEFAULT_MAGNITUDE_EDGES,
     N_LATENTS,
@@ -37,7 +38,7 @@ from wrappers.layout import ObservationLayout
 from wrappers.plan import ReachPlan
 
 
-class PlanObservation(gym.Wrapper):
+class PlanObservation(SettableSpec, gym.Wrapper):
     """Base of the plan-driven skill observations; subclasses code the channel.
 
     Args:

@@ -1,0 +1,47 @@
+"""Conventions a Gymnasium user relies on: the vector constructors accept every kind of id the suite registers."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+
+def _kind(env_id: str) -> tuple[str, str | None, bool]:
+    """(family, view or None, depth-free) of a registered id such as ``SeqReach-panda-K2-NoHint-v0``."""
+    family, _body, *middle, _version = env_id.split("-")
+    depth_free = not (middle and middle[0][:1] == "K" and middle[0][1:].isdigit())
+    view = middle if depth_free else middle[1:]
+    return family, (view[0] if view else None), depth_free
+
+
+KINDS = {}
+for _id in sorted(gym.registry):
+    if _id.split("-")[0] in ("SeqReach", "Goto", "WalkReach"):
+        KINDS.setdefault(_kind(_id), _id)
+IDS = sorted(KINDS.values())
+
+
+def test_the_sample_holds_one_id_of_every_kind():
+    assert _kind("SeqReach-panda-K2-NoHint-v0") == ("SeqReach", "NoHint", False)
+    assert _kind("SeqReach-panda-NoHint-v0") == ("SeqReach", "NoHint", True)
+    assert _kind("WalkReach-g1-v0") == ("WalkReach", None, True)
+    views = {view for family, view, _ in KINDS if family == "SeqReach"}
+    assert {None, "Hint", "NoHint", "AgentPointer", "Token", "Latent"} <= views
+    assert {depth_free for family, _, depth_free in KINDS if family == "SeqReach"} == {True, False}
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+@pytest.mark.parametrize("env_id", IDS)
+def test_make_vec_builds_resets_and_steps_every_kind_of_id(env_id, mode):
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
+    try:
+        observations, _ = envs.reset(seed=0)
+        single = gym.make(env_id)
+        first, _ = single.reset(seed=0)
+        single.close()
+        if isinstance(first, dict):
+            assert all(np.allclose(observations[k][0], first[k]) for k in first)
+        else:
+            assert np.allclose(observations[0], first)
+        envs.step(envs.action_space.sample())
+    finally:
+        envs.close()
