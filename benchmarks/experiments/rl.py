@@ -105,6 +105,43 @@ def compute(runner, cell, config) -> dict:
     return {"success": final.success_rate, "curve": curve, "env_steps": int(model.num_timesteps), "episodes": final.to_dict()}
 
 
+def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, tests) -> dict:
+    """Train a Zoo ``learner`` for ``cell.budget`` env steps, scoring it along the way; a cell record's fields.
+
+    Validation success (``n_validation`` episodes from :data:`RL_VAL_SEED`, at most the cell's episode count) at
+    ``n_curve`` evenly spaced points, and success on the cell's held-out test episodes at each of ``tests`` (env
+    steps), the last of which is the cell's ``success``. ``learn_s`` is the training time, the scoring left out.
+    """
+    import time
+
+    from policies import evaluate
+    from policies.zoo import learn_with_checkpoints
+
+    env_kwargs = {**learner.entry.env_kwargs, "target_sampling": cell.regime}
+    tests = set(tests)
+    points = sorted({max(1, cell.budget * i // n_curve) for i in range(1, n_curve + 1)} | tests)
+    n_validation = min(n_validation, cell.n_episodes)
+    evaluation_s, pending = [], iter(points)
+
+    def score(learner_) -> dict:  # called once per point, in order
+        start = time.perf_counter()
+        out = {"validation": evaluate(learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs).success_rate}
+        if next(pending) in tests:
+            out["test"] = evaluate(learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
+                                   env_kwargs=env_kwargs).to_dict()
+        evaluation_s.append(time.perf_counter() - start)
+        return out
+
+    start = time.perf_counter()
+    scored = learn_with_checkpoints(learner, cell.budget, points, score)
+    learner.venv.close()
+    test_points = [(steps, s["test"]) for steps, s in scored if "test" in s]
+    return {"success": test_points[-1][1]["success_rate"], "curve": [(steps, s["validation"]) for steps, s in scored],
+            "tests": [(steps, t["success_rate"]) for steps, t in test_points], "episodes": test_points[-1][1],
+            "env_steps": int(learner.model.num_timesteps), "hyperparams": learner.entry.source,
+            "learn_s": time.perf_counter() - start - sum(evaluation_s)}
+
+
 def steps_label(steps: int) -> str:
     """``250000`` -> ``"250k"``, ``1000000`` -> ``"1M"``: env-step counts as tables and ticks show them."""
     if steps >= 1_000_000 and steps % 100_000 == 0:

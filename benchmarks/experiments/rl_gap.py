@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.experiments.base import EVAL_SEED_BASE, Experiment, make_cell
-from benchmarks.experiments.rl import RL_VAL_SEED, run_units, sequence_bc, steps_label
+from benchmarks.experiments.base import Experiment, make_cell
+from benchmarks.experiments.rl import run_units, scored_run, sequence_bc, steps_label
 from benchmarks.results import Results, estimate, fmt
 from benchmarks.stats import paired_difference
 from seqreach_gym.keys import TaskKey
@@ -44,13 +44,10 @@ STYLES = {"rppo_scratch": "tab:purple", "rppo_bc": "tab:red", "ppo_nohint": "tab
 
 
 def compute(runner, cell, config) -> dict:
-    import time
-
     import torch as th
 
-    from policies import evaluate
     from policies.recurrent import lstm_policy_kwargs
-    from policies.zoo import learn_with_checkpoints, make_learner
+    from policies.zoo import make_learner
 
     th.manual_seed(cell.seed)
     algo, view = AGENTS[cell.agent]
@@ -62,29 +59,8 @@ def compute(runner, cell, config) -> dict:
     learner = make_learner(algo, key, seed=cell.seed, env_kwargs={"target_sampling": cell.regime}, **overrides)
     if bc is not None:
         learner.model.policy.load_state_dict(bc.module.state_dict())
-    env_kwargs = {**learner.entry.env_kwargs, "target_sampling": cell.regime}
-    tests = {max(1, cell.budget // f) for f in TEST_FRACTIONS}
-    points = sorted({max(1, cell.budget * i // N_CURVE) for i in range(1, N_CURVE + 1)} | tests)
-    n_validation = min(N_VALIDATION, cell.n_episodes)
-    evaluation_s, pending = [], iter(points)
-
-    def score(learner_) -> dict:  # called once per point, in order
-        start = time.perf_counter()
-        out = {"validation": evaluate(learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs).success_rate}
-        if next(pending) in tests:
-            out["test"] = evaluate(learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
-                                   env_kwargs=env_kwargs).to_dict()
-        evaluation_s.append(time.perf_counter() - start)
-        return out
-
-    start = time.perf_counter()
-    scored = learn_with_checkpoints(learner, cell.budget, points, score)
-    learner.venv.close()
-    test_points = [(steps, s["test"]) for steps, s in scored if "test" in s]
-    return {"success": test_points[-1][1]["success_rate"], "curve": [(steps, s["validation"]) for steps, s in scored],
-            "tests": [(steps, t["success_rate"]) for steps, t in test_points], "episodes": test_points[-1][1],
-            "env_steps": int(learner.model.num_timesteps), "hyperparams": learner.entry.source,
-            "learn_s": time.perf_counter() - start - sum(evaluation_s)}
+    return scored_run(learner, key, cell, n_curve=N_CURVE, n_validation=N_VALIDATION,
+                      tests={max(1, cell.budget // f) for f in TEST_FRACTIONS})
 
 
 def cells(profile):

@@ -28,8 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from benchmarks.experiments.base import EVAL_SEED_BASE, Experiment, make_cell
-from benchmarks.experiments.rl import RL_VAL_SEED, run_units, steps_label
+from benchmarks.experiments.base import Experiment, make_cell
+from benchmarks.experiments.rl import run_units, scored_run, steps_label
 from benchmarks.results import Results, estimate, fmt
 from seqreach_gym.keys import TaskKey
 
@@ -59,41 +59,18 @@ def cell_grid(cell) -> tuple[int, ...]:
 
 
 def compute(runner, cell, config) -> dict:
-    import time
-
     import torch as th
 
-    from policies import evaluate
-    from policies.zoo import learn_with_checkpoints, make_learner
+    from policies.zoo import make_learner
 
     th.manual_seed(cell.seed)
     algo, view, _ = AGENTS[cell.agent]
     budgets = cell_grid(cell)
     key = TaskKey(cell.arm, cell.depth, view)
     learner = make_learner(algo, key, seed=cell.seed, env_kwargs={"target_sampling": cell.regime})
-    env_kwargs = {**learner.entry.env_kwargs, "target_sampling": cell.regime}
-    points = sorted({max(1, cell.budget * i // N_CURVE) for i in range(1, N_CURVE + 1)} | set(budgets))
-    n_validation = min(N_VALIDATION, cell.n_episodes)
-    evaluation_s, pending = [], iter(points)
-
-    def score(learner_) -> dict:  # called once per point, in order
-        start = time.perf_counter()
-        out = {"validation": evaluate(learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs).success_rate}
-        if next(pending) in budgets:
-            out["test"] = evaluate(learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
-                                   env_kwargs=env_kwargs).to_dict()
-        evaluation_s.append(time.perf_counter() - start)
-        return out
-
-    start = time.perf_counter()
-    scored = learn_with_checkpoints(learner, cell.budget, points, score)
-    learner.venv.close()
-    curve = [(steps, s["validation"]) for steps, s in scored]
-    tests = [(steps, s["test"]) for steps, s in scored if "test" in s]
-    return {"success": tests[-1][1]["success_rate"], "curve": curve,
-            "grid": [(steps, t["success_rate"]) for steps, t in tests], "episodes": tests[-1][1],
-            "env_steps": int(learner.model.num_timesteps), "hyperparams": learner.entry.source,
-            "learn_s": time.perf_counter() - start - sum(evaluation_s)}
+    record = scored_run(learner, key, cell, n_curve=N_CURVE, n_validation=N_VALIDATION, tests=budgets)
+    record["grid"] = record.pop("tests")  # test success at each budget of the cell's grid
+    return record
 
 
 class Cellish(NamedTuple):
