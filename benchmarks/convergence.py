@@ -38,8 +38,6 @@ import json
 import math
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
 
 # Run as a script, this folder would come first on sys.path and its modules could shadow the
@@ -49,7 +47,7 @@ import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robo
 
 import numpy as np  # noqa: E402
 
-from benchmarks.workers import init_worker  # noqa: E402
+from benchmarks.workers import run_saved  # noqa: E402
 from policies.io import write_json_atomic, write_text_atomic  # noqa: E402
 from seqreach_gym.arms import SOURCE_ARMS  # noqa: E402
 
@@ -167,14 +165,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     args = parser.parse_args(argv)
     runs_dir = args.out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    todo = [run for run in RUNS if not (runs_dir / f"{run[0]}-K{run[1]}-{run[2]}.json").is_file()]
-    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"), initializer=init_worker, initargs=(os.getpid(),)) as pool:
-        for future in as_completed([pool.submit(validation_curve, *run) for run in todo]):  # each run saved as it ends
-            result = future.result()
-            write_json_atomic(runs_dir / f"{result['arm']}-K{result['depth']}-{result['view']}.json", result)
-            print(f"{result['arm']} K={result['depth']} {result['view']}: stopped improving at "
-                  f"{stopped_improving(result['epochs'], result['losses'])}", flush=True)
+    run_saved({f"{a}-K{k}-{v}": (a, k, v) for a, k, v in RUNS}, validation_curve, runs_dir, args.workers,
+              lambda r: print(f"{r['arm']} K={r['depth']} {r['view']}: stopped improving at "
+                              f"{stopped_improving(r['epochs'], r['losses'])}", flush=True))
     runs = [json.loads((runs_dir / f"{a}-K{k}-{v}.json").read_text()) for a, k, v in RUNS]
     budget = choose_budget(runs)
     write_json_atomic(args.out / "curves.json", {"runs": runs, "budget": budget})

@@ -32,8 +32,6 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
 
 sys.path[0] = str(Path(__file__).resolve().parents[1])
@@ -42,7 +40,7 @@ import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robo
 import numpy as np  # noqa: E402
 
 from benchmarks.experiments.rl import RL_VAL_SEED  # noqa: E402
-from benchmarks.workers import init_worker  # noqa: E402
+from benchmarks.workers import run_saved  # noqa: E402
 from policies.io import write_json_atomic, write_text_atomic  # noqa: E402
 
 ARM, TRAIN_SEED = "panda", 0
@@ -131,13 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     args = parser.parse_args(argv)
     runs_dir = args.out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    todo = [name for name in CANDIDATES if not (runs_dir / f"{name}.json").is_file()]
-    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn"), initializer=init_worker, initargs=(os.getpid(),)) as pool:
-        for future in as_completed([pool.submit(run_candidate, name) for name in todo]):  # each saved as it ends
-            result = future.result()
-            write_json_atomic(runs_dir / f"{result['name']}.json", result)
-            print(f"{result['name']}: score {result['score']:.3f}, {result['steps_per_s']:.0f} env steps/s", flush=True)
+    run_saved({name: (name,) for name in CANDIDATES}, run_candidate, runs_dir, args.workers,
+              lambda r: print(f"{r['name']}: score {r['score']:.3f}, {r['steps_per_s']:.0f} env steps/s", flush=True))
     results = [json.loads((runs_dir / f"{name}.json").read_text()) for name in CANDIDATES]
     chosen = choose(results)
     write_json_atomic(args.out / "search.json", {"candidates": results, "chosen": chosen})

@@ -49,3 +49,25 @@ def run_claimed(runner, cell, block: bool) -> str:
             return "skipped"
         runner.run(cell)
     return "done"
+
+
+def run_saved(jobs: dict, compute, runs_dir, workers: int, announce=None) -> None:
+    """``compute(*args)`` for each ``name: args`` of ``jobs`` whose ``<runs_dir>/<name>.json`` is missing, in spawned
+    workers that die with this process; each result is saved as it ends (a killed study loses no finished run),
+    then ``announce(result)`` is called. The study scripts' (convergence, RL search) one resumable loop."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+    from pathlib import Path
+
+    from policies.io import write_json_atomic
+
+    runs_dir = Path(runs_dir)
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    todo = {name: args for name, args in jobs.items() if not (runs_dir / f"{name}.json").is_file()}
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=init_worker, initargs=(os.getpid(),)) as pool:
+        futures = {pool.submit(compute, *args): name for name, args in todo.items()}
+        for future in as_completed(futures):
+            result = future.result()
+            write_json_atomic(runs_dir / f"{futures[future]}.json", result)
+            if announce is not None:
+                announce(result)
