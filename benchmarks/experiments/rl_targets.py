@@ -118,6 +118,8 @@ def table(results: Results) -> tuple[str, dict]:
         for depth in AGENTS[agent][2]:
             records = _records(results, agent, depth)
             if not records:
+                if results.has("rl_targets"):  # a partial run says what it lacks
+                    lines.append(f"| {agent} | {depth} | 0 | not run yet | {grid(agent, depth)[1]} | | |")
                 continue
             _, target = grid(agent, depth)
             budgets = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
