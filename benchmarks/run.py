@@ -1,6 +1,6 @@
 """SeqReach's main job: the paper's experiments as resumable cells, certified statistics, tables and figures.
 
-    python benchmarks/run.py                       # quick: within, 3 agents, 3 arms, K=1..4, 1 seed
+    python benchmarks/run.py                       # quick: within, cross and a budget sweep; 3 agents, 3 arms, 1 seed
     python benchmarks/run.py --profile paper       # every experiment at the paper's scale
     python benchmarks/run.py --experiments within,cross --arms panda,ur10e --seeds 0,1
     python benchmarks/run.py --report-only --profile paper

@@ -45,3 +45,17 @@ def test_make_vec_builds_resets_and_steps_every_kind_of_id(env_id, mode):
         envs.step(envs.action_space.sample())
     finally:
         envs.close()
+
+
+def test_the_console_script_answers_help_and_the_package_ships_its_typing_marker():
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = shutil.which("seqreach-bench") or str(Path(sys.executable).with_name("seqreach-bench"))
+    result = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "usage: seqreach-bench" in result.stdout and "--profile" in result.stdout
+    root = Path(__file__).resolve().parents[1]
+    assert all((root / package / "py.typed").is_file() for package in ("seqreach_gym", "policies", "wrappers", "benchmarks"))
+    assert "Apache License" in (root / "LICENSE").read_text() and "preferred-citation" in (root / "CITATION.cff").read_text()
