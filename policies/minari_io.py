@@ -22,7 +22,6 @@ from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
-REPOSITORY = "https://github.com/seqreach/seqreach-gym"
 
 
 def _kept_infos_callback():
@@ -56,8 +55,11 @@ def check_export(dataset_id: str, n_episodes: int) -> None:
                                    f"with minari.delete_dataset({dataset_id!r})")
 
 
-def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id: str, description: str | None = None):
+def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id: str, description: str | None = None,
+                  code_permalink: str | None = None, author_email: str | None = None):
     """Write ``n_episodes`` expert demos of ``key`` as the Minari dataset ``dataset_id``; returns it.
+
+    ``code_permalink`` and ``author_email`` go into the dataset's metadata only when given.
 
     The id and the count are checked before any episode is collected.
     """
@@ -77,8 +79,8 @@ def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id:
         eval_env=base.spec,  # evaluation is on the same task
         algorithm_name="SeqReach DLS expert (successful episodes only)",
         author="SeqReach",
-        author_email=f"{REPOSITORY}/issues",
-        code_permalink=REPOSITORY,
+        author_email=author_email,  # none unless given: the suite knows no address or public URL of its own
+        code_permalink=code_permalink,
         description=description or f"{n_episodes} successful expert demonstrations of {key} (demo stream seed {seed}).",
     )
     env.close()
