@@ -21,10 +21,20 @@ import torch as th
 from benchmarks.cells import Cell, CellStore
 from benchmarks.experiments import get_experiment, twin_of
 from benchmarks.experiments.base import EVAL_SEED_BASE
-from policies import AgentConfig, collect_demos, evaluate, load, load_demos, save, save_demos, train_bc, transfer
+from policies import (
+    AgentConfig,
+    collect_demos,
+    evaluate,
+    load,
+    load_demos,
+    save,
+    save_demos,
+    train_bc,
+    transfer,
+)
 from policies.demos import view_demos
 from policies.io import write_json_atomic
-from seqreach_gym.errors import CheckpointError, DemoFormatError
+from seqreach_gym.errors import CacheFormatError, CheckpointError, DemoFormatError
 from seqreach_gym.keys import TaskKey
 
 
@@ -132,7 +142,7 @@ class CellRunner:
         def read(p):
             data = json.loads(p.read_text())
             if not isinstance(data, dict):
-                raise ValueError(f"a JSON {type(data).__name__}, not an object")
+                raise CacheFormatError(f"a JSON {type(data).__name__}, not an object")
             return data
 
         return self._cached(path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))

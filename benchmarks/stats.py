@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from seqreach_gym.errors import InvalidArgumentError
+
 N_BOOTSTRAP = 10_000
 CONFIDENCE = 0.95
 # A bootstrap over one or two arms has no spread to speak of (over one, every resample is that arm, so
@@ -43,7 +45,7 @@ def bootstrap_mean_ci(
     """Mean of ``values`` (one per unit) with a percentile-bootstrap CI, units resampled with replacement."""
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 1 or len(values) == 0:
-        raise ValueError(f"need a non-empty 1-D array of per-unit values, got shape {values.shape}")
+        raise InvalidArgumentError(f"need a non-empty 1-D array of per-unit values, got shape {values.shape}")
     rng = np.random.default_rng(seed)
     means = values[rng.integers(0, len(values), size=(n_resamples, len(values)))].mean(axis=1)
     alpha = (1 - confidence) / 2
@@ -55,7 +57,7 @@ def paired_difference(a, b, *, seed: int = 0, n_resamples: int = N_BOOTSTRAP) ->
     """Mean of ``a - b`` over paired units, with its bootstrap CI (units resampled jointly)."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if a.shape != b.shape:
-        raise ValueError(f"paired values need equal shapes, got {a.shape} and {b.shape}")
+        raise InvalidArgumentError(f"paired values need equal shapes, got {a.shape} and {b.shape}")
     return bootstrap_mean_ci(a - b, seed=seed, n_resamples=n_resamples)
 
 
@@ -67,7 +69,7 @@ def sign_flip_test(differences) -> float:
     """
     d = np.asarray(differences, dtype=np.float64)
     if d.ndim != 1 or not 0 < len(d) <= 20:
-        raise ValueError(f"need 1..20 paired differences for exact enumeration, got shape {d.shape}")
+        raise InvalidArgumentError(f"need 1..20 paired differences for exact enumeration, got shape {d.shape}")
     signs = np.array(list(itertools.product((1.0, -1.0), repeat=len(d))))
     stats = np.abs(signs @ d) / len(d)
     observed = abs(d.mean())
@@ -201,7 +203,7 @@ def acceptance_gate(
     value so a reader sees how much noise the control can tell apart; the verdict does not read it.
     """
     if not baselines:
-        raise ValueError("the gate needs at least one baseline")
+        raise InvalidArgumentError("the gate needs at least one baseline")
     claim_values = np.asarray(claim_values, dtype=np.float64)
     strongest = max(baselines, key=lambda k: float(np.mean(baselines[k])))
     base = np.asarray(baselines[strongest], dtype=np.float64)

@@ -178,7 +178,7 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
     last saved epoch with the same result, and the file is deleted at the end.
     """
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        raise InvalidArgumentError(f"engine must be one of {ENGINES}, got {engine!r}")
     if resume is not None and (engine != "lean" or on_epoch is not None):
         raise InvalidArgumentError("resume works with the lean engine and no on_epoch callback (the epochs "
                                    f"before the resume point are not run again); got engine={engine!r}, on_epoch={on_epoch!r}")

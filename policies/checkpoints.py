@@ -31,7 +31,7 @@ from policies.config import MAX_LAYERS, MAX_WIDTH
 from policies.io import atomic_path, regular_file_problem
 from policies.recurrent import RECURRENT_CELLS, RecurrentAgent
 from seqreach_gym.arms import ARMS
-from seqreach_gym.errors import CheckpointError, SeqReachError
+from seqreach_gym.errors import CheckpointError, InvalidTypeError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.table import get_wrapper_spec
@@ -70,7 +70,7 @@ def checkpoint_digest(meta: dict, tensors: dict[str, th.Tensor]) -> str:
 def save(agent, path: str | os.PathLike) -> Path:
     """Write ``agent`` to ``path`` atomically (temp file in the same folder, then rename)."""
     if getattr(agent, "kind", None) not in AGENT_KINDS or not hasattr(agent, "to_checkpoint"):
-        raise TypeError(f"cannot save a {type(agent).__name__}; savable kinds: {', '.join(AGENT_KINDS)}")
+        raise InvalidTypeError(f"cannot save a {type(agent).__name__}; savable kinds: {', '.join(AGENT_KINDS)}")
     path = Path(path)
     meta, module = agent.to_checkpoint()
     tensors = {k: v.detach().contiguous().clone() for k, v in module.state_dict().items()}
@@ -88,43 +88,43 @@ def _int_in(value: object, low: int, high: int) -> bool:
 def check_header(meta: object) -> TaskKey:
     """The key of a well-formed checkpoint header; a ValueError says what is wrong with it."""
     if not isinstance(meta, dict):
-        raise ValueError(f"the header must be a JSON object, got {type(meta).__name__}")
+        raise CheckpointError(f"the header must be a JSON object, got {type(meta).__name__}")
     if meta.get("format") != FORMAT or meta.get("version") not in READ_VERSIONS:
-        raise ValueError(f"unknown checkpoint format {meta.get('format')!r} v{meta.get('version')!r}")
+        raise CheckpointError(f"unknown checkpoint format {meta.get('format')!r} v{meta.get('version')!r}")
     kind = meta.get("kind")
     if kind not in AGENT_KINDS:
-        raise ValueError(f"unknown agent kind {kind!r}; known kinds: {', '.join(AGENT_KINDS)}")
+        raise CheckpointError(f"unknown agent kind {kind!r}; known kinds: {', '.join(AGENT_KINDS)}")
     if not isinstance(meta.get("env_id"), str):
-        raise ValueError("the header has no env_id string")
+        raise CheckpointError("the header has no env_id string")
     key = TaskKey.parse(meta["env_id"])
     if key.view is None:
-        raise ValueError(f"env_id {key} is the bare task; an agent acts in an agent view")
+        raise CheckpointError(f"env_id {key} is the bare task; an agent acts in an agent view")
     if not isinstance(meta.get("sha256"), str):
-        raise ValueError("the header has no sha256 of the tensor data")
+        raise CheckpointError("the header has no sha256 of the tensor data")
     if kind == "graph_skill":
         arms = meta.get("source_arms")
         if not isinstance(arms, list) or not arms or any(a not in ARMS for a in arms):
-            raise ValueError(f"source_arms must be a non-empty list of known arms, got {arms!r}")
+            raise CheckpointError(f"source_arms must be a non-empty list of known arms, got {arms!r}")
         if not _int_in(meta.get("hidden"), 1, MAX_WIDTH) or not _int_in(meta.get("rounds"), 1, MAX_LAYERS):
-            raise ValueError(f"hidden must be an int in 1..{MAX_WIDTH} and rounds in 1..{MAX_LAYERS}")
+            raise CheckpointError(f"hidden must be an int in 1..{MAX_WIDTH} and rounds in 1..{MAX_LAYERS}")
         return key
     if kind == "recurrent":
         if meta.get("cell") not in RECURRENT_CELLS:
-            raise ValueError(f"recurrent cell {meta.get('cell')!r}; known cells: {', '.join(RECURRENT_CELLS)}")
+            raise CheckpointError(f"recurrent cell {meta.get('cell')!r}; known cells: {', '.join(RECURRENT_CELLS)}")
         if not _int_in(meta.get("hidden_size"), 1, MAX_WIDTH):
-            raise ValueError(f"hidden_size must be an int in 1..{MAX_WIDTH}, got {meta.get('hidden_size')!r}")
+            raise CheckpointError(f"hidden_size must be an int in 1..{MAX_WIDTH}, got {meta.get('hidden_size')!r}")
         return key
     config = meta.get("config")
     if not isinstance(config, dict):
-        raise ValueError(f"config must be a JSON object, got {type(config).__name__}")
+        raise CheckpointError(f"config must be a JSON object, got {type(config).__name__}")
     trunk, critic = config.get("trunk_sizes"), config.get("critic_sizes")
     if not isinstance(trunk, list) or not isinstance(critic, list) or not trunk or len(trunk) + len(critic) > MAX_LAYERS:
-        raise ValueError(f"trunk_sizes and critic_sizes must be lists (a non-empty trunk, at most {MAX_LAYERS} layers)")
+        raise CheckpointError(f"trunk_sizes and critic_sizes must be lists (a non-empty trunk, at most {MAX_LAYERS} layers)")
     widths = [config.get("encoder_dim"), *trunk, *critic]
     if not all(_int_in(w, 1, MAX_WIDTH) for w in widths):
-        raise ValueError(f"layer sizes must be ints in 1..{MAX_WIDTH}, got {widths}")
+        raise CheckpointError(f"layer sizes must be ints in 1..{MAX_WIDTH}, got {widths}")
     if (kind in ("skill", "deliberative")) != get_wrapper_spec(key.view).plan_driven:
-        raise ValueError(f"a {kind!r} agent cannot act in view {key.view!r}")
+        raise CheckpointError(f"a {kind!r} agent cannot act in view {key.view!r}")
     return key
 
 

@@ -17,7 +17,13 @@ from policies.config import check_seed
 from policies.expert import EXPERTS
 from policies.io import atomic_path, regular_file_problem
 from policies.progress import bar
-from seqreach_gym.errors import DemoFormatError, DemoMismatchError, ExpertFailureError, InvalidArgumentError, SeqReachError
+from seqreach_gym.errors import (
+    DemoFormatError,
+    DemoMismatchError,
+    ExpertFailureError,
+    InvalidArgumentError,
+    SeqReachError,
+)
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.batch import ViewBatch, batchable
@@ -215,7 +221,7 @@ def split_at_pointer_advances(trajectory: Trajectory) -> list[Trajectory]:
     input); the next segment starts from that mid-trajectory pose.
     """
     if trajectory.infos is None or "agent_pointer" not in trajectory.infos[0]:
-        raise ValueError("segments need per-step info['agent_pointer']: record demos on a plan-wrapper id")
+        raise DemoMismatchError("segments need per-step info['agent_pointer']: record demos on a plan-wrapper id")
     pointers = np.array([info["agent_pointer"] for info in trajectory.infos])
     previous = np.concatenate(([0], pointers[:-1]))
     ends = list(np.flatnonzero(pointers != previous)) + [len(pointers) - 1]

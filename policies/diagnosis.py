@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.faults import CLASSES, Fault, FaultInjection
@@ -64,7 +65,7 @@ class NominalBaseline:
     def fit(cls, episodes: list[Episode]) -> "NominalBaseline":
         nominal = [e for e in episodes if e.label == "nominal" and e.success]
         if not nominal:
-            raise ValueError("a baseline needs successful nominal episodes")
+            raise InvalidArgumentError("a baseline needs successful nominal episodes")
         steps = [len(e.distance) / e.depth for e in nominal]
         starts = [e.distance[0] for e in nominal]
         rates = [np.median(np.clip(-np.diff(e.distance), 0, None)) for e in nominal]

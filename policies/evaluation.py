@@ -20,7 +20,11 @@ import numpy as np
 from policies.agents import check_agent_serves
 from policies.config import check_seed
 from policies.progress import bar
-from seqreach_gym.errors import InvalidActionError, InvalidArgumentError
+from seqreach_gym.errors import (
+    InvalidActionError,
+    InvalidArgumentError,
+    InvalidTypeError,
+)
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.batch import ViewBatch, batchable
@@ -94,7 +98,7 @@ class EvalResult:
     def __post_init__(self) -> None:
         n = len(self.success)
         if not (len(self.subgoals_reached) == len(self.lengths) == n):
-            raise ValueError("success, subgoals_reached and lengths must have one entry per episode")
+            raise InvalidArgumentError("success, subgoals_reached and lengths must have one entry per episode")
 
     @property
     def n_episodes(self) -> int:
@@ -265,5 +269,5 @@ def _batched_actions(actions, n: int, shape: tuple[int, ...]) -> np.ndarray:
 def _build_from_batch(factory: Callable, batch: EpisodeBatch):
     agent = factory(batch)
     if not hasattr(agent, "predict"):
-        raise TypeError(f"evaluate() needs an object with SB3's predict, or a factory of one; got {factory!r}")
+        raise InvalidTypeError(f"evaluate() needs an object with SB3's predict, or a factory of one; got {factory!r}")
     return agent

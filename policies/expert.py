@@ -10,10 +10,19 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from seqreach_gym.env import SeqReachEnv
-from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError
+from seqreach_gym.errors import (
+    AgentEnvMismatchError,
+    InvalidArgumentError,
+    InvalidTypeError,
+)
 from seqreach_gym.goto import GotoEnv, rotate_to_body
 from seqreach_gym.walkreach import WalkReachEnv
-from wrappers.coding import DEFAULT_MAGNITUDE_EDGES, decode_token_offset, default_latent_codebook, token_index
+from wrappers.coding import (
+    DEFAULT_MAGNITUDE_EDGES,
+    decode_token_offset,
+    default_latent_codebook,
+    token_index,
+)
 
 
 class _Expert:
@@ -27,7 +36,7 @@ class _Expert:
         self._source = env
         for unwrapped in self.envs:
             if not isinstance(unwrapped, self.env_type):
-                raise TypeError(f"{type(self).__name__} needs {self.env_type.__name__} envs, got {type(unwrapped).__name__}")
+                raise InvalidTypeError(f"{type(self).__name__} needs {self.env_type.__name__} envs, got {type(unwrapped).__name__}")
 
     @property
     def envs(self) -> list:

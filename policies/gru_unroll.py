@@ -18,6 +18,8 @@ from __future__ import annotations
 import torch as th
 from torch import nn
 
+from seqreach_gym.errors import InvalidArgumentError
+
 
 class _GRURecurrence(th.autograd.Function):
     """``h_t`` for time-major input projections ``gi (T, B, 3H)``; ``active[t]`` rows still run at step ``t``."""
@@ -78,7 +80,7 @@ def gru_unroll(gru: nn.GRU, inputs: th.Tensor, lengths: th.Tensor) -> th.Tensor:
     may come in any order (they are sorted here and put back).
     """
     if gru.num_layers != 1 or gru.bidirectional or not gru.bias or not gru.batch_first:
-        raise ValueError("gru_unroll runs one-layer, unidirectional, batch-first GRUs with biases")
+        raise InvalidArgumentError("gru_unroll runs one-layer, unidirectional, batch-first GRUs with biases")
     lengths = th.as_tensor(lengths, dtype=th.int64)
     order = th.argsort(lengths, descending=True, stable=True)
     in_order = bool(th.equal(order, th.arange(len(order))))

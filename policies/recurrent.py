@@ -34,10 +34,18 @@ from policies.config import TrainStats, check_seed
 from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
 from policies.io import write_json_atomic
-from policies.network import MorphologyEncoder, UnvalidatedGaussian, with_foreach_optimizer
+from policies.network import (
+    MorphologyEncoder,
+    UnvalidatedGaussian,
+    with_foreach_optimizer,
+)
 from policies.progress import bar
 from policies.resume import ResumePoint, data_digest, module_digest
-from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError, SeqReachError
+from seqreach_gym.errors import (
+    AgentEnvMismatchError,
+    InvalidArgumentError,
+    SeqReachError,
+)
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
@@ -78,7 +86,7 @@ class GRUSequencePolicy(nn.Module):
     def sequence_log_prob(self, obs, actions, mask):
         lengths = mask.sum(1).round().to(th.int64)
         if not th.equal(mask != 0, th.arange(obs.shape[1])[None, :] < lengths[:, None]):
-            raise ValueError("mask must mark each sequence's first steps and nothing after them, as pad_sequences does")
+            raise InvalidArgumentError("mask must mark each sequence's first steps and nothing after them, as pad_sequences does")
         means = self.head(gru_unroll(self.gru, self._features(obs), lengths))  # forward_sequence's means on the valid steps
         return self._mean_log_prob(means, actions, mask)
 

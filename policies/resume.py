@@ -18,7 +18,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
-import os
 import pickle
 import sys
 import time
@@ -31,7 +30,6 @@ from torch import nn
 
 from policies.config import DEFAULT_EVERY_S, resume_interval
 from policies.io import atomic_path
-from seqreach_gym.errors import InvalidArgumentError
 
 MAGIC = b"seqreach-resume-1\n"  # a resume file: this, the SHA-256 of the rest (64 hex digits), then torch's save
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from seqreach_gym.errors import UnknownArmError
+from seqreach_gym.errors import InvalidArgumentError, UnknownArmError
 
 
 @dataclass(frozen=True)
@@ -55,11 +55,11 @@ class ArmSpec:
 
     def __post_init__(self) -> None:
         if (self.ee_site is None) == (self.ee_body is None):
-            raise ValueError(f"{self.name}: give exactly one of ee_site or ee_body")
+            raise InvalidArgumentError(f"{self.name}: give exactly one of ee_site or ee_body")
         if (self.home_key is None) == (self.home_qpos is None):
-            raise ValueError(f"{self.name}: give exactly one of home_key or home_qpos")
+            raise InvalidArgumentError(f"{self.name}: give exactly one of home_key or home_qpos")
         if self.home_qpos is not None and len(self.home_qpos) != len(self.joints):
-            raise ValueError(f"{self.name}: home_qpos must have one entry per joint")
+            raise InvalidArgumentError(f"{self.name}: home_qpos must have one entry per joint")
 
     @property
     def n_joints(self) -> int:

@@ -37,6 +37,14 @@ class InvalidArgumentError(SeqReachError, ValueError):
     """An env argument out of its accepted range (non-finite, negative, unknown render mode ...)."""
 
 
+class InvalidTypeError(SeqReachError, TypeError):
+    """An argument of the wrong type (an object that is not what the call works on)."""
+
+
+class CacheFormatError(SeqReachError, ValueError):
+    """A cache or result file whose contents are not what the suite writes there."""
+
+
 class ResetNeededError(SeqReachError, RuntimeError):
     """``step()`` before the first ``reset()`` or after the episode ended."""
 

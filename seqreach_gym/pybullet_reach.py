@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from seqreach_gym.errors import InvalidArgumentError, InvalidTypeError
 from seqreach_gym.keys import validate_depth
 from seqreach_gym.subgoal_env import SubgoalEnv, checked_float
 
@@ -42,7 +43,7 @@ class PyBulletReachEnv(SubgoalEnv):
         import pybullet_data
 
         if arm != "panda":
-            raise ValueError(f"PyBulletReachEnv has the Panda only, got arm={arm!r}")
+            raise InvalidArgumentError(f"PyBulletReachEnv has the Panda only, got arm={arm!r}")
         self.p = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)
         pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
@@ -154,4 +155,4 @@ class PyBulletReachEnv(SubgoalEnv):
         self.client = None
 
     def __getstate__(self) -> dict:
-        raise TypeError("a PyBullet env holds a physics client and cannot be copied; make a new one")
+        raise InvalidTypeError("a PyBullet env holds a physics client and cannot be copied; make a new one")

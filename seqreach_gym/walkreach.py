@@ -11,6 +11,7 @@ from gymnasium import spaces
 
 from seqreach_gym.bases import get_base
 from seqreach_gym.goto import KinematicBaseMover, rotate_to_body
+from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TASKS
 from seqreach_gym.models import _index_model, load_arm_model, load_base_model
 from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, check_reward_type, checked_float
@@ -68,7 +69,7 @@ class WalkReachEnv(SubgoalEnv):
     ):
         family = TASKS["WalkReach"]
         if depth != family.fixed_depth:
-            raise ValueError(f"WalkReach has exactly {family.fixed_depth} phases, got depth={depth!r}")
+            raise InvalidArgumentError(f"WalkReach has exactly {family.fixed_depth} phases, got depth={depth!r}")
         self.depth = family.fixed_depth
         self.thresholds = np.array([checked_float("goto_threshold", goto_threshold, positive=True),
                                     checked_float("reach_threshold", reach_threshold, positive=True)])

@@ -8,6 +8,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from seqreach_gym.errors import InvalidTypeError
+
 REQUIRED_KEYS = ("observation", "achieved_goal", "desired_goal", "targets", "active_index")
 
 
@@ -30,7 +32,7 @@ class DictObs:
         """The env's Dict space, or TypeError if it is not a bare SeqReach observation."""
         space = env.observation_space
         if not isinstance(space, spaces.Dict) or any(k not in space.spaces for k in REQUIRED_KEYS):
-            raise TypeError(
+            raise InvalidTypeError(
                 f"SeqReach observation wrappers wrap a bare SeqReach env (Dict with keys {REQUIRED_KEYS}); "
                 f"got {space}. Apply one agent wrapper per env."
             )

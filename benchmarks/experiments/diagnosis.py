@@ -18,6 +18,7 @@ import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.results import Results
+from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 
 if TYPE_CHECKING:
@@ -70,7 +71,7 @@ def side(name: str):
 
         env = AgentPointerObservation(PyBulletReachEnv("panda", DEPTH))
         return (lambda: env), PyBulletDLSFromView(env.unwrapped), "arm"
-    raise ValueError(name)
+    raise InvalidArgumentError(f"unknown diagnosis side {name!r}; one of panda, go2, panda_pybullet")
 
 
 def episodes(runner, name: str, n_per_class: int, n_nominal: int, seed: int, regime: str) -> list[Episode]:
