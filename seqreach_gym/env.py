@@ -125,6 +125,10 @@ class SeqReachEnv(SubgoalEnv):
         reset_noise_scale: float = 0.02,
         target_sampling: str = "near_home",
         render_mode: str | None = None,
+        width: int | None = None,
+        height: int | None = None,
+        camera_id: int | None = None,
+        camera_name: str | None = None,
     ):
         self.depth = validate_depth(depth)
         self.reward_type = check_reward_type(reward_type)
@@ -145,6 +149,7 @@ class SeqReachEnv(SubgoalEnv):
 
         self.model = self.arm_model.model
         self.data = mujoco.MjData(self.model)
+        self._init_render_options(width, height, camera_id, camera_name)
         if control_dt < self.model.opt.timestep:
             raise InvalidArgumentError(f"control_dt must be at least the model's physics timestep "
                                        f"({self.model.opt.timestep} s for {arm!r}), got {control_dt!r}")

@@ -108,6 +108,10 @@ class GotoEnv(SubgoalEnv):
         reward_type: str = "dense",
         target_sampling: str = "near_home",
         render_mode: str | None = None,
+        width: int | None = None,
+        height: int | None = None,
+        camera_id: int | None = None,
+        camera_name: str | None = None,
     ):
         self.depth = validate_depth(depth)
         self.success_threshold = checked_float("success_threshold", success_threshold, positive=True)
@@ -121,6 +125,7 @@ class GotoEnv(SubgoalEnv):
         self.base = load_base_model(body)
         self.model = self.base.model
         self.data = mujoco.MjData(self.model)
+        self._init_render_options(width, height, camera_id, camera_name)
         self.mover = KinematicBaseMover(self.base, checked_float("max_speed", max_speed, positive=True),
                                         checked_float("max_turn_rate", max_turn_rate, positive=True))
         self.thresholds = np.full(self.depth, self.success_threshold)

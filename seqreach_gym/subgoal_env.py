@@ -106,6 +106,22 @@ class SubgoalEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
+    def _init_render_options(self, width, height, camera_id, camera_name) -> None:
+        """Gymnasium's MuJoCo render arguments: frame ``width`` x ``height`` (None: the model's offscreen size) and the
+        camera, by id or by name (not both; neither: the env's default view)."""
+        for name, value in (("width", width), ("height", height)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 8192):
+                raise InvalidArgumentError(f"{name} must be an int in 1..8192 pixels or None, got {value!r}")
+        if camera_id is not None and camera_name is not None:
+            raise InvalidArgumentError("give camera_id or camera_name, not both")
+        cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
+        if camera_name is not None and camera_name not in cameras:
+            raise InvalidArgumentError(f"camera_name {camera_name!r} is not a camera of this model; its cameras: {cameras or 'none'}")
+        if camera_id is not None and (isinstance(camera_id, bool) or not isinstance(camera_id, (int, np.integer))
+                                      or not -1 <= camera_id < self.model.ncam):
+            raise InvalidArgumentError(f"camera_id must be an int in -1..{self.model.ncam - 1} (-1: the free camera), got {camera_id!r}")
+        self.width, self.height, self.camera_id, self.camera_name = width, height, camera_id, camera_name
+
     def _init_episode_state(self) -> None:
         self.active_index = 0
         self.subgoals_reached = 0
@@ -239,12 +255,18 @@ class SubgoalEnv(gym.Env):
                 # the variable when a viewer is made, so this sets it for the process (as a user would have to).
                 os.environ["MUJOCO_GL"] = "egl"
             self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
+        sizes = self.model.vis.global_
+        default = (sizes.offwidth, sizes.offheight)
         try:
+            # The offscreen buffer's size, as Gymnasium's MujocoEnv sets it. The viewer reads it once, when it is
+            # made, and the model is shared by every env of this arm in the process, so it is put back at once.
+            sizes.offwidth = getattr(self, "width", None) or default[0]
+            sizes.offheight = getattr(self, "height", None) or default[1]
             viewer = self._renderer._get_viewer(self.render_mode)
         except mujoco.FatalError as exc:
-            raise RenderUnavailableError(
-                f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
-                f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}") from exc
+            raise RenderUnavailableError(_render_advice(exc)) from exc
+        finally:
+            sizes.offwidth, sizes.offheight = default
         # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
         # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
         # mjv_initGeom initializes every field.
@@ -257,17 +279,23 @@ class SubgoalEnv(gym.Env):
             if k == self.active_index and self.subgoals_reached < self.depth:
                 rgba = _ACTIVE_RGBA
             viewer.add_marker(pos=target, radius=self.thresholds[k], rgba=rgba)
+        camera = {"camera_id": getattr(self, "camera_id", None), "camera_name": getattr(self, "camera_name", None)}
+        if camera["camera_id"] is None and camera["camera_name"] is None:
+            camera = {"camera_id": -1}  # the free camera at the env's default view (Gymnasium would look for "track")
         try:
-            return self._renderer.render(self.render_mode)
+            return self._renderer.render(self.render_mode, **camera)
         except mujoco.FatalError as exc:
-            raise RenderUnavailableError(
-                f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
-                f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}") from exc
+            raise RenderUnavailableError(_render_advice(exc)) from exc
 
     def close(self):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _render_advice(exc: Exception) -> str:
+    return (f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
+            f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}")
 
 
 def _add_marker(scene: mujoco.MjvScene, marker: dict) -> None:

@@ -66,6 +66,10 @@ class WalkReachEnv(SubgoalEnv):
         reward_type: str = "dense",
         target_sampling: str = "near_home",
         render_mode: str | None = None,
+        width: int | None = None,
+        height: int | None = None,
+        camera_id: int | None = None,
+        camera_name: str | None = None,
     ):
         family = TASKS["WalkReach"]
         if depth != family.fixed_depth:
@@ -86,6 +90,7 @@ class WalkReachEnv(SubgoalEnv):
         self.base = load_base_model(body)
         self.model = self.base.model
         self.data = mujoco.MjData(self.model)
+        self._init_render_options(width, height, camera_id, camera_name)
         self.arm_index = _index_model(get_arm_spec(spec.arm), self.model)
         fixed = load_arm_model(spec.arm)
         scratch = mujoco.MjData(fixed.model)

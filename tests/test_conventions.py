@@ -59,3 +59,18 @@ def test_the_console_script_answers_help_and_the_package_ships_its_typing_marker
     root = Path(__file__).resolve().parents[1]
     assert all((root / package / "py.typed").is_file() for package in ("seqreach_gym", "policies", "wrappers", "benchmarks"))
     assert "Apache License" in (root / "LICENSE").read_text() and "preferred-citation" in (root / "CITATION.cff").read_text()
+
+
+def test_the_standard_render_arguments_are_taken_and_checked():
+    from seqreach_gym.errors import InvalidArgumentError
+
+    small = gym.make("SeqReach-panda-K1-NoHint-v0", render_mode="rgb_array", width=64, height=48)
+    small.reset(seed=0)
+    assert small.render().shape == (48, 64, 3)
+    default = gym.make("SeqReach-panda-K1-v0", render_mode="rgb_array")  # the shared model keeps its own size
+    default.reset(seed=0)
+    assert default.render().shape == (480, 480, 3)
+    for kwargs, message in (({"camera_name": "nope"}, "not a camera of this model"), ({"width": 0}, "width must be an int"),
+                            ({"camera_id": 0, "camera_name": "x"}, "not both")):
+        with pytest.raises(InvalidArgumentError, match=message):
+            gym.make("SeqReach-panda-K1-v0", render_mode="rgb_array", **kwargs)
