@@ -852,17 +852,19 @@ def test_d3_an_unreadable_summary_is_kept_before_the_report_rewrites_it(small_ru
     assert [p.read_text() for p in (out / "corrupt").glob("summary.json.*")] == ['{"cells": [ truncated']
 
 
-@pytest.mark.parametrize("field, value", [("episodes", {}), ("train", "x"), ("episodes", {"lengths": [1], "subgoals_reached": "a"})])
-def test_d4_a_cell_whose_report_fields_are_malformed_is_set_aside_and_recomputed(small_run, tmp_path, field, value):
+def test_d4_cells_whose_report_fields_are_malformed_are_set_aside_and_recomputed(small_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(small_run, out)
     (out / "summary.json").unlink()
     before = _cells_of(out)
-    cell = next(p for p in sorted((out / "cells").glob("*.json")) if field in json.loads(p.read_text()))
-    cell.write_text(json.dumps({**json.loads(cell.read_text()), field: value}))
+    with_train = [p for p in sorted((out / "cells").glob("*.json")) if "train" in json.loads(p.read_text())]
+    bad = {with_train[0]: ("episodes", {}), with_train[1]: ("train", "x"),
+           with_train[2]: ("episodes", {"lengths": [1], "subgoals_reached": "a"})}
+    for cell, (field, value) in bad.items():
+        cell.write_text(json.dumps({**json.loads(cell.read_text()), field: value}))
     result = _run(out, *SMALL, "--workers", "1")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert str(cell) in result.stderr and "moved to" in result.stderr
+    assert all(str(cell) in result.stderr for cell in bad) and result.stderr.count("moved to") >= 3
     assert _cells_of(out) == before
 
 
