@@ -94,7 +94,9 @@ def budget_multiple(results: Results, agent: str, depth: int) -> str:
     """How many times the informed control's env steps to :data:`LEVEL` on validation ``agent`` needs, as a phrase."""
     control = [_steps_to(r["curve"], LEVEL) for r in _runs(results, "ppo_hint", depth).values()]
     mine = list(_runs(results, agent, depth).values())
-    if not mine or not control or any(s is None for s in control):
+    if not mine:
+        return "n/a (no runs yet)"
+    if not control or any(s is None for s in control):
         return f"has no budget multiple to state: the informed control does not reach {LEVEL} on validation in every run"
     reference = float(np.median(control))
     reached = [_steps_to(r["curve"], LEVEL) for r in mine]
