@@ -31,7 +31,9 @@ def test_tiny_rl_gap_grid_runs_end_to_end(tmp_path):
     assert {r["cell"]["agent"] for r in records} == {"rppo_scratch", "rppo_bc", "ppo_nohint", "ppo_hint"}
     for r in records:
         assert r["cell"]["budget"] == PROFILES["paper"].rl_gap_steps // 1000
-        assert r["env_steps"] >= r["cell"]["budget"] and len(r["curve"]) == 11 and len(r["tests"]) == 3  # tenths and the quarter
+        budget = r["cell"]["budget"]
+        points = {budget * i // 10 for i in range(1, 11)} | {budget // 4, budget // 2, budget}  # tenths and the tests
+        assert r["env_steps"] >= budget and len(r["curve"]) == len(points) and len(r["tests"]) == 3
         assert r["tests"][-1][1] == r["success"] == np.mean(np.array(r["episodes"]["subgoals_reached"]) == 2)
         assert r["hyperparams"].startswith("hyperparams/") and r["hyperparams"].endswith(("ppo.yml [default]", "ppo_lstm.yml [default] with normalize, policy_kwargs",
                                           "ppo_lstm.yml [default]"))
