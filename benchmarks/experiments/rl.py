@@ -142,6 +142,11 @@ def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, 
             "learn_s": time.perf_counter() - start - sum(evaluation_s)}
 
 
+def steps_to(curve, level: float) -> int | None:
+    """The first checkpoint at which a validation curve reaches ``level``."""
+    return next((int(steps) for steps, value in curve if value >= level), None)
+
+
 def steps_label(steps: int) -> str:
     """``250000`` -> ``"250k"``, ``1000000`` -> ``"1M"``: env-step counts as tables and ticks show them."""
     if steps >= 1_000_000 and steps % 100_000 == 0:

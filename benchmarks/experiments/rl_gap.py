@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
-from benchmarks.experiments.rl import run_units, scored_run, sequence_bc, steps_label
+from benchmarks.experiments.rl import run_units, scored_run, sequence_bc, steps_label, steps_to
 from benchmarks.results import Results, estimate, fmt
 from benchmarks.stats import paired_difference
 from seqreach_gym.keys import TaskKey
@@ -86,20 +86,16 @@ def gap(results: Results, a: str, b: str, depth: int):
     return paired_difference([ra[u]["success"] for u in common], [rb[u]["success"] for u in common])
 
 
-def _steps_to(curve, level: float) -> int | None:
-    return next((int(steps) for steps, value in curve if value >= level), None)
-
-
 def budget_multiple(results: Results, agent: str, depth: int) -> str:
     """How many times the informed control's env steps to :data:`LEVEL` on validation ``agent`` needs, as a phrase."""
-    control = [_steps_to(r["curve"], LEVEL) for r in _runs(results, "ppo_hint", depth).values()]
+    control = [steps_to(r["curve"], LEVEL) for r in _runs(results, "ppo_hint", depth).values()]
     mine = list(_runs(results, agent, depth).values())
     if not mine:
         return "n/a (no runs yet)"
     if not control or any(s is None for s in control):
         return f"has no budget multiple to state: the informed control does not reach {LEVEL} on validation in every run"
     reference = float(np.median(control))
-    reached = [_steps_to(r["curve"], LEVEL) for r in mine]
+    reached = [steps_to(r["curve"], LEVEL) for r in mine]
     if all(s is not None for s in reached):
         return f"needs {np.median(reached) / reference:.1f}x the informed control's env steps to reach {LEVEL} (medians)"
     budget = max(r["cell"]["budget"] for r in mine)

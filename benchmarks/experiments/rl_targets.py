@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
-from benchmarks.experiments.rl import run_units, scored_run, steps_label
+from benchmarks.experiments.rl import run_units, scored_run, steps_label, steps_to
 from benchmarks.results import Results, estimate, fmt
 from seqreach_gym.keys import TaskKey
 
@@ -103,11 +103,6 @@ def smallest_budget(records: list[dict], budgets, target: float) -> int | None:
         if len(values) == len(records) and values and np.mean(values) >= target:
             return budget
     return None
-
-
-def steps_to(curve, level: float) -> int | None:
-    """The first checkpoint at which a validation curve reaches ``level``."""
-    return next((int(steps) for steps, value in curve if value >= level), None)
 
 
 def table(results: Results) -> tuple[str, dict]:
