@@ -98,7 +98,9 @@ class SeqReachEnv(SubgoalEnv):
 
     ## Episode End
     Terminates with ``info["is_success"] = True`` when all K subgoals are reached;
-    truncates after ``90 * K`` control steps.
+    truncates after ``90 * K`` control steps: through the ``TimeLimit`` of its
+    id when made by ``gym.make`` (which ``max_episode_steps=`` sets), by itself
+    when constructed directly.
 
     ## Arguments
     ``arm`` (a name of :data:`seqreach_gym.arms.ARMS`), ``depth`` (K >= 1),
@@ -296,7 +298,7 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
         return bool(last and goal_distance(achieved_goal, desired_goal) < self.success_threshold)
 
     def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:
-        return self.elapsed_steps >= self.max_episode_steps
+        return self.truncates_itself and self.elapsed_steps >= self.max_episode_steps
 
 
 __all__ = ["ARMS", "REWARD_TYPES", "SeqReachEnv", "SeqReachGoalEnv", "display_available", "goal_distance", "validate_depth"]

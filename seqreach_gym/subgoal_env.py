@@ -103,6 +103,10 @@ class SubgoalEnv(gym.Env):
     """
 
     reward_type = "dense"
+    # Whether the env truncates its own episodes after ``max_episode_steps``. An env built directly (the batches,
+    # the DLS expert's rollouts) does; one built by ``gym.make`` does not: the ``TimeLimit`` Gymnasium adds does it,
+    # so ``gym.make(id, max_episode_steps=N)`` truncates after N steps (see ``seqreach_gym.seqreach``).
+    truncates_itself = True
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
 
@@ -219,7 +223,7 @@ class SubgoalEnv(gym.Env):
             distance = point_distance(self._achieved(self.active_index), self.active_target)
         self._previous_achieved = before_following if reached else before  # for the subgoal active after the step
         terminated = self.subgoals_reached == self.depth
-        truncated = not terminated and self.elapsed_steps >= self.max_episode_steps
+        truncated = self.truncates_itself and not terminated and self.elapsed_steps >= self.max_episode_steps
         self._episode_over = terminated or truncated
         reward, terms = self._reward(bool(reached), distance, terminated)
 

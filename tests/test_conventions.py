@@ -74,3 +74,37 @@ def test_the_standard_render_arguments_are_taken_and_checked():
                             ({"camera_id": 0, "camera_name": "x"}, "not both")):
         with pytest.raises(InvalidArgumentError, match=message):
             gym.make("SeqReach-panda-K1-v0", render_mode="rgb_array", **kwargs)
+
+
+def _steps_to_truncation(env, limit: int = 1000) -> int:
+    env.reset(seed=0)
+    still = np.zeros(env.action_space.shape, dtype=np.float32)  # never reaches a target: the episode can only truncate
+    for step in range(1, limit + 1):
+        _, _, terminated, truncated, _ = env.step(still)
+        assert not terminated
+        if truncated:
+            return step
+    return limit + 1
+
+
+@pytest.mark.parametrize("steps", [20, 150])
+@pytest.mark.parametrize("env_id", ["SeqReach-panda-K1-v0", "SeqReach-panda-K1-NoHint-v0"])
+def test_max_episode_steps_of_gym_make_sets_when_an_episode_truncates(env_id, steps):
+    env = gym.make(env_id, max_episode_steps=steps)
+    assert env.spec.max_episode_steps == steps and env.unwrapped.truncates_itself is False
+    assert _steps_to_truncation(env) == steps  # 150 > the registered 90: the env does not cut it short
+
+
+@pytest.mark.parametrize("env_id", ["SeqReach-panda-v0", "SeqReach-panda-NoHint-v0"])
+def test_a_depth_free_id_reports_and_applies_its_depths_limit(env_id):
+    env = gym.make(env_id, depth=3)
+    assert env.spec.max_episode_steps == 270 and _steps_to_truncation(env) == 270
+    assert gym.make(env_id, depth=1, max_episode_steps=40).spec.max_episode_steps == 40
+    assert _steps_to_truncation(gym.make(env_id, depth=1, max_episode_steps=40)) == 40
+    envs = gym.make_vec(env_id, num_envs=2, depth=2)
+    try:
+        envs.reset(seed=0)
+        ends = [envs.step(np.zeros(envs.action_space.shape, dtype=np.float32))[3] for _ in range(180)]
+        assert [bool(t.all()) for t in ends].index(True) == 179
+    finally:
+        envs.close()

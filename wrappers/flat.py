@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 from wrappers._dict_obs import DictObs
-from wrappers._spec import SettableSpec
+from seqreach_gym._spec import SettableSpec
 from wrappers.layout import ObservationLayout
 
 

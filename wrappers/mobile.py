@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from seqreach_gym.goto import rotate_to_body
-from wrappers._spec import SettableSpec
+from seqreach_gym._spec import SettableSpec
 from wrappers.layout import ObservationLayout
 from wrappers.plan import ReachPlan
 from wrappers.skill import PlanObservation

@@ -25,7 +25,7 @@ import numpy as np
 
 from seqreach_gym.errors import CodebookError, PlanMismatchError
 from wrappers._dict_obs import DictObs
-from wrappers._spec import SettableSpec
+from seqreach_gym._spec import SettableSpec
 from wrappers.coding import (
     DEFAULT_MAGNITUDE_EDGES,
     N_LATENTS,
