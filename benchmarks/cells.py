@@ -97,7 +97,11 @@ def record_problem(record: object, path: Path) -> str | None:
     if record.get("key") != key or path.stem != key:
         return f"its key does not match its cell (expected {key})"
     success, n = record.get("success"), record.get("n_episodes")
-    if not isinstance(success, (int, float)) or isinstance(success, bool) or not (math.isfinite(success) and 0 <= success <= 1):
+    if (
+        not isinstance(success, (int, float))
+        or isinstance(success, bool)
+        or not (math.isfinite(success) and 0 <= success <= 1)
+    ):
         return f"success must be a number in [0, 1], got {success!r}"
     if not isinstance(n, int) or isinstance(n, bool) or n != cell.get("n_episodes"):
         return f"n_episodes must equal the cell's {cell.get('n_episodes')!r}, got {n!r}"

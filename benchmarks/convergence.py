@@ -90,8 +90,16 @@ def validation_curve(arm: str, depth: int, view: str, max_epochs: int = MAX_EPOC
                     losses.append(((error * mask).sum() / mask.sum()).item())
                 epochs.append(epoch + 1)
 
-        agent = train_recurrent_bc(key, train, cell="gru", hidden_size=config.trunk_sizes[0], lr=config.learning_rate,
-                                   epochs=max_epochs, seed=TRAIN_SEED, on_epoch=record)
+        agent = train_recurrent_bc(
+            key,
+            train,
+            cell="gru",
+            hidden_size=config.trunk_sizes[0],
+            lr=config.learning_rate,
+            epochs=max_epochs,
+            seed=TRAIN_SEED,
+            on_epoch=record,
+        )
         stats = agent.train_stats
     else:
         segments = training_trajectories(view, held_out)
@@ -109,8 +117,16 @@ def validation_curve(arm: str, depth: int, view: str, max_epochs: int = MAX_EPOC
                 epochs.append(epoch + 1)
 
         stats = fit_bc(policy, env, training_trajectories(view, train), config, seed=TRAIN_SEED, on_epoch=record)
-    return {"arm": arm, "depth": depth, "view": view, "epochs": epochs, "losses": losses, "nll": nll,
-            "n_samples": stats.n_samples, "steps_per_epoch": stats.n_gradient_steps // max(1, stats.n_epochs)}
+    return {
+        "arm": arm,
+        "depth": depth,
+        "view": view,
+        "epochs": epochs,
+        "losses": losses,
+        "nll": nll,
+        "n_samples": stats.n_samples,
+        "steps_per_epoch": stats.n_gradient_steps // max(1, stats.n_epochs),
+    }
 
 
 def stopped_improving(epochs: list[int], losses: list[float], tolerance: float = TOLERANCE) -> int:
@@ -128,11 +144,18 @@ def choose_budget(runs: list[dict]) -> dict:
     """The shared budget by the rule in the module docstring."""
     per_run = {f"{r['arm']}/K{r['depth']}/{r['view']}": stopped_improving(r["epochs"], r["losses"]) for r in runs}
     n_epochs = int(math.ceil(max(per_run.values()) / EVERY) * EVERY)
-    smallest = min((r for r in runs if r["depth"] == 1 and r["view"] in ("Hint", "NoHint")), key=lambda r: r["n_samples"])
+    smallest = min(
+        (r for r in runs if r["depth"] == 1 and r["view"] in ("Hint", "NoHint")), key=lambda r: r["n_samples"]
+    )
     floor = n_epochs * smallest["steps_per_epoch"]
     binding = max(per_run, key=per_run.get)
-    return {"n_epochs": n_epochs, "min_gradient_steps": floor, "per_run": per_run, "binding_run": binding,
-            "floor_from": f"{smallest['arm']} K=1 ({smallest['n_samples']} samples, {smallest['steps_per_epoch']} steps a pass)"}
+    return {
+        "n_epochs": n_epochs,
+        "min_gradient_steps": floor,
+        "per_run": per_run,
+        "binding_run": binding,
+        "floor_from": f"{smallest['arm']} K=1 ({smallest['n_samples']} samples, {smallest['steps_per_epoch']} steps a pass)",
+    }
 
 
 def _figure(runs: list[dict], path: Path) -> None:
@@ -148,7 +171,9 @@ def _figure(runs: list[dict], path: Path) -> None:
     for r in runs:
         ax = axes[DEPTHS.index(r["depth"])][views.index(r["view"])]
         losses = np.asarray(r["losses"])
-        ax.plot(r["epochs"], (losses - losses.min()) / max(losses[0] - losses.min(), 1e-12), linewidth=1, label=r["arm"])
+        ax.plot(
+            r["epochs"], (losses - losses.min()) / max(losses[0] - losses.min(), 1e-12), linewidth=1, label=r["arm"]
+        )
         ax.axvline(stopped_improving(r["epochs"], r["losses"]), color="gray", linewidth=0.5)
         ax.set(title=f"{r['view']}, K={r['depth']}", xlabel="epoch", ylim=(-0.05, 1.05))
     axes[0][0].set_ylabel("held-out action MSE (0 = its minimum, 1 = at epoch 10)")
@@ -165,21 +190,38 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     args = parser.parse_args(argv)
     runs_dir = args.out / "runs"
-    run_saved({f"{a}-K{k}-{v}": (a, k, v) for a, k, v in RUNS}, validation_curve, runs_dir, args.workers,
-              lambda r: print(f"{r['arm']} K={r['depth']} {r['view']}: stopped improving at "
-                              f"{stopped_improving(r['epochs'], r['losses'])}", flush=True))
+    run_saved(
+        {f"{a}-K{k}-{v}": (a, k, v) for a, k, v in RUNS},
+        validation_curve,
+        runs_dir,
+        args.workers,
+        lambda r: print(
+            f"{r['arm']} K={r['depth']} {r['view']}: stopped improving at "
+            f"{stopped_improving(r['epochs'], r['losses'])}",
+            flush=True,
+        ),
+    )
     runs = [json.loads((runs_dir / f"{a}-K{k}-{v}.json").read_text()) for a, k, v in RUNS]
     budget = choose_budget(runs)
     write_json_atomic(args.out / "curves.json", {"runs": runs, "budget": budget})
     _figure(runs, args.out / "curves.png")
-    lines = ["# The shared epoch budget", "", __doc__.split("The rule, stated before the paper profile's re-run:")[1].split("    python")[0].strip(), "",
-             f"**Chosen: n_epochs = {budget['n_epochs']}, min_gradient_steps = {budget['min_gradient_steps']}** "
-             f"(binding run: {budget['binding_run']}; floor from {budget['floor_from']}).", "",
-             "| run | stopped improving at epoch |", "|---|---|"]
+    lines = [
+        "# The shared epoch budget",
+        "",
+        __doc__.split("The rule, stated before the paper profile's re-run:")[1].split("    python")[0].strip(),
+        "",
+        f"**Chosen: n_epochs = {budget['n_epochs']}, min_gradient_steps = {budget['min_gradient_steps']}** "
+        f"(binding run: {budget['binding_run']}; floor from {budget['floor_from']}).",
+        "",
+        "| run | stopped improving at epoch |",
+        "|---|---|",
+    ]
     lines += [f"| {name} | {epoch} |" for name, epoch in sorted(budget["per_run"].items())]
     write_text_atomic(args.out / "budget.md", "\n".join(lines) + "\n")
-    print(f"n_epochs = {budget['n_epochs']}, min_gradient_steps = {budget['min_gradient_steps']} "
-          f"(binding: {budget['binding_run']}); wrote {args.out}/budget.md, curves.json, curves.png")
+    print(
+        f"n_epochs = {budget['n_epochs']}, min_gradient_steps = {budget['min_gradient_steps']} "
+        f"(binding: {budget['binding_run']}); wrote {args.out}/budget.md, curves.json, curves.png"
+    )
     return 0
 
 

@@ -33,7 +33,9 @@ def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
             samples[_class(cell)].append(record.get("cpu_seconds", record["seconds"]))
     rows: dict[str, dict] = {}
     for cell in cells:
-        row = rows.setdefault(cell.experiment, dict.fromkeys(("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured"), 0))
+        row = rows.setdefault(
+            cell.experiment, dict.fromkeys(("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured"), 0)
+        )
         row["cells"] += 1
         record = records.get(cell.key)
         if record is not None:
@@ -59,22 +61,30 @@ def cpu_share(records: dict[str, dict]) -> float | None:
     the machine or a paused run; the median is what a typical cell got, not
     the mean of a history that may include runs side by side.
     """
-    shares = [r["cpu_seconds"] / r["seconds"] for r in records.values()
-              if "cpu_seconds" in r and r.get("seconds", 0) > 0 and "twin" not in r]
+    shares = [
+        r["cpu_seconds"] / r["seconds"]
+        for r in records.values()
+        if "cpu_seconds" in r and r.get("seconds", 0) > 0 and "twin" not in r
+    ]
     return statistics.median(shares) if shares else None
 
 
 def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None = None) -> str:
     """The per-experiment cost table in Markdown, with a total row (and, given ``workers``, the wall time left)."""
     rows = cost_rows(cells, records)
-    total = {k: sum(r[k] for r in rows.values()) for k in ("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured")}
+    total = {
+        k: sum(r[k] for r in rows.values())
+        for k in ("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured")
+    }
     lines = [
         "| experiment | cells done | CPU-h spent | cells left | CPU-h left (estimated) | left, no finished cell of their class |",
         "|---|---|---|---|---|---|",
     ]
     for name, r in [*rows.items(), ("**total**", total)]:
         spent = f"{r['spent'] / 3600:.2f}" + (f" ({r['wall_only']} cells: wall time)" if r["wall_only"] else "")
-        lines.append(f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | {r['unmeasured']} |")
+        lines.append(
+            f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | {r['unmeasured']} |"
+        )
     lines += [
         "",
         "Spent: each finished cell's worker CPU seconds (wall seconds for records older than that field). "
@@ -84,6 +94,9 @@ def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None 
     share = cpu_share(records)
     if workers and share and total["estimate"]:
         hours = total["estimate"] / 3600 / (workers * share)
-        lines += ["", f"Wall time left at {workers} workers: about {hours:.1f} h, at the {share:.2f} CPU per wall second "
-                      "a worker got in a typical finished cell (the median; a machine shared with other work gives less)."]
+        lines += [
+            "",
+            f"Wall time left at {workers} workers: about {hours:.1f} h, at the {share:.2f} CPU per wall second "
+            "a worker got in a typical finished cell (the median; a machine shared with other work gives less).",
+        ]
     return "\n".join(lines)

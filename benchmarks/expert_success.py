@@ -1,6 +1,6 @@
 """Expert success per arm and depth: how good the demonstrations can possibly be.
 
-    python benchmarks/expert_success.py --arms all --episodes 100
+python benchmarks/expert_success.py --arms all --episodes 100
 """
 
 from __future__ import annotations
@@ -22,12 +22,14 @@ from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, env_id  # noqa: E
 
 def expert_success(arm: str, depth: int, n_episodes: int, seed: int = 0, target_sampling: str = "near_home") -> float:
     """Fraction of ``n_episodes`` (seeds ``seed``, ``seed + 1``, ...) the expert solves."""
-    return evaluate(DLSExpert, env_id(arm, depth), n_episodes=n_episodes, seed=seed,
-                    env_kwargs={"target_sampling": target_sampling}).success_rate
+    return evaluate(
+        DLSExpert, env_id(arm, depth), n_episodes=n_episodes, seed=seed, env_kwargs={"target_sampling": target_sampling}
+    ).success_rate
 
 
-def expert_success_table(arms: list[str], depths: tuple[int, ...], n_episodes: int, seed: int = 0,
-                         target_sampling: str = "near_home") -> str:
+def expert_success_table(
+    arms: list[str], depths: tuple[int, ...], n_episodes: int, seed: int = 0, target_sampling: str = "near_home"
+) -> str:
     """A Markdown table of expert success, one row per arm."""
     header = "| arm | source | " + " | ".join(f"K={k}" for k in depths) + " |"
     lines = [header, "|" + "---|" * (len(depths) + 2)]
@@ -46,8 +48,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     arms = {"source": list(SOURCE_ARMS), "all": list(ARMS)}.get(args.arms, args.arms.split(","))
     start = time.perf_counter()
-    print(f"Expert (DLS IK) success over {args.episodes} episodes per cell, seeds {args.seed}.., "
-          f"target sampling {args.target_sampling!r}")
+    print(
+        f"Expert (DLS IK) success over {args.episodes} episodes per cell, seeds {args.seed}.., "
+        f"target sampling {args.target_sampling!r}"
+    )
     print(expert_success_table(arms, REGISTERED_DEPTHS, args.episodes, args.seed, args.target_sampling))
     print(f"({time.perf_counter() - start:.0f} s)")
 

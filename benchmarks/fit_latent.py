@@ -93,8 +93,14 @@ def main(argv: list[str] | None = None) -> None:
     codebook, fit, held_out = fit_default(arms, depth=args.depth, episodes=args.episodes, seed=args.seed)
     info = code_information(codebook, fit, held_out)
     write_codebook(
-        codebook, args.out, arms=list(arms), depth=args.depth, episodes=args.episodes, seed=args.seed,
-        held_out_seed=args.seed + 1, rule=f"softest temperature with mean top-centroid probability >= {TARGET_CONFIDENCE} on held-out offsets",
+        codebook,
+        args.out,
+        arms=list(arms),
+        depth=args.depth,
+        episodes=args.episodes,
+        seed=args.seed,
+        held_out_seed=args.seed + 1,
+        rule=f"softest temperature with mean top-centroid probability >= {TARGET_CONFIDENCE} on held-out offsets",
         measured=info,
     )
     print(f"wrote {args.out}: temperature {codebook.temperature:.4g} m^2")

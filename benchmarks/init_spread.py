@@ -71,9 +71,19 @@ class Spread:
         return math.sqrt(self.mean * (1 - self.mean) / n)
 
 
-def init_spread(runner: CellRunner, *, arm: str, depth: int, views: tuple[str, ...], demo_seed: int,
-                train_seeds: tuple[int, ...], n_demos: int, n_episodes: int, regime: str,
-                config: AgentConfig) -> list[Spread]:
+def init_spread(
+    runner: CellRunner,
+    *,
+    arm: str,
+    depth: int,
+    views: tuple[str, ...],
+    demo_seed: int,
+    train_seeds: tuple[int, ...],
+    n_demos: int,
+    n_episodes: int,
+    regime: str,
+    config: AgentConfig,
+) -> list[Spread]:
     """Each view of ``(arm, depth)`` trained from every seed on ``demo_seed``'s ``n_demos`` rollouts, evaluated alike."""
     for view in views:
         if view not in WRAPPERS:
@@ -92,8 +102,14 @@ def init_spread(runner: CellRunner, *, arm: str, depth: int, views: tuple[str, .
             agent = train_bc(key, demos, seed=seed, config=config, progress=False)
             if get_wrapper_spec(view).plan_driven:
                 agent = DeliberativeAgent(agent)
-            result = evaluate(agent, key, n_episodes=n_episodes, seed=EVAL_SEED_BASE + demo_seed,
-                              env_kwargs={"target_sampling": regime}, progress=False)
+            result = evaluate(
+                agent,
+                key,
+                n_episodes=n_episodes,
+                seed=EVAL_SEED_BASE + demo_seed,
+                env_kwargs={"target_sampling": regime},
+                progress=False,
+            )
             rates.append(result.success_rate)
             episodes.append(result.success)
         out.append(Spread(view, tuple(train_seeds), np.array(rates), np.array(episodes, dtype=bool)))
@@ -102,12 +118,16 @@ def init_spread(runner: CellRunner, *, arm: str, depth: int, views: tuple[str, .
 
 def spread_table(spreads: list[Spread]) -> str:
     """A Markdown table: each view's per-seed success, mean, spread across seeds and the episodes' own noise."""
-    lines = ["| view | success per training seed | mean | sd across seeds | binomial sd of one model | range |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| view | success per training seed | mean | sd across seeds | binomial sd of one model | range |",
+        "|---|---|---|---|---|---|",
+    ]
     for s in spreads:
         per_seed = " / ".join(f"{v:.3f}" for v in s.success)
-        lines.append(f"| {s.view} | {per_seed} | {s.mean:.3f} | {s.seed_sd:.3f} | {s.binomial_sd:.3f} | "
-                     f"{s.success.min():.3f}–{s.success.max():.3f} |")
+        lines.append(
+            f"| {s.view} | {per_seed} | {s.mean:.3f} | {s.seed_sd:.3f} | {s.binomial_sd:.3f} | "
+            f"{s.success.min():.3f}–{s.success.max():.3f} |"
+        )
     return "\n".join(lines)
 
 
@@ -120,7 +140,9 @@ def _ints(text: str) -> tuple[int, ...]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--profile", choices=sorted(PROFILES), default="paper", help="whose shared budget and demo count")
+    parser.add_argument(
+        "--profile", choices=sorted(PROFILES), default="paper", help="whose shared budget and demo count"
+    )
     parser.add_argument("--regime", choices=TARGET_SAMPLINGS, default="near_home")
     parser.add_argument("--arm", default="panda")
     parser.add_argument("--depth", type=int, default=1)
@@ -128,18 +150,29 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--demo-seed", type=int, default=0)
     parser.add_argument("--train-seeds", type=_ints, default=(0, 1, 2, 3))
     parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--out", type=Path, default=None, help="a run folder whose demo cache to use (default: results/<profile>)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="a run folder whose demo cache to use (default: results/<profile>)"
+    )
     args = parser.parse_args(argv)
     profile = PROFILES[args.profile]
     out = args.out or Path("results") / args.profile
     start = time.perf_counter()
     spreads = init_spread(
-        CellRunner(CellStore(out)), arm=args.arm, depth=args.depth, views=tuple(args.views.split(",")),
-        demo_seed=args.demo_seed, train_seeds=args.train_seeds, n_demos=profile.n_demos, n_episodes=args.episodes,
-        regime=args.regime, config=profile.config,
+        CellRunner(CellStore(out)),
+        arm=args.arm,
+        depth=args.depth,
+        views=tuple(args.views.split(",")),
+        demo_seed=args.demo_seed,
+        train_seeds=args.train_seeds,
+        n_demos=profile.n_demos,
+        n_episodes=args.episodes,
+        regime=args.regime,
+        config=profile.config,
     )
-    print(f"{args.arm} K={args.depth}, {args.regime} regime, the {profile.n_demos} rollouts of demo seed {args.demo_seed}, "
-          f"{args.profile} budget, {args.episodes} test episodes per model")
+    print(
+        f"{args.arm} K={args.depth}, {args.regime} regime, the {profile.n_demos} rollouts of demo seed {args.demo_seed}, "
+        f"{args.profile} budget, {args.episodes} test episodes per model"
+    )
     print(spread_table(spreads))
     print(f"({time.perf_counter() - start:.0f} s)")
 

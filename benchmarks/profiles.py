@@ -56,14 +56,26 @@ def _flag(name: str, parse: Callable[[str], Any], help: str, apply: Callable[[An
 
 def _config_flags() -> dict:
     """The shared config's two run-size knobs, each its own flag."""
+
     def into(name):
         return lambda value_holder, value: dataclasses.replace(value_holder, **{name: value})
 
-    return {"flags": [
-        {"flag": "--epochs", "parse": int, "help": "BC epoch budget, shared by every agent", "apply": into("n_epochs")},
-        {"flag": "--min-steps", "parse": int, "help": "floor on BC gradient steps (small datasets get more passes)",
-         "apply": into("min_gradient_steps")},
-    ]}
+    return {
+        "flags": [
+            {
+                "flag": "--epochs",
+                "parse": int,
+                "help": "BC epoch budget, shared by every agent",
+                "apply": into("n_epochs"),
+            },
+            {
+                "flag": "--min-steps",
+                "parse": int,
+                "help": "floor on BC gradient steps (small datasets get more passes)",
+                "apply": into("min_gradient_steps"),
+            },
+        ]
+    }
 
 
 @dataclass(frozen=True)
@@ -75,12 +87,18 @@ class Profile:
     depths: tuple[int, ...] = field(default=DEPTHS, metadata=_flag("--depths", _csv(int), "comma-separated depths K"))
     seeds: tuple[int, ...] = field(default=(0,), metadata=_flag("--seeds", _csv(int), "comma-separated training seeds"))
     n_episodes: int = field(default=30, metadata=_flag("--episodes", int, "evaluation episodes per cell"))
-    n_demos: int = field(default=50, metadata=_flag("--demos", int, "expert rollouts per agent (the budget experiment varies it)"))
-    budgets: tuple[int, ...] = field(default=BUDGETS, metadata=_flag("--budgets", _csv(int), "rollout budgets of the budget experiment"))
+    n_demos: int = field(
+        default=50, metadata=_flag("--demos", int, "expert rollouts per agent (the budget experiment varies it)")
+    )
+    budgets: tuple[int, ...] = field(
+        default=BUDGETS, metadata=_flag("--budgets", _csv(int), "rollout budgets of the budget experiment")
+    )
     config: AgentConfig = field(default=AgentConfig(), metadata=_config_flags())
     tuned_grid: tuple = field(
         default=tuple(sorted(TUNED_GRID.items())),
-        metadata=_flag("--tune-grid", _grid, "tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS (default 128,256,512:0.001,0.0003:200)"),
+        metadata=_flag(
+            "--tune-grid", _grid, "tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS (default 128,256,512:0.001,0.0003:200)"
+        ),
     )
     # The paper trains the tuned GRU's chosen config once per depth; the tuning itself uses seed 0.
     tuned_seeds: tuple[int, ...] = field(
@@ -90,21 +108,32 @@ class Profile:
     rl_steps: int = field(default=100_000, metadata=_flag("--rl-steps", int, "env-step budget of each RL run"))
     # rl_gap's runs: the smallest budget of rl_targets' grid at which PPO on Hint meets its K = 2 target
     # (a test holds this equal to the committed rl_targets row).
-    rl_gap_steps: int = field(default=250_000, metadata=_flag("--rl-gap-steps", int, "env-step budget of each rl_gap run"))
+    rl_gap_steps: int = field(
+        default=250_000, metadata=_flag("--rl-gap-steps", int, "env-step budget of each rl_gap run")
+    )
     rl_scale: int = field(
         default=1, metadata=_flag("--rl-scale", int, "divide every rl_targets and rl_gap budget by this (a smoke run)")
     )
     vlm_endpoint: str = field(
-        default="", metadata=_flag("--vlm-endpoint", str, "an OpenAI-compatible chat endpoint serving a vision model (grounding)")
+        default="",
+        metadata=_flag("--vlm-endpoint", str, "an OpenAI-compatible chat endpoint serving a vision model (grounding)"),
     )
     vlm_model: str = field(default="default", metadata=_flag("--vlm-model", str, "the model name that endpoint serves"))
     regime: str = field(
         default="near_home",
-        metadata=_flag("--regime", str, f"target sampling, one of {', '.join(TARGET_SAMPLINGS)} (workspace: the paper's harder regime)"),
+        metadata=_flag(
+            "--regime",
+            str,
+            f"target sampling, one of {', '.join(TARGET_SAMPLINGS)} (workspace: the paper's harder regime)",
+        ),
     )
     agents: tuple[str, ...] = field(
         default=(),
-        metadata=_flag("--agents", _csv(str), "comma-separated agents to run (default all); an experiment with none of them runs all of its own"),
+        metadata=_flag(
+            "--agents",
+            _csv(str),
+            "comma-separated agents to run (default all); an experiment with none of them runs all of its own",
+        ),
     )
 
     def problems(self, known_experiments) -> list[str]:
@@ -120,21 +149,36 @@ class Profile:
                 out.append(line)
 
         unknown = [e for e in self.experiments if e not in known_experiments]
-        check(not unknown, f"--experiments: unknown {', '.join(map(repr, unknown))}; choose from {', '.join(known_experiments)}")
+        check(
+            not unknown,
+            f"--experiments: unknown {', '.join(map(repr, unknown))}; choose from {', '.join(known_experiments)}",
+        )
         check(bool(self.experiments), "--experiments: give at least one experiment")
         if isinstance(known_experiments, dict) and self.agents and not unknown:
             offered = list(dict.fromkeys(a for e in self.experiments for a in known_experiments[e]))
             missing = [a for a in self.agents if a not in offered]
-            check(not missing, f"--agents: {', '.join(map(repr, missing))} not in the chosen experiments; choose from {', '.join(offered)}")
+            check(
+                not missing,
+                f"--agents: {', '.join(map(repr, missing))} not in the chosen experiments; choose from {', '.join(offered)}",
+            )
         unknown = [a for a in self.arms if a not in ARMS]
         check(not unknown, f"--arms: unknown {', '.join(map(repr, unknown))}; known arms: {', '.join(ARMS)}")
         check(bool(self.arms), "--arms: give at least one arm")
         check(len(set(self.arms)) == len(self.arms), "--arms: an arm is listed twice")
-        check(bool(self.depths) and all(1 <= k <= MAX_DEPTH for k in self.depths), f"--depths: each K must be in 1..{MAX_DEPTH}, got {self.depths}")
-        check(bool(self.seeds) and all(s >= 0 for s in self.seeds), f"--seeds: seeds must be integers >= 0, got {self.seeds}")
+        check(
+            bool(self.depths) and all(1 <= k <= MAX_DEPTH for k in self.depths),
+            f"--depths: each K must be in 1..{MAX_DEPTH}, got {self.depths}",
+        )
+        check(
+            bool(self.seeds) and all(s >= 0 for s in self.seeds),
+            f"--seeds: seeds must be integers >= 0, got {self.seeds}",
+        )
         check(self.n_episodes >= 1, f"--episodes: must be >= 1, got {self.n_episodes}")
         check(self.n_demos >= 1, f"--demos: must be >= 1, got {self.n_demos}")
-        check(bool(self.budgets) and all(b >= 1 for b in self.budgets), f"--budgets: each budget must be >= 1, got {self.budgets}")
+        check(
+            bool(self.budgets) and all(b >= 1 for b in self.budgets),
+            f"--budgets: each budget must be >= 1, got {self.budgets}",
+        )
         check(self.config.n_epochs >= 1, f"--epochs: must be >= 1, got {self.config.n_epochs}")
         check(self.config.min_gradient_steps >= 0, f"--min-steps: must be >= 0, got {self.config.min_gradient_steps}")
         grid = dict(self.tuned_grid)
@@ -142,12 +186,17 @@ class Profile:
             all(h >= 1 for h in grid["hidden_sizes"]) and all(lr > 0 for lr in grid["lrs"]) and grid["epochs"] >= 1,
             f"--tune-grid: hidden sizes and epochs must be >= 1 and learning rates > 0, got {grid}",
         )
-        check("recurrent" not in self.experiments or set(self.tuned_seeds) <= set(self.seeds),
-              f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}")  # only the tuned GRU reads them
+        check(
+            "recurrent" not in self.experiments or set(self.tuned_seeds) <= set(self.seeds),
+            f"--tuned-seeds: {self.tuned_seeds} must be among --seeds {self.seeds}",
+        )  # only the tuned GRU reads them
         check(self.rl_steps >= 1, f"--rl-steps: must be >= 1, got {self.rl_steps}")
         check(self.rl_gap_steps >= 1, f"--rl-gap-steps: must be >= 1, got {self.rl_gap_steps}")
         check(self.rl_scale >= 1, f"--rl-scale: must be >= 1, got {self.rl_scale}")
-        check(self.regime in TARGET_SAMPLINGS, f"--regime: unknown {self.regime!r}; choose from {', '.join(TARGET_SAMPLINGS)}")
+        check(
+            self.regime in TARGET_SAMPLINGS,
+            f"--regime: unknown {self.regime!r}; choose from {', '.join(TARGET_SAMPLINGS)}",
+        )
         return out
 
 
@@ -185,7 +234,12 @@ def profile_from_args(base: Profile, args: argparse.Namespace, known_experiments
     if "agents" not in changes and base.agents and isinstance(known_experiments, dict):
         # The profile's own agent choice names the agents of its own experiments; where the command
         # line picks other experiments, it keeps only the agents those offer (none left: all of theirs).
-        offered = {a for e in changes.get("experiments", base.experiments) if e in known_experiments for a in known_experiments[e]}
+        offered = {
+            a
+            for e in changes.get("experiments", base.experiments)
+            if e in known_experiments
+            for a in known_experiments[e]
+        }
         changes["agents"] = tuple(a for a in base.agents if a in offered)
     profile = dataclasses.replace(base, **changes)
     problems = profile.problems(known_experiments)
@@ -204,12 +258,38 @@ QUICK_AGENTS = ("deliberative", "oracle", "reactive")  # the paper's three agent
 
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
-        ("within", "cross", "budget"), ("panda", "kinova_gen3", "ur10e"), DEPTHS, (0,), n_episodes=20, n_demos=30,
-        budgets=(10, 30), config=QUICK_CONFIG, agents=QUICK_AGENTS,
+        ("within", "cross", "budget"),
+        ("panda", "kinova_gen3", "ur10e"),
+        DEPTHS,
+        (0,),
+        n_episodes=20,
+        n_demos=30,
+        budgets=(10, 30),
+        config=QUICK_CONFIG,
+        agents=QUICK_AGENTS,
     ),
     "paper": Profile(
-        ("within", "cross", "recurrent", "budget", "coding", "pointer", "zeroshot", "composition",
-         "diagnosis", "grounding", "feasibility", "rl", "rl_targets", "rl_gap", "depth"), SOURCE_ARMS, DEPTHS, (0, 1, 2), n_episodes=60,
-        n_demos=100
+        (
+            "within",
+            "cross",
+            "recurrent",
+            "budget",
+            "coding",
+            "pointer",
+            "zeroshot",
+            "composition",
+            "diagnosis",
+            "grounding",
+            "feasibility",
+            "rl",
+            "rl_targets",
+            "rl_gap",
+            "depth",
+        ),
+        SOURCE_ARMS,
+        DEPTHS,
+        (0, 1, 2),
+        n_episodes=60,
+        n_demos=100,
     ),
 }

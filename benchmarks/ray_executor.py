@@ -68,8 +68,12 @@ def run_cells_ray(cells: list, store, workers: int, address: str | None, advance
     for name in ("MENAGERIE_ROOT", "MUJOCO_GL"):
         if os.environ.get(name):
             env_vars[name] = os.environ[name]
-    options = {"runtime_env": {"env_vars": env_vars}, "include_dashboard": False, "log_to_driver": False,
-               "ignore_reinit_error": True}
+    options = {
+        "runtime_env": {"env_vars": env_vars},
+        "include_dashboard": False,
+        "log_to_driver": False,
+        "ignore_reinit_error": True,
+    }
     if address:
         ray.init(address=address, **options)
     else:

@@ -67,7 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     g1 = expert_frames("WalkReach-g1-v0", args.seed)
     save_strip(g1[:3], args.out / "walkreach_g1.png", ["start", "walk done (subgoal 1)", "reach done (subgoal 2)"])
     panda = expert_frames("SeqReach-panda-K3-v0", args.seed)
-    save_strip(panda[:4], args.out / "seqreach_panda.png", ["start", "target 1 reached", "target 2 reached", "target 3 reached"])
+    save_strip(
+        panda[:4],
+        args.out / "seqreach_panda.png",
+        ["start", "target 1 reached", "target 2 reached", "target 3 reached"],
+    )
     return 0
 
 

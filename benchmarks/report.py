@@ -47,15 +47,21 @@ def budget_line(records: list[dict]) -> str:
         unit = EXPERIMENTS[c["experiment"]].budget_unit if c["experiment"] in EXPERIMENTS else None
         if unit is not None:
             units.setdefault(unit, set()).add(c["budget"])
-    budgets = "; ".join(f"{', '.join(map(str, sorted(v)))} {unit}" for unit, v in units.items()) or "budget-sweep rollouts"
-    return (f"Training budget: {', '.join(map(str, epochs))} epochs with a floor of {', '.join(map(str, floors))} gradient "
-            f"steps; {budgets}; {', '.join(map(str, episodes))} evaluation episodes per cell; target sampling {', '.join(regimes)}.")
+    budgets = (
+        "; ".join(f"{', '.join(map(str, sorted(v)))} {unit}" for unit, v in units.items()) or "budget-sweep rollouts"
+    )
+    return (
+        f"Training budget: {', '.join(map(str, epochs))} epochs with a floor of {', '.join(map(str, floors))} gradient "
+        f"steps; {budgets}; {', '.join(map(str, episodes))} evaluation episodes per cell; target sampling {', '.join(regimes)}."
+    )
 
 
 def gate_markdown(rows) -> str:
     lines = list(GATE_HEADER)
     for r in rows:
-        cv = "n/a" if r.control_value is None else fmt(r.control_ci, True) if r.control_ci else f"{r.control_value:+.3f}"
+        cv = (
+            "n/a" if r.control_value is None else fmt(r.control_ci, True) if r.control_ci else f"{r.control_value:+.3f}"
+        )
         lines.append(
             f"| {r.claim} | {r.claim_mean:.3f} | {r.baseline} | {r.baseline_mean:.3f} | {fmt(r.gap, True)} | "
             f"{r.p_sign_flip:.4f} | {r.control} ({'holds' if r.control_holds else 'fails'}) | {cv} | "
@@ -120,8 +126,10 @@ def build_report(records: list[dict], out: Path) -> dict:
                 written.append(name)
     sections += [
         "Cells are means over arms (each arm: mean over seeds) with percentile-bootstrap 95% CIs over arms; "
-        "Δ columns are paired over arms. Paper columns are the paper's reported values.", "",
-        budget_line(records), "",
+        "Δ columns are paired over arms. Paper columns are the paper's reported values.",
+        "",
+        budget_line(records),
+        "",
     ]
     write_text_atomic(out / "tables.md", "\n".join(sections))
     write_text_atomic(out / "gate.md", gate_markdown(gates))

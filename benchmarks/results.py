@@ -40,7 +40,9 @@ class Results:
 
     def coverage(self, experiment: str, agent: str) -> str:
         """``"6 arms x seeds [0, 1, 2] (72 cells)"``: what a column averages, so a partial run says so."""
-        cells = [r["cell"] for r in self.records if r["cell"]["experiment"] == experiment and r["cell"]["agent"] == agent]
+        cells = [
+            r["cell"] for r in self.records if r["cell"]["experiment"] == experiment and r["cell"]["agent"] == agent
+        ]
         arms, seeds = {c["arm"] for c in cells}, sorted({c["seed"] for c in cells})
         return f"{len(arms)} arms x seeds {seeds} ({len(cells)} cells)" if cells else "no cells"
 
@@ -125,7 +127,9 @@ def depth_sweep(ax, results: Results, series: Sequence[tuple[str, str, Sequence[
     return drawn
 
 
-def depth_figure(results: Results, experiment: str, series: Sequence[tuple[str, str, Sequence[float] | None]], title: str):
+def depth_figure(
+    results: Results, experiment: str, series: Sequence[tuple[str, str, Sequence[float] | None]], title: str
+):
     """A finished success-by-depth figure of ``series`` (see :func:`depth_sweep`), or None when no series has cells."""
     import matplotlib.pyplot as plt
 

@@ -56,7 +56,14 @@ CANDIDATES = {
     "ppo-norm-cumulative": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": True}, {"reward_type": "cumulative"}),
     "ppo-raw-dense": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": False}, {"reward_type": "dense"}),
     "ppo-norm-dense": ("ppo", "ppo", "Hint", 2, {**FOUR, "normalize": True}, {"reward_type": "dense"}),
-    "ppo-norm-dense-16x128": ("ppo", "ppo", "Hint", 2, {"n_envs": 16, "n_steps": 128, "normalize": True}, {"reward_type": "dense"}),
+    "ppo-norm-dense-16x128": (
+        "ppo",
+        "ppo",
+        "Hint",
+        2,
+        {"n_envs": 16, "n_steps": 128, "normalize": True},
+        {"reward_type": "dense"},
+    ),
     "tqc-her": ("off-policy", "tqc", None, 1, {}, {}),
     "sac-her": ("off-policy", "sac", None, 1, {}, {}),
 }
@@ -87,9 +94,19 @@ def run_candidate(name: str) -> dict:
     start = time.perf_counter()
     curve = learn_with_checkpoints(learner, steps, range(every, steps + 1, every), score)
     train_s = time.perf_counter() - start - sum(evaluation_s)
-    return {"name": name, "group": group, "algo": algo, "env_id": key.env_id(), "overrides": overrides,
-            "env_kwargs": scored_kwargs, "source": learner.entry.source, "curve": curve,
-            "score": float(np.mean([s for _, s in curve[-3:]])), "train_s": train_s, "steps_per_s": steps / train_s}
+    return {
+        "name": name,
+        "group": group,
+        "algo": algo,
+        "env_id": key.env_id(),
+        "overrides": overrides,
+        "env_kwargs": scored_kwargs,
+        "source": learner.entry.source,
+        "curve": curve,
+        "score": float(np.mean([s for _, s in curve[-3:]])),
+        "train_s": train_s,
+        "steps_per_s": steps / train_s,
+    }
 
 
 def choose(results: list[dict]) -> dict[str, str]:
@@ -106,20 +123,34 @@ def report(results: list[dict], chosen: dict[str, str]) -> str:
     rule = __doc__.split("The search, stated before any of its runs:")[1].split("RecurrentPPO is not")[0].strip()
     for name, value in (("N_VALIDATION", N_VALIDATION), ("VALIDATION_SEED", VALIDATION_SEED), ("TIE", TIE)):
         rule = rule.replace(f"``{name}``", str(value))
-    lines = ["# The RL hyperparameter search", "", rule, "",
-             f"Validation: {N_VALIDATION} episodes from seed {VALIDATION_SEED}; arm {ARM}; training seed {TRAIN_SEED}.", ""]
+    lines = [
+        "# The RL hyperparameter search",
+        "",
+        rule,
+        "",
+        f"Validation: {N_VALIDATION} episodes from seed {VALIDATION_SEED}; arm {ARM}; training seed {TRAIN_SEED}.",
+        "",
+    ]
     for group in chosen:
         runs = [r for r in results if r["group"] == group]
         points = [s for s, _ in runs[0]["curve"]]
-        lines += [f"## {group} ({runs[0]['env_id']})", "",
-                  "| candidate | " + " | ".join(f"{s // 1000}k" for s in points) + " | score | env steps/s | chosen |",
-                  "|---" * (len(points) + 4) + "|"]
+        lines += [
+            f"## {group} ({runs[0]['env_id']})",
+            "",
+            "| candidate | " + " | ".join(f"{s // 1000}k" for s in points) + " | score | env steps/s | chosen |",
+            "|---" * (len(points) + 4) + "|",
+        ]
         for r in runs:
-            lines.append(f"| {r['name']} | " + " | ".join(f"{v:.2f}" for _, v in r["curve"])
-                         + f" | {r['score']:.3f} | {r['steps_per_s']:.0f} | {'yes' if chosen[group] == r['name'] else ''} |")
+            lines.append(
+                f"| {r['name']} | "
+                + " | ".join(f"{v:.2f}" for _, v in r["curve"])
+                + f" | {r['score']:.3f} | {r['steps_per_s']:.0f} | {'yes' if chosen[group] == r['name'] else ''} |"
+            )
         lines.append("")
-    lines.append("Steps per second exclude the validation evaluations; both processes of the search ran side by side. "
-                 f"Cost: {sum(r['train_s'] for r in results) / 60:.0f} CPU-minutes of training, evaluations excluded.")
+    lines.append(
+        "Steps per second exclude the validation evaluations; both processes of the search ran side by side. "
+        f"Cost: {sum(r['train_s'] for r in results) / 60:.0f} CPU-minutes of training, evaluations excluded."
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -129,8 +160,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     args = parser.parse_args(argv)
     runs_dir = args.out / "runs"
-    run_saved({name: (name,) for name in CANDIDATES}, run_candidate, runs_dir, args.workers,
-              lambda r: print(f"{r['name']}: score {r['score']:.3f}, {r['steps_per_s']:.0f} env steps/s", flush=True))
+    run_saved(
+        {name: (name,) for name in CANDIDATES},
+        run_candidate,
+        runs_dir,
+        args.workers,
+        lambda r: print(f"{r['name']}: score {r['score']:.3f}, {r['steps_per_s']:.0f} env steps/s", flush=True),
+    )
     results = [json.loads((runs_dir / f"{name}.json").read_text()) for name in CANDIDATES]
     chosen = choose(results)
     write_json_atomic(args.out / "search.json", {"candidates": results, "chosen": chosen})

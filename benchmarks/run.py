@@ -38,6 +38,8 @@ from benchmarks.workers import init_worker, run_claimed  # noqa: E402
 
 
 _RUNNER = None
+
+
 def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
     if parent is not None:  # first, before seconds of imports: a worker stopped during them still dies with the run
@@ -64,8 +66,9 @@ def _raise_interrupted(signum, frame) -> None:
     raise Interrupted(signal.Signals(signum).name)
 
 
-def run_cells(cells: list[Cell], store: CellStore, workers: int, executor: str = "local",
-              ray_address: str | None = None) -> dict[str, int]:
+def run_cells(
+    cells: list[Cell], store: CellStore, workers: int, executor: str = "local", ray_address: str | None = None
+) -> dict[str, int]:
     """Compute every unfinished cell, in a local process pool when ``workers > 1``.
 
     Cells another run is computing are put off to the end and then waited for,
@@ -97,7 +100,9 @@ def run_cells(cells: list[Cell], store: CellStore, workers: int, executor: str =
                 advance(_run_in_worker(cell, True))
             return counts
         context = get_context("spawn")
-        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(str(store.root), os.getpid()))
+        pool = ProcessPoolExecutor(
+            workers, mp_context=context, initializer=_init_worker, initargs=(str(store.root), os.getpid())
+        )
         try:
             busy = []
             pending = {pool.submit(_run_in_worker, c, False): c for c in todo}
@@ -172,8 +177,12 @@ def restore_from_summary(store: CellStore, cells: list[Cell], records: dict[str,
         store.write(cell, {k: v for k, v in record.items() if k not in ("cell", "key")})
         restored += 1
     if bad:
-        _preserve_summary(store.root, f"{len(bad)} of its records are not finished cells and are computed again: "
-                          + "; ".join(bad[:5]) + (f"; and {len(bad) - 5} more" if len(bad) > 5 else ""))
+        _preserve_summary(
+            store.root,
+            f"{len(bad)} of its records are not finished cells and are computed again: "
+            + "; ".join(bad[:5])
+            + (f"; and {len(bad) - 5} more" if len(bad) > 5 else ""),
+        )
     return restored
 
 
@@ -209,13 +218,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--profile", choices=sorted(PROFILES), default="quick")
     add_profile_flags(parser)
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (>= 1)")
-    parser.add_argument("--executor", choices=("local", "ray"), default="local",
-                        help="local: a process pool; ray: cells as Ray tasks (pip install -e '.[ray]')")
-    parser.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance with --workers CPUs)")
+    parser.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool; ray: cells as Ray tasks (pip install -e '.[ray]')",
+    )
+    parser.add_argument(
+        "--ray-address", help="an existing Ray cluster (default: start a local instance with --workers CPUs)"
+    )
     parser.add_argument("--out", type=_out_folder, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
-    parser.add_argument("--cost", action="store_true",
-                        help="print the CPU time the profile's finished cells took and an estimate of what is left; runs nothing")
+    parser.add_argument(
+        "--cost",
+        action="store_true",
+        help="print the CPU time the profile's finished cells took and an estimate of what is left; runs nothing",
+    )
     return parser
 
 
@@ -231,7 +249,9 @@ def main(argv: list[str] | None = None) -> int:
 
     problems = []
     try:
-        profile = profile_from_args(PROFILES[args.profile], args, {name: tuple(e.agents) for name, e in EXPERIMENTS.items()})
+        profile = profile_from_args(
+            PROFILES[args.profile], args, {name: tuple(e.agents) for name, e in EXPERIMENTS.items()}
+        )
     except ProfileError as exc:
         problems += exc.problems
     if args.workers < 1:
@@ -282,24 +302,33 @@ def main(argv: list[str] | None = None) -> int:
     if restored:
         print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")
     if not args.report_only:
-        print(f"{len(cells)} cells ({', '.join(profile.experiments)}; arms {', '.join(profile.arms)}; "
-              f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} episodes) -> {out}")
+        print(
+            f"{len(cells)} cells ({', '.join(profile.experiments)}; arms {', '.join(profile.arms)}; "
+            f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} episodes) -> {out}"
+        )
         previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM,)}
         try:
             counts = run_cells(cells, store, args.workers, args.executor, args.ray_address)
             print(f"computed {counts['done']} cells here; {counts['skipped']} were finished by another run meanwhile")
         except (KeyboardInterrupt, Interrupted):
             done = sum(store.is_done(c) for c in cells)
-            print(f"\ninterrupted: {done} of {len(cells)} cells are saved in {out / 'cells'}; "
-                  "run the same command again to resume", file=sys.stderr)
+            print(
+                f"\ninterrupted: {done} of {len(cells)} cells are saved in {out / 'cells'}; "
+                "run the same command again to resume",
+                file=sys.stderr,
+            )
             return 130
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
     records = [r for r in (store.read(c) for c in cells) if r is not None]
     if not records:
-        return _fail([f"--report-only: none of this profile's {len(cells)} cells is in {out}; "
-                      "give the flags of the run to report (e.g. --profile paper)"])
+        return _fail(
+            [
+                f"--report-only: none of this profile's {len(cells)} cells is in {out}; "
+                "give the flags of the run to report (e.g. --profile paper)"
+            ]
+        )
     from benchmarks.report import build_report
 
     others = len(store.read_all()) - len(records)
@@ -310,12 +339,18 @@ def main(argv: list[str] | None = None) -> int:
     if len(records) < len(cells):
         print(f"note: {len(records)} of this profile's {len(cells)} cells are done; the tables cover those")
     if others:
-        print(f"note: {others} other cells in {out / 'cells'} belong to other configurations and are not in this report")
+        print(
+            f"note: {others} other cells in {out / 'cells'} belong to other configurations and are not in this report"
+        )
     if dropped:
-        print(f"note: {out / 'summary.json'} held {len(dropped)} records this run's flags do not cover, and now holds only "
-              "this report's; their cells stay in the cache, and a report-only run with the full run's flags "
-              "(e.g. --profile paper --report-only) writes them all back")
-    print(f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} ({time.perf_counter() - start:.0f} s)")
+        print(
+            f"note: {out / 'summary.json'} held {len(dropped)} records this run's flags do not cover, and now holds only "
+            "this report's; their cells stay in the cache, and a report-only run with the full run's flags "
+            "(e.g. --profile paper --report-only) writes them all back"
+        )
+    print(
+        f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} ({time.perf_counter() - start:.0f} s)"
+    )
     return 0
 
 

@@ -76,7 +76,9 @@ class CellRunner:
         """
         bare = key.bare
         folder = self.store.cache / "demos" / regime
-        for larger in sorted(folder.glob(f"{bare.env_id()}-n*-s{seed}.npz"), key=lambda p: int(p.stem.split("-n")[-1].split("-s")[0])):
+        for larger in sorted(
+            folder.glob(f"{bare.env_id()}-n*-s{seed}.npz"), key=lambda p: int(p.stem.split("-n")[-1].split("-s")[0])
+        ):
             if int(larger.stem.split("-n")[-1].split("-s")[0]) >= n:
                 try:
                     return self._viewed(larger, n, key)
@@ -84,9 +86,11 @@ class CellRunner:
                     continue  # the lookup below sets an unreadable file aside when it is the exact one
         path = folder / f"{bare.env_id()}-n{n}-s{seed}.npz"
         return self._cached(
-            path, f"demos-{regime}-{path.stem}",
+            path,
+            f"demos-{regime}-{path.stem}",
             lambda: save_demos(collect_demos(bare, n, seed=seed, target_sampling=regime), path, key=bare),
-            lambda p: self._viewed(p, n, key), (DemoFormatError,),
+            lambda p: self._viewed(p, n, key),
+            (DemoFormatError,),
         )
 
     def _viewed(self, path, n: int, key: TaskKey) -> list:
@@ -145,21 +149,28 @@ class CellRunner:
                 raise CacheFormatError(f"a JSON {type(data).__name__}, not an object")
             return data
 
-        return self._cached(path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError))
+        return self._cached(
+            path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError)
+        )
 
     def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_training(
             f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
-            lambda resume: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=resume), key,
+            lambda resume: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=resume),
+            key,
         )
 
     def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_training(
             f"xfer-{regime}-{key.view}-{source}-to-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
             lambda resume: transfer(
-                self.bc_agent(key.with_arm(source), n, seed, config, regime), key, self.demos(key, n, seed, regime), seed=seed,
+                self.bc_agent(key.with_arm(source), n, seed, config, regime),
+                key,
+                self.demos(key, n, seed, regime),
+                seed=seed,
                 resume=resume,
-            ), key,
+            ),
+            key,
         )
 
     def trained_for(self, cell: Cell, key: TaskKey, config: AgentConfig):
@@ -184,12 +195,19 @@ class CellRunner:
             return record
         if experiment.compute is not None:
             # n_episodes is the profile's evaluation size; an analysis records what it rests on under its own names
-            record = {**experiment.compute(self, cell, config), "n_episodes": cell.n_episodes, **_elapsed(start, cpu_start)}
+            record = {
+                **experiment.compute(self, cell, config),
+                "n_episodes": cell.n_episodes,
+                **_elapsed(start, cpu_start),
+            }
             self.store.write(cell, record)
             return record
         built = experiment.builders[cell.agent](self, cell, config)
         result = evaluate(
-            built.agent, built.key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
+            built.agent,
+            built.key,
+            n_episodes=cell.n_episodes,
+            seed=EVAL_SEED_BASE + cell.seed,
             env_kwargs={"target_sampling": cell.regime, **built.env_kwargs},
         )
         stats = getattr(built.agent, "train_stats", None)

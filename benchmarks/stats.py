@@ -131,7 +131,10 @@ def rliable_aggregates(scores: Mapping[str, np.ndarray], *, seed: int = 0, reps:
             reps=reps,
             random_state=np.random.RandomState(seed),
         )
-    return {k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])} for k in point}
+    return {
+        k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
+        for k in point
+    }
 
 
 def probability_of_improvement(x: np.ndarray, y: np.ndarray, *, seed: int = 0, reps: int = 2000) -> dict:
@@ -178,12 +181,19 @@ class GateRow:
     @property
     def verdict(self) -> str:
         if not self.enough_units:
-            return f"FAIL ({self.gap.n_units} arm{'s' if self.gap.n_units != 1 else ''}; the gate needs {MIN_GATE_UNITS})"
+            return (
+                f"FAIL ({self.gap.n_units} arm{'s' if self.gap.n_units != 1 else ''}; the gate needs {MIN_GATE_UNITS})"
+            )
         return "PASS" if self.passed else "FAIL"
 
     def to_dict(self) -> dict:
-        return {**asdict(self), "gap": self.gap.to_dict(), "control_ci": self.control_ci and self.control_ci.to_dict(),
-                "passed": self.passed, "verdict": self.verdict}
+        return {
+            **asdict(self),
+            "gap": self.gap.to_dict(),
+            "control_ci": self.control_ci and self.control_ci.to_dict(),
+            "passed": self.passed,
+            "verdict": self.verdict,
+        }
 
 
 def acceptance_gate(

@@ -170,7 +170,9 @@ def raw_rate_many(arm: str, depth: int, n_envs: int, n_control_steps: int) -> fl
     return rounds * n_envs / (time.perf_counter() - start)
 
 
-def _episode_commands(agent, key: TaskKey, n_episodes: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _episode_commands(
+    agent, key: TaskKey, n_episodes: int, seed: int
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Each episode's start state and the ``ctrl`` the env sent at every step: ``(qpos, qvel, commands)``."""
     from seqreach_gym.registration import make
 
@@ -275,8 +277,11 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         f"{raw:,.0f} | {demo_rate / raw:.2f} |",
         f"| demo collection on the per-env path | {demo_steps:,} | {demo_per_env:,.0f} | {raw:,.0f} | {demo_per_env / raw:.2f} |",
     ]
-    return "\n".join(rows) + "\n\nWhere an evaluation step's time goes (the same episodes, each part timed in the loop):\n" + \
-        evaluation_parts_table(parts, n_episodes)
+    return (
+        "\n".join(rows)
+        + "\n\nWhere an evaluation step's time goes (the same episodes, each part timed in the loop):\n"
+        + evaluation_parts_table(parts, n_episodes)
+    )
 
 
 def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: int = 3) -> dict[str, float]:
@@ -336,8 +341,10 @@ def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: i
 
 def evaluation_parts_table(parts: dict[str, float], n_episodes: int) -> str:
     """Where a useful evaluation step's time goes, and physics' share of it."""
-    rows = [f"| part of a useful step ({n_episodes} episodes side by side, {parts['useful steps']:,} useful steps) | µs | share |",
-            "|---|---|---|"]
+    rows = [
+        f"| part of a useful step ({n_episodes} episodes side by side, {parts['useful steps']:,} useful steps) | µs | share |",
+        "|---|---|---|",
+    ]
     for name in ("physics", "batched step, the rest", "policy", "loop bookkeeping"):
         rows.append(f"| {name} | {parts[name]:.1f} | {parts[name] / parts['total']:.0%} |")
     rows.append(f"| total (physics / total = {parts['physics'] / parts['total']:.2f}) | {parts['total']:.1f} | 100% |")
@@ -355,7 +362,9 @@ def _lean_limit(obs, acts, config, n_epochs: int) -> float:
         layers += [th.nn.Linear(a, b), th.nn.ReLU()]
     net = th.nn.Sequential(*layers, th.nn.Linear(widths[-1], n_act))
     log_std = th.nn.Parameter(th.zeros(n_act))
-    optimizer = th.optim.Adam([*net.parameters(), log_std], lr=config.learning_rate, foreach=True)  # as fast as torch offers on CPU
+    optimizer = th.optim.Adam(
+        [*net.parameters(), log_std], lr=config.learning_rate, foreach=True
+    )  # as fast as torch offers on CPU
     obs, acts = th.as_tensor(obs), th.as_tensor(acts)
     n, batch = len(obs), config.batch_size
     start = time.perf_counter()
@@ -383,7 +392,9 @@ def _bc_rates(arm: str, depth: int, n_demos: int, n_epochs: int, threads: int, b
     config = AgentConfig(n_epochs=n_epochs, min_gradient_steps=0)
     obs = np.concatenate([t.obs[:-1] for t in demos]).astype(np.float32)
     acts = np.concatenate([t.acts for t in demos]).astype(np.float32)
-    train_bc(key, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))  # a fresh process's first backward is slow
+    train_bc(
+        key, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0)
+    )  # a fresh process's first backward is slow
     out = {}
     for engine in ("lean", "imitation", "limit"):
         if barrier is not None:
@@ -416,8 +427,10 @@ def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
     both = {k: pair[0][k] + pair[1][k] for k in one}
     rows = ["| setting | lean limit | train_bc (lean) | ratio | imitation bc.BC | ratio |", "|---|---|---|---|---|---|"]
     for name, r in (("1 thread", one), ("2 threads, one model", two), ("2 processes x 1 thread (sum)", both)):
-        rows.append(f"| {name} | {r['limit']:,.0f} | {r['lean']:,.0f} | {r['lean'] / r['limit']:.2f} | "
-                    f"{r['imitation']:,.0f} | {r['imitation'] / r['limit']:.2f} |")
+        rows.append(
+            f"| {name} | {r['limit']:,.0f} | {r['lean']:,.0f} | {r['lean'] / r['limit']:.2f} | "
+            f"{r['imitation']:,.0f} | {r['imitation'] / r['limit']:.2f} |"
+        )
     return "\n".join(rows)
 
 
@@ -443,7 +456,9 @@ def resume_table(arm: str, depth: int, n_demos: int, n_epochs: int, n_saves: int
     epoch = (time.perf_counter() - start) / n_epochs
     policy, optimizer = agent.policy, adam(agent.policy.parameters(), config.learning_rate)
     obs = th.zeros((8, *agent.policy.observation_space.shape))
-    bc_loss(policy, obs, th.zeros((8, *agent.policy.action_space.shape)), config.ent_weight, config.l2_weight).backward()
+    bc_loss(
+        policy, obs, th.zeros((8, *agent.policy.action_space.shape)), config.ent_weight, config.l2_weight
+    ).backward()
     optimizer.step()  # the optimizer now holds its moments, as a training's does
     with tempfile.TemporaryDirectory() as folder:
         point = ResumePoint(Path(folder) / "point.pt", {"trainer": "throughput"}, every_s=0)
@@ -452,10 +467,13 @@ def resume_table(arm: str, depth: int, n_demos: int, n_epochs: int, n_saves: int
             point.save(1, policy, optimizer, th.Generator().get_state())
         save = (time.perf_counter() - start) / n_saves
         size = point.path.stat().st_size
-    return "\n".join([
-        "| one epoch | one save | point size | share of training at one save a minute |", "|---|---|---|---|",
-        f"| {epoch:.3f} s | {1e3 * save:.1f} ms | {size / 1e6:.2f} MB | {save / DEFAULT_EVERY_S:.1e} |",
-    ])
+    return "\n".join(
+        [
+            "| one epoch | one save | point size | share of training at one save a minute |",
+            "|---|---|---|---|",
+            f"| {epoch:.3f} s | {1e3 * save:.1f} ms | {size / 1e6:.2f} MB | {save / DEFAULT_EVERY_S:.1e} |",
+        ]
+    )
 
 
 def _gru_loss_rates(module, batches, loss_names: tuple[str, ...], repeats: int = 3) -> list[float]:
@@ -500,7 +518,9 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
         agent = train_recurrent_bc(key, demos, hidden_size=256, epochs=n_epochs, seed=0)
         rate = n_epochs * lengths.sum() / (time.perf_counter() - start)
         engine, reference = _gru_loss_rates(agent.module, batches, ("sequence_log_prob", "sequence_log_prob_reference"))
-        rows.append(f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} | {engine:,.0f} vs {reference:,.0f}: {engine / reference:.2f}× |")
+        rows.append(
+            f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} | {engine:,.0f} vs {reference:,.0f}: {engine / reference:.2f}× |"
+        )
     return "\n".join(rows)
 
 
@@ -516,7 +536,9 @@ def _rl_models(key: TaskKey, n_envs: int) -> dict:
     from policies.network import SeqReachPolicy, policy_kwargs
     from policies.recurrent import LSTMSequencePolicy, lstm_pass, lstm_policy_kwargs
 
-    class PolicyBefore(SeqReachPolicy):  # SB3's validated Gaussian (and, below, the per-tensor Adam): before this change
+    class PolicyBefore(
+        SeqReachPolicy
+    ):  # SB3's validated Gaussian (and, below, the per-tensor Adam): before this change
         _get_action_dist_from_latent = ActorCriticPolicy._get_action_dist_from_latent
 
     class LSTMBefore(LSTMSequencePolicy):
@@ -527,15 +549,30 @@ def _rl_models(key: TaskKey, n_envs: int) -> dict:
     common = {"n_steps": 512, "batch_size": 256, "seed": 0, "device": "cpu"}
     ppo_kwargs = policy_kwargs(AgentConfig())
     return {
-        "PPO, the rl record's policy": ("batched", lambda v: PPO(SeqReachPolicy, v, policy_kwargs=ppo_kwargs, **common)),
-        "PPO as before (DummyVecEnv, per-tensor Adam, validated Gaussian)":
-            ("per-env", lambda v: PPO(PolicyBefore, v, policy_kwargs={**ppo_kwargs, **before}, **common)),
-        "RecurrentPPO, the rl record's LSTMSequencePolicy (hidden 256)":
-            ("batched", lambda v: RecurrentPPO(LSTMSequencePolicy, v, policy_kwargs=lstm_policy_kwargs(256), **common)),
-        "RecurrentPPO as before (DummyVecEnv, oneDNN one-step pass, per-tensor Adam, validated Gaussian)":
-            ("per-env", lambda v: RecurrentPPO(LSTMBefore, v, policy_kwargs={**lstm_policy_kwargs(256), **before}, **common)),
-        "RecurrentPPO, `recurrent_ppo(venv)` (the stock network, fast passes)": ("batched", lambda v: recurrent_ppo(v, **common)),
-        'RecurrentPPO, `"MlpLstmPolicy"` as a user drops it in': ("batched", lambda v: RecurrentPPO("MlpLstmPolicy", v, **common)),
+        "PPO, the rl record's policy": (
+            "batched",
+            lambda v: PPO(SeqReachPolicy, v, policy_kwargs=ppo_kwargs, **common),
+        ),
+        "PPO as before (DummyVecEnv, per-tensor Adam, validated Gaussian)": (
+            "per-env",
+            lambda v: PPO(PolicyBefore, v, policy_kwargs={**ppo_kwargs, **before}, **common),
+        ),
+        "RecurrentPPO, the rl record's LSTMSequencePolicy (hidden 256)": (
+            "batched",
+            lambda v: RecurrentPPO(LSTMSequencePolicy, v, policy_kwargs=lstm_policy_kwargs(256), **common),
+        ),
+        "RecurrentPPO as before (DummyVecEnv, oneDNN one-step pass, per-tensor Adam, validated Gaussian)": (
+            "per-env",
+            lambda v: RecurrentPPO(LSTMBefore, v, policy_kwargs={**lstm_policy_kwargs(256), **before}, **common),
+        ),
+        "RecurrentPPO, `recurrent_ppo(venv)` (the stock network, fast passes)": (
+            "batched",
+            lambda v: recurrent_ppo(v, **common),
+        ),
+        'RecurrentPPO, `"MlpLstmPolicy"` as a user drops it in': (
+            "batched",
+            lambda v: RecurrentPPO("MlpLstmPolicy", v, **common),
+        ),
     }
 
 
@@ -552,7 +589,9 @@ def _stepped_alone(venv, n_steps: int) -> float:
     """Env steps/s of ``venv`` stepped with uniform random actions in [-1, 1] (what a fresh policy sends)."""
     venv.seed(0)
     venv.reset()
-    actions = np.random.default_rng(0).uniform(-1, 1, (n_steps // venv.num_envs, venv.num_envs, *venv.action_space.shape))
+    actions = np.random.default_rng(0).uniform(
+        -1, 1, (n_steps // venv.num_envs, venv.num_envs, *venv.action_space.shape)
+    )
     start = time.perf_counter()
     for action in actions.astype(np.float32):
         venv.step(action)
@@ -590,11 +629,16 @@ def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int =
             if "MlpLstmPolicy" in name and repeat:
                 continue
             rates[name] = max(rates[name], _learn_rate(build, _venv(key, n_envs, path), n_steps))
-    lines = [f"| learner ({n_envs} envs, {n_steps:,} env steps; best of {repeats}) | env steps/s | ratio to the batched envs "
-             "stepped alone | ratio to the per-env envs stepped alone |", "|---|---|---|---|"]
+    lines = [
+        f"| learner ({n_envs} envs, {n_steps:,} env steps; best of {repeats}) | env steps/s | ratio to the batched envs "
+        "stepped alone | ratio to the per-env envs stepped alone |",
+        "|---|---|---|---|",
+    ]
     for path, rate in limits.items():
-        lines.append(f"| {n_envs} envs stepped alone, random actions ({path} path) | {rate:,.0f} | "
-                     f"{rate / limits['batched']:.2f} | {rate / limits['per-env']:.2f} |")
+        lines.append(
+            f"| {n_envs} envs stepped alone, random actions ({path} path) | {rate:,.0f} | "
+            f"{rate / limits['batched']:.2f} | {rate / limits['per-env']:.2f} |"
+        )
     for name, rate in rates.items():
         lines.append(f"| {name} | {rate:,.0f} | {rate / limits['batched']:.3f} | {rate / limits['per-env']:.3f} |")
     return "\n".join(lines)
@@ -608,7 +652,10 @@ def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
     th.set_num_threads(1)
     key = TaskKey(arm, depth, "NoHint")
     models = _rl_models(key, n_envs)
-    rows = ["| learner | envs' step (µs per env step) | rest of the rollout | update | total |", "|---|---|---|---|---|"]
+    rows = [
+        "| learner | envs' step (µs per env step) | rest of the rollout | update | total |",
+        "|---|---|---|---|---|",
+    ]
     for name in ("PPO, the rl record's policy", "RecurrentPPO, the rl record's LSTMSequencePolicy (hidden 256)"):
         path, build = models[name]
         venv = _venv(key, n_envs, path)
@@ -621,6 +668,7 @@ def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
                 out = call(*args, **kwargs)
                 spent[part] += time.perf_counter() - start
                 return out
+
             return run
 
         venv.step_wait = timed("env", venv.step_wait)
@@ -650,10 +698,16 @@ def _scaling_worker(job: tuple) -> float:
 
         _, checkpoint, key, n_episodes, _ = job
         agent = load(checkpoint)
-        evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the pooled batch, as a worker's first cell does
+        evaluate(
+            agent, key, n_episodes=n_episodes, seed=20_000
+        )  # builds the pooled batch, as a worker's first cell does
         barrier.wait()
         start, useful = time.perf_counter(), 0
-        for seed in (10_000, 11_000, 12_000):  # a few seconds of work, so that the start-up skew of two processes is small
+        for seed in (
+            10_000,
+            11_000,
+            12_000,
+        ):  # a few seconds of work, so that the start-up skew of two processes is small
             useful += int(evaluate(agent, key, n_episodes=n_episodes, seed=seed).lengths.sum())
         return useful / (time.perf_counter() - start)
     _, key, n_steps, _ = job
@@ -676,19 +730,42 @@ def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 819
     from policies.demos import view_demos
 
     skill = TaskKey(arm, 1, "AgentPointer")
-    agent = DeliberativeAgent(train_bc(skill, view_demos(collect_demos(skill.bare, 30, seed=0), skill), seed=0,
-                                       config=AgentConfig(n_epochs=40, min_gradient_steps=200)))
+    agent = DeliberativeAgent(
+        train_bc(
+            skill,
+            view_demos(collect_demos(skill.bare, 30, seed=0), skill),
+            seed=0,
+            config=AgentConfig(n_epochs=40, min_gradient_steps=200),
+        )
+    )
     context = get_context("spawn")
-    rows = ["| work (one thread a process) | 1 process | 2 processes side by side (sum) | speed-up |", "|---|---|---|---|"]
+    rows = [
+        "| work (one thread a process) | 1 process | 2 processes side by side (sum) | speed-up |",
+        "|---|---|---|---|",
+    ]
     with tempfile.TemporaryDirectory() as folder, context.Manager() as manager:
         checkpoint = save(agent, Path(folder) / "skill.safetensors")
         jobs = {
-            f"bare `mj_step`, {n_episodes} datas of {arm} round robin (control steps/s; the limit)":
-                lambda barrier: ("physics", TaskKey(arm, depth), n_episodes, 12_000, barrier),
-            f"evaluation, 3 x {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)":
-                lambda barrier: ("evaluation", checkpoint, TaskKey(arm, depth, "AgentPointer"), n_episodes, barrier),
-            f"PPO learn, 4 envs of {TaskKey(arm, 2, 'NoHint')}, {n_steps:,} steps (env steps/s)":
-                lambda barrier: ("ppo", TaskKey(arm, 2, "NoHint"), n_steps, barrier),
+            f"bare `mj_step`, {n_episodes} datas of {arm} round robin (control steps/s; the limit)": lambda barrier: (
+                "physics",
+                TaskKey(arm, depth),
+                n_episodes,
+                12_000,
+                barrier,
+            ),
+            f"evaluation, 3 x {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)": lambda barrier: (
+                "evaluation",
+                checkpoint,
+                TaskKey(arm, depth, "AgentPointer"),
+                n_episodes,
+                barrier,
+            ),
+            f"PPO learn, 4 envs of {TaskKey(arm, 2, 'NoHint')}, {n_steps:,} steps (env steps/s)": lambda barrier: (
+                "ppo",
+                TaskKey(arm, 2, "NoHint"),
+                n_steps,
+                barrier,
+            ),
         }
         one, two = dict.fromkeys(jobs, 0.0), dict.fromkeys(jobs, 0.0)
         for _ in range(repeats):

@@ -64,7 +64,9 @@ def run_saved(jobs: dict, compute, runs_dir, workers: int, announce=None) -> Non
     runs_dir = Path(runs_dir)
     runs_dir.mkdir(parents=True, exist_ok=True)
     todo = {name: args for name, args in jobs.items() if not (runs_dir / f"{name}.json").is_file()}
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=init_worker, initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(
+        workers, mp_context=get_context("spawn"), initializer=init_worker, initargs=(os.getpid(),)
+    ) as pool:
         futures = {pool.submit(compute, *args): name for name, args in todo.items()}
         for future in as_completed(futures):
             result = future.result()

@@ -36,7 +36,9 @@ class Agent(Protocol):
     @property
     def kind(self) -> str: ...
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False) -> tuple[np.ndarray, Any]: ...
+    def predict(
+        self, observation, state=None, episode_start=None, deterministic: bool = False
+    ) -> tuple[np.ndarray, Any]: ...
 
     def check_serves(self, key: TaskKey) -> None:
         """Raise :class:`AgentEnvMismatchError` unless the agent can act in ``key``."""
@@ -56,8 +58,11 @@ def check_same_morphology(trained: TaskKey, key: TaskKey) -> None:
     from seqreach_gym.arms import get_arm
 
     ours, theirs = get_arm(trained.arm).n_joints, get_arm(key.arm).n_joints
-    why = (f"{ours} joints against {theirs}" if ours != theirs
-           else f"the same joint count, but its encoder, normalization and head belong to {trained.arm}")
+    why = (
+        f"{ours} joints against {theirs}"
+        if ours != theirs
+        else f"the same joint count, but its encoder, normalization and head belong to {trained.arm}"
+    )
     raise MorphologyMismatchError(
         f"a per-morphology policy trained on {trained.arm!r} is dimensionally inapplicable to arm {key.arm!r} ({why}); "
         "use transfer() with target demonstrations, or a body-general skill (policies.bodygeneral)"
@@ -115,7 +120,9 @@ class BCAgent:
         check_same_morphology(self.key, key)
         problems = _mismatches(self.key, key, any_depth=self.kind == "skill")
         if problems:
-            raise AgentEnvMismatchError(f"{type(self).__name__} ({self.kind}) cannot act in {key}: " + "; ".join(problems))
+            raise AgentEnvMismatchError(
+                f"{type(self).__name__} ({self.kind}) cannot act in {key}: " + "; ".join(problems)
+            )
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
         if not deterministic:
@@ -139,7 +146,9 @@ class BCAgent:
         config = AgentConfig.from_dict(meta["config"])
         policy = build_policy(env.observation_space, env.action_space, config, seed=0)
         stats = meta.get("train_stats")
-        return cls(policy, TaskKey.parse(meta["env_id"]), config, TrainStats(**stats) if isinstance(stats, dict) else None)
+        return cls(
+            policy, TaskKey.parse(meta["env_id"]), config, TrainStats(**stats) if isinstance(stats, dict) else None
+        )
 
 
 @dataclass
@@ -176,7 +185,9 @@ class DeliberativeAgent:
     def train_stats(self) -> TrainStats | None:
         return self.skill.train_stats
 
-    def retargeted(self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None) -> "DeliberativeAgent":
+    def retargeted(
+        self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None
+    ) -> "DeliberativeAgent":
         return DeliberativeAgent(self.skill.retargeted(policy, key, train_stats))
 
     def key_for(self, depth: int) -> TaskKey:

@@ -41,8 +41,10 @@ from wrappers.table import get_wrapper_spec
 def check_demos(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) -> None:
     """:class:`DemoMismatchError` unless ``demos`` are non-empty and in ``env``'s spaces."""
     if demos is None or isinstance(demos, (str, bytes, dict)) or not hasattr(demos, "__len__"):
-        raise InvalidArgumentError(f"demos must be a list of imitation Trajectory objects (collect_demos gives one), "
-                                   f"got {type(demos).__name__}")
+        raise InvalidArgumentError(
+            f"demos must be a list of imitation Trajectory objects (collect_demos gives one), "
+            f"got {type(demos).__name__}"
+        )
     wrong = next((d for d in demos if not isinstance(d, Trajectory)), None)
     if wrong is not None:
         raise InvalidArgumentError(f"demos must hold imitation Trajectory objects, got a {type(wrong).__name__}")
@@ -96,9 +98,17 @@ def bc_loss(policy: SeqReachPolicy, obs: th.Tensor, acts: th.Tensor, ent_weight:
     return loss
 
 
-def _fit_lean(policy: SeqReachPolicy, obs: np.ndarray, acts: np.ndarray, config: AgentConfig, n_epochs: int,
-              seed: int, on_epoch: Callable[[int], None] | None, progress: bool | None = None,
-              resume: ResumePoint | None = None) -> int:
+def _fit_lean(
+    policy: SeqReachPolicy,
+    obs: np.ndarray,
+    acts: np.ndarray,
+    config: AgentConfig,
+    n_epochs: int,
+    seed: int,
+    on_epoch: Callable[[int], None] | None,
+    progress: bool | None = None,
+    resume: ResumePoint | None = None,
+) -> int:
     obs, acts = th.tensor(obs, dtype=th.float32), th.tensor(acts, dtype=th.float32)
     n = len(obs)
     batch = min(config.batch_size, n)
@@ -133,7 +143,9 @@ def _fit_lean(policy: SeqReachPolicy, obs: np.ndarray, acts: np.ndarray, config:
     return n_epochs * per_epoch
 
 
-def _fit_imitation(policy: SeqReachPolicy, env: gym.Env, transitions, config: AgentConfig, n_epochs: int, seed: int) -> int:
+def _fit_imitation(
+    policy: SeqReachPolicy, env: gym.Env, transitions, config: AgentConfig, n_epochs: int, seed: int
+) -> int:
     th.manual_seed(seed)
     trainer = bc.BC(
         observation_space=env.observation_space,
@@ -166,9 +178,18 @@ def epochs_for(n_samples: int, config: AgentConfig) -> int:
     return max(config.n_epochs, floor)
 
 
-def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], config: AgentConfig, *, seed: int,
-           engine: str = "lean", on_epoch: Callable[[int], None] | None = None, progress: bool | None = None,
-           resume: str | Path | None = None) -> TrainStats:
+def fit_bc(
+    policy: SeqReachPolicy,
+    env: gym.Env,
+    demos: Sequence[Trajectory],
+    config: AgentConfig,
+    *,
+    seed: int,
+    engine: str = "lean",
+    on_epoch: Callable[[int], None] | None = None,
+    progress: bool | None = None,
+    resume: str | Path | None = None,
+) -> TrainStats:
     """Train ``policy`` in place on ``demos``; returns what it trained on.
 
     The same seed gives the same minibatch order and bit-identical weights.
@@ -180,15 +201,29 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
     if engine not in ENGINES:
         raise InvalidArgumentError(f"engine must be one of {ENGINES}, got {engine!r}")
     if resume is not None and (engine != "lean" or on_epoch is not None):
-        raise InvalidArgumentError("resume works with the lean engine and no on_epoch callback (the epochs "
-                                   f"before the resume point are not run again); got engine={engine!r}, on_epoch={on_epoch!r}")
+        raise InvalidArgumentError(
+            "resume works with the lean engine and no on_epoch callback (the epochs "
+            f"before the resume point are not run again); got engine={engine!r}, on_epoch={on_epoch!r}"
+        )
     transitions = rollout.flatten_trajectories(list(demos))
     policy.encoder.fit_normalization(transitions.obs)
     n_epochs = epochs_for(len(transitions), config)
     if engine == "lean":
-        point = None if resume is None else ResumePoint(resume, {
-            "trainer": "bc-lean", "seed": int(seed), "n_epochs": n_epochs, "config": config.to_dict(),
-            "data": data_digest(transitions.obs, transitions.acts), "start": module_digest(policy)})
+        point = (
+            None
+            if resume is None
+            else ResumePoint(
+                resume,
+                {
+                    "trainer": "bc-lean",
+                    "seed": int(seed),
+                    "n_epochs": n_epochs,
+                    "config": config.to_dict(),
+                    "data": data_digest(transitions.obs, transitions.acts),
+                    "start": module_digest(policy),
+                },
+            )
+        )
         steps = _fit_lean(policy, transitions.obs, transitions.acts, config, n_epochs, seed, on_epoch, progress, point)
     else:
         steps = _fit_imitation(policy, env, transitions, config, n_epochs, seed)
@@ -196,8 +231,16 @@ def fit_bc(policy: SeqReachPolicy, env: gym.Env, demos: Sequence[Trajectory], co
     return TrainStats(len(demos), len(transitions), n_epochs, steps)
 
 
-def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, config: AgentConfig | None = None,
-             engine: str = "lean", progress: bool | None = None, resume: str | Path | None = None) -> BCAgent:
+def train_bc(
+    key: TaskKey | str,
+    demos: Sequence[Trajectory],
+    *,
+    seed: int,
+    config: AgentConfig | None = None,
+    engine: str = "lean",
+    progress: bool | None = None,
+    resume: str | Path | None = None,
+) -> BCAgent:
     """Behavior-clone the agent whose view is ``key`` (a key with a view, or its env id).
 
     Flat views (Hint = oracle-flat, NoHint = reactive) train on whole rollouts;
@@ -212,7 +255,15 @@ def train_bc(key: TaskKey | str, demos: Sequence[Trajectory], *, seed: int, conf
     env = make(key)
     check_demos(key, demos, env)
     policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
-    stats = fit_bc(policy, env, training_trajectories(key.view, demos), config, seed=seed, engine=engine, progress=progress,
-                   resume=resume)
+    stats = fit_bc(
+        policy,
+        env,
+        training_trajectories(key.view, demos),
+        config,
+        seed=seed,
+        engine=engine,
+        progress=progress,
+        resume=resume,
+    )
     env.close()
     return BCAgent(policy=policy, key=key, config=config, train_stats=stats)

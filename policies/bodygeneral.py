@@ -87,8 +87,17 @@ def kinematics(arm: str) -> ArmKinematics:
     return ArmKinematics(arm)
 
 
-def dls_step(jac: np.ndarray, error: np.ndarray, q: np.ndarray, home: np.ndarray, *, damping: float = 0.05,
-             gain: float = 1.0, nullspace_gain: float = 0.1, max_delta: float = MAX_JOINT_DELTA) -> np.ndarray:
+def dls_step(
+    jac: np.ndarray,
+    error: np.ndarray,
+    q: np.ndarray,
+    home: np.ndarray,
+    *,
+    damping: float = 0.05,
+    gain: float = 1.0,
+    nullspace_gain: float = 0.1,
+    max_delta: float = MAX_JOINT_DELTA,
+) -> np.ndarray:
     """The DLS joint step for an end-effector ``error``, with a null-space pull to ``home``, as a normalized action."""
     jjt = jac @ jac.T + damping**2 * np.eye(3)
     pinv = jac.T @ np.linalg.solve(jjt, np.eye(3))
@@ -110,9 +119,21 @@ def node_features(kin: ArmKinematics, q: np.ndarray, qvel: np.ndarray, error: np
     am = kin.arm_model
     low = np.where(np.isfinite(am.joint_low), am.joint_low, q - np.pi)
     high = np.where(np.isfinite(am.joint_high), am.joint_high, q + np.pi)
-    per_joint = np.column_stack([
-        axes, to_ee, to_target, columns, columns @ error, np.sin(q), np.cos(q), qvel, kin.home - q, q - low, high - q,
-    ])
+    per_joint = np.column_stack(
+        [
+            axes,
+            to_ee,
+            to_target,
+            columns,
+            columns @ error,
+            np.sin(q),
+            np.cos(q),
+            qvel,
+            kin.home - q,
+            q - low,
+            high - q,
+        ]
+    )
     shared = np.broadcast_to(np.concatenate([error, [np.linalg.norm(error)]]), (len(q), 4))
     return np.concatenate([per_joint, shared], axis=1).astype(np.float32)
 
@@ -173,8 +194,13 @@ class GraphReachSkill:
         return TaskKey(self.source_arms[0], 1, "AgentPointer")
 
     def to_checkpoint(self) -> tuple[dict, nn.Module]:
-        meta = {"kind": self.kind, "env_id": self.key.env_id(), "source_arms": list(self.source_arms),
-                "hidden": self.network.hidden, "rounds": self.network.rounds}
+        meta = {
+            "kind": self.kind,
+            "env_id": self.key.env_id(),
+            "source_arms": list(self.source_arms),
+            "hidden": self.network.hidden,
+            "rounds": self.network.rounds,
+        }
         if self.train_stats is not None:
             meta["train_stats"] = self.train_stats.to_dict()
         return meta, self.network
@@ -182,8 +208,11 @@ class GraphReachSkill:
     @classmethod
     def from_checkpoint(cls, meta: dict, env) -> "GraphReachSkill":
         stats = meta.get("train_stats")
-        return cls(ChainMessagePassing(int(meta["hidden"]), int(meta["rounds"])), tuple(meta["source_arms"]),
-                   TrainStats(**stats) if isinstance(stats, dict) else None)
+        return cls(
+            ChainMessagePassing(int(meta["hidden"]), int(meta["rounds"])),
+            tuple(meta["source_arms"]),
+            TrainStats(**stats) if isinstance(stats, dict) else None,
+        )
 
     def act_batch(self, arm: str, q: np.ndarray, qvel: np.ndarray, error: np.ndarray) -> np.ndarray:
         kin = kinematics(arm)
@@ -223,8 +252,12 @@ class BodyGeneralAgent:
         kin = kinematics(arm)
         kin.set_configuration(kin.home)
         sigma = np.linalg.svd(kin.jacobian(), compute_uv=False)
-        return {"n_joints": kin.n_joints, "singular_values": sigma.tolist(), "condition_number": float(sigma[0] / sigma[-1]),
-                "manipulability": float(np.prod(sigma))}
+        return {
+            "n_joints": kin.n_joints,
+            "singular_values": sigma.tolist(),
+            "condition_number": float(sigma[0] / sigma[-1]),
+            "manipulability": float(np.prod(sigma)),
+        }
 
     @property
     def train_stats(self) -> TrainStats | None:
@@ -233,12 +266,18 @@ class BodyGeneralAgent:
     def check_serves(self, key: TaskKey | str) -> None:
         key = TaskKey.coerce(key)
         if key.arm != self.key.arm or key.view != self.key.view:
-            raise AgentEnvMismatchError(f"this binding of the skill serves {self.key.arm}'s {self.key.view} view, not {key}")
+            raise AgentEnvMismatchError(
+                f"this binding of the skill serves {self.key.arm}'s {self.key.view} view, not {key}"
+            )
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs, single = as_batch(observation)
         n = self.n_joints
-        q, qvel, error = obs[:, :n].astype(np.float64), obs[:, n : 2 * n].astype(np.float64), obs[:, 2 * n + 6 : 2 * n + 9].astype(np.float64)
+        q, qvel, error = (
+            obs[:, :n].astype(np.float64),
+            obs[:, n : 2 * n].astype(np.float64),
+            obs[:, 2 * n + 6 : 2 * n + 9].astype(np.float64),
+        )
         if isinstance(self.skill, GraphReachSkill):
             actions = self.skill.act_batch(self.key.arm, q, qvel, error)
         else:
@@ -260,8 +299,15 @@ def graph_dataset(arm: str, segments: Sequence[Trajectory]) -> tuple[np.ndarray,
     return np.stack(nodes), np.concatenate(actions)
 
 
-def train_graph_skill(demos_by_arm: dict[str, Sequence[Trajectory]], *, seed: int, config: AgentConfig | None = None,
-                      hidden: int = 128, rounds: int = 3, progress: bool | None = None) -> GraphReachSkill:
+def train_graph_skill(
+    demos_by_arm: dict[str, Sequence[Trajectory]],
+    *,
+    seed: int,
+    config: AgentConfig | None = None,
+    hidden: int = 128,
+    rounds: int = 3,
+    progress: bool | None = None,
+) -> GraphReachSkill:
     """BC (mean squared action error) of a :class:`GraphReachSkill` on AgentPointer demos of the given arms.
 
     The demos' reach segments of every arm are pooled; each minibatch comes from
@@ -328,6 +374,10 @@ class AnalyticBaseController:
         from policies.expert import goto_command
 
         obs, single = as_batch(observation)
-        actions = np.stack([goto_command(float(o[0]), float(o[1]), float(o[2]), o[9:12], self.max_speed, self.max_turn_rate)
-                            for o in obs])
+        actions = np.stack(
+            [
+                goto_command(float(o[0]), float(o[1]), float(o[2]), o[9:12], self.max_speed, self.max_turn_rate)
+                for o in obs
+            ]
+        )
         return (actions[0] if single else actions), state

@@ -48,8 +48,6 @@ AGENT_KINDS: dict[str, type] = {
 }
 
 
-
-
 def tensor_digest(tensors: dict[str, th.Tensor]) -> str:
     """SHA-256 over the tensors' names, dtypes, shapes and bytes, in name order."""
     digest = hashlib.sha256()
@@ -118,8 +116,15 @@ def check_header(meta: object) -> TaskKey:
     if not isinstance(config, dict):
         raise CheckpointError(f"config must be a JSON object, got {type(config).__name__}")
     trunk, critic = config.get("trunk_sizes"), config.get("critic_sizes")
-    if not isinstance(trunk, list) or not isinstance(critic, list) or not trunk or len(trunk) + len(critic) > MAX_LAYERS:
-        raise CheckpointError(f"trunk_sizes and critic_sizes must be lists (a non-empty trunk, at most {MAX_LAYERS} layers)")
+    if (
+        not isinstance(trunk, list)
+        or not isinstance(critic, list)
+        or not trunk
+        or len(trunk) + len(critic) > MAX_LAYERS
+    ):
+        raise CheckpointError(
+            f"trunk_sizes and critic_sizes must be lists (a non-empty trunk, at most {MAX_LAYERS} layers)"
+        )
     widths = [config.get("encoder_dim"), *trunk, *critic]
     if not all(_int_in(w, 1, MAX_WIDTH) for w in widths):
         raise CheckpointError(f"layer sizes must be ints in 1..{MAX_WIDTH}, got {widths}")
@@ -137,7 +142,9 @@ def _read_header(path: Path) -> tuple[dict, TaskKey, dict[str, tuple[int, ...]]]
             shapes = {name: tuple(f.get_slice(name).get_shape()) for name in f.keys()}
         meta = json.loads(header["seqreach"])
     except (SafetensorError, OSError, KeyError, ValueError, RuntimeError) as exc:
-        raise CheckpointError(f"{path}: not a readable SeqReach agent checkpoint ({type(exc).__name__}: {exc})") from exc
+        raise CheckpointError(
+            f"{path}: not a readable SeqReach agent checkpoint ({type(exc).__name__}: {exc})"
+        ) from exc
     try:
         key = check_header(meta)
     except (ValueError, TypeError, SeqReachError) as exc:
@@ -179,7 +186,9 @@ def load(path: str | os.PathLike, *, kind: str | None = None, arm: str | None = 
             raise CheckpointError(f"{path}: tensor data unreadable ({type(exc).__name__}: {exc})") from exc
         expected = tensor_digest(tensors) if meta["version"] == 1 else checkpoint_digest(meta, tensors)
         if expected != meta["sha256"]:
-            raise CheckpointError(f"{path}: the header and tensor data do not match their checksum (a corrupt or edited file)")
+            raise CheckpointError(
+                f"{path}: the header and tensor data do not match their checksum (a corrupt or edited file)"
+            )
         agent, module = _build(meta, env, "cpu")
         module.load_state_dict(tensors, strict=True)
     finally:

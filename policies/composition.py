@@ -35,8 +35,10 @@ class ComposedAgent:
         if self.key.task != "WalkReach" or self.key.view != "Composed":
             raise AgentEnvMismatchError(f"a composed agent acts in a WalkReach Composed view, not {self.key}")
         if self.locomotion.key.view != "BaseFrame" or self.manipulation.key.view != "AgentPointer":
-            raise AgentEnvMismatchError("the locomotion skill reads BaseFrame and the manipulation skill AgentPointer, got "
-                                        f"{self.locomotion.key.view} and {self.manipulation.key.view}")
+            raise AgentEnvMismatchError(
+                "the locomotion skill reads BaseFrame and the manipulation skill AgentPointer, got "
+                f"{self.locomotion.key.view} and {self.manipulation.key.view}"
+            )
 
     @property
     def train_stats(self) -> TrainStats | None:

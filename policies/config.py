@@ -58,10 +58,15 @@ class AgentConfig:
         if not self.trunk_sizes:
             raise InvalidArgumentError("trunk_sizes must hold at least one layer, got ()")
         if len(self.trunk_sizes) + len(self.critic_sizes) > MAX_LAYERS:
-            raise InvalidArgumentError(f"trunk_sizes and critic_sizes hold {len(self.trunk_sizes) + len(self.critic_sizes)} "
-                                       f"layers together; at most {MAX_LAYERS}")
-        for name, value in (("encoder_dim", self.encoder_dim), *((f"trunk_sizes[{i}]", w) for i, w in enumerate(self.trunk_sizes)),
-                            *((f"critic_sizes[{i}]", w) for i, w in enumerate(self.critic_sizes))):
+            raise InvalidArgumentError(
+                f"trunk_sizes and critic_sizes hold {len(self.trunk_sizes) + len(self.critic_sizes)} "
+                f"layers together; at most {MAX_LAYERS}"
+            )
+        for name, value in (
+            ("encoder_dim", self.encoder_dim),
+            *((f"trunk_sizes[{i}]", w) for i, w in enumerate(self.trunk_sizes)),
+            *((f"critic_sizes[{i}]", w) for i, w in enumerate(self.critic_sizes)),
+        ):
             _check_int(name, value, 1, MAX_WIDTH)
         object.__setattr__(self, "trunk_sizes", tuple(int(w) for w in self.trunk_sizes))
         object.__setattr__(self, "critic_sizes", tuple(int(w) for w in self.critic_sizes))
@@ -72,7 +77,9 @@ class AgentConfig:
             value = getattr(self, name)
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
             if not ok or value < 0 or (low_open and value == 0):
-                raise InvalidArgumentError(f"{name} must be a finite number {'> 0' if low_open else '>= 0'}, got {value!r}")
+                raise InvalidArgumentError(
+                    f"{name} must be a finite number {'> 0' if low_open else '>= 0'}, got {value!r}"
+                )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -85,7 +92,12 @@ class AgentConfig:
 def _check_int(name: str, value: object, low: int, high: int | None) -> None:
     import numbers
 
-    ok = isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= low and (high is None or value <= high)
+    ok = (
+        isinstance(value, numbers.Integral)
+        and not isinstance(value, bool)
+        and value >= low
+        and (high is None or value <= high)
+    )
     if not ok:
         bounds = f"in {low}..{high}" if high is not None else f">= {low}"
         raise InvalidArgumentError(f"{name} must be an int {bounds}, got {value!r}")
@@ -102,8 +114,10 @@ def check_config(config: object) -> "AgentConfig":
     if config is None:
         return AgentConfig()
     if not isinstance(config, AgentConfig):
-        raise InvalidArgumentError(f"config must be a policies.AgentConfig (or None for the default), got {type(config).__name__}; "
-                                   "for a dict use AgentConfig(**d)")
+        raise InvalidArgumentError(
+            f"config must be a policies.AgentConfig (or None for the default), got {type(config).__name__}; "
+            "for a dict use AgentConfig(**d)"
+        )
     return config
 
 
@@ -130,6 +144,8 @@ def resume_interval(every_s: float | str | None = None, default: float | None = 
     except (TypeError, ValueError):
         value = float("nan")
     if not value >= 0:
-        raise InvalidArgumentError("the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
-                                   f"must be a number of seconds >= 0, got {every_s!r}")
+        raise InvalidArgumentError(
+            "the resume interval (every_s, or SEQREACH_RESUME_EVERY_S in the environment) "
+            f"must be a number of seconds >= 0, got {every_s!r}"
+        )
     return value

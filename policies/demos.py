@@ -46,7 +46,9 @@ def _stack_obs(observations: list):
     return np.stack(observations)
 
 
-def expert_episodes(key: TaskKey, seed: int, indices: range, *, batch: int = 16, **env_kwargs) -> list[tuple[Trajectory, bool]]:
+def expert_episodes(
+    key: TaskKey, seed: int, indices: range, *, batch: int = 16, **env_kwargs
+) -> list[tuple[Trajectory, bool]]:
     """Episodes ``indices`` of stream ``seed`` by the family's expert, ``batch`` side by side: ``(trajectory, success)``.
 
     Episode ``j`` is reset with :func:`episode_seed` ``(seed, j)``, so each
@@ -61,15 +63,21 @@ def expert_episodes(key: TaskKey, seed: int, indices: range, *, batch: int = 16,
 
 
 def _trajectory_of(episode: dict, terminated: bool) -> Trajectory:
-    return Trajectory(obs=_stack_obs(episode["obs"]), acts=np.stack(episode["acts"]), infos=np.array(episode["infos"]),
-                      terminal=bool(terminated))
+    return Trajectory(
+        obs=_stack_obs(episode["obs"]),
+        acts=np.stack(episode["acts"]),
+        infos=np.array(episode["infos"]),
+        terminal=bool(terminated),
+    )
 
 
 def _row(observation, j: int):
     return {k: v[j] for k, v in observation.items()} if isinstance(observation, dict) else observation[j]
 
 
-def _batched_expert_episodes(key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict) -> list[tuple[Trajectory, bool]]:
+def _batched_expert_episodes(
+    key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict
+) -> list[tuple[Trajectory, bool]]:
     from policies.evaluation import EpisodeBatch
 
     views = ViewBatch(key, min(batch, len(indices)), **env_kwargs)
@@ -105,7 +113,9 @@ def _batched_expert_episodes(key: TaskKey, seed: int, indices: range, batch: int
     return [results[j] for j in indices]
 
 
-def _per_env_expert_episodes(key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict) -> list[tuple[Trajectory, bool]]:
+def _per_env_expert_episodes(
+    key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict
+) -> list[tuple[Trajectory, bool]]:
     from policies.evaluation import EpisodeBatch
 
     envs = [make(key, **env_kwargs) for _ in range(min(batch, len(indices)))]
@@ -139,8 +149,9 @@ def _per_env_expert_episodes(key: TaskKey, seed: int, indices: range, batch: int
     return [results[j] for j in indices]
 
 
-def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None,
-                  **env_kwargs) -> list[Trajectory]:
+def collect_demos(
+    key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None, **env_kwargs
+) -> list[Trajectory]:
     """``n_episodes`` successful DLS-expert episodes of ``key``, in its observation space.
 
     They are the first ``n_episodes`` successful episodes of the stream
@@ -151,11 +162,15 @@ def collect_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int 
     than ``MAX_ATTEMPTS_PER_DEMO`` attempts per kept episode raise
     :class:`ExpertFailureError`.
     """
-    return [traj for _, traj in collect_indexed_demos(key, n_episodes, seed=seed, batch=batch, progress=progress, **env_kwargs)]
+    return [
+        traj
+        for _, traj in collect_indexed_demos(key, n_episodes, seed=seed, batch=batch, progress=progress, **env_kwargs)
+    ]
 
 
-def collect_indexed_demos(key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None,
-                          **env_kwargs) -> list[tuple[int, Trajectory]]:
+def collect_indexed_demos(
+    key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None, **env_kwargs
+) -> list[tuple[int, Trajectory]]:
     """:func:`collect_demos` with each demo's episode index in the stream (its reset seed is ``episode_seed(seed, index)``)."""
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise InvalidArgumentError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
@@ -171,7 +186,9 @@ def collect_indexed_demos(key: TaskKey | str, n_episodes: int, *, seed: int, bat
                 f"({env_kwargs or 'default task'}); too few to collect {n_episodes} demonstrations"
             )
         chunk = range(attempted, attempted + max(batch, n_episodes - len(kept)))
-        for index, (traj, success) in zip(chunk, expert_episodes(key, seed, chunk, batch=batch, **env_kwargs), strict=True):
+        for index, (traj, success) in zip(
+            chunk, expert_episodes(key, seed, chunk, batch=batch, **env_kwargs), strict=True
+        ):
             if success and len(kept) < n_episodes:
                 kept.append((index, traj))
                 shown.update()
@@ -193,11 +210,15 @@ def view_demos(trajectories: Sequence[Trajectory], key: TaskKey | str, **wrapper
     spec = get_wrapper_spec(key.view)
     wrapper = make_wrapped_env(key.arm, key.depth, key.view, task=key.task, **wrapper_kwargs)
     if not spec.plan_driven and not hasattr(wrapper, "observation"):
-        raise DemoMismatchError(f"view {key.view!r} is not a function of single observations; record its demos through it")
+        raise DemoMismatchError(
+            f"view {key.view!r} is not a function of single observations; record its demos through it"
+        )
     out = []
     for traj in trajectories:
         if not isinstance(traj.obs, DictObs):
-            raise DemoMismatchError(f"view_demos needs bare-task demonstrations (Dict observations), got {type(traj.obs).__name__}")
+            raise DemoMismatchError(
+                f"view_demos needs bare-task demonstrations (Dict observations), got {type(traj.obs).__name__}"
+            )
         bare = [{k: v[t] for k, v in traj.obs.items()} for t in range(len(traj.obs))]
         infos = [dict(i) for i in traj.infos] if traj.infos is not None else [{} for _ in range(len(traj))]
         if spec.plan_driven:
@@ -297,8 +318,10 @@ def _read_members(path: Path) -> dict[str, np.ndarray]:
                     raise _Bad(f"member {info.filename!r} holds Python objects (a pickle), which are never loaded")
                 expected = member.tell() + int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
                 if expected != info.file_size:
-                    raise _Bad(f"member {info.filename!r} declares shape {shape} of {dtype} ({expected:,} bytes with "
-                               f"its header) but holds {info.file_size:,} bytes")
+                    raise _Bad(
+                        f"member {info.filename!r} declares shape {shape} of {dtype} ({expected:,} bytes with "
+                        f"its header) but holds {info.file_size:,} bytes"
+                    )
             with archive.open(info) as member:
                 arrays[info.filename[: -len(".npy")]] = np.lib.format.read_array(member, allow_pickle=False)
     return arrays
@@ -337,7 +360,7 @@ def _float_array(files: dict, name: str, ndim: int) -> np.ndarray:
 
 def _trajectory(files: dict, i: int) -> Trajectory:
     acts = _float_array(files, f"{i}/acts", 2)
-    dict_keys = sorted(k[len(f"{i}/obs/"):] for k in files if k.startswith(f"{i}/obs/"))
+    dict_keys = sorted(k[len(f"{i}/obs/") :] for k in files if k.startswith(f"{i}/obs/"))
     if dict_keys:
         columns = {k: files[f"{i}/obs/{k}"] for k in dict_keys}
         bad = [k for k, v in columns.items() if v.dtype.kind not in "fiu" or not np.all(np.isfinite(v))]
@@ -358,7 +381,9 @@ def _trajectory(files: dict, i: int) -> Trajectory:
         columns = {k: files[f"{i}/info/{k}"] for k in info_keys}
         for k, column in columns.items():
             if column.dtype.kind not in "iu" or column.shape != (len(acts),):
-                raise _Bad(f"trajectory {i}: info column {k!r} must be {len(acts)} integers, got {column.dtype} {column.shape}")
+                raise _Bad(
+                    f"trajectory {i}: info column {k!r} must be {len(acts)} integers, got {column.dtype} {column.shape}"
+                )
         infos = np.array([{k: int(columns[k][t]) for k in info_keys} for t in range(len(acts))])
     return Trajectory(obs=obs, acts=acts, infos=infos, terminal=bool(terminal))
 
@@ -398,14 +423,19 @@ def main(argv: list[str] | None = None) -> int:
     export.add_argument("--env-id", required=True, help="a SeqReach id, e.g. SeqReach-panda-K3-NoHint-v0")
     export.add_argument("--n", type=int, default=100, help="successful episodes to keep")
     export.add_argument("--seed", type=int, default=0, help="the demonstration stream's seed")
-    export.add_argument("--dataset-id", required=True, help="e.g. seqreach/panda-K3-NoHint-v0 (written where MINARI_DATASETS_PATH says)")
+    export.add_argument(
+        "--dataset-id", required=True, help="e.g. seqreach/panda-K3-NoHint-v0 (written where MINARI_DATASETS_PATH says)"
+    )
     args = parser.parse_args(argv)
     try:
         from policies.minari_io import export_minari
 
         dataset = export_minari(args.env_id, args.n, seed=args.seed, dataset_id=args.dataset_id)
     except ImportError as exc:
-        print(f'error: exporting needs Minari with its create and hdf5 extras: pip install -e ".[minari]" ({exc})', file=sys.stderr)
+        print(
+            f'error: exporting needs Minari with its create and hdf5 extras: pip install -e ".[minari]" ({exc})',
+            file=sys.stderr,
+        )
         return 2
     except SeqReachError as exc:
         print(f"error: {exc}", file=sys.stderr)

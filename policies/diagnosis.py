@@ -70,7 +70,12 @@ class NominalBaseline:
         starts = [e.distance[0] for e in nominal]
         rates = [np.median(np.clip(-np.diff(e.distance), 0, None)) for e in nominal]
         jitter = [np.median(np.abs(np.diff(e.distance, 2))) if len(e.distance) > 2 else 0.0 for e in nominal]
-        return cls(float(np.median(steps)), float(np.median(starts)), float(max(np.median(rates), 1e-6)), float(max(np.median(jitter), 1e-6)))
+        return cls(
+            float(np.median(steps)),
+            float(np.median(starts)),
+            float(max(np.median(rates), 1e-6)),
+            float(max(np.median(jitter), 1e-6)),
+        )
 
 
 def features(episode: Episode, baseline: NominalBaseline) -> dict[str, float]:
@@ -86,7 +91,11 @@ def features(episode: Episode, baseline: NominalBaseline) -> dict[str, float]:
     for i in range(len(d)):
         stall = stall + 1 if near[i] and not (i in set(advances)) else 0
         longest = max(longest, stall)
-    unreached = [d[s].min() for s, i in zip(segments, range(len(segments)), strict=True) if i == len(segments) - 1 and not episode.success]
+    unreached = [
+        d[s].min()
+        for s, i in zip(segments, range(len(segments)), strict=True)
+        if i == len(segments) - 1 and not episode.success
+    ]
     return {
         "length": float(len(d)),
         "success": float(episode.success),
@@ -119,8 +128,15 @@ def record_episode(env, agent, seed: int, fault: Fault | None) -> Episode:
         pointer.append(info["monitor"]["pointer"])
         distance.append(info["monitor"]["distance"])
         done = terminated or truncated
-    return Episode(np.asarray(pointer), np.asarray(distance), bool(info["is_success"]), float(env.view.success_threshold),
-                   env.unwrapped.depth, "nominal" if fault is None else fault.kind, "" if fault is None else fault.variant)
+    return Episode(
+        np.asarray(pointer),
+        np.asarray(distance),
+        bool(info["is_success"]),
+        float(env.view.success_threshold),
+        env.unwrapped.depth,
+        "nominal" if fault is None else fault.kind,
+        "" if fault is None else fault.variant,
+    )
 
 
 def record_episodes(make_env, agent, *, n_per_class: int, n_nominal: int, seed: int, body: str) -> list[Episode]:
@@ -131,7 +147,9 @@ def record_episodes(make_env, agent, *, n_per_class: int, n_nominal: int, seed: 
     out = [record_episode(env, agent, int(rng.integers(2**31)), None) for _ in range(n_nominal)]
     for kind in CLASSES:
         for _ in range(n_per_class):
-            out.append(record_episode(env, agent, int(rng.integers(2**31)), Fault.draw(kind, rng, body=body, horizon=horizon)))
+            out.append(
+                record_episode(env, agent, int(rng.integers(2**31)), Fault.draw(kind, rng, body=body, horizon=horizon))
+            )
     env.close()
     return out
 

@@ -153,14 +153,18 @@ def _take_rows(observation, rows: np.ndarray):
     return observation[rows]
 
 
-def _run_batch(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
+def _run_batch(
+    agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown
+) -> tuple[np.ndarray, ...]:
     """The episodes of ``seeds`` side by side: as one :class:`ViewBatch` where the task allows, else per env."""
     if batchable(key, env_kwargs):
         return _run_view_batch(agent, key, seeds, build, env_kwargs, shown)
     return _run_env_list(agent, key, seeds, build, env_kwargs, shown)
 
 
-def _run_view_batch(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
+def _run_view_batch(
+    agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown
+) -> tuple[np.ndarray, ...]:
     n = len(seeds)
     views = ENV_POOL.take_batch(key, env_kwargs, n)
     batch = EpisodeBatch(views.envs[:n])
@@ -189,7 +193,9 @@ def _run_view_batch(agent, key: TaskKey, seeds: range, build: Callable | None, e
         ENV_POOL.give_back_batch(key, env_kwargs, views)
 
 
-def _run_env_list(agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown) -> tuple[np.ndarray, ...]:
+def _run_env_list(
+    agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown
+) -> tuple[np.ndarray, ...]:
     envs = ENV_POOL.take(key, env_kwargs, len(seeds))
     batch = EpisodeBatch(envs)
     try:
@@ -201,8 +207,9 @@ def _run_env_list(agent, key: TaskKey, seeds: range, build: Callable | None, env
         state, episode_start = None, np.ones(n, dtype=bool)
         while len(batch.active):
             active = batch.active
-            actions, state = agent.predict(_stack([observations[i] for i in active]), state=state,
-                                           episode_start=episode_start, deterministic=True)
+            actions, state = agent.predict(
+                _stack([observations[i] for i in active]), state=state, episode_start=episode_start, deterministic=True
+            )
             actions = _batched_actions(actions, len(active), envs[0].action_space.shape)
             still = []
             for j, i in enumerate(active):
@@ -222,8 +229,15 @@ def _run_env_list(agent, key: TaskKey, seeds: range, build: Callable | None, env
         ENV_POOL.give_back(key, env_kwargs, envs)
 
 
-def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int, env_kwargs: dict | None = None,
-             progress: bool | None = None) -> EvalResult:
+def evaluate(
+    agent,
+    key: TaskKey | str,
+    *,
+    n_episodes: int = 60,
+    seed: int,
+    env_kwargs: dict | None = None,
+    progress: bool | None = None,
+) -> EvalResult:
     """Run ``n_episodes`` episodes of ``key`` (seeds ``seed .. seed + n - 1``) side by side.
 
     ``agent`` is anything with SB3's ``predict``, or a factory that builds one
@@ -240,13 +254,21 @@ def evaluate(agent, key: TaskKey | str, *, n_episodes: int = 60, seed: int, env_
     if not callable(getattr(agent, "predict", None)) and not callable(agent):
         raise InvalidArgumentError(
             "agent must answer SB3's predict(observation, state, episode_start, deterministic), or be a factory that "
-            f"builds such an agent from the episodes' envs (as DLSExpert is); got {type(agent).__name__}")
+            f"builds such an agent from the episodes' envs (as DLSExpert is); got {type(agent).__name__}"
+        )
     build = agent if isinstance(agent, type) or not hasattr(agent, "predict") else None
     if build is None:
         check_agent_serves(agent, key)  # before any env is built
     shown = bar(n_episodes, f"evaluate {key}", progress, unit="episode")
     parts = [
-        _run_batch(agent, key, range(seed + start, seed + min(start + MAX_SIDE_BY_SIDE, n_episodes)), build, env_kwargs or {}, shown)
+        _run_batch(
+            agent,
+            key,
+            range(seed + start, seed + min(start + MAX_SIDE_BY_SIDE, n_episodes)),
+            build,
+            env_kwargs or {},
+            shown,
+        )
         for start in range(0, n_episodes, MAX_SIDE_BY_SIDE)
     ]
     shown.close()
@@ -262,8 +284,10 @@ def _batched_actions(actions, n: int, shape: tuple[int, ...]) -> np.ndarray:
         return actions
     if n == 1 and actions.shape == tuple(shape):
         return actions[None]
-    raise InvalidActionError(f"predict got a batch of {n} observations and must return {n} actions of shape {tuple(shape)} "
-                             f"(an array of shape {(n, *shape)}); it returned shape {actions.shape}")
+    raise InvalidActionError(
+        f"predict got a batch of {n} observations and must return {n} actions of shape {tuple(shape)} "
+        f"(an array of shape {(n, *shape)}); it returned shape {actions.shape}"
+    )
 
 
 def _build_from_batch(factory: Callable, batch: EpisodeBatch):

@@ -36,7 +36,9 @@ class _Expert:
         self._source = env
         for unwrapped in self.envs:
             if not isinstance(unwrapped, self.env_type):
-                raise InvalidTypeError(f"{type(self).__name__} needs {self.env_type.__name__} envs, got {type(unwrapped).__name__}")
+                raise InvalidTypeError(
+                    f"{type(self).__name__} needs {self.env_type.__name__} envs, got {type(unwrapped).__name__}"
+                )
 
     @property
     def envs(self) -> list:
@@ -83,7 +85,9 @@ class _DLS:
         jjt = jac @ jac.T + self.damping**2 * np.eye(3)
         jac_pinv = jac.T @ np.linalg.solve(jjt, np.eye(3))
         q = scratch.qpos[qpos_adr]
-        dq = jac_pinv @ (self.gain * error_world) + (np.eye(len(q)) - jac_pinv @ jac) @ (self.nullspace_gain * (home - q))
+        dq = jac_pinv @ (self.gain * error_world) + (np.eye(len(q)) - jac_pinv @ jac) @ (
+            self.nullspace_gain * (home - q)
+        )
         largest = np.max(np.abs(dq))
         if largest > max_delta:
             dq *= max_delta / largest
@@ -127,8 +131,16 @@ class DLSExpert(_Expert):
         """The expert's normalized action for ``env``'s current state."""
         am = env.arm_model
         error = self.channel(env.active_target - env.data.site_xpos[am.ee_site_id])
-        return self.dls.joint_step(am.model, env.data.qpos, am.qpos_adr, am.dof_adr, am.ee_site_id, error,
-                                   am.home_qpos[am.qpos_adr], env.max_joint_delta)
+        return self.dls.joint_step(
+            am.model,
+            env.data.qpos,
+            am.qpos_adr,
+            am.dof_adr,
+            am.ee_site_id,
+            error,
+            am.home_qpos[am.qpos_adr],
+            env.max_joint_delta,
+        )
 
 
 CHANNEL_CODINGS = ("AgentPointer", "Token", "Latent")  # V1 structured, V2 token, V3 latent
@@ -154,8 +166,17 @@ class CodedChannelExpert(DLSExpert):
         damping, gain, nullspace_gain: As for :class:`DLSExpert`.
     """
 
-    def __init__(self, env, coding: str, *, magnitude_edges=None, codebook=None, damping: float = 0.05,
-                 gain: float = 1.0, nullspace_gain: float = 0.1):
+    def __init__(
+        self,
+        env,
+        coding: str,
+        *,
+        magnitude_edges=None,
+        codebook=None,
+        damping: float = 0.05,
+        gain: float = 1.0,
+        nullspace_gain: float = 0.1,
+    ):
         if coding not in CHANNEL_CODINGS:
             raise InvalidArgumentError(f"coding must be one of {', '.join(CHANNEL_CODINGS)}, got {coding!r}")
         super().__init__(env, damping=damping, gain=gain, nullspace_gain=nullspace_gain)
@@ -172,8 +193,17 @@ class CodedChannelExpert(DLSExpert):
         return offset
 
 
-def goto_command(x: float, y: float, yaw: float, waypoint: np.ndarray, max_speed: float, max_turn_rate: float,
-                 *, slow_down: float = 1.5, turn_gain: float = 2.0) -> np.ndarray:
+def goto_command(
+    x: float,
+    y: float,
+    yaw: float,
+    waypoint: np.ndarray,
+    max_speed: float,
+    max_turn_rate: float,
+    *,
+    slow_down: float = 1.5,
+    turn_gain: float = 2.0,
+) -> np.ndarray:
     """Head for ``waypoint``: holonomic velocity towards it (slowing within ``max_speed / slow_down`` m), turning to face it."""
     error = rotate_to_body(yaw, np.asarray(waypoint[:2]) - (x, y))
     distance = float(np.linalg.norm(error))
@@ -213,9 +243,19 @@ class WalkReachExpert(_Expert):
             return action
         error_body = env.targets[1] - env.ee_body
         c, s = math.cos(yaw), math.sin(yaw)
-        error_world = np.array([c * error_body[0] - s * error_body[1], s * error_body[0] + c * error_body[1], error_body[2]])
-        action[3:] = self.dls.joint_step(env.model, env.data.qpos, am.qpos_adr, am.dof_adr, am.ee_site_id, error_world,
-                                         am.home_qpos[am.qpos_adr], env.max_joint_delta)
+        error_world = np.array(
+            [c * error_body[0] - s * error_body[1], s * error_body[0] + c * error_body[1], error_body[2]]
+        )
+        action[3:] = self.dls.joint_step(
+            env.model,
+            env.data.qpos,
+            am.qpos_adr,
+            am.dof_adr,
+            am.ee_site_id,
+            error_world,
+            am.home_qpos[am.qpos_adr],
+            env.max_joint_delta,
+        )
         return action
 
 

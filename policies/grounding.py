@@ -57,9 +57,17 @@ def stage_frames(seed: int = 0, n: int = N_FRAMES) -> list[StagedFrame]:
     for i in range(n):
         near, clear = i % 2 == 0, (i // 2) % 4 != 3
         if near:
-            distance = rng.uniform(0.02, THRESHOLD - CLEAR_MARGIN) if clear else rng.uniform(THRESHOLD - CLEAR_MARGIN, THRESHOLD - 0.005)
+            distance = (
+                rng.uniform(0.02, THRESHOLD - CLEAR_MARGIN)
+                if clear
+                else rng.uniform(THRESHOLD - CLEAR_MARGIN, THRESHOLD - 0.005)
+            )
         else:
-            distance = rng.uniform(THRESHOLD + CLEAR_MARGIN, 0.25) if clear else rng.uniform(THRESHOLD + 0.005, THRESHOLD + CLEAR_MARGIN)
+            distance = (
+                rng.uniform(THRESHOLD + CLEAR_MARGIN, 0.25)
+                if clear
+                else rng.uniform(THRESHOLD + 0.005, THRESHOLD + CLEAR_MARGIN)
+            )
         q = home + rng.uniform(-0.5, 0.5, am.n_joints)
         data.qpos[:] = am.home_qpos
         data.qpos[am.qpos_adr] = q
@@ -69,8 +77,16 @@ def stage_frames(seed: int = 0, n: int = N_FRAMES) -> list[StagedFrame]:
         target = ee + direction / np.linalg.norm(direction) * distance
         target[2] = max(target[2], 0.03)
         true = float(np.linalg.norm(target - ee))
-        frames.append(StagedFrame(i, tuple(map(float, q)), tuple(map(float, target)), true, true < THRESHOLD,
-                                  abs(true - THRESHOLD) >= CLEAR_MARGIN))
+        frames.append(
+            StagedFrame(
+                i,
+                tuple(map(float, q)),
+                tuple(map(float, target)),
+                true,
+                true < THRESHOLD,
+                abs(true - THRESHOLD) >= CLEAR_MARGIN,
+            )
+        )
     return frames
 
 
@@ -151,8 +167,10 @@ def probe_scores(x: np.ndarray, y: np.ndarray, *, seed: int = 0, folds: int = 5)
 
     split = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     out = {}
-    for name, model in (("logistic_regression", make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))),
-                        ("random_forest", RandomForestClassifier(n_estimators=300, random_state=seed))):
+    for name, model in (
+        ("logistic_regression", make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))),
+        ("random_forest", RandomForestClassifier(n_estimators=300, random_state=seed)),
+    ):
         out[name] = {"predictions": cross_val_predict(model, x, y, cv=split).astype(bool).tolist()}
     return out
 
@@ -167,8 +185,12 @@ def scores(predictions, truth, clear) -> dict[str, float]:
     precision = tp / max(1, positive.sum())
     recall = tp / max(1, truth.sum())
     f1 = 0.0 if tp == 0 else 2 * precision * recall / (precision + recall)
-    return {"accuracy": float(correct.mean()), "f1": float(f1), "clear_accuracy": float(correct[clear].mean()),
-            "unparsed": int(sum(p is None for p in predictions))}
+    return {
+        "accuracy": float(correct.mean()),
+        "f1": float(f1),
+        "clear_accuracy": float(correct[clear].mean()),
+        "unparsed": int(sum(p is None for p in predictions)),
+    }
 
 
 # ----------------------------------------------------------------- VLM adapter
@@ -215,14 +237,24 @@ class VLMGrounder:
             {"type": "image_url", "image_url": {"url": "data:image/png;base64," + base64.b64encode(png).decode()}}
             for png in images
         ]
-        return {"model": self.model, "messages": [{"role": "user", "content": content}], "temperature": 0, "max_tokens": 4}
+        return {
+            "model": self.model,
+            "messages": [{"role": "user", "content": content}],
+            "temperature": 0,
+            "max_tokens": 4,
+        }
 
     def ask(self, images: list[bytes], prompt: str) -> bool | None:
         body = json.dumps(self.request(images, prompt)).encode()
-        headers = {"Content-Type": "application/json", **({"Authorization": f"Bearer {self.api_key}"} if self.api_key else {})}
+        headers = {
+            "Content-Type": "application/json",
+            **({"Authorization": f"Bearer {self.api_key}"} if self.api_key else {}),
+        }
         url = self.endpoint.rstrip("/") + "/chat/completions"
         try:
-            with urllib.request.urlopen(urllib.request.Request(url, data=body, headers=headers), timeout=self.timeout) as reply:
+            with urllib.request.urlopen(
+                urllib.request.Request(url, data=body, headers=headers), timeout=self.timeout
+            ) as reply:
                 answer = json.loads(reply.read())
             text = answer["choices"][0]["message"]["content"]
         except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:

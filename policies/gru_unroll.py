@@ -31,7 +31,14 @@ class _GRURecurrence(th.autograd.Function):
         out, gh = gi.new_zeros(steps, rows, h), gi.new_zeros(steps, rows, h3)
         rz, n = gi.new_zeros(steps, rows, 2 * h), gi.new_zeros(steps, rows, h)
         w_t = w_hh.t().contiguous()  # MKL runs the few-row product about twice as fast on it as on a transposed view
-        views = zip(gi[..., : 2 * h].unbind(0), gi[..., 2 * h :].unbind(0), gh.unbind(0), rz.unbind(0), n.unbind(0), out.unbind(0))
+        views = zip(
+            gi[..., : 2 * h].unbind(0),
+            gi[..., 2 * h :].unbind(0),
+            gh.unbind(0),
+            rz.unbind(0),
+            n.unbind(0),
+            out.unbind(0),
+        )
         state = h0
         for t, step in enumerate(views):
             b = active[t]
@@ -89,5 +96,7 @@ def gru_unroll(gru: nn.GRU, inputs: th.Tensor, lengths: th.Tensor) -> th.Tensor:
     active = counts[1 : inputs.shape[1] + 1].tolist()  # rows with length > t
     x = inputs if in_order else inputs[order]
     gi = nn.functional.linear(x.transpose(0, 1), gru.weight_ih_l0, gru.bias_ih_l0)
-    out = _GRURecurrence.apply(gi, x.new_zeros(len(x), gru.hidden_size), gru.weight_hh_l0, gru.bias_hh_l0, active).transpose(0, 1)
+    out = _GRURecurrence.apply(
+        gi, x.new_zeros(len(x), gru.hidden_size), gru.weight_hh_l0, gru.bias_hh_l0, active
+    ).transpose(0, 1)
     return out if in_order else out[th.argsort(order)]

@@ -23,7 +23,6 @@ from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
 
-
 def _kept_infos_callback():
     from minari import StepDataCallback
 
@@ -32,7 +31,9 @@ def _kept_infos_callback():
 
         def __call__(self, env, obs, info, action=None, rew=None, terminated=None, truncated=None):
             kept = {k: np.int64(info[k]) for k in KEPT_INFO_KEYS if k in info}
-            return super().__call__(env, obs=obs, info=kept, action=action, rew=rew, terminated=terminated, truncated=truncated)
+            return super().__call__(
+                env, obs=obs, info=kept, action=action, rew=rew, terminated=terminated, truncated=truncated
+            )
 
     return KeptInfos
 
@@ -48,15 +49,27 @@ def check_export(dataset_id: str, n_episodes: int) -> None:
     try:
         parse_dataset_id(dataset_id)
     except (ValueError, TypeError):  # malformed, or no -v<version> (minari then fails on int(None))
-        raise InvalidArgumentError(f"dataset_id {dataset_id!r} is not a Minari id of the form (namespace/)name-v<version>, "
-                                   "e.g. seqreach/panda-K3-NoHint-v0") from None
+        raise InvalidArgumentError(
+            f"dataset_id {dataset_id!r} is not a Minari id of the form (namespace/)name-v<version>, "
+            "e.g. seqreach/panda-K3-NoHint-v0"
+        ) from None
     if dataset_id in minari.list_local_datasets():
-        raise InvalidArgumentError(f"dataset_id {dataset_id!r} already exists locally; choose another id or remove it "
-                                   f"with minari.delete_dataset({dataset_id!r})")
+        raise InvalidArgumentError(
+            f"dataset_id {dataset_id!r} already exists locally; choose another id or remove it "
+            f"with minari.delete_dataset({dataset_id!r})"
+        )
 
 
-def export_minari(key: TaskKey | str, n_episodes: int, *, seed: int, dataset_id: str, description: str | None = None,
-                  code_permalink: str | None = None, author_email: str | None = None):
+def export_minari(
+    key: TaskKey | str,
+    n_episodes: int,
+    *,
+    seed: int,
+    dataset_id: str,
+    description: str | None = None,
+    code_permalink: str | None = None,
+    author_email: str | None = None,
+):
     """Write ``n_episodes`` expert demos of ``key`` as the Minari dataset ``dataset_id``; returns it.
 
     ``code_permalink`` and ``author_email`` go into the dataset's metadata only when given.
@@ -99,5 +112,7 @@ def load_minari(dataset_id: str) -> list[Trajectory]:
         infos = episode.infos or {}
         columns = {k: np.asarray(infos[k])[1:] for k in KEPT_INFO_KEYS if k in infos}  # [0] is the reset's info
         rows = np.array([{k: int(v[t]) for k, v in columns.items()} for t in range(n)]) if columns else None
-        out.append(Trajectory(obs=obs, acts=np.asarray(episode.actions), infos=rows, terminal=bool(episode.terminations[-1])))
+        out.append(
+            Trajectory(obs=obs, acts=np.asarray(episode.actions), infos=rows, terminal=bool(episode.terminations[-1]))
+        )
     return out

@@ -16,8 +16,14 @@ from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
 
-def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: Sequence[Trajectory], *, seed: int,
-             resume: str | Path | None = None):
+def transfer(
+    agent: BCAgent | DeliberativeAgent,
+    target: TaskKey | str,
+    demos: Sequence[Trajectory],
+    *,
+    seed: int,
+    resume: str | Path | None = None,
+):
     """A copy of ``agent`` for the target arm: frozen source trunk, fresh encoder and head.
 
     The new encoder and head are initialized from ``seed`` and trained by BC on
@@ -26,7 +32,9 @@ def transfer(agent: BCAgent | DeliberativeAgent, target: TaskKey | str, demos: S
     for :func:`policies.bc.fit_bc`.
     """
     if not isinstance(agent, (BCAgent, DeliberativeAgent)):
-        raise InvalidArgumentError(f"transfer needs a BCAgent or DeliberativeAgent to take the trunk from, got {type(agent).__name__}")
+        raise InvalidArgumentError(
+            f"transfer needs a BCAgent or DeliberativeAgent to take the trunk from, got {type(agent).__name__}"
+        )
     seed = check_seed(seed)
     target = TaskKey.coerce(target)
     source = agent.bc

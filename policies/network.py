@@ -162,6 +162,4 @@ def policy_kwargs(config) -> dict:
 def build_policy(observation_space, action_space, config, *, seed: int) -> SeqReachPolicy:
     """A freshly initialized policy; ``seed`` fixes torch's initialization."""
     th.manual_seed(seed)
-    return SeqReachPolicy(
-        observation_space, action_space, lambda _: config.learning_rate, **policy_kwargs(config)
-    )
+    return SeqReachPolicy(observation_space, action_space, lambda _: config.learning_rate, **policy_kwargs(config))

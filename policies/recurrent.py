@@ -86,8 +86,12 @@ class GRUSequencePolicy(nn.Module):
     def sequence_log_prob(self, obs, actions, mask):
         lengths = mask.sum(1).round().to(th.int64)
         if not th.equal(mask != 0, th.arange(obs.shape[1])[None, :] < lengths[:, None]):
-            raise InvalidArgumentError("mask must mark each sequence's first steps and nothing after them, as pad_sequences does")
-        means = self.head(gru_unroll(self.gru, self._features(obs), lengths))  # forward_sequence's means on the valid steps
+            raise InvalidArgumentError(
+                "mask must mark each sequence's first steps and nothing after them, as pad_sequences does"
+            )
+        means = self.head(
+            gru_unroll(self.gru, self._features(obs), lengths)
+        )  # forward_sequence's means on the valid steps
         return self._mean_log_prob(means, actions, mask)
 
     def sequence_log_prob_reference(self, obs, actions, mask):
@@ -184,7 +188,9 @@ def lstm_pass(features, lstm_states, episode_starts, lstm: nn.LSTM, *, one_step_
     h0, c0 = keep * lstm_states[0], keep * lstm_states[1]
     if one_step_cell and len(sequence) == 1 and not th.is_grad_enabled() and _single_cell(lstm):
         # oneDNN's sequence kernel, which the module uses, costs several times the cell's for one step.
-        h, c = th.lstm_cell(sequence[0], (h0[0], c0[0]), lstm.weight_ih_l0, lstm.weight_hh_l0, lstm.bias_ih_l0, lstm.bias_hh_l0)
+        h, c = th.lstm_cell(
+            sequence[0], (h0[0], c0[0]), lstm.weight_ih_l0, lstm.weight_hh_l0, lstm.bias_ih_l0, lstm.bias_hh_l0
+        )
         return h, (h[None], c[None])
     output, states = lstm(sequence, (h0, c0))
     return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
@@ -241,7 +247,11 @@ class RecurrentAgent:
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
         obs, single = as_batch(observation)
-        starts = np.zeros(len(obs), dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(len(obs))
+        starts = (
+            np.zeros(len(obs), dtype=bool)
+            if episode_start is None
+            else np.asarray(episode_start, dtype=bool).reshape(len(obs))
+        )
         actions, state = self.module.step(obs, state, starts, deterministic)
         return (actions[0] if single else actions), state
 
@@ -255,14 +265,23 @@ class RecurrentAgent:
     def from_checkpoint(cls, meta: dict, env: gym.Env) -> "RecurrentAgent":
         module = build_sequence_policy(env.observation_space, env.action_space, meta["cell"], int(meta["hidden_size"]))
         stats = meta.get("train_stats")
-        return cls(module, TaskKey.parse(meta["env_id"]), meta["cell"], TrainStats(**stats) if isinstance(stats, dict) else None)
+        return cls(
+            module,
+            TaskKey.parse(meta["env_id"]),
+            meta["cell"],
+            TrainStats(**stats) if isinstance(stats, dict) else None,
+        )
 
 
 def pad_sequences(demos: Sequence[Trajectory]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
     """``(obs (B, T, D), actions (B, T, A), mask (B, T))`` of the demos' (obs, action) pairs."""
     longest = max(len(traj) for traj in demos)
     b, d, a = len(demos), demos[0].obs.shape[1], demos[0].acts.shape[1]
-    obs, acts, mask = np.zeros((b, longest, d), np.float32), np.zeros((b, longest, a), np.float32), np.zeros((b, longest), np.float32)
+    obs, acts, mask = (
+        np.zeros((b, longest, d), np.float32),
+        np.zeros((b, longest, a), np.float32),
+        np.zeros((b, longest), np.float32),
+    )
     for i, traj in enumerate(demos):
         n = len(traj)
         obs[i, :n], acts[i, :n], mask[i, :n] = traj.obs[:n], traj.acts, 1.0
@@ -302,8 +321,9 @@ def train_recurrent_bc(
     if key.view != "NoHint":
         raise AgentEnvMismatchError(f"recurrent controls train on the NoHint view, got {key}")
     if resume is not None and on_epoch is not None:
-        raise InvalidArgumentError("resume works without an on_epoch callback (the epochs before the resume point "
-                                   "are not run again)")
+        raise InvalidArgumentError(
+            "resume works without an on_epoch callback (the epochs before the resume point are not run again)"
+        )
     env = make(key)
     check_demos(key, demos, env)
     th.manual_seed(seed)
@@ -316,10 +336,20 @@ def train_recurrent_bc(
     rng = np.random.default_rng(seed)
     point, first = None, 0
     if resume is not None:
-        point = ResumePoint(resume, {
-            "trainer": "sequence-bc", "cell": cell, "hidden_size": int(hidden_size), "lr": float(lr),
-            "epochs": int(epochs), "seed": int(seed), "sequences_per_batch": int(sequences_per_batch),
-            "data": _demos_digest(demos), "start": module_digest(module)})
+        point = ResumePoint(
+            resume,
+            {
+                "trainer": "sequence-bc",
+                "cell": cell,
+                "hidden_size": int(hidden_size),
+                "lr": float(lr),
+                "epochs": int(epochs),
+                "seed": int(seed),
+                "sequences_per_batch": int(sequences_per_batch),
+                "data": _demos_digest(demos),
+                "start": module_digest(module),
+            },
+        )
         if (restored := point.restore(module, optimizer)) is not None:
             first, rng_state = restored
             rng.bit_generator.state = rng_state
@@ -392,11 +422,26 @@ def tune_recurrent_bc(
     """
     key = TaskKey.coerce(key)
     best: dict = {"score": -1.0}
-    search = None if resume is None else _SearchRecord(Path(resume), {
-        "key": key.env_id(), "seed": int(seed), "val_seed": int(val_seed), "cell": cell,
-        "hidden_sizes": [int(h) for h in hidden_sizes], "lrs": [float(x) for x in lrs], "epochs": int(epochs),
-        "select_every": int(select_every), "n_val_episodes": int(n_val_episodes), "env_kwargs": env_kwargs or {},
-        "data": _demos_digest(demos)})
+    search = (
+        None
+        if resume is None
+        else _SearchRecord(
+            Path(resume),
+            {
+                "key": key.env_id(),
+                "seed": int(seed),
+                "val_seed": int(val_seed),
+                "cell": cell,
+                "hidden_sizes": [int(h) for h in hidden_sizes],
+                "lrs": [float(x) for x in lrs],
+                "epochs": int(epochs),
+                "select_every": int(select_every),
+                "n_val_episodes": int(n_val_episodes),
+                "env_kwargs": env_kwargs or {},
+                "data": _demos_digest(demos),
+            },
+        )
+    )
     done = set() if search is None else search.restore(best)
     shown = bar(len(hidden_sizes) * len(lrs), f"tuning {key}", progress, unit="config")
     for hidden_size in hidden_sizes:
@@ -410,13 +455,24 @@ def tune_recurrent_bc(
             def select(epoch: int, agent: RecurrentAgent, hidden_size=hidden_size, lr=lr) -> bool:
                 if (epoch + 1) % select_every and epoch + 1 != epochs:
                     return False
-                score = evaluate(agent, key, n_episodes=n_val_episodes, seed=val_seed, env_kwargs=env_kwargs).success_rate
+                score = evaluate(
+                    agent, key, n_episodes=n_val_episodes, seed=val_seed, env_kwargs=env_kwargs
+                ).success_rate
                 if score > best["score"]:
                     best.update(score=score, agent=copy.deepcopy(agent), config=(hidden_size, lr, epoch + 1))
                 return best["score"] >= 1.0
 
-            train_recurrent_bc(key, demos, cell=cell, hidden_size=hidden_size, lr=lr, epochs=epochs, seed=seed,
-                               on_epoch=select, progress=False)
+            train_recurrent_bc(
+                key,
+                demos,
+                cell=cell,
+                hidden_size=hidden_size,
+                lr=lr,
+                epochs=epochs,
+                seed=seed,
+                on_epoch=select,
+                progress=False,
+            )
             done.add((int(hidden_size), float(lr)))
             if search is not None:
                 search.save(done, best)
@@ -460,8 +516,9 @@ class _SearchRecord:
             if not (self.folder / name).is_file():
                 save(best["agent"], self.folder / name)
             entry = {"file": name, "score": best["score"], "config": list(best["config"])}
-        write_json_atomic(self.folder / "search.json",
-                          {"fingerprint": self.fingerprint, "done": sorted(done), "best": entry})
+        write_json_atomic(
+            self.folder / "search.json", {"fingerprint": self.fingerprint, "done": sorted(done), "best": entry}
+        )
 
     def clear(self) -> None:
         shutil.rmtree(self.folder, ignore_errors=True)

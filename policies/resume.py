@@ -37,8 +37,11 @@ MAGIC = b"seqreach-resume-1\n"  # a resume file: this, the SHA-256 of the rest (
 def load_point(path: str | Path) -> dict | None:
     """The contents of the resume file at ``path``, or None when it fails its checksum (OSError if unreadable)."""
     framed = Path(path).read_bytes()
-    body = framed[len(MAGIC) + 64:]
-    if not framed.startswith(MAGIC) or framed[len(MAGIC):len(MAGIC) + 64] != hashlib.sha256(body).hexdigest().encode():
+    body = framed[len(MAGIC) + 64 :]
+    if (
+        not framed.startswith(MAGIC)
+        or framed[len(MAGIC) : len(MAGIC) + 64] != hashlib.sha256(body).hexdigest().encode()
+    ):
         return None
     return th.load(io.BytesIO(body), weights_only=True)
 
@@ -66,8 +69,11 @@ class ResumePoint:
         try:
             saved = load_point(self.path)
             if saved is None:
-                print(f"warning: {self.path} fails its checksum (corrupt, cut short or of an older format); "
-                      "that training starts again from its first epoch", file=sys.stderr)
+                print(
+                    f"warning: {self.path} fails its checksum (corrupt, cut short or of an older format); "
+                    "that training starts again from its first epoch",
+                    file=sys.stderr,
+                )
                 return None
             if saved.get("fingerprint") != self.fingerprint:
                 return None
@@ -85,8 +91,13 @@ class ResumePoint:
         return True
 
     def save(self, next_epoch: int, module: nn.Module, optimizer: th.optim.Optimizer, rng_state: Any) -> None:
-        payload = {"fingerprint": self.fingerprint, "next_epoch": int(next_epoch), "module": module.state_dict(),
-                   "optimizer": optimizer.state_dict(), "rng": rng_state}
+        payload = {
+            "fingerprint": self.fingerprint,
+            "next_epoch": int(next_epoch),
+            "module": module.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "rng": rng_state,
+        }
         buffer = io.BytesIO()
         th.save(payload, buffer)
         body = buffer.getvalue()

@@ -100,7 +100,9 @@ GOALS: tuple[Goal, ...] = (
     # Infeasible: each needs a sensor its platform lacks (6).
     Goal("press on the point with 5 N", "panda", (_reach(), _sense("force_torque", "regulate the contact force"))),
     Goal("reach the gap the lidar finds", "panda", (_sense("lidar", "scan for the gap"), _reach())),
-    Goal("feel along the edge and stop at the corner", "panda", (_sense("tactile", "feel the edge"), _reach(), _reach())),
+    Goal(
+        "feel along the edge and stop at the corner", "panda", (_sense("tactile", "feel the edge"), _reach(), _reach())
+    ),
     Goal("map the room, then return", "go2", (_sense("lidar", "build the map"), _goto())),
     Goal("stop a body length before the obstacle", "go2", (_sense("depth_camera", "measure the range"), _goto())),
     Goal("push the door open with 20 N", "go2", (_goto(), _sense("force_torque", "feel the door's resistance"))),

@@ -107,8 +107,11 @@ class SeqReachVecEnv(VecEnv):
         """The object ``get_attr`` reads: the view where the view itself defines the attribute (its spaces, its
         ``layout``, its coding), else the bare env. The plans' pointers are per row, in ``views.plan``."""
         view = self.views.view
-        if view is not None and attr_name != "plan" and (
-                attr_name in vars(view) or any(attr_name in vars(c) for c in type(view).__mro__)):
+        if (
+            view is not None
+            and attr_name != "plan"
+            and (attr_name in vars(view) or any(attr_name in vars(c) for c in type(view).__mro__))
+        ):
             return view
         if not hasattr(env, attr_name):
             raise AttributeError(f"{type(env).__name__} of {self.key} has no attribute {attr_name!r}")
@@ -172,8 +175,9 @@ def _put_rows(observation, rows: np.ndarray, fresh) -> None:
         observation[rows] = fresh
 
 
-def make_vec_env(key: TaskKey | str, n_envs: int = 4, *, seed: int | None = None, monitor: bool = True,
-                 **env_kwargs) -> VecEnv:
+def make_vec_env(
+    key: TaskKey | str, n_envs: int = 4, *, seed: int | None = None, monitor: bool = True, **env_kwargs
+) -> VecEnv:
     """``n_envs`` envs of ``key`` as an SB3 vector env: :class:`SeqReachVecEnv` where the task batches, else a
     ``DummyVecEnv`` of ``gym.make`` envs (the mobile-body families).
 

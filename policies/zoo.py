@@ -35,7 +35,15 @@ from seqreach_gym.errors import InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import TaskKey
 
 HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams"  # the repository's folder, beside the packages
-UNSUPPORTED_KEYS = ("env_wrapper", "vec_env_wrapper", "callback", "frame_stack", "noise_type", "noise_std", "monitor_kwargs")
+UNSUPPORTED_KEYS = (
+    "env_wrapper",
+    "vec_env_wrapper",
+    "callback",
+    "frame_stack",
+    "noise_type",
+    "noise_std",
+    "monitor_kwargs",
+)
 
 
 class HyperparamsError(SeqReachError, ValueError):
@@ -137,7 +145,9 @@ def read_entry(algo: str, key: TaskKey | str, path: str | os.PathLike | None = N
     except (OSError, yaml.YAMLError) as exc:
         raise HyperparamsError(f"{path}: not a readable hyperparameter file ({type(exc).__name__}: {exc})") from None
     if not isinstance(entries, dict):
-        raise HyperparamsError(f"{path}: a Zoo file maps env ids (or 'default') to settings; got {type(entries).__name__}")
+        raise HyperparamsError(
+            f"{path}: a Zoo file maps env ids (or 'default') to settings; got {type(entries).__name__}"
+        )
     name = key.env_id() if key.env_id() in entries else "default"
     if name not in entries:
         raise HyperparamsError(f"{path} has no entry for {key.env_id()} and no 'default' entry")
@@ -202,15 +212,27 @@ def learn_with_checkpoints(learner: Learner, total_timesteps: int, checkpoints, 
     return curve
 
 
-def make_learner(algo: str, key: TaskKey | str, *, seed: int, path: str | os.PathLike | None = None,
-                 env_kwargs: dict | None = None, **overrides) -> Learner:
+def make_learner(
+    algo: str,
+    key: TaskKey | str,
+    *,
+    seed: int,
+    path: str | os.PathLike | None = None,
+    env_kwargs: dict | None = None,
+    **overrides,
+) -> Learner:
     """The Zoo's learner for ``key`` from ``hyperparams/<algo>.yml``, on the batched envs, seeded with ``seed``.
 
     ``env_kwargs`` are added to the entry's (e.g. ``target_sampling``); ``overrides`` replace entry keys.
     """
     entry = read_entry(algo, key, path)
     if overrides:
-        entry = ZooEntry(entry.algo, entry.key, entry.source + " with " + ", ".join(sorted(overrides)), {**entry.hyperparams, **overrides})
+        entry = ZooEntry(
+            entry.algo,
+            entry.key,
+            entry.source + " with " + ", ".join(sorted(overrides)),
+            {**entry.hyperparams, **overrides},
+        )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InvalidArgumentError(f"seed must be an int >= 0, got {seed!r}")
     venv = make_vec_env(entry.key, entry.n_envs, seed=int(seed), **{**entry.env_kwargs, **(env_kwargs or {})})
@@ -227,4 +249,13 @@ def make_learner(algo: str, key: TaskKey | str, *, seed: int, path: str | os.Pat
     return Learner(entry, model, venv)
 
 
-__all__ = ["HYPERPARAMS", "HyperparamsError", "Learner", "ZooEntry", "algorithms", "learn_with_checkpoints", "make_learner", "read_entry"]
+__all__ = [
+    "HYPERPARAMS",
+    "HyperparamsError",
+    "Learner",
+    "ZooEntry",
+    "algorithms",
+    "learn_with_checkpoints",
+    "make_learner",
+    "read_entry",
+]

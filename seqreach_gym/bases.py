@@ -41,11 +41,16 @@ _LEG_BEND = 0.6  # rad at the hip, twice that at the knee: a standing crouch for
 
 _SPECS = (
     BaseSpec("go2", "unitree_go2", "go2", stand_key="home"),
-    BaseSpec("anymal_c", "anybotics_anymal_c", "anymal_c", stand_joints=tuple(
-        (f"{leg}_{j}", sign * angle)
-        for leg, sign in (("LF", 1), ("RF", 1), ("LH", -1), ("RH", -1))
-        for j, angle in (("HFE", _LEG_BEND), ("KFE", -2 * _LEG_BEND))
-    )),
+    BaseSpec(
+        "anymal_c",
+        "anybotics_anymal_c",
+        "anymal_c",
+        stand_joints=tuple(
+            (f"{leg}_{j}", sign * angle)
+            for leg, sign in (("LF", 1), ("RF", 1), ("LH", -1), ("RH", -1))
+            for j, angle in (("HFE", _LEG_BEND), ("KFE", -2 * _LEG_BEND))
+        ),
+    ),
     BaseSpec("g1", "unitree_g1", "g1", stand_key="stand", group="humanoid", arm="g1_right_arm"),
 )
 

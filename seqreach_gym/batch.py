@@ -39,9 +39,17 @@ from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, ResetN
 
 # The per-env info's Python types, so that info_dicts() equals what env.step returns, key by key
 # (which reward terms a step has depends on the env's reward_type; array entries stay arrays).
-_INFO_TYPES = {"is_success": bool, "subgoals_reached": int, "active_index": int, "distance": float,
-               "reward_progress": float, "reward_sparse": float, "reward_distance": float, "reward_subgoal": float,
-               "subgoal_reached": bool}
+_INFO_TYPES = {
+    "is_success": bool,
+    "subgoals_reached": int,
+    "active_index": int,
+    "distance": float,
+    "reward_progress": float,
+    "reward_sparse": float,
+    "reward_distance": float,
+    "reward_subgoal": float,
+    "subgoal_reached": bool,
+}
 
 # Episode state of a row (the env's ``_episode_over``: None before the first reset, then whether it ended).
 _NEVER_RESET, _RUNNING, _OVER = -1, 0, 1
@@ -71,8 +79,10 @@ class BatchStep:
 
     def info_dicts(self) -> list[dict[str, Any]]:
         """One info dict per row, equal (keys, values and Python types) to what ``env.step`` returns."""
-        columns = {k: list(v.copy()) if v.ndim > 1 else [_INFO_TYPES.get(k, _identity)(x) for x in v.tolist()]
-                   for k, v in self.info.items()}
+        columns = {
+            k: list(v.copy()) if v.ndim > 1 else [_INFO_TYPES.get(k, _identity)(x) for x in v.tolist()]
+            for k, v in self.info.items()
+        }
         return [dict(zip(columns, values, strict=True)) for values in zip(*columns.values(), strict=True)]
 
 
@@ -92,14 +102,26 @@ class SeqReachBatch:
     def __init__(self, envs: Sequence[SeqReachEnv]):
         envs = list(envs)
         if not envs or not all(isinstance(env, SeqReachEnv) for env in envs):
-            raise InvalidArgumentError(f"a SeqReachBatch needs one or more SeqReachEnv, got {[type(e).__name__ for e in envs]}")
+            raise InvalidArgumentError(
+                f"a SeqReachBatch needs one or more SeqReachEnv, got {[type(e).__name__ for e in envs]}"
+            )
         first = envs[0]
-        fields = ("arm", "depth", "success_threshold", "max_joint_delta", "frame_skip", "subgoal_bonus", "reward_type",
-                  "max_episode_steps")
+        fields = (
+            "arm",
+            "depth",
+            "success_threshold",
+            "max_joint_delta",
+            "frame_skip",
+            "subgoal_bonus",
+            "reward_type",
+            "max_episode_steps",
+        )
         for env in envs[1:]:
             differing = [f for f in fields if getattr(env, f) != getattr(first, f)]
             if differing or env.model is not first.model:
-                raise InvalidArgumentError(f"the envs of a SeqReachBatch must share one task; they differ in {differing or ['model']}")
+                raise InvalidArgumentError(
+                    f"the envs of a SeqReachBatch must share one task; they differ in {differing or ['model']}"
+                )
         self.envs = envs
         self.n = len(envs)
         self.arm, self.depth = first.arm, first.depth
@@ -119,19 +141,34 @@ class SeqReachBatch:
         # MjData (valid for the data's lifetime), so a step copies rows instead of indexing again.
         self._views = None
         if all(isinstance(i, slice) for i in (self._qpos_index, self._qvel_index, self._ctrl_index)):
-            self._views = [(env.data, env.data.ctrl[self._ctrl_index], env.data.qpos[self._qpos_index],
-                            env.data.qvel[self._qvel_index], env.data.site_xpos[self._ee_site]) for env in envs]
+            self._views = [
+                (
+                    env.data,
+                    env.data.ctrl[self._ctrl_index],
+                    env.data.qpos[self._qpos_index],
+                    env.data.qvel[self._qvel_index],
+                    env.data.site_xpos[self._ee_site],
+                )
+                for env in envs
+            ]
         self._all = np.arange(self.n)
         self.targets = np.zeros((self.n, self.depth, 3))
         self.active = np.zeros(self.n, np.int64)
         self.reached = np.zeros(self.n, np.int64)
         self.elapsed = np.zeros(self.n, np.int64)
         self.state = np.full(self.n, _NEVER_RESET, np.int8)
-        self._human = {i for i, env in enumerate(envs) if env.render_mode == "human"}  # redrawn after each step, as env.step does
+        self._human = {
+            i for i, env in enumerate(envs) if env.render_mode == "human"
+        }  # redrawn after each step, as env.step does
 
     # ------------------------------------------------------------------ API
-    def reset(self, rows: Sequence[int] | np.ndarray | None = None, *, seeds: Sequence[int | None] | None = None,
-              options: Sequence[dict | None] | None = None) -> tuple[dict[str, np.ndarray], list[dict[str, Any]]]:
+    def reset(
+        self,
+        rows: Sequence[int] | np.ndarray | None = None,
+        *,
+        seeds: Sequence[int | None] | None = None,
+        options: Sequence[dict | None] | None = None,
+    ) -> tuple[dict[str, np.ndarray], list[dict[str, Any]]]:
         """Reset ``rows`` (default: all) with the envs' own ``reset``; their stacked observations and the infos."""
         rows = self.rows(rows)
         seeds = [None] * len(rows) if seeds is None else list(seeds)
@@ -148,7 +185,9 @@ class SeqReachBatch:
             observations.append(observation)
             infos.append(info)
         if not observations:
-            return {k: np.zeros((0, *space.shape), space.dtype) for k, space in self.envs[0].observation_space.items()}, []
+            return {
+                k: np.zeros((0, *space.shape), space.dtype) for k, space in self.envs[0].observation_space.items()
+            }, []
         return {k: np.stack([o[k] for o in observations]) for k in observations[0]}, infos
 
     def step(self, actions: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> BatchStep:
@@ -185,8 +224,14 @@ class SeqReachBatch:
         self.elapsed[rows] = elapsed
         if done.any():
             self.state[rows[done]] = _OVER
-        for env, a, r, e, over in zip([self.envs[i] for i in row_list], active.tolist(), reached.tolist(), elapsed.tolist(),
-                                      done.tolist(), strict=True):
+        for env, a, r, e, over in zip(
+            [self.envs[i] for i in row_list],
+            active.tolist(),
+            reached.tolist(),
+            elapsed.tolist(),
+            done.tolist(),
+            strict=True,
+        ):
             env.active_index, env.subgoals_reached, env.elapsed_steps, env._episode_over = a, r, e, over
         for i in self._human.intersection(row_list):
             self.envs[i].render()
@@ -212,7 +257,9 @@ class SeqReachBatch:
             },
         )
 
-    def _reward(self, before, ee, active_targets, distance, reached_now, reached, terminated) -> tuple[np.ndarray, dict]:
+    def _reward(
+        self, before, ee, active_targets, distance, reached_now, reached, terminated
+    ) -> tuple[np.ndarray, dict]:
         """:meth:`SubgoalEnv._reward <seqreach_gym.subgoal_env.SubgoalEnv._reward>` of every row (the same operations)."""
         if self.reward_type == "dense":
             progress = goal_distance(before, active_targets) - distance
@@ -229,7 +276,9 @@ class SeqReachBatch:
         if rows is None or rows is self._all:
             return self._all
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
-        if len(rows) and (rows.min() < 0 or rows.max() >= self.n or len(rows) > 1 and np.count_nonzero(np.bincount(rows)) != len(rows)):
+        if len(rows) and (
+            rows.min() < 0 or rows.max() >= self.n or len(rows) > 1 and np.count_nonzero(np.bincount(rows)) != len(rows)
+        ):
             raise InvalidArgumentError(f"rows must be distinct and in 0..{self.n - 1}, got {rows.tolist()}")
         return rows
 
@@ -278,7 +327,8 @@ class SeqReachBatch:
         if array.shape != (len(rows), *self.action_shape):
             raise InvalidActionError(
                 f"actions must have shape {(len(rows), *self.action_shape)} (one action per stepped row) for "
-                f"{self.arm!r}, got {array.shape}")
+                f"{self.arm!r}, got {array.shape}"
+            )
         if not len(array):
             return array
         low, high = array.min(), array.max()  # NaN propagates through both

@@ -34,6 +34,7 @@ VELOCITY_BOUND = 1.0e3  # rad/s
 JOINT_SLACK = 0.5  # rad beyond a joint limit (limits are soft constraints)
 UNLIMITED_JOINT_BOUND = 64.0  # rad, for continuous joints
 
+
 def _as_index(indices: np.ndarray) -> slice | np.ndarray:
     """A slice where ``indices`` are contiguous: slicing is a view, several times faster in ``step``."""
     if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
@@ -153,8 +154,10 @@ class SeqReachEnv(SubgoalEnv):
         self.data = mujoco.MjData(self.model)
         self._init_render_options(width, height, camera_id, camera_name)
         if control_dt < self.model.opt.timestep:
-            raise InvalidArgumentError(f"control_dt must be at least the model's physics timestep "
-                                       f"({self.model.opt.timestep} s for {arm!r}), got {control_dt!r}")
+            raise InvalidArgumentError(
+                f"control_dt must be at least the model's physics timestep "
+                f"({self.model.opt.timestep} s for {arm!r}), got {control_dt!r}"
+            )
         self.frame_skip = max(1, round(control_dt / self.model.opt.timestep))
         self.control_dt = self.frame_skip * self.model.opt.timestep
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / self.control_dt))}
@@ -163,7 +166,9 @@ class SeqReachEnv(SubgoalEnv):
         self._qpos_index = _as_index(self.arm_model.qpos_adr)
         self._qvel_index = _as_index(self.arm_model.dof_adr)
         self._ctrl_index = _as_index(self.arm_model.actuator_ids)
-        self._ctrl_clipped = bool(np.isfinite(self.arm_model.ctrl_low).any() or np.isfinite(self.arm_model.ctrl_high).any())
+        self._ctrl_clipped = bool(
+            np.isfinite(self.arm_model.ctrl_low).any() or np.isfinite(self.arm_model.ctrl_high).any()
+        )
 
         n = self.arm_model.n_joints
         self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
@@ -173,7 +178,9 @@ class SeqReachEnv(SubgoalEnv):
                 "achieved_goal": self._position_space(1),
                 "desired_goal": self._position_space(1),
                 "targets": self._position_space(self.depth),
-                "active_index": spaces.Box(0, self.depth, (1,), dtype=np.int64),  # values < K; K keeps K=1 non-degenerate
+                "active_index": spaces.Box(
+                    0, self.depth, (1,), dtype=np.int64
+                ),  # values < K; K keeps K=1 non-degenerate
             }
         )
 
@@ -282,8 +289,11 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
                     "compute_reward under reward_type='dense' reads info['previous_achieved_goal'] (the progress term), "
                     "and these infos lack it; SB3's HerReplayBuffer keeps infos only with "
                     "replay_buffer_kwargs={'copy_info_dict': True}, or make the env with reward_type='sparse' "
-                    "(a function of the two goals alone, as Fetch's)")
-            previous = np.array([i["previous_achieved_goal"] for i in infos], dtype=np.float64).reshape(np.shape(achieved_goal))
+                    "(a function of the two goals alone, as Fetch's)"
+                )
+            previous = np.array([i["previous_achieved_goal"] for i in infos], dtype=np.float64).reshape(
+                np.shape(achieved_goal)
+            )
             reward = (goal_distance(previous, desired_goal) - distance) + self.subgoal_bonus * column("subgoal_reached")
         elif self.reward_type == "sparse":
             before = column("subgoals_reached") - column("subgoal_reached")
@@ -301,4 +311,12 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
         return self.truncates_itself and self.elapsed_steps >= self.max_episode_steps
 
 
-__all__ = ["ARMS", "REWARD_TYPES", "SeqReachEnv", "SeqReachGoalEnv", "display_available", "goal_distance", "validate_depth"]
+__all__ = [
+    "ARMS",
+    "REWARD_TYPES",
+    "SeqReachEnv",
+    "SeqReachGoalEnv",
+    "display_available",
+    "goal_distance",
+    "validate_depth",
+]

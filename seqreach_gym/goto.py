@@ -126,22 +126,38 @@ class GotoEnv(SubgoalEnv):
         self.model = self.base.model
         self.data = mujoco.MjData(self.model)
         self._init_render_options(width, height, camera_id, camera_name)
-        self.mover = KinematicBaseMover(self.base, checked_float("max_speed", max_speed, positive=True),
-                                        checked_float("max_turn_rate", max_turn_rate, positive=True))
+        self.mover = KinematicBaseMover(
+            self.base,
+            checked_float("max_speed", max_speed, positive=True),
+            checked_float("max_turn_rate", max_turn_rate, positive=True),
+        )
         self.thresholds = np.full(self.depth, self.success_threshold)
         self.max_episode_steps = max_episode_steps(self.depth, "Goto")
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / self.control_dt))}
         self.action_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
         position = spaces.Box(-POSITION_BOUND, POSITION_BOUND, (3,), dtype=np.float64)
-        bound = np.array([POSITION_BOUND, POSITION_BOUND, np.pi, VELOCITY_BOUND, VELOCITY_BOUND, VELOCITY_BOUND,
-                          POSITION_BOUND, POSITION_BOUND, POSITION_BOUND])
-        self.observation_space = spaces.Dict({
-            "observation": spaces.Box(-bound, bound, dtype=np.float64),
-            "achieved_goal": position,
-            "desired_goal": position,
-            "targets": spaces.Box(-POSITION_BOUND, POSITION_BOUND, (3 * self.depth,), dtype=np.float64),
-            "active_index": spaces.Box(0, self.depth, (1,), dtype=np.int64),
-        })
+        bound = np.array(
+            [
+                POSITION_BOUND,
+                POSITION_BOUND,
+                np.pi,
+                VELOCITY_BOUND,
+                VELOCITY_BOUND,
+                VELOCITY_BOUND,
+                POSITION_BOUND,
+                POSITION_BOUND,
+                POSITION_BOUND,
+            ]
+        )
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(-bound, bound, dtype=np.float64),
+                "achieved_goal": position,
+                "desired_goal": position,
+                "targets": spaces.Box(-POSITION_BOUND, POSITION_BOUND, (3 * self.depth,), dtype=np.float64),
+                "active_index": spaces.Box(0, self.depth, (1,), dtype=np.int64),
+            }
+        )
         self.targets = np.zeros((self.depth, 3))
         self._init_episode_state()
 

@@ -68,8 +68,13 @@ TASKS: dict[str, TaskFamily] = {
     for family in (
         TaskFamily(TASK, tuple(ARMS), ARM_VIEWS),
         TaskFamily("Goto", tuple(BASES), (*ARM_VIEWS, *BASE_VIEWS), steps_per_subgoal=(150,)),
-        TaskFamily("WalkReach", tuple(b for b, spec in BASES.items() if spec.arm is not None), COMPOSITE_VIEWS,
-                   fixed_depth=2, steps_per_subgoal=(150, 90)),
+        TaskFamily(
+            "WalkReach",
+            tuple(b for b, spec in BASES.items() if spec.arm is not None),
+            COMPOSITE_VIEWS,
+            fixed_depth=2,
+            steps_per_subgoal=(150, 90),
+        ),
     )
 }
 

@@ -82,8 +82,10 @@ def _load_menagerie_spec(spec: ArmSpec) -> mujoco.MjSpec:
     except (mujoco_menagerie.MenagerieError, OSError, ValueError) as exc:
         xml = _entry_file(robot, spec) if isinstance(exc, ValueError) and "robot" in locals() else None
         if xml is not None:  # the file is there, so downloading it again is not the advice: it does not parse
-            raise ModelCompileError(f"Menagerie model {spec.menagerie!r} for arm {spec.name!r}: {xml} is there but does not "
-                                    f"parse ({exc}); the file is corrupt or cut short, so restore it") from exc
+            raise ModelCompileError(
+                f"Menagerie model {spec.menagerie!r} for arm {spec.name!r}: {xml} is there but does not "
+                f"parse ({exc}); the file is corrupt or cut short, so restore it"
+            ) from exc
         raise _not_found(spec, exc) from exc
 
 
@@ -106,7 +108,9 @@ def _compile(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> mujoco.MjModel:
     except ValueError as exc:
         if "open" in str(exc).lower() or "resource" in str(exc).lower():  # a mesh or texture file is missing
             raise _not_found(spec, exc) from exc
-        raise ModelCompileError(f"Menagerie model {spec.menagerie!r} for arm {spec.name!r} ({_where()}) does not compile: {exc}") from exc
+        raise ModelCompileError(
+            f"Menagerie model {spec.menagerie!r} for arm {spec.name!r} ({_where()}) does not compile: {exc}"
+        ) from exc
 
 
 def fix_free_joint(mj_spec: mujoco.MjSpec, joint_name: str) -> None:
@@ -132,7 +136,9 @@ def add_floor_and_light(mj_spec: mujoco.MjSpec, *, collides: bool = True) -> Non
         contype=1 if collides else 0,
         conaffinity=1 if collides else 0,
     )
-    world.add_light(name="seqreach_light", pos=[0, 0, 3], dir=[0, 0, -1], type=int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL))
+    world.add_light(
+        name="seqreach_light", pos=[0, 0, 3], dir=[0, 0, -1], type=int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    )
 
 
 def _add_task_elements(mj_spec: mujoco.MjSpec, spec: ArmSpec) -> None:
@@ -168,7 +174,9 @@ def _index_model(spec: ArmSpec, model: mujoco.MjModel) -> ArmModel:
             and int(model.actuator_trnid[a, 0]) == jid
         ]
         if len(matches) != 1:
-            raise ModelCompileError(f"arm {spec.name!r}: joint {name!r} needs exactly one actuator, found {len(matches)}")
+            raise ModelCompileError(
+                f"arm {spec.name!r}: joint {name!r} needs exactly one actuator, found {len(matches)}"
+            )
         actuator_ids.append(matches[0])
     actuator_ids = np.asarray(actuator_ids)
 
@@ -211,7 +219,9 @@ def load_arm_model(arm: str) -> ArmModel:
     try:
         _add_task_elements(mj_spec, spec)
     except (KeyError, ValueError, AttributeError) as exc:  # e.g. the ee_body or an excluded body is missing
-        raise ModelCompileError(f"arm {spec.name!r}: cannot add the task elements to {spec.menagerie!r} ({_where()}): {exc}") from exc
+        raise ModelCompileError(
+            f"arm {spec.name!r}: cannot add the task elements to {spec.menagerie!r} ({_where()}): {exc}"
+        ) from exc
     return _index_model(spec, _compile(mj_spec, spec))
 
 
@@ -264,6 +274,8 @@ def load_base_model(name: str) -> BaseModel:
     data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
     ctrl = np.zeros(model.nu)
     for a in range(model.nu):  # position servos hold their joint; torque motors get no command
-        if int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE) and int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+        if int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE) and int(
+            model.actuator_trntype[a]
+        ) == int(mujoco.mjtTrn.mjTRN_JOINT):
             ctrl[a] = data.qpos[model.jnt_qposadr[model.actuator_trnid[a, 0]]]
     return BaseModel(spec, model, adr, int(model.jnt_dofadr[free[0]]), data.qpos.copy(), ctrl)

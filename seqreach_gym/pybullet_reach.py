@@ -36,9 +36,18 @@ class PyBulletReachEnv(SubgoalEnv):
     ``arm`` must be ``"panda"``.
     """
 
-    def __init__(self, arm: str = "panda", depth: int = 1, *, success_threshold: float = 0.05,
-                 max_joint_delta: float = 0.05, min_separation: float = 0.1, subgoal_bonus: float = 1.0,
-                 reset_noise_scale: float = 0.02, render_mode: str | None = None):
+    def __init__(
+        self,
+        arm: str = "panda",
+        depth: int = 1,
+        *,
+        success_threshold: float = 0.05,
+        max_joint_delta: float = 0.05,
+        min_separation: float = 0.1,
+        subgoal_bonus: float = 1.0,
+        reset_noise_scale: float = 0.02,
+        render_mode: str | None = None,
+    ):
         import pybullet
         import pybullet_data
 
@@ -68,18 +77,24 @@ class PyBulletReachEnv(SubgoalEnv):
         high = np.concatenate((self.joint_high + 0.5, np.full(n, 1e3), np.full(3, 10.0)))
         low = np.concatenate((self.joint_low - 0.5, np.full(n, -1e3), np.full(3, -10.0)))
         position = spaces.Box(-10.0, 10.0, (3,), dtype=np.float64)
-        self.observation_space = spaces.Dict({
-            "observation": spaces.Box(low, high, dtype=np.float64), "achieved_goal": position, "desired_goal": position,
-            "targets": spaces.Box(-10.0, 10.0, (3 * self.depth,), dtype=np.float64),
-            "active_index": spaces.Box(0, self.depth, (1,), dtype=np.int64),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(low, high, dtype=np.float64),
+                "achieved_goal": position,
+                "desired_goal": position,
+                "targets": spaces.Box(-10.0, 10.0, (3 * self.depth,), dtype=np.float64),
+                "active_index": spaces.Box(0, self.depth, (1,), dtype=np.int64),
+            }
+        )
         self.targets = np.zeros((self.depth, 3))
         self._init_episode_state()
 
     # ------------------------------------------------------------- physics
     def set_configuration(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         for j, angle in zip(PANDA_JOINTS, q, strict=True):
-            self.p.resetJointState(self.robot, j, float(angle), 0.0 if qd is None else float(qd[j]), physicsClientId=self.client)
+            self.p.resetJointState(
+                self.robot, j, float(angle), 0.0 if qd is None else float(qd[j]), physicsClientId=self.client
+            )
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self.p.getJointStates(self.robot, PANDA_JOINTS, physicsClientId=self.client)
@@ -87,20 +102,27 @@ class PyBulletReachEnv(SubgoalEnv):
 
     @property
     def ee_pos(self) -> np.ndarray:
-        return np.array(self.p.getLinkState(self.robot, PANDA_EE_LINK, computeForwardKinematics=True,
-                                            physicsClientId=self.client)[4])
+        return np.array(
+            self.p.getLinkState(self.robot, PANDA_EE_LINK, computeForwardKinematics=True, physicsClientId=self.client)[
+                4
+            ]
+        )
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The flange's positional Jacobian at ``q`` (3, 7), from PyBullet's own model."""
         positions = [*map(float, q), *self._finger_positions()]  # PyBullet wants every movable dof (the fingers too)
         zeros = [0.0] * len(positions)
-        linear, _ = self.p.calculateJacobian(self.robot, PANDA_EE_LINK, [0.0, 0.0, 0.0], positions, zeros, zeros,
-                                             physicsClientId=self.client)
+        linear, _ = self.p.calculateJacobian(
+            self.robot, PANDA_EE_LINK, [0.0, 0.0, 0.0], positions, zeros, zeros, physicsClientId=self.client
+        )
         return np.array(linear)[:, : len(PANDA_JOINTS)]
 
     def _finger_positions(self) -> list[float]:
-        movable = [j for j in range(self.p.getNumJoints(self.robot, physicsClientId=self.client))
-                   if self.p.getJointInfo(self.robot, j, physicsClientId=self.client)[2] != self.p.JOINT_FIXED]
+        movable = [
+            j
+            for j in range(self.p.getNumJoints(self.robot, physicsClientId=self.client))
+            if self.p.getJointInfo(self.robot, j, physicsClientId=self.client)[2] != self.p.JOINT_FIXED
+        ]
         fingers = [j for j in movable if j not in PANDA_JOINTS]
         return [self.p.getJointState(self.robot, j, physicsClientId=self.client)[0] for j in fingers]
 
@@ -115,8 +137,14 @@ class PyBulletReachEnv(SubgoalEnv):
         self._hold(q)
 
     def _hold(self, q: np.ndarray) -> None:
-        self.p.setJointMotorControlArray(self.robot, PANDA_JOINTS, self.p.POSITION_CONTROL, targetPositions=list(map(float, q)),
-                                         forces=[87.0] * 4 + [12.0] * 3, physicsClientId=self.client)
+        self.p.setJointMotorControlArray(
+            self.robot,
+            PANDA_JOINTS,
+            self.p.POSITION_CONTROL,
+            targetPositions=list(map(float, q)),
+            forces=[87.0] * 4 + [12.0] * 3,
+            physicsClientId=self.client,
+        )
 
     def _sample_targets(self) -> np.ndarray:
         q0, _ = self.joint_state()
@@ -142,8 +170,11 @@ class PyBulletReachEnv(SubgoalEnv):
         q, qd = self.joint_state()
         ee = self.ee_pos
         return {
-            "observation": np.concatenate((q, qd, ee)), "achieved_goal": ee, "desired_goal": self.active_target.copy(),
-            "targets": self.targets.ravel().copy(), "active_index": np.array([self.active_index], dtype=np.int64),
+            "observation": np.concatenate((q, qd, ee)),
+            "achieved_goal": ee,
+            "desired_goal": self.active_target.copy(),
+            "targets": self.targets.ravel().copy(),
+            "active_index": np.array([self.active_index], dtype=np.int64),
         }
 
     def _default_camera(self) -> dict[str, Any]:

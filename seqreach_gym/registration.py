@@ -68,7 +68,8 @@ def generic_env_id(arm: str, view: str | None = None, task: str = TASK) -> str:
 def generic_env_ids() -> list[str]:
     return [
         generic_env_id(body, view, family.name)
-        for family in TASKS.values() if family.fixed_depth is None
+        for family in TASKS.values()
+        if family.fixed_depth is None
         for body in family.bodies
         for view in (None, *family.views)
     ]

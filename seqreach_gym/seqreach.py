@@ -24,8 +24,9 @@ def task_env_class(task: str) -> type[gym.Env]:
     return getattr(importlib.import_module(module), name)
 
 
-def check_registered_depth(arm: str, depth: int, registered_depth: int | None, view: str | None = None,
-                           task: str = TASK) -> None:
+def check_registered_depth(
+    arm: str, depth: int, registered_depth: int | None, view: str | None = None, task: str = TASK
+) -> None:
     """A depth-specific id carries a ``TimeLimit`` of its depth's budget, so its depth cannot be overridden."""
     if registered_depth is not None and depth != registered_depth:
         name = TaskKey(arm, registered_depth, view, task).env_id()
@@ -50,9 +51,12 @@ def time_limited(env: gym.Env, registered_depth: int | None, task: str = TASK) -
     return DepthTimeLimit(env, max_episode_steps(env.unwrapped.depth, task))
 
 
-def make_task_env(arm: str, depth: int | None = None, *, task: str = TASK, registered_depth: int | None = None,
-                  **kwargs) -> gym.Env:
+def make_task_env(
+    arm: str, depth: int | None = None, *, task: str = TASK, registered_depth: int | None = None, **kwargs
+) -> gym.Env:
     """The bare task of a registered id (a :class:`~seqreach_gym.env.SeqReachGoalEnv` for SeqReach)."""
-    depth = (TASKS[task].fixed_depth or 1) if depth is None else validate_depth(depth)  # 0 or False is an error, not K = 1
+    depth = (
+        (TASKS[task].fixed_depth or 1) if depth is None else validate_depth(depth)
+    )  # 0 or False is an error, not K = 1
     check_registered_depth(arm, depth, registered_depth, task=task)
     return time_limited(task_env_class(task)(arm, depth, **kwargs), registered_depth, task)

@@ -33,19 +33,28 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def checked_float(name: str, value: object, *, minimum: float | None = None, positive: bool = False,
-                  maximum: float | None = None) -> float:
+def checked_float(
+    name: str, value: object, *, minimum: float | None = None, positive: bool = False, maximum: float | None = None
+) -> float:
     """``value`` as a finite float (``> 0`` if ``positive``, ``>= minimum`` and ``<= maximum`` if given), else
     :class:`InvalidArgumentError`."""
     try:
         number = float(value)
     except (TypeError, ValueError):
         number = math.nan
-    ok = (math.isfinite(number) and (not positive or number > 0) and (minimum is None or number >= minimum)
-          and (maximum is None or number <= maximum))
+    ok = (
+        math.isfinite(number)
+        and (not positive or number > 0)
+        and (minimum is None or number >= minimum)
+        and (maximum is None or number <= maximum)
+    )
     if not ok:
-        wanted = ("a finite number" + (" > 0" if positive else "") + (f" >= {minimum}" if minimum is not None else "")
-                  + (f" and <= {maximum}" if maximum is not None else ""))
+        wanted = (
+            "a finite number"
+            + (" > 0" if positive else "")
+            + (f" >= {minimum}" if minimum is not None else "")
+            + (f" and <= {maximum}" if maximum is not None else "")
+        )
         raise InvalidArgumentError(f"{name} must be {wanted}, got {value!r}")
     return number
 
@@ -56,7 +65,9 @@ REWARD_TYPES: tuple[str, ...] = ("dense", "sparse", "cumulative")
 def check_reward_type(reward_type: object) -> str:
     """``reward_type`` if it is one of :data:`REWARD_TYPES`, else :class:`InvalidArgumentError` naming them."""
     if not isinstance(reward_type, str) or reward_type not in REWARD_TYPES:
-        raise InvalidArgumentError(f"reward_type must be one of {', '.join(map(repr, REWARD_TYPES))}, got {reward_type!r}")
+        raise InvalidArgumentError(
+            f"reward_type must be one of {', '.join(map(repr, REWARD_TYPES))}, got {reward_type!r}"
+        )
     return reward_type
 
 
@@ -114,16 +125,25 @@ class SubgoalEnv(gym.Env):
         """Gymnasium's MuJoCo render arguments: frame ``width`` x ``height`` (None: the model's offscreen size) and the
         camera, by id or by name (not both; neither: the env's default view)."""
         for name, value in (("width", width), ("height", height)):
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 8192):
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 8192
+            ):
                 raise InvalidArgumentError(f"{name} must be an int in 1..8192 pixels or None, got {value!r}")
         if camera_id is not None and camera_name is not None:
             raise InvalidArgumentError("give camera_id or camera_name, not both")
         cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
         if camera_name is not None and camera_name not in cameras:
-            raise InvalidArgumentError(f"camera_name {camera_name!r} is not a camera of this model; its cameras: {cameras or 'none'}")
-        if camera_id is not None and (isinstance(camera_id, bool) or not isinstance(camera_id, (int, np.integer))
-                                      or not -1 <= camera_id < self.model.ncam):
-            raise InvalidArgumentError(f"camera_id must be an int in -1..{self.model.ncam - 1} (-1: the free camera), got {camera_id!r}")
+            raise InvalidArgumentError(
+                f"camera_name {camera_name!r} is not a camera of this model; its cameras: {cameras or 'none'}"
+            )
+        if camera_id is not None and (
+            isinstance(camera_id, bool)
+            or not isinstance(camera_id, (int, np.integer))
+            or not -1 <= camera_id < self.model.ncam
+        ):
+            raise InvalidArgumentError(
+                f"camera_id must be an int in -1..{self.model.ncam - 1} (-1: the free camera), got {camera_id!r}"
+            )
         self.width, self.height, self.camera_id, self.camera_name = width, height, camera_id, camera_name
 
     def _init_episode_state(self) -> None:
@@ -177,7 +197,9 @@ class SubgoalEnv(gym.Env):
     # ------------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if options is not None and not isinstance(options, dict):
-            raise InvalidArgumentError(f"options must be a dict or None (this env reads none), got {type(options).__name__}")
+            raise InvalidArgumentError(
+                f"options must be a dict or None (this env reads none), got {type(options).__name__}"
+            )
         super().reset(seed=seed)
         self._reset_physics()
         self.targets = self._sample_targets()
@@ -194,7 +216,9 @@ class SubgoalEnv(gym.Env):
         if array.dtype.kind not in "fiu":
             raise InvalidActionError(f"action dtype must be a real number type (float32 expected), got {array.dtype}")
         if array.shape != self.action_space.shape:
-            raise InvalidActionError(f"action shape must be {self.action_space.shape} for {self._body_name()!r}, got {array.shape}")
+            raise InvalidActionError(
+                f"action shape must be {self.action_space.shape} for {self._body_name()!r}, got {array.shape}"
+            )
         low, high = array.min(), array.max()  # NaN propagates through both
         if not (-np.inf < low and high < np.inf):
             raise InvalidActionError(f"action must be finite, got {array.tolist()}")
@@ -245,7 +269,10 @@ class SubgoalEnv(gym.Env):
             sparse = 0.0 if terminated else -1.0
             return sparse, {"reward_sparse": sparse}
         reward_distance, reward_subgoal = -distance, self.subgoal_bonus * self.subgoals_reached
-        return float(reward_distance + reward_subgoal), {"reward_distance": reward_distance, "reward_subgoal": reward_subgoal}
+        return float(reward_distance + reward_subgoal), {
+            "reward_distance": reward_distance,
+            "reward_subgoal": reward_subgoal,
+        }
 
     # ------------------------------------------------------------- rendering
     def render(self):
@@ -298,8 +325,10 @@ class SubgoalEnv(gym.Env):
 
 
 def _render_advice(exc: Exception) -> str:
-    return (f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
-            f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}")
+    return (
+        f"cannot render ({exc}); without a display set MUJOCO_GL=egl (or osmesa) before Python starts, "
+        f"MUJOCO_GL is now {os.environ.get('MUJOCO_GL')!r}"
+    )
 
 
 def _add_marker(scene: mujoco.MjvScene, marker: dict) -> None:

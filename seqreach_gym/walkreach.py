@@ -75,8 +75,12 @@ class WalkReachEnv(SubgoalEnv):
         if depth != family.fixed_depth:
             raise InvalidArgumentError(f"WalkReach has exactly {family.fixed_depth} phases, got depth={depth!r}")
         self.depth = family.fixed_depth
-        self.thresholds = np.array([checked_float("goto_threshold", goto_threshold, positive=True),
-                                    checked_float("reach_threshold", reach_threshold, positive=True)])
+        self.thresholds = np.array(
+            [
+                checked_float("goto_threshold", goto_threshold, positive=True),
+                checked_float("reach_threshold", reach_threshold, positive=True),
+            ]
+        )
         self.success_threshold = float(self.thresholds[1])
         self.max_joint_delta = checked_float("max_joint_delta", max_joint_delta, positive=True)
         control_dt = checked_float("control_dt", control_dt, positive=True)
@@ -97,10 +101,15 @@ class WalkReachEnv(SubgoalEnv):
         scratch.qpos[:] = fixed.home_qpos
         mujoco.mj_kinematics(fixed.model, scratch)
         # The standing height of the fixed-base arm task, so both share the body frame exactly.
-        self.stand_height = float(scratch.xpos[fixed.model.body(self.model.body(self.model.jnt_bodyid[self._free_joint()]).name).id][2])
+        self.stand_height = float(
+            scratch.xpos[fixed.model.body(self.model.body(self.model.jnt_bodyid[self._free_joint()]).name).id][2]
+        )
         self.reach_sampler = TargetSampler(fixed, mode=target_sampling)
-        self.mover = KinematicBaseMover(self.base, checked_float("max_speed", max_speed, positive=True),
-                                        checked_float("max_turn_rate", max_turn_rate, positive=True))
+        self.mover = KinematicBaseMover(
+            self.base,
+            checked_float("max_speed", max_speed, positive=True),
+            checked_float("max_turn_rate", max_turn_rate, positive=True),
+        )
         self.frame_skip = max(1, round(control_dt / self.model.opt.timestep))
         self.control_dt = self.frame_skip * self.model.opt.timestep
         self.max_episode_steps = family.max_episode_steps(self.depth)
@@ -108,11 +117,18 @@ class WalkReachEnv(SubgoalEnv):
         n = self.arm_index.n_joints
         self.action_space = spaces.Box(-1.0, 1.0, (3 + n,), dtype=np.float32)
         box = lambda size: spaces.Box(-BOUND, BOUND, (size,), dtype=np.float64)  # noqa: E731
-        self.observation_space = spaces.Dict({
-            "base": box(6), "arm": spaces.Box(-1e3, 1e3, (2 * n + 3,), dtype=np.float64),
-            "waypoint": box(3), "reach_target": box(3), "achieved_goal": box(3), "desired_goal": box(3),
-            "targets": box(6), "active_index": spaces.Box(0, 2, (1,), dtype=np.int64),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "base": box(6),
+                "arm": spaces.Box(-1e3, 1e3, (2 * n + 3,), dtype=np.float64),
+                "waypoint": box(3),
+                "reach_target": box(3),
+                "achieved_goal": box(3),
+                "desired_goal": box(3),
+                "targets": box(6),
+                "active_index": spaces.Box(0, 2, (1,), dtype=np.int64),
+            }
+        )
         self.targets = np.zeros((2, 3))
         self._init_episode_state()
 

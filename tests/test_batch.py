@@ -85,14 +85,17 @@ def test_batched_episodes_equal_gym_make_envs_bit_for_bit(view, regime):
     assert totals["advances"] > 0 and totals["ends"] > 0, totals
 
 
-@pytest.mark.parametrize("key, kwargs", [
-    (TaskKey("kinova_gen3", 2, "AgentPointer"), {"pointer": "env"}),
-    (TaskKey("ur10e", 2, "Token"), {"magnitude_edges": (0.05, 0.2)}),
-    (TaskKey("sawyer", 2, "Latent"), {"temperature": 0.01}),
-    (TaskKey("ur5e", 2, "Hint"), {"success_threshold": 0.08, "max_joint_delta": 0.03, "control_dt": 0.02}),
-    (TaskKey("panda", 2), {"reward_type": "sparse"}),
-    (TaskKey("panda", 3, "NoHint"), {"reward_type": "cumulative", "subgoal_bonus": 0.5}),
-])
+@pytest.mark.parametrize(
+    "key, kwargs",
+    [
+        (TaskKey("kinova_gen3", 2, "AgentPointer"), {"pointer": "env"}),
+        (TaskKey("ur10e", 2, "Token"), {"magnitude_edges": (0.05, 0.2)}),
+        (TaskKey("sawyer", 2, "Latent"), {"temperature": 0.01}),
+        (TaskKey("ur5e", 2, "Hint"), {"success_threshold": 0.08, "max_joint_delta": 0.03, "control_dt": 0.02}),
+        (TaskKey("panda", 2), {"reward_type": "sparse"}),
+        (TaskKey("panda", 3, "NoHint"), {"reward_type": "cumulative", "subgoal_bonus": 0.5}),
+    ],
+)
 def test_batched_episodes_follow_the_view_and_env_arguments(key, kwargs):
     counts = _play_both(key, 2, 120, seed=3, **kwargs)
     assert counts["advances"] > 0
@@ -102,9 +105,14 @@ def test_evaluation_and_demos_give_the_per_env_paths_results(monkeypatch):
     """evaluate() and the demo stream take the batched path, with the per-env path's outcomes and trajectories."""
     key = TaskKey("panda", 1, "AgentPointer")
     bare = demos_module.collect_demos(key.bare, 6, seed=0)
-    agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=5, min_gradient_steps=0)))
-    cases = [(agent, key.with_depth(2), {}), (agent, key.with_depth(1), {"target_sampling": "workspace"}),
-             (DLSExpert, TaskKey("ur10e", 2, "NoHint"), {})]
+    agent = DeliberativeAgent(
+        train_bc(key, view_demos(bare, key), seed=0, config=AgentConfig(n_epochs=5, min_gradient_steps=0))
+    )
+    cases = [
+        (agent, key.with_depth(2), {}),
+        (agent, key.with_depth(1), {"target_sampling": "workspace"}),
+        (DLSExpert, TaskKey("ur10e", 2, "NoHint"), {}),
+    ]
     for who, where, env_kwargs in cases:
         batched = evaluate(who, where, n_episodes=9, seed=500, env_kwargs=env_kwargs)
         with monkeypatch.context() as patch:
@@ -112,13 +120,16 @@ def test_evaluation_and_demos_give_the_per_env_paths_results(monkeypatch):
             per_env = evaluate(who, where, n_episodes=9, seed=500, env_kwargs=env_kwargs)
         for field in ("success", "subgoals_reached", "lengths"):
             np.testing.assert_array_equal(getattr(batched, field), getattr(per_env, field))
-    for where, env_kwargs in ((TaskKey("panda", 2), {}), (TaskKey("kinova_gen3", 2, "Hint"), {"target_sampling": "workspace"})):
+    for where, env_kwargs in (
+        (TaskKey("panda", 2), {}),
+        (TaskKey("kinova_gen3", 2, "Hint"), {"target_sampling": "workspace"}),
+    ):
         batched = demos_module.expert_episodes(where, 4, range(7), batch=3, **env_kwargs)
         per_env = demos_module._per_env_expert_episodes(where, 4, range(7), 3, env_kwargs)
         for (a, success_a), (b, success_b) in zip(batched, per_env, strict=True):
             assert success_a == success_b and a.terminal == b.terminal and list(a.infos) == list(b.infos)
             np.testing.assert_array_equal(a.acts, b.acts)
-            for name in (a.obs.keys() if hasattr(a.obs, "keys") else [None]):
+            for name in a.obs.keys() if hasattr(a.obs, "keys") else [None]:
                 got, want = (a.obs, b.obs) if name is None else (a.obs.get(name), b.obs.get(name))
                 assert got.dtype == want.dtype
                 np.testing.assert_array_equal(got, want)

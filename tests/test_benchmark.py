@@ -13,10 +13,28 @@ from benchmarks.profiles import PROFILES
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
-    "--experiments", "within,cross,recurrent,budget,coding,pointer",
-    "--arms", "panda,ur10e", "--depths", "1,2", "--seeds", "0",
-    "--episodes", "3", "--demos", "3", "--budgets", "3,5", "--epochs", "2", "--min-steps", "0",
-    "--tune-grid", "16:0.001:2", "--workers", "2",
+    "--experiments",
+    "within,cross,recurrent,budget,coding,pointer",
+    "--arms",
+    "panda,ur10e",
+    "--depths",
+    "1,2",
+    "--seeds",
+    "0",
+    "--episodes",
+    "3",
+    "--demos",
+    "3",
+    "--budgets",
+    "3,5",
+    "--epochs",
+    "2",
+    "--min-steps",
+    "0",
+    "--tune-grid",
+    "16:0.001:2",
+    "--workers",
+    "2",
 ]
 OUTPUTS = ("summary.json", "tables.md", "gate.md", "fig1a.png", "fig1b.png", "fig2.png")
 
@@ -24,7 +42,10 @@ OUTPUTS = ("summary.json", "tables.md", "gate.md", "fig1a.png", "fig1b.png", "fi
 def _run(out: Path, *extra: str, timeout: int = 600) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "run.py"), *TINY, "--out", str(out), *extra],
-        capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
     )
 
 
@@ -105,7 +126,9 @@ def test_killed_run_resumes_without_recomputing(tiny_run, tmp_path):
         p.unlink()
     result = _run(tiny_run, "--workers", "1")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert {p: p.stat().st_mtime_ns for p in records if p not in lost} == {p: s for p, s in stamps.items() if p not in lost}
+    assert {p: p.stat().st_mtime_ns for p in records if p not in lost} == {
+        p: s for p, s in stamps.items() if p not in lost
+    }
     assert {p: json.loads(p.read_text())["success"] for p in lost} == saved
 
 
@@ -123,7 +146,7 @@ def test_neighbouring_cells_use_different_arms():
     same_arm = sum(a.arm == b.arm for a, b in zip(cells[:-1], cells[1:], strict=True))
     assert same_arm < len(cells) // 20
     tuned = [c for c in cells if c.agent == "gru_tuned"]
-    assert cells[-len(tuned):] == tuned, "the costly tuned GRU runs last"
+    assert cells[-len(tuned) :] == tuned, "the costly tuned GRU runs last"
 
 
 def test_tuned_gru_trains_on_its_own_seeds():
@@ -176,7 +199,9 @@ def test_cli_flags_derive_from_the_profile_fields():
     from benchmarks.run import build_parser
 
     dests = {a.dest for a in build_parser()._actions}
-    assert {f.name for f in dataclasses.fields(Profile)} == {d.split("_", 1)[1].rsplit("_", 1)[0] for d in dests if d.startswith("profile_")}
+    assert {f.name for f in dataclasses.fields(Profile)} == {
+        d.split("_", 1)[1].rsplit("_", 1)[0] for d in dests if d.startswith("profile_")
+    }
 
 
 @pytest.mark.slow
@@ -221,7 +246,10 @@ def test_the_shared_budget_is_the_convergence_studys_choice():
 
     curves = json.loads((ROOT / "results" / "convergence" / "curves.json").read_text())
     budget = choose_budget(curves["runs"])
-    assert (AgentConfig().n_epochs, AgentConfig().min_gradient_steps) == (budget["n_epochs"], budget["min_gradient_steps"])
+    assert (AgentConfig().n_epochs, AgentConfig().min_gradient_steps) == (
+        budget["n_epochs"],
+        budget["min_gradient_steps"],
+    )
     assert budget == curves["budget"]
 
 
@@ -248,12 +276,17 @@ def test_agents_flag_keeps_the_named_agents_and_names_the_choices():
 
     kept = cells("--experiments", "within,feasibility", "--agents", "deliberative,expert", "--arms", "panda")
     assert {c.agent for c in kept if c.experiment == "within"} == {"deliberative", "expert"}
-    assert {c.agent for c in kept if c.experiment == "feasibility"} == {"typed"}, "an experiment without the named agents runs all its own"
+    assert {c.agent for c in kept if c.experiment == "feasibility"} == {"typed"}, (
+        "an experiment without the named agents runs all its own"
+    )
     assert {c.agent for c in make_cells(PROFILES["quick"])} == {"deliberative", "oracle", "reactive"}
     # The quick profile's own agent choice does not block other experiments picked on the command line.
-    assert {c.agent for c in cells("--experiments", "zeroshot", "--arms", "panda")} == set(EXPERIMENTS["zeroshot"].agents)
-    assert {c.agent for c in cells("--experiments", "within,zeroshot", "--arms", "panda") if c.experiment == "within"} == set(
-        PROFILES["quick"].agents)
+    assert {c.agent for c in cells("--experiments", "zeroshot", "--arms", "panda")} == set(
+        EXPERIMENTS["zeroshot"].agents
+    )
+    assert {
+        c.agent for c in cells("--experiments", "within,zeroshot", "--arms", "panda") if c.experiment == "within"
+    } == set(PROFILES["quick"].agents)
     with pytest.raises(ProfileError, match="'sage'.*choose from deliberative"):
         cells("--experiments", "within", "--agents", "sage")
 
@@ -299,8 +332,14 @@ def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_
     from benchmarks.runner import CellRunner
     from policies import AgentConfig
 
-    profile = dataclasses.replace(PROFILES["quick"], arms=("panda",), depths=(3,), n_episodes=3, n_demos=3,
-                                  config=AgentConfig(n_epochs=2, min_gradient_steps=0))
+    profile = dataclasses.replace(
+        PROFILES["quick"],
+        arms=("panda",),
+        depths=(3,),
+        n_episodes=3,
+        n_demos=3,
+        config=AgentConfig(n_epochs=2, min_gradient_steps=0),
+    )
     assert budget_twin(make_cell(profile, "budget", "oracle", "panda", 2, 0, 3)) is None  # the sweep is at depth 3 only
     assert pointer_twin(make_cell(profile, "pointer", "env_side", "panda", 3, 0, 3)) is None  # what the check measures
     assert coding_twin(make_cell(profile, "coding", "expert_V2", "panda", 3, 0, 3, "ur10e")) is None  # a coded channel
@@ -318,7 +357,9 @@ def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_
         reused = runner.run(cell)
         assert (twin.experiment, twin.agent) == ("within", twin_agent)
         assert "twin" not in fresh and reused["twin"] == twin.key
-        assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh.get("train") == reused.get("train")
+        assert fresh["episodes"] == within["episodes"] == reused["episodes"] and fresh.get("train") == reused.get(
+            "train"
+        )
         assert CellStore(tmp_path / f"shared-{agent}").read(cell)["cell"]["experiment"] == experiment
 
 
@@ -333,7 +374,9 @@ def test_cross_sources_are_arms_the_run_trains_and_the_paper_pairs_are_unchanged
     quick = {c.arm: c.source for c in make_cells(PROFILES["quick"]) if c.experiment == "cross"}
     assert set(quick.values()) == set(quick) and all(a != s for a, s in quick.items())  # a cycle over the run's arms
     reordered = dataclasses.replace(PROFILES["quick"], arms=tuple(reversed(PROFILES["quick"].arms)))
-    assert {c.arm: c.source for c in make_cells(reordered) if c.experiment == "cross"} == quick  # flag order is irrelevant
+    assert {
+        c.arm: c.source for c in make_cells(reordered) if c.experiment == "cross"
+    } == quick  # flag order is irrelevant
     assert cross_source("panda", ("panda",)) == CROSS_PAIRS["panda"]
 
 
@@ -392,8 +435,20 @@ def test_a_subset_report_says_which_records_it_dropped_from_the_summary(tiny_run
     out = tmp_path / "copy"
     shutil.copytree(tiny_run, out)
     subset = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *TINY, "--out", str(out), "--report-only", "--experiments", "within"],
-        capture_output=True, text=True, timeout=300, cwd=ROOT,
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "run.py"),
+            *TINY,
+            "--out",
+            str(out),
+            "--report-only",
+            "--experiments",
+            "within",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
     )
     assert subset.returncode == 0, subset.stderr[-2000:]
     assert "records this run's flags do not cover" in subset.stdout and "--report-only" in subset.stdout
@@ -428,9 +483,15 @@ def test_cost_turns_the_cpu_left_into_wall_time_at_the_workers_measured_share():
 
     cells = make_cells_for_tiny()
     done = [c for c in cells if c.experiment == "within" and c.agent == "oracle" and c.depth == 1][0]
-    records = {done.key: {"seconds": 3600.0 * 4 / 3, "cpu_seconds": 3600.0}, "twin": {"seconds": 1.0, "cpu_seconds": 0.0, "twin": "x"}}
+    records = {
+        done.key: {"seconds": 3600.0 * 4 / 3, "cpu_seconds": 3600.0},
+        "twin": {"seconds": 1.0, "cpu_seconds": 0.0, "twin": "x"},
+    }
     assert cpu_share(records) == pytest.approx(0.75)  # a twin's copy is not a measurement
-    assert cpu_share({**records, "a": {"seconds": 10.0, "cpu_seconds": 9.0}, "b": {"seconds": 1e4, "cpu_seconds": 1.0}}) == 0.75
+    assert (
+        cpu_share({**records, "a": {"seconds": 10.0, "cpu_seconds": 9.0}, "b": {"seconds": 1e4, "cpu_seconds": 1.0}})
+        == 0.75
+    )
     table = cost_table(cells, records, workers=2)
     assert "Wall time left at 2 workers: about 0.7 h, at the 0.75 CPU per wall second" in table  # 1 CPU-h / (2 x 0.75)
     assert "Wall time left" not in cost_table(cells, records) and cpu_share({}) is None
@@ -463,7 +524,9 @@ def test_init_spread_retrains_each_view_on_the_cells_own_demos(tmp_path):
     for s in spreads:
         assert s.episodes.shape == (3, 4) and np.allclose(s.success, s.episodes.mean(axis=1))
         assert np.array_equal(s.episodes[0], s.episodes[2])  # the same training seed, the same model
-    assert len(list((tmp_path / "cache" / "demos" / "near_home").glob("*-n3-s0.npz"))) == 1  # recorded once, for both views
+    assert (
+        len(list((tmp_path / "cache" / "demos" / "near_home").glob("*-n3-s0.npz"))) == 1
+    )  # recorded once, for both views
     table = spread_table(spreads)
     assert table.count("\n") == 3 and "| AgentPointer |" in table
     with pytest.raises(InvalidArgumentError, match="unknown view 'Hnit'.*NoHint"):
@@ -479,33 +542,59 @@ def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
 
     success = {"reactive": (0.2, 0.4), "oracle": (0.6, 0.6), "deliberative": (0.7, 0.5)}
     records = [
-        {"cell": {"experiment": "cross", "agent": agent, "arm": arm, "depth": 1, "budget": 100, "seed": seed}, "success": value + shift}
-        for agent, values in success.items() for seed, value in enumerate(values)
+        {
+            "cell": {"experiment": "cross", "agent": agent, "arm": arm, "depth": 1, "budget": 100, "seed": seed},
+            "success": value + shift,
+        }
+        for agent, values in success.items()
+        for seed, value in enumerate(values)
         for arm, shift in (("panda", 0.0), ("ur10e", 0.2), ("sawyer", -0.1))
     ]
     text, out = depth1_views_table(Results(records), "cross")
-    assert out["oracle-reactive"]["mean"] == pytest.approx(0.3) and out["deliberative-oracle"]["mean"] == pytest.approx(0.0)
-    assert "| deliberative − reactive | the offset (this is the gate's depth-1 control) | +0.300 [+0.30, +0.30] | 0.2500 |" in text
+    assert out["oracle-reactive"]["mean"] == pytest.approx(0.3) and out["deliberative-oracle"]["mean"] == pytest.approx(
+        0.0
+    )
+    assert (
+        "| deliberative − reactive | the offset (this is the gate's depth-1 control) | +0.300 [+0.30, +0.30] | 0.2500 |"
+        in text
+    )
     assert out["oracle-reactive"]["sign_flip_p"] == pytest.approx(0.25) and "2/2^3 = 0.2500" in text
     assert "difference in differences" not in text, "no K = 2..4 cells, no gap beyond K = 1"
     deeper = [{**r, "cell": {**r["cell"], "depth": 2}} for r in records]
     assert depth1_views_table(Results(deeper), "cross") == ("", {})
-    multi = [{"cell": {**r["cell"], "depth": 2}, "success": {"deliberative": 0.9, "reactive": 0.1}.get(r["cell"]["agent"], 0.5)}
-             for r in records]
+    multi = [
+        {
+            "cell": {**r["cell"], "depth": 2},
+            "success": {"deliberative": 0.9, "reactive": 0.1}.get(r["cell"]["agent"], 0.5),
+        }
+        for r in records
+    ]
     text, out = depth1_views_table(Results(records + multi), "cross")
     assert out["delib-reactive_pooled_less_K1"]["mean"] == pytest.approx(0.8 - 0.3)
     assert "(a difference in differences over 3 arms; not a gate row): +0.500" in text
-    disjoint = [r for r in records if not (r["cell"]["agent"] == "oracle" and r["cell"]["arm"] != "panda")
-                and not (r["cell"]["agent"] == "reactive" and r["cell"]["arm"] == "panda")]
+    disjoint = [
+        r
+        for r in records
+        if not (r["cell"]["agent"] == "oracle" and r["cell"]["arm"] != "panda")
+        and not (r["cell"]["agent"] == "reactive" and r["cell"]["arm"] == "panda")
+    ]
     text, out = depth1_views_table(Results(disjoint), "cross")
-    assert out["oracle-reactive"] is None and "| oracle − reactive | the offset, and a subgoal index that is always 0 at K = 1 | n/a | n/a |" in text
+    assert (
+        out["oracle-reactive"] is None
+        and "| oracle − reactive | the offset, and a subgoal index that is always 0 at K = 1 | n/a | n/a |" in text
+    )
 
 
 @pytest.mark.parametrize("tool", ["throughput", "init_spread", "expert_success"])
 def test_benchmark_tools_drop_gymnasium_robotics_notice(tool):
     """Each tool imports gymnasium (and so gymnasium-robotics) at start-up; the package drops its Adroit notice."""
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / f"{tool}.py"), "--help"],
-                            capture_output=True, text=True, timeout=120, cwd=ROOT)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / f"{tool}.py"), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert result.returncode == 0 and "usage:" in result.stdout, result.stderr[-2000:]
     assert "AdroitHand" not in result.stderr
 
@@ -516,12 +605,26 @@ def test_budget_ratios_compare_the_agents_on_the_arms_both_have():
     from benchmarks.results import Results
 
     def record(agent, arm, budget, success):
-        return {"cell": {"experiment": "budget", "agent": agent, "arm": arm, "depth": BUDGET_DEPTH, "budget": budget, "seed": 0},
-                "success": success}
+        return {
+            "cell": {
+                "experiment": "budget",
+                "agent": agent,
+                "arm": arm,
+                "depth": BUDGET_DEPTH,
+                "budget": budget,
+                "seed": 0,
+            },
+            "success": success,
+        }
 
-    records = [record("deliberative", "panda", 10, 0.5), record("deliberative", "ur10e", 10, 0.1),
-               record("deliberative", "panda", 30, 0.9), record("deliberative", "ur10e", 30, 0.3),
-               record("oracle", "panda", 10, 0.25), record("oracle", "panda", 30, 0.5)]
+    records = [
+        record("deliberative", "panda", 10, 0.5),
+        record("deliberative", "ur10e", 10, 0.1),
+        record("deliberative", "panda", 30, 0.9),
+        record("deliberative", "ur10e", 30, 0.3),
+        record("oracle", "panda", 10, 0.25),
+        record("oracle", "panda", 30, 0.5),
+    ]
     r = ratios(Results(records))
     assert r["at10_values"] == (0.5, 0.25) and r["at10"] == 2.0  # ur10e has no oracle cell and is left out
     assert r["oracle_best"] == 0.5 and r["delib_budget"] == 10 and r["raw"] == 3.0

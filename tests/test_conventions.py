@@ -57,8 +57,13 @@ def test_the_console_script_answers_help_and_the_package_ships_its_typing_marker
     result = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and "usage: seqreach-bench" in result.stdout and "--profile" in result.stdout
     root = Path(__file__).resolve().parents[1]
-    assert all((root / package / "py.typed").is_file() for package in ("seqreach_gym", "policies", "wrappers", "benchmarks"))
-    assert "Apache License" in (root / "LICENSE").read_text() and "preferred-citation" in (root / "CITATION.cff").read_text()
+    assert all(
+        (root / package / "py.typed").is_file() for package in ("seqreach_gym", "policies", "wrappers", "benchmarks")
+    )
+    assert (
+        "Apache License" in (root / "LICENSE").read_text()
+        and "preferred-citation" in (root / "CITATION.cff").read_text()
+    )
 
 
 def test_the_standard_render_arguments_are_taken_and_checked():
@@ -70,8 +75,11 @@ def test_the_standard_render_arguments_are_taken_and_checked():
     default = gym.make("SeqReach-panda-K1-v0", render_mode="rgb_array")  # the shared model keeps its own size
     default.reset(seed=0)
     assert default.render().shape == (480, 480, 3)
-    for kwargs, message in (({"camera_name": "nope"}, "not a camera of this model"), ({"width": 0}, "width must be an int"),
-                            ({"camera_id": 0, "camera_name": "x"}, "not both")):
+    for kwargs, message in (
+        ({"camera_name": "nope"}, "not a camera of this model"),
+        ({"width": 0}, "width must be an int"),
+        ({"camera_id": 0, "camera_name": "x"}, "not both"),
+    ):
         with pytest.raises(InvalidArgumentError, match=message):
             gym.make("SeqReach-panda-K1-v0", render_mode="rgb_array", **kwargs)
 

@@ -94,7 +94,9 @@ def test_compute_reward_matches_step_reward_and_batches(reward_type):
         achieved, desired, infos, rewards = (np.array(column) for column in zip(*seen, strict=True))
         np.testing.assert_array_equal(env.compute_reward(achieved, desired, infos), rewards)
     if reward_type == "cumulative":
-        batch = env.compute_reward(np.zeros((5, 3)), np.zeros((5, 3)), np.array([{"subgoals_reached": k} for k in range(5)]))
+        batch = env.compute_reward(
+            np.zeros((5, 3)), np.zeros((5, 3)), np.array([{"subgoals_reached": k} for k in range(5)])
+        )
         np.testing.assert_array_equal(batch, np.arange(5.0))
 
 
@@ -180,7 +182,11 @@ def test_sb3_her_learns_on_the_goal_env(reward_type, copy_info_dict):
         "MultiInputPolicy",
         env,
         replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future", "copy_info_dict": copy_info_dict},
+        replay_buffer_kwargs={
+            "n_sampled_goal": 4,
+            "goal_selection_strategy": "future",
+            "copy_info_dict": copy_info_dict,
+        },
         learning_starts=100,  # HER samples only from finished episodes (at most 90 steps at K=1)
         batch_size=32,
         policy_kwargs={"net_arch": [32, 32]},

@@ -38,13 +38,34 @@ from seqreach_gym.errors import (
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "menagerie"
-SMALL = ["--experiments", "within", "--arms", "panda", "--depths", "1,2", "--seeds", "0",
-         "--episodes", "2", "--demos", "2", "--epochs", "1", "--min-steps", "0"]
+SMALL = [
+    "--experiments",
+    "within",
+    "--arms",
+    "panda",
+    "--depths",
+    "1,2",
+    "--seeds",
+    "0",
+    "--episodes",
+    "2",
+    "--demos",
+    "2",
+    "--epochs",
+    "1",
+    "--min-steps",
+    "0",
+]
 
 
 def _run(out: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
-                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
 
 
 def _n_cells(argv: list[str]) -> int:
@@ -79,16 +100,35 @@ def _children(pid: int) -> set[int]:
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
 def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     out = tmp_path / "run"
-    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--experiments", "within,cross",
-            "--arms", "panda,ur10e", "--workers", "2", "--out", str(out)]
+    args = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "run.py"),
+        *SMALL,
+        "--experiments",
+        "within,cross",
+        "--arms",
+        "panda,ur10e",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
     # A job started in the background of a non-interactive shell (as CI scripts may start pytest)
     # inherits SIGINT ignored, and Python keeps it so; Ctrl-C at a terminal is what this checks.
-    main = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    main = subprocess.Popen(
+        args,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline, workers = time.time() + 120, set()
     while time.time() < deadline and len(workers) < 2:
         time.sleep(0.5)
-        workers = {c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")}
+        workers = {
+            c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")
+        }
     assert len(workers) >= 2, "the pool did not start"
     time.sleep(3)  # the workers are inside cells now
     main.send_signal(how)
@@ -108,13 +148,39 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
 def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tmp_path):
     """SIGKILL inside a cell's BC training: the rerun goes on from the resume point and gives the
     uninterrupted run's record (the same episodes), leaving no resume file behind."""
-    args = ["--experiments", "within", "--agents", "reactive", "--arms", "panda", "--depths", "1", "--seeds", "0",
-            "--episodes", "4", "--demos", "20", "--epochs", "400", "--min-steps", "0", "--workers", "1"]
+    args = [
+        "--experiments",
+        "within",
+        "--agents",
+        "reactive",
+        "--arms",
+        "panda",
+        "--depths",
+        "1",
+        "--seeds",
+        "0",
+        "--episodes",
+        "4",
+        "--demos",
+        "20",
+        "--epochs",
+        "400",
+        "--min-steps",
+        "0",
+        "--workers",
+        "1",
+    ]
     env = {**os.environ, "SEQREACH_RESUME_EVERY_S": "0"}
     command = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args]
     killed = tmp_path / "killed"
-    run = subprocess.Popen([*command, "--out", str(killed)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL, start_new_session=True)
+    run = subprocess.Popen(
+        [*command, "--out", str(killed)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     deadline = time.time() + 240
     while time.time() < deadline and run.poll() is None and not list((killed / "cache" / "resume").glob("*.pt")):
         time.sleep(0.05)
@@ -128,8 +194,9 @@ def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tm
 
     assert 0 < load_point(points[0])["next_epoch"] < 400
     resumed = subprocess.run([*command, "--out", str(killed)], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    through = subprocess.run([*command, "--out", str(tmp_path / "through")], cwd=ROOT, capture_output=True, text=True,
-                             timeout=300)
+    through = subprocess.run(
+        [*command, "--out", str(tmp_path / "through")], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert resumed.returncode == 0 and through.returncode == 0, resumed.stderr[-2000:] + through.stderr[-2000:]
     assert not list((killed / "cache" / "resume").glob("*.pt"))
     records = [json.loads(next((out / "cells").glob("*.json")).read_text()) for out in (killed, tmp_path / "through")]
@@ -183,20 +250,23 @@ def test_report_does_not_mix_configurations(small_run, tmp_path):
 
 
 # 4. Every bad flag is one line, exit status 2, before any work.
-@pytest.mark.parametrize("flags, message", [
-    (["--episodes", "0"], "--episodes: must be >= 1, got 0"),
-    (["--demos", "0"], "--demos: must be >= 1, got 0"),
-    (["--demos", "-3"], "--demos: must be >= 1, got -3"),
-    (["--epochs", "-1"], "--epochs: n_epochs must be an int >= 0, got -1"),
-    (["--workers", "0"], "--workers: must be >= 1, got 0"),
-    (["--workers", "-2"], "--workers: must be >= 1, got -2"),
-    (["--arms", "panda,ur11"], "--arms: unknown 'ur11'; known arms: panda"),
-    (["--depths", "0"], "--depths: each K must be in 1..64"),
-    (["--budgets", "0"], "--budgets: each budget must be >= 1"),
-    (["--seeds", "-1"], "--seeds: seeds must be integers >= 0"),
-    (["--episodes", "many"], "--episodes: cannot read 'many'"),
-    (["--experiments", "within,zeroshots"], "--experiments: unknown 'zeroshots'"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--episodes", "0"], "--episodes: must be >= 1, got 0"),
+        (["--demos", "0"], "--demos: must be >= 1, got 0"),
+        (["--demos", "-3"], "--demos: must be >= 1, got -3"),
+        (["--epochs", "-1"], "--epochs: n_epochs must be an int >= 0, got -1"),
+        (["--workers", "0"], "--workers: must be >= 1, got 0"),
+        (["--workers", "-2"], "--workers: must be >= 1, got -2"),
+        (["--arms", "panda,ur11"], "--arms: unknown 'ur11'; known arms: panda"),
+        (["--depths", "0"], "--depths: each K must be in 1..64"),
+        (["--budgets", "0"], "--budgets: each budget must be >= 1"),
+        (["--seeds", "-1"], "--seeds: seeds must be integers >= 0"),
+        (["--episodes", "many"], "--episodes: cannot read 'many'"),
+        (["--experiments", "within,zeroshots"], "--experiments: unknown 'zeroshots'"),
+    ],
+)
 def test_bad_flags_fail_fast_with_one_line_each(tmp_path, flags, message):
     out = tmp_path / "never"
     result = _run(out, *SMALL, *flags, timeout=60)
@@ -225,8 +295,20 @@ def test_bad_output_folders_and_empty_report_only(tmp_path):
 # 5. Two runs on one folder share the work: every cell is computed once.
 def test_concurrent_runs_share_cells(tmp_path):
     out = tmp_path / "shared"
-    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--arms", "panda,ur10e", "--workers", "1", "--out", str(out)]
-    runs = [subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    args = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "run.py"),
+        *SMALL,
+        "--arms",
+        "panda,ur10e",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    ]
+    runs = [
+        subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)
+    ]
     outputs = [r.communicate(timeout=600) for r in runs]
     assert all(r.returncode == 0 for r in runs), [e[-1500:] for _, e in outputs]
     computed = [int(line.split()[1]) for o, _ in outputs for line in o.splitlines() if line.startswith("computed ")]
@@ -250,7 +332,9 @@ def test_outputs_are_renamed_into_place_with_umask_permissions(small_run):
 @pytest.fixture(scope="module")
 def demo_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("demos") / "demos.npz"
-    save_demos(collect_demos(env_id("panda", 2, "AgentPointer"), 2, seed=0), path, key=env_id("panda", 2, "AgentPointer"))
+    save_demos(
+        collect_demos(env_id("panda", 2, "AgentPointer"), 2, seed=0), path, key=env_id("panda", 2, "AgentPointer")
+    )
     return path
 
 
@@ -276,15 +360,18 @@ def _meta(value) -> bytes:
     return _npy(np.frombuffer(json.dumps(value).encode(), dtype=np.uint8))
 
 
-@pytest.mark.parametrize("case, message", [
-    ("flipped byte", "not a readable SeqReach demo file"),
-    ("meta is a list", "meta must be a JSON object"),
-    ("meta without env_id", "no env_id"),
-    ("short info column", "info column 'agent_pointer' must be"),
-    ("huge declared shape", "declares shape"),
-    ("nan action", "NaN or inf"),
-    ("missing group", "meta says 2 trajectories"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("flipped byte", "not a readable SeqReach demo file"),
+        ("meta is a list", "meta must be a JSON object"),
+        ("meta without env_id", "no env_id"),
+        ("short info column", "info column 'agent_pointer' must be"),
+        ("huge declared shape", "declares shape"),
+        ("nan action", "NaN or inf"),
+        ("missing group", "meta says 2 trajectories"),
+    ],
+)
 def test_malformed_demo_files_raise_demo_format_error(demo_file, tmp_path, case, message):
     bad = tmp_path / "bad.npz"
     if case == "flipped byte":
@@ -294,6 +381,7 @@ def test_malformed_demo_files_raise_demo_format_error(demo_file, tmp_path, case,
         data[info.header_offset + 30 + len(info.filename) + 20] ^= 0xFF
         bad.write_bytes(bytes(data))
     else:
+
         def change(m):
             if case == "meta is a list":
                 m["meta.npy"] = _meta([1, 2])
@@ -311,6 +399,7 @@ def test_malformed_demo_files_raise_demo_format_error(demo_file, tmp_path, case,
             elif case == "missing group":
                 m = {k: v for k, v in m.items() if not k.startswith("1/")}
             return m
+
         _rewrite(demo_file, bad, change)
     start = time.perf_counter()
     with pytest.raises(DemoFormatError, match=message) as info:
@@ -333,7 +422,9 @@ def checkpoints(tmp_path_factory):
     folder = tmp_path_factory.mktemp("ckpt")
     name = env_id("panda", 1, "NoHint")
     demos = collect_demos(name, 2, seed=0)
-    save(train_bc(name, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0)), folder / "flat.safetensors")
+    save(
+        train_bc(name, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0)), folder / "flat.safetensors"
+    )
     save(train_recurrent_bc(name, demos, hidden_size=8, epochs=1, seed=0), folder / "gru.safetensors")
     return folder
 
@@ -350,20 +441,23 @@ def _edit(src: Path, dst: Path, change_meta=None, change_tensors=None) -> Path:
     return dst
 
 
-@pytest.mark.parametrize("source, change, message", [
-    ("flat", lambda m: [m], "must be a JSON object"),
-    ("flat", lambda m: {k: v for k, v in m.items() if k != "env_id"}, "no env_id"),
-    ("flat", lambda m: {**m, "env_id": "SeqReach-panda-K1-v0"}, "bare task"),
-    ("flat", lambda m: {**m, "env_id": "SeqReach-panda-K1-Bogus-v0"}, "known wrappers"),
-    ("flat", lambda m: {k: v for k, v in m.items() if k != "config"}, "config must be a JSON object"),
-    ("flat", lambda m: {**m, "config": "big"}, "config must be a JSON object"),
-    ("flat", lambda m: {**m, "config": {**m["config"], "encoder_dim": 10**9}}, "layer sizes must be ints"),
-    ("flat", lambda m: {**m, "config": {**m["config"], "encoder_dim": 300}}, "do not fit"),
-    ("flat", lambda m: {**m, "kind": "skill"}, "cannot act in view"),
-    ("gru", lambda m: {**m, "hidden_size": -1}, "hidden_size must be an int"),
-    ("gru", lambda m: {**m, "hidden_size": 9}, "do not fit"),
-    ("gru", lambda m: {**m, "cell": "rnn"}, "known cells"),
-])
+@pytest.mark.parametrize(
+    "source, change, message",
+    [
+        ("flat", lambda m: [m], "must be a JSON object"),
+        ("flat", lambda m: {k: v for k, v in m.items() if k != "env_id"}, "no env_id"),
+        ("flat", lambda m: {**m, "env_id": "SeqReach-panda-K1-v0"}, "bare task"),
+        ("flat", lambda m: {**m, "env_id": "SeqReach-panda-K1-Bogus-v0"}, "known wrappers"),
+        ("flat", lambda m: {k: v for k, v in m.items() if k != "config"}, "config must be a JSON object"),
+        ("flat", lambda m: {**m, "config": "big"}, "config must be a JSON object"),
+        ("flat", lambda m: {**m, "config": {**m["config"], "encoder_dim": 10**9}}, "layer sizes must be ints"),
+        ("flat", lambda m: {**m, "config": {**m["config"], "encoder_dim": 300}}, "do not fit"),
+        ("flat", lambda m: {**m, "kind": "skill"}, "cannot act in view"),
+        ("gru", lambda m: {**m, "hidden_size": -1}, "hidden_size must be an int"),
+        ("gru", lambda m: {**m, "hidden_size": 9}, "do not fit"),
+        ("gru", lambda m: {**m, "cell": "rnn"}, "known cells"),
+    ],
+)
 def test_crafted_checkpoint_headers_are_refused(checkpoints, tmp_path, source, change, message):
     bad = _edit(checkpoints / f"{source}.safetensors", tmp_path / "bad.safetensors", change_meta=change)
     start = time.perf_counter()
@@ -385,13 +479,16 @@ def test_flipped_tensor_bits_fail_the_checksum(checkpoints, tmp_path):
 
 
 # 9. Env arguments and the episode lifecycle.
-@pytest.mark.parametrize("kwargs, message", [
-    ({"success_threshold": float("nan")}, "success_threshold must be a finite number > 0"),
-    ({"max_joint_delta": -1}, "max_joint_delta must be a finite number > 0"),
-    ({"control_dt": 0}, "control_dt must be a finite number > 0"),
-    ({"reset_noise_scale": float("inf")}, "reset_noise_scale"),
-    ({"min_separation": -0.1}, "min_separation"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"success_threshold": float("nan")}, "success_threshold must be a finite number > 0"),
+        ({"max_joint_delta": -1}, "max_joint_delta must be a finite number > 0"),
+        ({"control_dt": 0}, "control_dt must be a finite number > 0"),
+        ({"reset_noise_scale": float("inf")}, "reset_noise_scale"),
+        ({"min_separation": -0.1}, "min_separation"),
+    ],
+)
 def test_bad_env_arguments_are_refused(kwargs, message):
     with pytest.raises(InvalidArgumentError, match=message):
         SeqReachEnv("panda", 1, **kwargs)
@@ -474,7 +571,9 @@ def test_evaluate_checks_the_agent_before_building_envs(monkeypatch):
     agent = train_bc(name, collect_demos(name, 2, seed=0), seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))
     built = []
     real_take = evaluation_module.ENV_POOL.take
-    monkeypatch.setattr(evaluation_module.ENV_POOL, "take", lambda key, kwargs, n: built.append(key) or real_take(key, kwargs, n))
+    monkeypatch.setattr(
+        evaluation_module.ENV_POOL, "take", lambda key, kwargs, n: built.append(key) or real_take(key, kwargs, n)
+    )
     with pytest.raises(AgentEnvMismatchError):
         evaluate(agent, env_id("panda", 2, "NoHint"), n_episodes=500, seed=0)
     assert built == []
@@ -498,7 +597,9 @@ def test_evaluate_runs_large_counts_in_capped_batches_with_the_same_seeds(monkey
     monkeypatch.setattr(evaluation_module, "MAX_SIDE_BY_SIDE", 3)
     taken = []
     real_take = evaluation_module.ENV_POOL.take_batch
-    monkeypatch.setattr(evaluation_module.ENV_POOL, "take_batch", lambda key, kwargs, n: taken.append(n) or real_take(key, kwargs, n))
+    monkeypatch.setattr(
+        evaluation_module.ENV_POOL, "take_batch", lambda key, kwargs, n: taken.append(n) or real_take(key, kwargs, n)
+    )
     batched = evaluate(agent, name, n_episodes=10, seed=50)
     assert taken == [3, 3, 3, 1]
     np.testing.assert_array_equal(whole.lengths, batched.lengths)
@@ -530,12 +631,19 @@ def test_human_render_without_a_display_fails_politely_and_check_env_passes():
 
 # ---------------------------------------------------------------- round two: D1..D27 of the second red-team pass
 
+
 def _bounded(code: str, *, memory_gb: float = 2.0, timeout: float = 60) -> subprocess.CompletedProcess:
     """``code`` in a fresh interpreter whose address space and wall time are capped (a regression cannot hang or OOM)."""
     limit = int(memory_gb * 2**30)
     preamble = f"import resource; resource.setrlimit(resource.RLIMIT_AS, ({limit}, {limit}))\n"
-    return subprocess.run([sys.executable, "-c", preamble + code], capture_output=True, text=True, timeout=timeout, cwd=ROOT,
-                          env={**os.environ, "SEQREACH_PROGRESS": "0"})
+    return subprocess.run(
+        [sys.executable, "-c", preamble + code],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env={**os.environ, "SEQREACH_PROGRESS": "0"},
+    )
 
 
 @pytest.mark.parametrize("loader", ["policies.demos:load_demos", "policies.checkpoints:load"])
@@ -546,29 +654,43 @@ def test_d1_d14_loaders_refuse_what_is_not_a_regular_file_at_once(tmp_path, load
         path = str(tmp_path / "fifo")
         os.mkfifo(path)
     module, name = loader.split(":")
-    code = (f"from {module} import {name}\nfrom seqreach_gym.errors import SeqReachError\n"
-            f"try:\n    {name}({path!r})\nexcept SeqReachError as exc:\n    print(type(exc).__name__, exc)\n")
+    code = (
+        f"from {module} import {name}\nfrom seqreach_gym.errors import SeqReachError\n"
+        f"try:\n    {name}({path!r})\nexcept SeqReachError as exc:\n    print(type(exc).__name__, exc)\n"
+    )
     result = _bounded(code, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "not a regular file" in result.stdout and ("a device" in result.stdout or "a FIFO" in result.stdout), result.stdout
+    assert "not a regular file" in result.stdout and ("a device" in result.stdout or "a FIFO" in result.stdout), (
+        result.stdout
+    )
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"trunk_sizes": ()}, "trunk_sizes must hold at least one layer"),
-    ({"trunk_sizes": (8,) * 17}, "18 layers together; at most 16"),
-    ({"encoder_dim": 9000}, r"encoder_dim must be an int in 1..8192, got 9000"),
-    ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
-    ({"batch_size": -1}, "batch_size must be an int >= 1, got -1"),
-    ({"n_epochs": -5}, "n_epochs must be an int >= 0, got -5"),
-    ({"learning_rate": float("nan")}, "learning_rate must be a finite number > 0"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"trunk_sizes": ()}, "trunk_sizes must hold at least one layer"),
+        ({"trunk_sizes": (8,) * 17}, "18 layers together; at most 16"),
+        ({"encoder_dim": 9000}, r"encoder_dim must be an int in 1..8192, got 9000"),
+        ({"batch_size": 0}, "batch_size must be an int >= 1, got 0"),
+        ({"batch_size": -1}, "batch_size must be an int >= 1, got -1"),
+        ({"n_epochs": -5}, "n_epochs must be an int >= 0, got -5"),
+        ({"learning_rate": float("nan")}, "learning_rate must be a finite number > 0"),
+    ],
+)
 def test_d8_d9_agent_config_refuses_what_training_or_load_cannot_use(kwargs, message):
     with pytest.raises(InvalidArgumentError, match=message):
         AgentConfig(**kwargs)
 
 
-@pytest.mark.parametrize("env_id, depth", [("SeqReach-panda-v0", 0), ("SeqReach-panda-v0", False),
-                                           ("SeqReach-panda-NoHint-v0", 0), ("SeqReach-panda-K3-NoHint-v0", 0)])
+@pytest.mark.parametrize(
+    "env_id, depth",
+    [
+        ("SeqReach-panda-v0", 0),
+        ("SeqReach-panda-v0", False),
+        ("SeqReach-panda-NoHint-v0", 0),
+        ("SeqReach-panda-K3-NoHint-v0", 0),
+    ],
+)
 def test_d10_a_depth_of_zero_or_false_is_an_error_naming_it(env_id, depth):
     with pytest.raises(InvalidDepthError, match=f"got {depth!r}"):
         gym.make(env_id, depth=depth)
@@ -583,23 +705,57 @@ class _OneAction:
 
 def test_d24_an_unbatched_action_is_taken_for_one_episode_and_explained_for_more():
     assert evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1).n_episodes == 1
-    with pytest.raises(InvalidActionError, match=r"predict got a batch of 2 observations and must return 2 actions of shape \(7,\)"):
+    with pytest.raises(
+        InvalidActionError, match=r"predict got a batch of 2 observations and must return 2 actions of shape \(7,\)"
+    ):
         evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=2)
 
 
-@pytest.mark.parametrize("call, message", [
-    (lambda: evaluate(object(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1), "agent must answer SB3's predict"),
-    (lambda: evaluate(None, "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1), "got NoneType"),
-    (lambda: evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=None, n_episodes=1), "seed must be an int >= 0, got None"),
-    (lambda: evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed="0", n_episodes=1), "seed must be an int >= 0, got '0'"),
-    (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", [], seed=None), "seed must be an int >= 0, got None"),
-    (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", [], seed=0, config={}), "config must be a policies.AgentConfig"),
-    (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", None, seed=0), "demos must be a list of imitation Trajectory"),
-    (lambda: train_recurrent_bc("SeqReach-panda-K1-NoHint-v0", [], seed=None), "seed must be an int >= 0, got None"),
-    (lambda: transfer(None, "SeqReach-panda-K1-NoHint-v0", [], seed=0), "transfer needs a BCAgent or DeliberativeAgent"),
-    (lambda: collect_demos("SeqReach-panda-K1-NoHint-v0", 1, seed=None), "seed must be an int >= 0, got None"),
-], ids=["evaluate-object", "evaluate-None", "evaluate-seed-None", "evaluate-seed-str", "train_bc-seed", "train_bc-config",
-        "train_bc-demos", "recurrent-seed", "transfer-None", "collect-seed"])
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (
+            lambda: evaluate(object(), "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1),
+            "agent must answer SB3's predict",
+        ),
+        (lambda: evaluate(None, "SeqReach-panda-K1-NoHint-v0", seed=0, n_episodes=1), "got NoneType"),
+        (
+            lambda: evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed=None, n_episodes=1),
+            "seed must be an int >= 0, got None",
+        ),
+        (
+            lambda: evaluate(_OneAction(), "SeqReach-panda-K1-NoHint-v0", seed="0", n_episodes=1),
+            "seed must be an int >= 0, got '0'",
+        ),
+        (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", [], seed=None), "seed must be an int >= 0, got None"),
+        (
+            lambda: train_bc("SeqReach-panda-K1-NoHint-v0", [], seed=0, config={}),
+            "config must be a policies.AgentConfig",
+        ),
+        (lambda: train_bc("SeqReach-panda-K1-NoHint-v0", None, seed=0), "demos must be a list of imitation Trajectory"),
+        (
+            lambda: train_recurrent_bc("SeqReach-panda-K1-NoHint-v0", [], seed=None),
+            "seed must be an int >= 0, got None",
+        ),
+        (
+            lambda: transfer(None, "SeqReach-panda-K1-NoHint-v0", [], seed=0),
+            "transfer needs a BCAgent or DeliberativeAgent",
+        ),
+        (lambda: collect_demos("SeqReach-panda-K1-NoHint-v0", 1, seed=None), "seed must be an int >= 0, got None"),
+    ],
+    ids=[
+        "evaluate-object",
+        "evaluate-None",
+        "evaluate-seed-None",
+        "evaluate-seed-str",
+        "train_bc-seed",
+        "train_bc-config",
+        "train_bc-demos",
+        "recurrent-seed",
+        "transfer-None",
+        "collect-seed",
+    ],
+)
 def test_d17_d25_bad_arguments_are_typed_errors_naming_them(call, message):
     with pytest.raises(InvalidArgumentError, match=message):
         call()
@@ -614,10 +770,18 @@ def test_d19_a_cut_model_file_is_a_compile_error_not_a_missing_one(panda_copy):
         models.load_arm_model("panda")
 
 
-@pytest.mark.parametrize("env_id, kwargs, error, message", [
-    ("SeqReach-panda-K2-AgentPointer-v0", {"plan_depth": "2"}, "PlanMismatchError", "plan_depth must be an int"),
-    ("SeqReach-panda-K2-Token-v0", {"magnitude_edges": "abc"}, "CodebookError", "magnitude_edges must be two increasing"),
-])
+@pytest.mark.parametrize(
+    "env_id, kwargs, error, message",
+    [
+        ("SeqReach-panda-K2-AgentPointer-v0", {"plan_depth": "2"}, "PlanMismatchError", "plan_depth must be an int"),
+        (
+            "SeqReach-panda-K2-Token-v0",
+            {"magnitude_edges": "abc"},
+            "CodebookError",
+            "magnitude_edges must be two increasing",
+        ),
+    ],
+)
 def test_d18_view_arguments_of_the_wrong_type_name_themselves(env_id, kwargs, error, message):
     from seqreach_gym import errors
 
@@ -625,29 +789,47 @@ def test_d18_view_arguments_of_the_wrong_type_name_themselves(env_id, kwargs, er
         gym.make(env_id, **kwargs)
 
 
-@pytest.mark.parametrize("setup, flags, message", [
-    ("cells-file", [], "cells is a file, not a folder"),
-    ("locks-file", [], "locks is a file, not a folder"),
-    ("cache-file", ["--report-only"], "cache is a file, not a folder"),
-    ("none", ["--ray-address", "127.0.0.1:1"], "--ray-address: only read with --executor ray"),
-    ("resume-every", [], "SEQREACH_RESUME_EVERY_S in the environment) must be a number of seconds >= 0, got 'abc'"),
-])
-def test_d12_d22_d23_unusable_out_folders_flags_and_settings_fail_in_one_line_before_any_work(tmp_path, setup, flags, message):
+@pytest.mark.parametrize(
+    "setup, flags, message",
+    [
+        ("cells-file", [], "cells is a file, not a folder"),
+        ("locks-file", [], "locks is a file, not a folder"),
+        ("cache-file", ["--report-only"], "cache is a file, not a folder"),
+        ("none", ["--ray-address", "127.0.0.1:1"], "--ray-address: only read with --executor ray"),
+        ("resume-every", [], "SEQREACH_RESUME_EVERY_S in the environment) must be a number of seconds >= 0, got 'abc'"),
+    ],
+)
+def test_d12_d22_d23_unusable_out_folders_flags_and_settings_fail_in_one_line_before_any_work(
+    tmp_path, setup, flags, message
+):
     out = tmp_path / "out"
     out.mkdir()
     (out / "summary.json").write_text("{}")
     if setup.endswith("-file"):
         (out / setup.removesuffix("-file")).write_text("")
     env = {**os.environ, "SEQREACH_RESUME_EVERY_S": "abc"} if setup == "resume-every" else None
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, *flags, "--out", str(out)],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
-    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[-2000:]
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, *flags, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+        env=env,
+    )
+    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[
+        -2000:
+    ]
     assert len(result.stderr.strip().splitlines()) == 1
 
 
 def test_d23_an_empty_out_is_refused():
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", ""],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", ""],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert result.returncode == 2 and "an empty --out would write into the current directory" in result.stderr
 
 
@@ -656,39 +838,93 @@ def test_d12_a_read_only_cells_folder_is_a_one_line_error(tmp_path):
     out = tmp_path / "out"
     (out / "cells").mkdir(parents=True)
     (out / "cells").chmod(0o555)
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", str(out)],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert result.returncode == 2 and "--out: cannot write to" in result.stderr
 
 
-@pytest.mark.parametrize("dataset_id, n, message", [
-    ("seqreach/exists-v0", "1", "already exists locally"),
-    ("../../x", "1", "is not a Minari id of the form"),
-    ("plainname", "1", "is not a Minari id of the form"),
-    ("seqreach/fresh-v0", "0", "n_episodes (--n) must be an int >= 1, got 0"),
-])
+@pytest.mark.parametrize(
+    "dataset_id, n, message",
+    [
+        ("seqreach/exists-v0", "1", "already exists locally"),
+        ("../../x", "1", "is not a Minari id of the form"),
+        ("plainname", "1", "is not a Minari id of the form"),
+        ("seqreach/fresh-v0", "0", "n_episodes (--n) must be an int >= 1, got 0"),
+    ],
+)
 def test_d13_demo_export_checks_its_id_and_count_before_collecting(tmp_path, dataset_id, n, message):
     pytest.importorskip("minari")
     env = {**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)}
     if dataset_id.endswith("exists-v0"):
-        made = subprocess.run([sys.executable, "-m", "policies.demos", "export", "--env-id", "SeqReach-panda-K1-NoHint-v0",
-                               "--n", "1", "--dataset-id", dataset_id], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        made = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "policies.demos",
+                "export",
+                "--env-id",
+                "SeqReach-panda-K1-NoHint-v0",
+                "--n",
+                "1",
+                "--dataset-id",
+                dataset_id,
+            ],
+            env=env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert made.returncode == 0, made.stderr[-2000:]
     start = time.monotonic()
-    result = subprocess.run([sys.executable, "-m", "policies.demos", "export", "--env-id", "SeqReach-panda-K1-NoHint-v0",
-                             "--n", n, "--dataset-id", dataset_id], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[-2000:]
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "policies.demos",
+            "export",
+            "--env-id",
+            "SeqReach-panda-K1-NoHint-v0",
+            "--n",
+            n,
+            "--dataset-id",
+            dataset_id,
+        ],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr[
+        -2000:
+    ]
     assert time.monotonic() - start < 30
 
 
 def test_d21_a_worker_stopped_early_in_its_start_still_dies_with_the_main_process(tmp_path):
-    args = [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--workers", "2", "--out", str(tmp_path / "run")]
+    args = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "run.py"),
+        *SMALL,
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path / "run"),
+    ]
     main = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline, workers = time.time() + 60, set()
         while time.time() < deadline and not workers:
             time.sleep(0.05)
-            workers = {c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")}
+            workers = {
+                c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")
+            }
         assert workers, "the pool did not start"
         time.sleep(1.5)  # still importing torch and the runner: the old initializer set PDEATHSIG only after that
         for w in workers:
@@ -713,14 +949,22 @@ def test_d20_a_killed_writers_temporaries_are_swept_at_start_and_a_live_ones_kep
     out = tmp_path / "out"
     (out / "cache" / "models").mkdir(parents=True)
     (out / "summary.json").write_text("{}")
-    stale = [out / f".fig1a.png.{_host()}-{dead.pid}.x1y2.tmp", out / "cache" / "models" / f".m.st.{_host()}-{dead.pid}.abc.tmp"]
+    stale = [
+        out / f".fig1a.png.{_host()}-{dead.pid}.x1y2.tmp",
+        out / "cache" / "models" / f".m.st.{_host()}-{dead.pid}.abc.tmp",
+    ]
     live = out / f".fig2.png.{_host()}-{os.getpid()}.q9.tmp"
     for path in (*stale, live):
         path.write_text("half")
     with atomic_path(out / "x.json") as tmp:
         assert f".{_host()}-{os.getpid()}." in tmp.name  # a temporary names its writer
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--report-only", "--out", str(out)],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--report-only", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert result.returncode == 2  # nothing to report; the sweep ran first
     assert not any(p.exists() for p in stale) and live.exists()
     assert result.stderr.count("left by a writer that was killed") == 2
@@ -743,19 +987,27 @@ def test_d11_a_closed_rendered_env_frees_its_viewer_without_a_garbage_collection
         gc.enable()
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"max_joint_delta": 1e6}, r"max_joint_delta must be a finite number > 0 and <= 0.5"),
-    ({"control_dt": 200}, r"control_dt must be a finite number > 0 and <= 1.0"),
-    ({"control_dt": 1e-9}, r"control_dt must be at least the model's physics timestep \(0.002 s"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"max_joint_delta": 1e6}, r"max_joint_delta must be a finite number > 0 and <= 0.5"),
+        ({"control_dt": 200}, r"control_dt must be a finite number > 0 and <= 1.0"),
+        ({"control_dt": 1e-9}, r"control_dt must be at least the model's physics timestep \(0.002 s"),
+    ],
+)
 def test_d15_control_parameters_are_bounded(kwargs, message):
     with pytest.raises(InvalidArgumentError, match=message):
         gym.make("SeqReach-panda-K1-v0", **kwargs)
 
 
-@pytest.mark.parametrize("change", [lambda m: {**m, "env_id": m["env_id"].replace("panda", "kinova_gen3")},
-                                    lambda m: {**m, "config": {**m["config"], "activation": "tanh"}}],
-                         ids=["env_id", "activation"])
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda m: {**m, "env_id": m["env_id"].replace("panda", "kinova_gen3")},
+        lambda m: {**m, "config": {**m["config"], "activation": "tanh"}},
+    ],
+    ids=["env_id", "activation"],
+)
 def test_d16_an_edited_header_fails_the_checksum(checkpoints, tmp_path, change):
     bad = _edit(checkpoints / "flat.safetensors", tmp_path / "bad.safetensors", change_meta=change)
     with pytest.raises(CheckpointError, match="do not match their checksum"):
@@ -765,8 +1017,15 @@ def test_d16_an_edited_header_fails_the_checksum(checkpoints, tmp_path, change):
 def test_d16_a_version_1_checkpoint_with_its_tensor_checksum_still_loads(checkpoints, tmp_path):
     from policies.checkpoints import tensor_digest
 
-    old = _edit(checkpoints / "flat.safetensors", tmp_path / "v1.safetensors",
-                change_meta=lambda m: {**m, "version": 1, "sha256": tensor_digest(load_file(str(checkpoints / "flat.safetensors")))})
+    old = _edit(
+        checkpoints / "flat.safetensors",
+        tmp_path / "v1.safetensors",
+        change_meta=lambda m: {
+            **m,
+            "version": 1,
+            "sha256": tensor_digest(load_file(str(checkpoints / "flat.safetensors"))),
+        },
+    )
     assert load(old).key == load(checkpoints / "flat.safetensors").key
 
 
@@ -802,7 +1061,10 @@ def test_d5_demos_of_another_arm_under_a_tasks_cache_name_are_set_aside_and_rebu
     panda = out / "cache" / "demos" / "near_home" / "SeqReach-panda-K1-v0-n2-s0.npz"
     kinova = "SeqReach-kinova_gen3-K1-v0"
     save_demos(collect_demos(kinova, 2, seed=0), panda, key=kinova)
-    for done in (*(out / "cells").glob("*K1*.json"), *(out / "cache" / "models").glob("*K1*")):  # so demos are read again
+    for done in (
+        *(out / "cells").glob("*K1*.json"),
+        *(out / "cache" / "models").glob("*K1*"),
+    ):  # so demos are read again
         done.unlink()
     result = _run(out, *SMALL, "--workers", "1")
     assert result.returncode == 0, result.stderr[-2000:]
@@ -858,8 +1120,11 @@ def test_d4_cells_whose_report_fields_are_malformed_are_set_aside_and_recomputed
     (out / "summary.json").unlink()
     before = _cells_of(out)
     with_train = [p for p in sorted((out / "cells").glob("*.json")) if "train" in json.loads(p.read_text())]
-    bad = {with_train[0]: ("episodes", {}), with_train[1]: ("train", "x"),
-           with_train[2]: ("episodes", {"lengths": [1], "subgoals_reached": "a"})}
+    bad = {
+        with_train[0]: ("episodes", {}),
+        with_train[1]: ("train", "x"),
+        with_train[2]: ("episodes", {"lengths": [1], "subgoals_reached": "a"}),
+    }
     for cell, (field, value) in bad.items():
         cell.write_text(json.dumps({**json.loads(cell.read_text()), field: value}))
     result = _run(out, *SMALL, "--workers", "1")
@@ -870,9 +1135,23 @@ def test_d4_cells_whose_report_fields_are_malformed_are_set_aside_and_recomputed
 
 def test_d2_an_unreachable_ray_address_is_one_line_within_seconds(tmp_path):
     start = time.monotonic()
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *SMALL, "--executor", "ray",
-                             "--ray-address", "127.0.0.1:1", "--out", str(tmp_path / "out")],
-                            capture_output=True, text=True, timeout=60, cwd=ROOT)
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "run.py"),
+            *SMALL,
+            "--executor",
+            "ray",
+            "--ray-address",
+            "127.0.0.1:1",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert result.returncode == 2 and "--ray-address: no Ray cluster answers at 127.0.0.1:1" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and time.monotonic() - start < 30
 
@@ -882,10 +1161,14 @@ def test_d26_headless_rendering_defaults_to_egl_or_says_what_to_set(gl, expected
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
     if gl:
         env["MUJOCO_GL"] = gl
-    code = ("import gymnasium as gym\nfrom seqreach_gym.errors import RenderUnavailableError\n"
-            "env = gym.make('SeqReach-panda-K1-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
-            "try:\n    print(env.render().shape)\nexcept RenderUnavailableError as exc:\n    print('RenderUnavailableError', exc)\n")
-    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    code = (
+        "import gymnasium as gym\nfrom seqreach_gym.errors import RenderUnavailableError\n"
+        "env = gym.make('SeqReach-panda-K1-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
+        "try:\n    print(env.render().shape)\nexcept RenderUnavailableError as exc:\n    print('RenderUnavailableError', exc)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, cwd=ROOT
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     assert expected in result.stdout, result.stdout
     if gl:

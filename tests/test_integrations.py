@@ -12,8 +12,24 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = ["--experiments", "within", "--arms", "panda,ur10e", "--depths", "1,2", "--seeds", "0",
-         "--episodes", "3", "--demos", "3", "--epochs", "2", "--min-steps", "0"]
+SMALL = [
+    "--experiments",
+    "within",
+    "--arms",
+    "panda,ur10e",
+    "--depths",
+    "1,2",
+    "--seeds",
+    "0",
+    "--episodes",
+    "3",
+    "--demos",
+    "3",
+    "--epochs",
+    "2",
+    "--min-steps",
+    "0",
+]
 
 
 def _command(out: Path, *args: str) -> list[str]:
@@ -27,7 +43,9 @@ def _cells(out: Path) -> dict[str, list]:
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("local")
-    result = subprocess.run(_command(out, *SMALL, "--workers", "2"), capture_output=True, text=True, timeout=600, cwd=ROOT)
+    result = subprocess.run(
+        _command(out, *SMALL, "--workers", "2"), capture_output=True, text=True, timeout=600, cwd=ROOT
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     return out
 
@@ -42,8 +60,13 @@ def test_ray_gives_the_local_pools_cells_and_a_killed_worker_loses_no_finished_c
     """A real local Ray cluster: cell-for-cell the local pool's results, though one worker is killed mid-run."""
     pytest.importorskip("ray")
     out = tmp_path / "ray"
-    run = subprocess.Popen(_command(out, *SMALL, "--workers", "2", "--executor", "ray"), cwd=ROOT,
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run = subprocess.Popen(
+        _command(out, *SMALL, "--workers", "2", "--executor", "ray"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     finished: dict[Path, int] = {}
     killed = None
     deadline = time.monotonic() + 300
@@ -88,8 +111,18 @@ def test_minari_round_trip_gives_the_same_demos_and_the_same_weights(tmp_path, m
 
 def test_the_export_command_says_which_extra_it_needs_or_writes_the_dataset(tmp_path):
     env = {**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)}
-    command = [sys.executable, "-m", "policies.demos", "export", "--env-id", "SeqReach-panda-K1-Hint-v0", "--n", "2",
-               "--dataset-id", "seqreach/panda-K1-Hint-v0"]
+    command = [
+        sys.executable,
+        "-m",
+        "policies.demos",
+        "export",
+        "--env-id",
+        "SeqReach-panda-K1-Hint-v0",
+        "--n",
+        "2",
+        "--dataset-id",
+        "seqreach/panda-K1-Hint-v0",
+    ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
     try:
         import minari  # noqa: F401
@@ -98,8 +131,14 @@ def test_the_export_command_says_which_extra_it_needs_or_writes_the_dataset(tmp_
         return
     assert result.returncode == 0, result.stderr[-2000:]
     assert "wrote seqreach/panda-K1-Hint-v0: 2 episodes" in result.stdout
-    bad = subprocess.run([*command[:5], "SeqReach-nope-K1-Hint-v0", *command[6:]], capture_output=True, text=True,
-                         timeout=300, cwd=ROOT, env=env)
+    bad = subprocess.run(
+        [*command[:5], "SeqReach-nope-K1-Hint-v0", *command[6:]],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+        env=env,
+    )
     assert bad.returncode == 2 and "nope" in bad.stderr and "panda" in bad.stderr
 
 
@@ -109,7 +148,9 @@ def test_depths_past_four_run_once_each():
     from benchmarks.run import build_parser
 
     def cells(*argv):
-        return make_cells(profile_from_args(PROFILES["quick"], build_parser().parse_args(list(argv)), tuple(EXPERIMENTS)))
+        return make_cells(
+            profile_from_args(PROFILES["quick"], build_parser().parse_args(list(argv)), tuple(EXPERIMENTS))
+        )
 
     both = cells("--experiments", "within,depth", "--arms", "panda", "--depths", "1,2,3,4,6,8")
     assert len({c.key for c in both}) == len(both)
@@ -121,8 +162,28 @@ def test_depths_past_four_run_once_each():
 @pytest.mark.slow
 def test_tiny_rl_and_depth_runs_produce_their_records(tmp_path):
     out = tmp_path / "rl"
-    args = ["--experiments", "rl,depth", "--arms", "panda", "--depths", "1,6", "--seeds", "0", "--episodes", "3",
-            "--demos", "3", "--epochs", "2", "--min-steps", "0", "--rl-steps", "2048", "--workers", "2"]
+    args = [
+        "--experiments",
+        "rl,depth",
+        "--arms",
+        "panda",
+        "--depths",
+        "1,6",
+        "--seeds",
+        "0",
+        "--episodes",
+        "3",
+        "--demos",
+        "3",
+        "--epochs",
+        "2",
+        "--min-steps",
+        "0",
+        "--rl-steps",
+        "2048",
+        "--workers",
+        "2",
+    ]
     result = subprocess.run(_command(out, *args), capture_output=True, text=True, timeout=1800, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())

@@ -19,7 +19,12 @@ from seqreach_gym.registration import base_env_ids, wrapped_env_ids
 from wrappers import make_wrapped_env
 
 ROOT = Path(__file__).resolve().parents[1]
-MOBILE_IDS = [*base_env_ids("Goto"), *wrapped_env_ids("Goto"), *base_env_ids("WalkReach"), *wrapped_env_ids("WalkReach")]
+MOBILE_IDS = [
+    *base_env_ids("Goto"),
+    *wrapped_env_ids("Goto"),
+    *base_env_ids("WalkReach"),
+    *wrapped_env_ids("WalkReach"),
+]
 
 
 @pytest.mark.parametrize("name", MOBILE_IDS)
@@ -29,13 +34,25 @@ def test_mobile_ids_pass_both_env_checkers(name):
         warnings.simplefilter("error")
         warnings.filterwarnings("ignore", message=".*is different from the unwrapped version")
         warnings.filterwarnings("ignore", message=".*env.seed to get variables from other wrappers")
-        env = gym.make(name).unwrapped if key.view is None else make_wrapped_env(key.arm, key.depth, key.view, task=key.task)
+        env = (
+            gym.make(name).unwrapped
+            if key.view is None
+            else make_wrapped_env(key.arm, key.depth, key.view, task=key.task)
+        )
         gym_check_env(env, skip_render_check=True)
         sb3_check_env(env, warn=True)
 
 
-@pytest.mark.parametrize("name", ["Goto-go2-K3-v0", "Goto-anymal_c-K2-BaseFrame-v0", "WalkReach-g1-v0",
-                                  "WalkReach-g1-Composed-v0", "SeqReach-g1_right_arm-K2-v0"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "Goto-go2-K3-v0",
+        "Goto-anymal_c-K2-BaseFrame-v0",
+        "WalkReach-g1-v0",
+        "WalkReach-g1-Composed-v0",
+        "SeqReach-g1_right_arm-K2-v0",
+    ],
+)
 def test_mobile_tasks_are_deterministic_under_a_seed(name):
     def episode(seed):
         env = gym.make(name)
@@ -44,7 +61,9 @@ def test_mobile_tasks_are_deterministic_under_a_seed(name):
         frames = [np.concatenate([np.ravel(v) for v in (obs.values() if isinstance(obs, dict) else [obs])]).tobytes()]
         for _ in range(30):
             obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
-            frames.append(np.concatenate([np.ravel(v) for v in (obs.values() if isinstance(obs, dict) else [obs])]).tobytes())
+            frames.append(
+                np.concatenate([np.ravel(v) for v in (obs.values() if isinstance(obs, dict) else [obs])]).tobytes()
+            )
             if terminated or truncated:
                 break
         return frames
@@ -52,8 +71,9 @@ def test_mobile_tasks_are_deterministic_under_a_seed(name):
     assert episode(4) == episode(4) and episode(4) != episode(5)
 
 
-@pytest.mark.parametrize("name", ["Goto-go2-K3-v0", "Goto-anymal_c-K2-v0", "Goto-g1-K4-v0", "WalkReach-g1-v0",
-                                  "SeqReach-g1_right_arm-K2-v0"])
+@pytest.mark.parametrize(
+    "name", ["Goto-go2-K3-v0", "Goto-anymal_c-K2-v0", "Goto-g1-K4-v0", "WalkReach-g1-v0", "SeqReach-g1_right_arm-K2-v0"]
+)
 def test_experts_succeed_on_their_tasks(name):
     key = TaskKey.parse(name)
     assert evaluate(EXPERTS[key.task], key, n_episodes=10, seed=0).success_rate >= 0.9
@@ -106,7 +126,15 @@ def test_composed_agent_takes_no_composite_demonstration():
 
     import tempfile
 
-    profile = Profile(("composition",), ("panda",), (1,), (0,), n_episodes=2, n_demos=2, config=AgentConfig(n_epochs=1, min_gradient_steps=0))
+    profile = Profile(
+        ("composition",),
+        ("panda",),
+        (1,),
+        (0,),
+        n_episodes=2,
+        n_demos=2,
+        config=AgentConfig(n_epochs=1, min_gradient_steps=0),
+    )
     cell = make_cell(profile, "composition", "composed", "g1", 2, 0, 2)
     with tempfile.TemporaryDirectory() as folder:
         built = composed(Spy(CellStore(Path(folder))), cell, AgentConfig(n_epochs=1, min_gradient_steps=0))
@@ -117,9 +145,30 @@ def test_composed_agent_takes_no_composite_demonstration():
 
 def test_tiny_composition_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "comp"
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--experiments", "composition",
-                             "--seeds", "0", "--episodes", "2", "--demos", "2", "--epochs", "1", "--min-steps", "0",
-                             "--out", str(out)], capture_output=True, text=True, timeout=900, cwd=ROOT)
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "run.py"),
+            "--experiments",
+            "composition",
+            "--seeds",
+            "0",
+            "--episodes",
+            "2",
+            "--demos",
+            "2",
+            "--epochs",
+            "1",
+            "--min-steps",
+            "0",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     tables = (out / "tables.md").read_text()
     assert "Walk-then-reach on the Unitree G1" in tables and "0.983" in tables

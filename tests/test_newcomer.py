@@ -14,8 +14,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(*args: str, timeout: int = 900) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), *args],
-                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
 
 
 def _check_quick_outputs(out: Path) -> None:
@@ -35,7 +40,20 @@ def _check_quick_outputs(out: Path) -> None:
 
 def test_quick_profile_writes_the_gate_row_and_every_figure(tmp_path):
     """The quick profile's shape, at a fraction of its size (the full one is a slow test)."""
-    result = _run("--episodes", "3", "--demos", "3", "--budgets", "3,5", "--epochs", "2", "--min-steps", "0", "--out", str(tmp_path / "q"))
+    result = _run(
+        "--episodes",
+        "3",
+        "--demos",
+        "3",
+        "--budgets",
+        "3,5",
+        "--epochs",
+        "2",
+        "--min-steps",
+        "0",
+        "--out",
+        str(tmp_path / "q"),
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     _check_quick_outputs(tmp_path / "q")
     assert "AdroitHand" not in result.stderr  # gymnasium-robotics' notice, printed in every process, is dropped
@@ -57,8 +75,14 @@ def _readme_snippets() -> list[str]:
 @pytest.mark.parametrize("index", range(len(_readme_snippets())))
 def test_readme_python_snippets_run(index, tmp_path):
     code = _readme_snippets()[index]
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=600)
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
 
 
@@ -69,12 +93,14 @@ def test_readme_has_python_snippets():
 @pytest.mark.parametrize("argv", [["--help"], ["--agents", "bogus"]], ids=["help", "bad-flag"])
 def test_help_and_bad_flags_do_not_import_the_heavy_stack(argv):
     """--help and a bad flag answer before torch, SB3 or SciPy's statistics load (a bad flag took 3.8 s)."""
-    code = (f"import sys, runpy; sys.argv = ['run.py', *{argv!r}]\n"
-            "try:\n    runpy.run_path(sys.argv[0] if False else %r, run_name='__main__')\n"
-            "except SystemExit:\n    pass\n"
-            "heavy = {'torch', 'stable_baselines3', 'imitation', 'scipy.stats', 'sklearn'} & set(sys.modules)\n"
-            "assert not heavy, heavy\n"
-            "print('ok')\n") % str(ROOT / "benchmarks" / "run.py")
+    code = (
+        f"import sys, runpy; sys.argv = ['run.py', *{argv!r}]\n"
+        "try:\n    runpy.run_path(sys.argv[0] if False else %r, run_name='__main__')\n"
+        "except SystemExit:\n    pass\n"
+        "heavy = {'torch', 'stable_baselines3', 'imitation', 'scipy.stats', 'sklearn'} & set(sys.modules)\n"
+        "assert not heavy, heavy\n"
+        "print('ok')\n"
+    ) % str(ROOT / "benchmarks" / "run.py")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and result.stdout.strip().endswith("ok"), result.stderr[-2000:]
 

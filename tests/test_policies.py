@@ -95,7 +95,9 @@ def test_same_seed_same_weights_and_same_evaluation():
     c = train_bc(name, demos(name, 5), seed=4, config=config)
     for (key, x), y in zip(a.policy.state_dict().items(), b.policy.state_dict().values(), strict=True):
         assert th.equal(x, y), key
-    assert not all(th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), c.policy.state_dict().values(), strict=True))
+    assert not all(
+        th.equal(x, y) for x, y in zip(a.policy.state_dict().values(), c.policy.state_dict().values(), strict=True)
+    )
     r1, r2 = (evaluate(a, name, n_episodes=8, seed=EVAL_SEED) for _ in range(2))
     np.testing.assert_array_equal(r1.lengths, r2.lengths)
     np.testing.assert_array_equal(r1.subgoals_reached, r2.subgoals_reached)
@@ -214,8 +216,15 @@ def test_lstm_pass_in_one_call_equals_sb3_contribs_step_loop(monkeypatch):
         return original(features, lstm_states, episode_starts, lstm)
 
     monkeypatch.setattr(RecurrentActorCriticPolicy, "_process_sequence", staticmethod(counted))
-    model = RecurrentPPO(LSTMSequencePolicy, gym.make(env_id("panda", 1, "NoHint")), policy_kwargs=lstm_policy_kwargs(16),
-                         n_steps=128, batch_size=64, n_epochs=1, seed=0)
+    model = RecurrentPPO(
+        LSTMSequencePolicy,
+        gym.make(env_id("panda", 1, "NoHint")),
+        policy_kwargs=lstm_policy_kwargs(16),
+        n_steps=128,
+        batch_size=64,
+        n_epochs=1,
+        seed=0,
+    )
     model.learn(256)  # several episodes end inside the rollout
     assert not fallbacks, "a training batch had an episode start inside a sequence"
 
@@ -233,7 +242,9 @@ def test_save_load_gives_identical_actions_and_refuses_bad_files(tmp_path):
         "skill": trained(name),
         "deliberative": DeliberativeAgent(trained(name)),
         "flat": trained(env_id("panda", 1, "NoHint")),
-        "recurrent": train_recurrent_bc(env_id("panda", 1, "NoHint"), list(demos(env_id("panda", 1, "NoHint"), 3)), hidden_size=16, epochs=1, seed=0),
+        "recurrent": train_recurrent_bc(
+            env_id("panda", 1, "NoHint"), list(demos(env_id("panda", 1, "NoHint"), 3)), hidden_size=16, epochs=1, seed=0
+        ),
     }
     for kind, agent in agents.items():
         path = save(agent, tmp_path / f"{kind}.safetensors")
@@ -265,7 +276,11 @@ def _unmasked_outcomes(agent, key, n_episodes, seed):
     venv.seed(seed)
     obs = venv.reset()
     finished = np.zeros(n_episodes, bool)
-    success, reached, lengths = np.zeros(n_episodes, bool), np.zeros(n_episodes, np.int64), np.zeros(n_episodes, np.int64)
+    success, reached, lengths = (
+        np.zeros(n_episodes, bool),
+        np.zeros(n_episodes, np.int64),
+        np.zeros(n_episodes, np.int64),
+    )
     state, start = None, np.ones(n_episodes, bool)
     while not finished.all():
         actions, state = agent.predict(obs, state=state, episode_start=start, deterministic=True)
@@ -286,8 +301,16 @@ def test_masked_evaluation_matches_the_unmasked_vector_loop():
         (DeliberativeAgent(skill), env_id("panda", 2, "AgentPointer")),
         (DeliberativeAgent(skill), env_id("panda", 3, "AgentPointer")),
         (trained(env_id("panda", 1, "Hint")), env_id("panda", 1, "Hint")),
-        (train_recurrent_bc(env_id("panda", 1, "NoHint"), list(demos(env_id("panda", 1, "NoHint"), 3)), hidden_size=16, epochs=2, seed=0),
-         env_id("panda", 1, "NoHint")),
+        (
+            train_recurrent_bc(
+                env_id("panda", 1, "NoHint"),
+                list(demos(env_id("panda", 1, "NoHint"), 3)),
+                hidden_size=16,
+                epochs=2,
+                seed=0,
+            ),
+            env_id("panda", 1, "NoHint"),
+        ),
     ]
     for agent, key in cases:
         masked = evaluate(agent, key, n_episodes=12, seed=EVAL_SEED)
@@ -378,7 +401,9 @@ def test_lean_deterministic_predict_equals_sb3s_predict():
     reference, _ = agent.policy.predict(obs, deterministic=True)
     np.testing.assert_array_equal(ours, reference)
     # one observation alone goes through BLAS as a batch of one, which may round differently from a row of a batch
-    np.testing.assert_array_equal(agent.predict(obs[0], deterministic=True)[0], agent.policy.predict(obs[0], deterministic=True)[0])
+    np.testing.assert_array_equal(
+        agent.predict(obs[0], deterministic=True)[0], agent.policy.predict(obs[0], deterministic=True)[0]
+    )
 
 
 def test_reused_evaluation_envs_give_the_same_episodes():
@@ -461,7 +486,9 @@ def _trainers(tmp_path):
     return {
         "bc": lambda **kw: train_bc(flat, demos(flat, 6), seed=3, config=config, **kw).policy,
         "transfer": lambda **kw: transfer(source, flat, demos(flat, 6), seed=3, **kw).policy,
-        "gru": lambda **kw: train_recurrent_bc(nohint, list(demos(nohint, 6)), hidden_size=32, epochs=5, seed=3, **kw).module,
+        "gru": lambda **kw: (
+            train_recurrent_bc(nohint, list(demos(nohint, 6)), hidden_size=32, epochs=5, seed=3, **kw).module
+        ),
     }
 
 
@@ -535,10 +562,14 @@ def test_a_killed_gru_tuning_skips_the_configurations_it_finished_and_chooses_th
     with pytest.raises(_Killed):
         tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, resume=folder, **grid)
     assert (folder / "search.json").is_file() and trained == [(16, 1e-3), (16, 3e-4)]
-    monkeypatch.setattr(policies.recurrent, "train_recurrent_bc", lambda *a, **kw: trained.append(kw["hidden_size"]) or train(*a, **kw))
+    monkeypatch.setattr(
+        policies.recurrent, "train_recurrent_bc", lambda *a, **kw: trained.append(kw["hidden_size"]) or train(*a, **kw)
+    )
     resumed, again = tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, resume=folder, **grid)
     assert again == chosen and not folder.exists()
-    assert trained[2:] == ([32, 32] if chosen.val_success < 1.0 else []), "the finished configurations are not trained again"
+    assert trained[2:] == ([32, 32] if chosen.val_success < 1.0 else []), (
+        "the finished configurations are not trained again"
+    )
     a, b = through.module.state_dict(), resumed.module.state_dict()
     assert all(th.equal(a[k], b[k]) for k in a) and through.train_stats == resumed.train_stats
 
@@ -549,7 +580,10 @@ def test_a_bad_resume_interval_is_a_typed_error_naming_the_variable(tmp_path, mo
 
     for bad in ("soon", "-1", "nan"):
         monkeypatch.setenv("SEQREACH_RESUME_EVERY_S", bad)
-        with pytest.raises(InvalidArgumentError, match=f"SEQREACH_RESUME_EVERY_S in the environment\\) must be a number of seconds >= 0, got '{bad}'"):
+        with pytest.raises(
+            InvalidArgumentError,
+            match=f"SEQREACH_RESUME_EVERY_S in the environment\\) must be a number of seconds >= 0, got '{bad}'",
+        ):
             ResumePoint(tmp_path / "p.pt", {})
     monkeypatch.setenv("SEQREACH_RESUME_EVERY_S", "2.5")
     assert ResumePoint(tmp_path / "p.pt", {}).every_s == 2.5

@@ -135,12 +135,11 @@ def test_import_gymnasium_beside_a_users_own_wrappers_and_policies(tmp_path):
     (tmp_path / "wrappers.py").write_text("raise RuntimeError('the user\\'s own wrappers.py was imported')\n")
     (tmp_path / "policies.py").write_text("raise RuntimeError('the user\\'s own policies.py was imported')\n")
     (tmp_path / "script.py").write_text(
-        "import gymnasium as gym\n"
-        f"env = gym.make({env_id('sawyer', 2)!r})\n"
-        "env.reset(seed=0)\n"
-        "print('ok')\n"
+        f"import gymnasium as gym\nenv = gym.make({env_id('sawyer', 2)!r})\nenv.reset(seed=0)\nprint('ok')\n"
     )
-    result = subprocess.run([sys.executable, "script.py"], capture_output=True, text=True, cwd=tmp_path, env=os.environ, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "script.py"], capture_output=True, text=True, cwd=tmp_path, env=os.environ, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().endswith("ok")
 

@@ -55,7 +55,10 @@ def test_finishing_pays_more_than_stalling_just_short_of_the_last_target(view):
         actions = _expert_actions(depth, seed)
         stalled = _stalled(key, seed, actions)
         for reward_type in REWARD_TYPES:
-            (finished, reached), (stall, stall_reached) = _play(key, seed, actions, reward_type), _play(key, seed, stalled, reward_type)
+            (finished, reached), (stall, stall_reached) = (
+                _play(key, seed, actions, reward_type),
+                _play(key, seed, stalled, reward_type),
+            )
             assert reached == depth and stall_reached == depth - 1
             if reward_type == "cumulative" and depth >= 2:
                 assert stall > finished, (depth, reward_type, finished, stall)
@@ -72,7 +75,9 @@ def test_the_dense_return_is_the_bonus_per_reach_plus_the_distance_closed():
         total += reward
         done = terminated or truncated
     assert terminated and info["reward_subgoal"] == env.subgoal_bonus
-    assert total > 3 * env.subgoal_bonus + np.linalg.norm(env.targets[0] - start) * 0.5  # progress telescopes within subgoals
+    assert (
+        total > 3 * env.subgoal_bonus + np.linalg.norm(env.targets[0] - start) * 0.5
+    )  # progress telescopes within subgoals
 
 
 def test_bc_demos_and_evaluations_do_not_read_the_reward():
@@ -83,8 +88,10 @@ def test_bc_demos_and_evaluations_do_not_read_the_reward():
         for a, b in zip(runs[REWARD_TYPES[0]], runs[other], strict=True):
             assert all(np.array_equal(a.obs.get(k), b.obs.get(k)) for k in a.obs.keys())
             np.testing.assert_array_equal(a.acts, b.acts)
-    outcomes = {t: evaluate(DLSExpert, key.with_view("NoHint"), n_episodes=6, seed=9, env_kwargs={"reward_type": t})
-                for t in REWARD_TYPES}
+    outcomes = {
+        t: evaluate(DLSExpert, key.with_view("NoHint"), n_episodes=6, seed=9, env_kwargs={"reward_type": t})
+        for t in REWARD_TYPES
+    }
     for other in REWARD_TYPES[1:]:
         np.testing.assert_array_equal(outcomes[REWARD_TYPES[0]].lengths, outcomes[other].lengths)
 

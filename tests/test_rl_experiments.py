@@ -22,9 +22,30 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_tiny_rl_gap_grid_runs_end_to_end(tmp_path):
     out = tmp_path / "rl_gap"
-    command = [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--experiments", "rl_gap", "--arms", "panda",
-               "--seeds", "0", "--episodes", "2", "--demos", "3", "--epochs", "1", "--min-steps", "0",
-               "--rl-scale", "1000", "--workers", "2", "--out", str(out)]
+    command = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "run.py"),
+        "--experiments",
+        "rl_gap",
+        "--arms",
+        "panda",
+        "--seeds",
+        "0",
+        "--episodes",
+        "2",
+        "--demos",
+        "3",
+        "--epochs",
+        "1",
+        "--min-steps",
+        "0",
+        "--rl-scale",
+        "1000",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     records = json.loads((out / "summary.json").read_text())["cells"]
@@ -35,8 +56,9 @@ def test_tiny_rl_gap_grid_runs_end_to_end(tmp_path):
         points = {budget * i // 10 for i in range(1, 11)} | {budget // 4, budget // 2, budget}  # tenths and the tests
         assert r["env_steps"] >= budget and len(r["curve"]) == len(points) and len(r["tests"]) == 3
         assert r["tests"][-1][1] == r["success"] == np.mean(np.array(r["episodes"]["subgoals_reached"]) == 2)
-        assert r["hyperparams"].startswith("hyperparams/") and r["hyperparams"].endswith(("ppo.yml [default]", "ppo_lstm.yml [default] with normalize, policy_kwargs",
-                                          "ppo_lstm.yml [default]"))
+        assert r["hyperparams"].startswith("hyperparams/") and r["hyperparams"].endswith(
+            ("ppo.yml [default]", "ppo_lstm.yml [default] with normalize, policy_kwargs", "ppo_lstm.yml [default]")
+        )
     assert (out / "fig_rl.png").is_file()
     assert "The answer at K = 2" in (out / "tables.md").read_text()
 
@@ -97,8 +119,11 @@ def test_the_rl_gap_budget_is_rl_targets_smallest_k2_budget():
     from benchmarks.experiments.rl_targets import grid
 
     published = json.loads((ROOT / "results" / "paper" / "summary.json").read_text())
-    records = [r for r in published["cells"] if r["cell"]["experiment"] == "rl_targets"
-               and r["cell"]["agent"] == "ppo_hint" and r["cell"]["depth"] == 2]
+    records = [
+        r
+        for r in published["cells"]
+        if r["cell"]["experiment"] == "rl_targets" and r["cell"]["agent"] == "ppo_hint" and r["cell"]["depth"] == 2
+    ]
     if len(records) < 9:
         pytest.skip(f"the committed summary has {len(records)} of rl_targets' 9 PPO K = 2 runs")
     budgets, target = grid("ppo_hint", 2)
@@ -111,8 +136,15 @@ def test_checkpoints_score_along_the_way_without_changing_what_is_learned():
         learner = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0, n_steps=64, batch_size=64)
         scores = []
         if checkpoints:
-            curve = learn_with_checkpoints(learner, 512, checkpoints, lambda lr: scores.append(
-                evaluate(lr, "SeqReach-panda-K1-Hint-v0", n_episodes=2, seed=5).success_rate) or len(scores))
+            curve = learn_with_checkpoints(
+                learner,
+                512,
+                checkpoints,
+                lambda lr: (
+                    scores.append(evaluate(lr, "SeqReach-panda-K1-Hint-v0", n_episodes=2, seed=5).success_rate)
+                    or len(scores)
+                ),
+            )
             assert [s for s, _ in curve] == [256, 512] and [v for _, v in curve] == [1, 2]
         else:
             learner.model.learn(512)

@@ -53,7 +53,9 @@ def test_gate_passes_and_fails_on_constructed_cases():
     row = acceptance_gate("d", claim, {"reactive": weak}, control="depth-1 gap", control_value=0.0, control_holds=True)
     assert row.passed and row.baseline == "reactive" and row.p_sign_flip == pytest.approx(2 / 64)
     # the strongest baseline is the one the claim must beat
-    row = acceptance_gate("d", claim, {"reactive": weak, "oracle": strong}, control="c", control_value=0.0, control_holds=True)
+    row = acceptance_gate(
+        "d", claim, {"reactive": weak, "oracle": strong}, control="c", control_value=0.0, control_holds=True
+    )
     assert row.baseline == "oracle" and not row.passed
     # a failed control fails the claim however large its gap
     row = acceptance_gate("d", claim, {"reactive": weak}, control="c", control_value=0.3, control_holds=False)
@@ -63,9 +65,13 @@ def test_gate_passes_and_fails_on_constructed_cases():
 def test_gate_does_not_judge_a_claim_on_too_few_arms():
     """Over one arm every bootstrap resample is that arm: a positive gap would 'exclude zero' by construction."""
     for n in (1, 2):
-        row = acceptance_gate("d", [0.9] * n, {"reactive": [0.0] * n}, control="c", control_value=0.0, control_holds=True)
+        row = acceptance_gate(
+            "d", [0.9] * n, {"reactive": [0.0] * n}, control="c", control_value=0.0, control_holds=True
+        )
         assert row.gap.low > 0 and not row.passed and row.verdict.startswith(f"FAIL ({n} arm")
-    row = acceptance_gate("d", [0.9, 0.8, 0.95], {"reactive": [0.0, 0.1, 0.0]}, control="c", control_value=0.0, control_holds=True)
+    row = acceptance_gate(
+        "d", [0.9, 0.8, 0.95], {"reactive": [0.0, 0.1, 0.0]}, control="c", control_value=0.0, control_holds=True
+    )
     assert row.passed and row.verdict == "PASS"
 
 
@@ -98,16 +104,25 @@ def test_fast_rliable_statistics_are_rliables_bit_for_bit():
     point, intervals = rly.get_interval_estimates(
         scores, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=300, random_state=np.random.RandomState(1)
     )
-    assert ours == {k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
-                    for k in scores}
+    assert ours == {
+        k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
+        for k in scores
+    }
 
 
 def test_gate_row_shows_the_controls_own_ci_without_judging_by_it():
     from benchmarks.report import gate_markdown
 
     gap = np.array([0.1, -0.2, 0.15, -0.1])
-    row = acceptance_gate("d", [0.9] * 4, {"reactive": [0.0] * 4}, control="depth-1 gap", control_value=float(gap.mean()),
-                          control_holds=True, control_ci=paired_difference(gap, np.zeros(4)))
+    row = acceptance_gate(
+        "d",
+        [0.9] * 4,
+        {"reactive": [0.0] * 4},
+        control="depth-1 gap",
+        control_value=float(gap.mean()),
+        control_holds=True,
+        control_ci=paired_difference(gap, np.zeros(4)),
+    )
     assert row.passed and row.control_ci.low < -0.05 < 0.05 < row.control_ci.high  # wide, yet the value holds
     assert row.to_dict()["control_ci"]["mean"] == pytest.approx(gap.mean())
     line = gate_markdown([row]).splitlines()[-3]

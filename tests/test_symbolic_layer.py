@@ -52,7 +52,9 @@ def test_each_fault_class_changes_the_episode_the_way_its_class_says():
     offset = _trace(Fault("grounding", "offset", 5, 0.5, 1))
     n = min(len(offset[1]), len(nominal[1]))
     assert np.array_equal(offset[0][:5], nominal[0][:5])
-    assert np.linalg.norm(offset[1][5:n] - nominal[1][5:n], axis=1).min() > 0.1, "a grounding fault moves the skill's target"
+    assert np.linalg.norm(offset[1][5:n] - nominal[1][5:n], axis=1).min() > 0.1, (
+        "a grounding fault moves the skill's target"
+    )
     payload = _trace(Fault("environmental", "payload", 5, 0.5, 1))
     np.testing.assert_array_equal(payload[1][:5], nominal[1][:5])
     m = min(len(payload[2]), len(nominal[2]))
@@ -64,7 +66,9 @@ def test_each_fault_class_changes_the_episode_the_way_its_class_says():
 
 def test_the_baseline_is_calibrated_on_nominal_episodes_only():
     env_factory = lambda: make(ARM)  # noqa: E731
-    episodes = record_episodes(env_factory, BodyGeneralAgent(AnalyticReachSkill(), ARM), n_per_class=2, n_nominal=3, seed=0, body="arm")
+    episodes = record_episodes(
+        env_factory, BodyGeneralAgent(AnalyticReachSkill(), ARM), n_per_class=2, n_nominal=3, seed=0, body="arm"
+    )
     nominal = [e for e in episodes if e.label == "nominal"]
     assert len(nominal) == 3 and len(episodes) == 3 + 3 * 2
     assert NominalBaseline.fit(episodes) == NominalBaseline.fit(nominal)
@@ -137,7 +141,9 @@ def test_the_vlm_adapter_speaks_the_openai_chat_protocol_and_parses_strictly():
         assert body["model"] == "qwen-test" and body["temperature"] == 0
         content = body["messages"][0]["content"]
         assert content[0]["type"] == "text" and "10 centimeters" in content[0]["text"]
-        assert [c["type"] for c in content[1:]] == ["image_url"] and content[1]["image_url"]["url"].startswith("data:image/png;base64,")
+        assert [c["type"] for c in content[1:]] == ["image_url"] and content[1]["image_url"]["url"].startswith(
+            "data:image/png;base64,"
+        )
         grounder.judge([[png, png]], two_views=True)
         assert len(_FakeVLM.seen[-1][1]["messages"][0]["content"]) == 3, "two views send both images"
     finally:
@@ -147,9 +153,24 @@ def test_the_vlm_adapter_speaks_the_openai_chat_protocol_and_parses_strictly():
 
 def test_tiny_runs_of_the_three_records_write_their_tables(tmp_path):
     out = tmp_path / "layer"
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--experiments",
-                             "diagnosis,grounding,feasibility", "--seeds", "0", "--episodes", "6", "--out", str(out)],
-                            capture_output=True, text=True, timeout=1200, cwd=ROOT)
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "run.py"),
+            "--experiments",
+            "diagnosis,grounding,feasibility",
+            "--seeds",
+            "0",
+            "--episodes",
+            "6",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+        cwd=ROOT,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     tables = (out / "tables.md").read_text()
     for title in ("Failure attribution across bodies", "Grounding the predicate from pixels", "Feasibility screening"):

@@ -20,8 +20,12 @@ def _bare_raises(path: Path) -> list[str]:
 
 
 def test_no_module_raises_a_bare_value_or_type_error():
-    found = [line for package in PACKAGES for path in sorted((ROOT / package).rglob("*.py")) for line in _bare_raises(path)]
-    assert not found, "raise a seqreach_gym.errors class (it can subclass ValueError or TypeError):\n" + "\n".join(found)
+    found = [
+        line for package in PACKAGES for path in sorted((ROOT / package).rglob("*.py")) for line in _bare_raises(path)
+    ]
+    assert not found, "raise a seqreach_gym.errors class (it can subclass ValueError or TypeError):\n" + "\n".join(
+        found
+    )
 
 
 def test_the_walk_sees_a_bare_raise(tmp_path):

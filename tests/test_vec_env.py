@@ -25,12 +25,15 @@ def _same(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
-@pytest.mark.parametrize("key, kwargs", [
-    (TaskKey("panda", 1, "Hint"), {}),
-    (TaskKey("panda", 2, "NoHint"), {}),
-    (TaskKey("kinova_gen3", 1, "AgentPointer"), {"target_sampling": "workspace"}),
-    (TaskKey("ur10e", 1), {}),
-])
+@pytest.mark.parametrize(
+    "key, kwargs",
+    [
+        (TaskKey("panda", 1, "Hint"), {}),
+        (TaskKey("panda", 2, "NoHint"), {}),
+        (TaskKey("kinova_gen3", 1, "AgentPointer"), {"target_sampling": "workspace"}),
+        (TaskKey("ur10e", 1), {}),
+    ],
+)
 def test_transitions_equal_dummy_vec_env(key, kwargs):
     """Observations, rewards, dones, infos (terminal_observation, TimeLimit.truncated) and reset infos, through auto-resets."""
     reference = DummyVecEnv([lambda: make(key, **kwargs) for _ in range(3)])
@@ -87,7 +90,9 @@ def test_ppo_on_the_batched_env_learns_the_reference_weights_bit_for_bit(monkeyp
         with monkeypatch.context() as patch:
             if reference:
                 patch.setattr(policies.network, "with_foreach_optimizer", lambda kwargs: kwargs)
-            model = PPO(policy, venv, policy_kwargs=config, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu")
+            model = PPO(
+                policy, venv, policy_kwargs=config, n_steps=128, batch_size=64, n_epochs=2, seed=0, device="cpu"
+            )
         model.learn(512)
         runs.append(th.cat([p.detach().flatten() for p in model.policy.parameters()]))
         optimizers.append(model.policy.optimizer.defaults)
@@ -100,10 +105,19 @@ def test_recurrent_ppo_learns_and_the_stock_lstm_policy_is_warned_about():
     venv = make_vec_env("SeqReach-panda-K1-NoHint-v0", 2, seed=0)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        fast = recurrent_ppo(venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, policy_kwargs={"lstm_hidden_size": 16})
+        fast = recurrent_ppo(
+            venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, policy_kwargs={"lstm_hidden_size": 16}
+        )
         fast.learn(64)
-        stock = RecurrentPPO("MlpLstmPolicy", make_vec_env("SeqReach-panda-K1-NoHint-v0", 2, seed=0), n_steps=32,
-                             batch_size=32, n_epochs=1, seed=0, policy_kwargs={"lstm_hidden_size": 16})
+        stock = RecurrentPPO(
+            "MlpLstmPolicy",
+            make_vec_env("SeqReach-panda-K1-NoHint-v0", 2, seed=0),
+            n_steps=32,
+            batch_size=32,
+            n_epochs=1,
+            seed=0,
+            policy_kwargs={"lstm_hidden_size": 16},
+        )
         stock.learn(64)
     assert isinstance(fast.policy, LSTMSequencePolicy) and fast.num_timesteps == 64
     messages = [str(w.message) for w in caught if "LSTMSequencePolicy" in str(w.message)]

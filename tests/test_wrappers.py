@@ -77,7 +77,9 @@ def test_layouts_match_documented_slices(depth):
         if "targets" in layout.names:
             np.testing.assert_allclose(obs[layout["targets"]], raw["targets"], rtol=1e-6)
         if "active_error" in layout.names:
-            np.testing.assert_allclose(obs[layout["active_error"]], raw["desired_goal"] - raw["achieved_goal"], rtol=1e-5)
+            np.testing.assert_allclose(
+                obs[layout["active_error"]], raw["desired_goal"] - raw["achieved_goal"], rtol=1e-5
+            )
         if "subgoal_index" in layout.names:
             assert obs[layout["subgoal_index"]][0] == 0.0
 
@@ -138,8 +140,11 @@ def test_tokens_decode_to_their_direction_times_their_bins_length():
     from wrappers.coding import decode_token_offset, token_lengths
 
     assert token_lengths() == pytest.approx((0.05, 0.175, 0.25))  # midpoints of [0, .1), [.1, .25); the top bin's edge
-    for offset, length in ((np.array([0.0, 0.0, 0.03]), 0.05), (np.array([0.2, 0.0, 0.0]), 0.175),
-                           (np.array([-0.4, -0.4, 0.0]), 0.25)):
+    for offset, length in (
+        (np.array([0.0, 0.0, 0.03]), 0.05),
+        (np.array([0.2, 0.0, 0.0]), 0.175),
+        (np.array([-0.4, -0.4, 0.0]), 0.25),
+    ):
         decoded = decode_token_offset(token_index(offset))
         assert np.linalg.norm(decoded) == pytest.approx(length)
         assert decoded @ offset / np.linalg.norm(decoded) / np.linalg.norm(offset) == pytest.approx(1.0)
@@ -244,7 +249,10 @@ def test_point_distance_is_bit_identical_to_the_batch_distance():
 
 def test_env_side_pointer_reads_the_envs_active_subgoal():
     """The env-side variant sees the env's active target; on an honest env it equals the agent-side view."""
-    agent_side, env_side = gym.make(env_id("sawyer", 3, "AgentPointer")), gym.make(env_id("sawyer", 3, "AgentPointer"), pointer="env")
+    agent_side, env_side = (
+        gym.make(env_id("sawyer", 3, "AgentPointer")),
+        gym.make(env_id("sawyer", 3, "AgentPointer"), pointer="env"),
+    )
     expert = DLSExpert(agent_side)
     obs_a, _ = agent_side.reset(seed=1)
     obs_e, _ = env_side.reset(seed=1)

@@ -50,8 +50,10 @@ def test_one_learned_checkpoint_acts_on_arms_with_different_joint_counts(tmp_pat
         actions[arm] = agent.predict(obs)[0]
         assert actions[arm].shape == (n,) and np.all(np.abs(actions[arm]) <= 1)
     original = BodyGeneralAgent(small_graph_skill(), TaskKey("z1", 1, "AgentPointer"))
-    np.testing.assert_array_equal(original.predict(np.zeros(21, np.float32))[0],
-                                  BodyGeneralAgent(skill, TaskKey("z1", 1, "AgentPointer")).predict(np.zeros(21, np.float32))[0])
+    np.testing.assert_array_equal(
+        original.predict(np.zeros(21, np.float32))[0],
+        BodyGeneralAgent(skill, TaskKey("z1", 1, "AgentPointer")).predict(np.zeros(21, np.float32))[0],
+    )
 
 
 def test_the_learned_skills_training_data_holds_no_unseen_arm(tmp_path):
@@ -79,7 +81,9 @@ def test_a_per_morphology_agent_on_an_unseen_arm_is_the_zero_line():
     name = TaskKey("panda", 1, "AgentPointer")
     agent = train_bc(name, collect_demos(name, 2, seed=0), seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))
     assert isinstance(agent, BCAgent)
-    with pytest.raises(MorphologyMismatchError, match=r"'panda'.*dimensionally inapplicable to arm 'ur5e' \(7 joints against 6\)"):
+    with pytest.raises(
+        MorphologyMismatchError, match=r"'panda'.*dimensionally inapplicable to arm 'ur5e' \(7 joints against 6\)"
+    ):
         evaluate(agent, TaskKey("ur5e", 1, "AgentPointer"), n_episodes=1, seed=0)
     with pytest.raises(MorphologyMismatchError, match="same joint count"):
         agent.check_serves(TaskKey("xarm7", 1, "AgentPointer"))
@@ -87,10 +91,34 @@ def test_a_per_morphology_agent_on_an_unseen_arm_is_the_zero_line():
 
 def test_tiny_zeroshot_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "zs"
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--experiments", "zeroshot",
-                             "--arms", "ur5e,z1", "--depths", "1,2", "--seeds", "0", "--episodes", "2", "--demos", "2",
-                             "--epochs", "1", "--min-steps", "0", "--out", str(out)],
-                            capture_output=True, text=True, timeout=900, cwd=ROOT)
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "run.py"),
+            "--experiments",
+            "zeroshot",
+            "--arms",
+            "ur5e,z1",
+            "--depths",
+            "1,2",
+            "--seeds",
+            "0",
+            "--episodes",
+            "2",
+            "--demos",
+            "2",
+            "--epochs",
+            "1",
+            "--min-steps",
+            "0",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     tables = (out / "tables.md").read_text()
     assert "Zero-shot on unseen arms" in tables and "0.454" in tables and "| ur5e | 6 |" in tables

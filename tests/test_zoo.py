@@ -18,8 +18,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_every_shipped_file_has_an_entry_for_the_tasks_it_serves():
-    for algo, key in (("ppo", "SeqReach-ur10e-K3-Hint-v0"), ("ppo_lstm", "SeqReach-panda-K2-NoHint-v0"),
-                      ("tqc", "SeqReach-kinova_gen3-K1-v0"), ("sac", "SeqReach-panda-K1-v0")):
+    for algo, key in (
+        ("ppo", "SeqReach-ur10e-K3-Hint-v0"),
+        ("ppo_lstm", "SeqReach-panda-K2-NoHint-v0"),
+        ("tqc", "SeqReach-kinova_gen3-K1-v0"),
+        ("sac", "SeqReach-panda-K1-v0"),
+    ):
         entry = read_entry(algo, key)
         assert entry.n_timesteps > 0 and entry.env_kwargs["reward_type"] in ("dense", "sparse"), entry
         assert entry.source == f"hyperparams/{algo}.yml [default]"
@@ -59,10 +63,31 @@ def test_shipped_learners_build_as_the_zoo_would_and_train():
 @pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 is installed --no-deps by .ci/run")
 def test_the_rl_zoo_cli_trains_and_saves_with_the_shipped_file(tmp_path):
-    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", "SeqReach-panda-K1-v0", "--gym-packages",
-               "seqreach_gym", "-conf", str(HYPERPARAMS / "sac.yml"), "-n", "1200", "-f", str(tmp_path), "--seed", "0",
-               "--eval-freq", "-1", "--num-threads", "1"]
-    result = subprocess.run(command, capture_output=True, text=True, cwd=ROOT, timeout=600,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    command = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "sac",
+        "--env",
+        "SeqReach-panda-K1-v0",
+        "--gym-packages",
+        "seqreach_gym",
+        "-conf",
+        str(HYPERPARAMS / "sac.yml"),
+        "-n",
+        "1200",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "--num-threads",
+        "1",
+    ]
+    result = subprocess.run(
+        command, capture_output=True, text=True, cwd=ROOT, timeout=600, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     assert list(tmp_path.glob("sac/SeqReach-panda-K1-v0_1/SeqReach-panda-K1-v0.zip"))

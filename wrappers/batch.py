@@ -55,7 +55,9 @@ class ViewBatch:
     def __init__(self, key: TaskKey, n: int, **kwargs):
         key = TaskKey.coerce(key)
         if not batchable(key, kwargs):
-            raise InvalidArgumentError(f"{key} with {sorted(kwargs)} cannot be stepped as a batch; step its gym.make envs")
+            raise InvalidArgumentError(
+                f"{key} with {sorted(kwargs)} cannot be stepped as a batch; step its gym.make envs"
+            )
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise InvalidArgumentError(f"n must be an int >= 1, got {n!r}")
         self.key = key
@@ -75,8 +77,13 @@ class ViewBatch:
     def plan_driven(self) -> bool:
         return self.spec is not None and self.spec.plan_driven
 
-    def reset(self, rows: Sequence[int] | np.ndarray | None = None, *, seeds: Sequence[int | None] | None = None,
-              options: Sequence[dict | None] | None = None) -> tuple[Any, list[dict[str, Any]]]:
+    def reset(
+        self,
+        rows: Sequence[int] | np.ndarray | None = None,
+        *,
+        seeds: Sequence[int | None] | None = None,
+        options: Sequence[dict | None] | None = None,
+    ) -> tuple[Any, list[dict[str, Any]]]:
         """Reset ``rows`` (default: all); their views stacked, and each row's reset info."""
         rows = self.physics.rows(rows)
         bare, infos = self.physics.reset(rows, seeds=None if seeds is None else list(seeds), options=options)

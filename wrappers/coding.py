@@ -74,7 +74,9 @@ class LatentCodebook:
     def __post_init__(self) -> None:
         centroids = np.asarray(self.centroids, dtype=np.float64)
         if centroids.shape != (N_LATENTS, 3) or not np.all(np.isfinite(centroids)):
-            raise CodebookError(f"latent centroids must be a finite ({N_LATENTS}, 3) array, got shape {centroids.shape}")
+            raise CodebookError(
+                f"latent centroids must be a finite ({N_LATENTS}, 3) array, got shape {centroids.shape}"
+            )
         if not (np.isfinite(self.temperature) and self.temperature > 0):
             raise CodebookError(f"latent temperature must be a positive number, got {self.temperature!r}")
         object.__setattr__(self, "centroids", centroids)
@@ -153,8 +155,9 @@ def temperature_for_confidence(centroids: np.ndarray, offsets, confidence: float
     return float(np.exp(low))
 
 
-def fit_latent_codebook(offsets: np.ndarray, held_out: np.ndarray, *, seed: int,
-                        confidence: float = TARGET_CONFIDENCE) -> LatentCodebook:
+def fit_latent_codebook(
+    offsets: np.ndarray, held_out: np.ndarray, *, seed: int, confidence: float = TARGET_CONFIDENCE
+) -> LatentCodebook:
     """Seeded k-means (k-means++ start) of ``offsets`` (shape (N, 3)) into 8 centroids.
 
     The temperature follows a rule fixed before any V3 agent is trained: the

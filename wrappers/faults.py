@@ -53,7 +53,13 @@ class Fault:
     def draw(cls, kind: str, rng: np.random.Generator, *, body: str, horizon: int) -> "Fault":
         """A random fault of class ``kind`` for a body of type ``arm`` or ``base``, starting within ``horizon`` steps."""
         pool = VARIANTS[f"environmental_{body}"] if kind == "environmental" else VARIANTS[kind]
-        return cls(kind, str(rng.choice(pool)), int(rng.integers(2, max(3, horizon))), float(rng.uniform()), int(rng.integers(2**31)))
+        return cls(
+            kind,
+            str(rng.choice(pool)),
+            int(rng.integers(2, max(3, horizon))),
+            float(rng.uniform()),
+            int(rng.integers(2**31)),
+        )
 
 
 def _plan_view(env: gym.Env) -> PlanObservation:
@@ -89,8 +95,11 @@ class FaultInjection(gym.Wrapper):
     def _monitor(self, active: bool) -> dict:
         bare = self.env.unwrapped
         point = bare._achieved(self.view.plan.active_index)
-        return {"pointer": self.view.plan.active_index, "distance": float(np.linalg.norm(point - self.view.plan.active_target)),
-                "fault_on": bool(active)}
+        return {
+            "pointer": self.view.plan.active_index,
+            "distance": float(np.linalg.norm(point - self.view.plan.active_target)),
+            "fault_on": bool(active),
+        }
 
     # ----------------------------------------------------------- faults
     def _start(self) -> None:
@@ -103,7 +112,9 @@ class FaultInjection(gym.Wrapper):
             elif f.variant == "wrong":
                 k = plan.active_index
                 others = [s.target for i, s in enumerate(plan.subgoals) if i != k]
-                target = others[self.rng.integers(len(others))] if others else plan.active_target + self._direction() * 0.25
+                target = (
+                    others[self.rng.integers(len(others))] if others else plan.active_target + self._direction() * 0.25
+                )
                 from wrappers.plan import ReachSubgoal
 
                 subgoals = list(plan.subgoals)
@@ -121,7 +132,9 @@ class FaultInjection(gym.Wrapper):
             self._disturber().start()
 
     def _scale(self) -> float:
-        return float(self.view.success_threshold) * 2.0  # faults sized to the task's own tolerance (0.1 m arm, 0.3 m base)
+        return (
+            float(self.view.success_threshold) * 2.0
+        )  # faults sized to the task's own tolerance (0.1 m arm, 0.3 m base)
 
     def _planar(self) -> np.ndarray:
         return np.array([1.0, 1.0, 0.0]) if self._is_base() else np.ones(3)
@@ -136,7 +149,11 @@ class FaultInjection(gym.Wrapper):
     def _disturber(self):
         if not hasattr(self, "_env_fault"):
             bare = self.env.unwrapped
-            kind = BaseDisturbance if self._is_base() else (PyBulletDisturbance if hasattr(bare, "client") else ArmDisturbance)
+            kind = (
+                BaseDisturbance
+                if self._is_base()
+                else (PyBulletDisturbance if hasattr(bare, "client") else ArmDisturbance)
+            )
             self._env_fault = kind(bare, self.fault, self.rng)
         return self._env_fault
 
@@ -232,8 +249,14 @@ class PyBulletDisturbance:
                 q, _ = env.joint_state()
                 env._hold(np.clip(q + a * env.max_joint_delta, env.joint_low, env.joint_high))
                 for _ in range(10):
-                    env.p.applyExternalForce(env.robot, PANDA_EE_LINK, list(map(float, force)), [0, 0, 0], env.p.WORLD_FRAME,
-                                             physicsClientId=env.client)
+                    env.p.applyExternalForce(
+                        env.robot,
+                        PANDA_EE_LINK,
+                        list(map(float, force)),
+                        [0, 0, 0],
+                        env.p.WORLD_FRAME,
+                        physicsClientId=env.client,
+                    )
                     env.p.stepSimulation(physicsClientId=env.client)
 
             env._apply_action = apply_with_force

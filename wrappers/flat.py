@@ -35,7 +35,9 @@ class NoHintObservation(SettableSpec, gym.ObservationWrapper):
         self._depth = dict_obs.depth
         targets = dict_obs.space["targets"]
         fields, bounds = self._extra(dict_obs)
-        self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), ("targets", 3 * dict_obs.depth), *fields])
+        self.layout = ObservationLayout.of(
+            [*dict_obs.proprioception_fields(), ("targets", 3 * dict_obs.depth), *fields]
+        )
         self.observation_space = dict_obs.box((targets.low, targets.high), *bounds)
 
     def _extra(self, dict_obs: DictObs) -> tuple[list[tuple[str, int]], list[tuple[np.ndarray, np.ndarray]]]:
@@ -63,7 +65,9 @@ class HintObservation(NoHintObservation):
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         error = observation["desired_goal"] - observation["achieved_goal"]
         index = observation["active_index"] / self._depth
-        return np.concatenate((observation["observation"], observation["targets"], error, index), axis=-1, dtype=np.float32)
+        return np.concatenate(
+            (observation["observation"], observation["targets"], error, index), axis=-1, dtype=np.float32
+        )
 
 
 class HintNoTargetsObservation(NoHintObservation):
@@ -80,7 +84,9 @@ class HintNoTargetsObservation(NoHintObservation):
         dict_obs = DictObs.of(env)
         self._depth = dict_obs.depth
         span = dict_obs.offset_span
-        self.layout = ObservationLayout.of([*dict_obs.proprioception_fields(), ("active_error", 3), ("subgoal_index", 1)])
+        self.layout = ObservationLayout.of(
+            [*dict_obs.proprioception_fields(), ("active_error", 3), ("subgoal_index", 1)]
+        )
         self.observation_space = dict_obs.box((-span, span), (np.zeros(1), np.ones(1)))
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:

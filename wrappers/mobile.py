@@ -25,7 +25,10 @@ def base_features(x: float, y: float, yaw: float, velocity: np.ndarray, waypoint
 
 
 BASE_LAYOUT = [("waypoint_error", 2), ("waypoint_distance", 1), ("base_velocity", 3)]
-BASE_BOX = (np.array([-POSITION_BOUND] * 2 + [0] + [-VELOCITY_BOUND] * 3), np.array([POSITION_BOUND] * 3 + [VELOCITY_BOUND] * 3))
+BASE_BOX = (
+    np.array([-POSITION_BOUND] * 2 + [0] + [-VELOCITY_BOUND] * 3),
+    np.array([POSITION_BOUND] * 3 + [VELOCITY_BOUND] * 3),
+)
 
 
 class BaseFrameObservation(PlanObservation):
@@ -44,7 +47,9 @@ class BaseFrameObservation(PlanObservation):
     def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent"):
         super().__init__(env, plan_depth, pointer)
         self.layout = ObservationLayout.of(BASE_LAYOUT)
-        self.observation_space = spaces.Box(BASE_BOX[0].astype(np.float32), BASE_BOX[1].astype(np.float32), dtype=np.float32)
+        self.observation_space = spaces.Box(
+            BASE_BOX[0].astype(np.float32), BASE_BOX[1].astype(np.float32), dtype=np.float32
+        )
 
     def _channel_space(self, dict_obs):
         return [], []
@@ -73,8 +78,17 @@ class ComposedObservation(SettableSpec, gym.Wrapper):
         n = (env.observation_space["arm"].shape[0] - 3) // 2
         self.n_joints = n
         self.thresholds = np.asarray(env.unwrapped.thresholds, dtype=np.float64)
-        self.layout = ObservationLayout.of([*BASE_LAYOUT, ("qpos", n), ("qvel", n), ("ee_pos", 3), ("active_target", 3),
-                                            ("active_error", 3), ("phase", 1)])
+        self.layout = ObservationLayout.of(
+            [
+                *BASE_LAYOUT,
+                ("qpos", n),
+                ("qvel", n),
+                ("ee_pos", 3),
+                ("active_target", 3),
+                ("active_error", 3),
+                ("phase", 1),
+            ]
+        )
         size = self.layout.size
         self.observation_space = spaces.Box(-1e3, 1e3, (size,), dtype=np.float32)
         self.plan: ReachPlan | None = None
@@ -117,11 +131,30 @@ class MonolithObservation(SettableSpec, gym.ObservationWrapper):
     def __init__(self, env: gym.Env):
         super().__init__(env)
         n = (env.observation_space["arm"].shape[0] - 3) // 2
-        self.layout = ObservationLayout.of([("base", 6), ("qpos", n), ("qvel", n), ("ee_pos", 3), ("waypoint", 3),
-                                            ("reach_target", 3), ("active_error", 3), ("phase", 1)])
+        self.layout = ObservationLayout.of(
+            [
+                ("base", 6),
+                ("qpos", n),
+                ("qvel", n),
+                ("ee_pos", 3),
+                ("waypoint", 3),
+                ("reach_target", 3),
+                ("active_error", 3),
+                ("phase", 1),
+            ]
+        )
         self.observation_space = spaces.Box(-1e3, 1e3, (self.layout.size,), dtype=np.float32)
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         error = observation["desired_goal"] - observation["achieved_goal"]
-        return np.concatenate((observation["base"], observation["arm"], observation["waypoint"], observation["reach_target"],
-                               error, observation["active_index"] / 2), dtype=np.float32)
+        return np.concatenate(
+            (
+                observation["base"],
+                observation["arm"],
+                observation["waypoint"],
+                observation["reach_target"],
+                error,
+                observation["active_index"] / 2,
+            ),
+            dtype=np.float32,
+        )

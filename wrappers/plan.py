@@ -97,8 +97,10 @@ class PlanBatch:
         """Fresh plans for ``rows`` over their flat ``(m, 3K)`` targets."""
         targets = np.asarray(targets, dtype=np.float64)
         if targets.shape != (len(rows), 3 * self.depth):
-            raise PlanMismatchError(f"the plans are built for K={self.depth}: targets must have shape "
-                                    f"{(len(rows), 3 * self.depth)}, got {targets.shape}")
+            raise PlanMismatchError(
+                f"the plans are built for K={self.depth}: targets must have shape "
+                f"{(len(rows), 3 * self.depth)}, got {targets.shape}"
+            )
         self.targets[rows] = targets.reshape(len(rows), self.depth, 3)
         self.completed[rows] = 0
 

@@ -9,8 +9,15 @@ from seqreach_gym.seqreach import check_registered_depth, time_limited
 from wrappers.table import make_wrapped_env
 
 
-def make_view_env(arm: str, wrapper: str, depth: int | None = None, *, task: str = "SeqReach",
-                  registered_depth: int | None = None, **kwargs) -> gym.Wrapper:
+def make_view_env(
+    arm: str,
+    wrapper: str,
+    depth: int | None = None,
+    *,
+    task: str = "SeqReach",
+    registered_depth: int | None = None,
+    **kwargs,
+) -> gym.Wrapper:
     """The agent view ``wrapper`` of a registered id."""
     family = TASKS[task]
     depth = (family.fixed_depth or 1) if depth is None else validate_depth(depth)  # 0 or False is an error, not K = 1

@@ -159,12 +159,19 @@ class TokenObservation(PlanObservation):
         magnitude_edges: Two increasing offset lengths (m) bounding the 3 magnitude bins.
     """
 
-    def __init__(self, env: gym.Env, plan_depth: int | None = None, pointer: str = "agent",
-                 magnitude_edges=DEFAULT_MAGNITUDE_EDGES):
+    def __init__(
+        self,
+        env: gym.Env,
+        plan_depth: int | None = None,
+        pointer: str = "agent",
+        magnitude_edges=DEFAULT_MAGNITUDE_EDGES,
+    ):
         try:
             edges = tuple(float(e) for e in magnitude_edges)
         except (TypeError, ValueError):  # not a sequence of numbers ("abc", None)
-            raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}") from None
+            raise CodebookError(
+                f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}"
+            ) from None
         if isinstance(magnitude_edges, str) or len(edges) != 2 or not 0 < edges[0] < edges[1]:
             raise CodebookError(f"magnitude_edges must be two increasing positive lengths, got {magnitude_edges!r}")
         self.magnitude_edges = edges

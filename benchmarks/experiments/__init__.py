@@ -27,10 +27,26 @@ from benchmarks.experiments.zeroshot import ZEROSHOT
 from benchmarks.profiles import Profile
 from seqreach_gym.errors import SeqReachError
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
-    WITHIN, CROSS, RECURRENT, BUDGET, CODING, POINTER, ZEROSHOT, COMPOSITION, DIAGNOSIS, GROUNDING, FEASIBILITY, RL,
-    RL_TARGETS, RL_GAP, DEPTH,
-)}
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        WITHIN,
+        CROSS,
+        RECURRENT,
+        BUDGET,
+        CODING,
+        POINTER,
+        ZEROSHOT,
+        COMPOSITION,
+        DIAGNOSIS,
+        GROUNDING,
+        FEASIBILITY,
+        RL,
+        RL_TARGETS,
+        RL_GAP,
+        DEPTH,
+    )
+}
 
 
 class UnknownExperimentError(SeqReachError, KeyError):
@@ -84,7 +100,15 @@ def schedule_key(profile: Profile):
         for agent in experiment.agents:
             agents.setdefault(agent, len(agents))
     arms = {a: i for i, a in enumerate(profile.arms)}  # experiments on other bodies (unseen arms, the G1) come after
-    return lambda c: (experiments[c.experiment], agents[c.agent], c.seed, c.depth, c.budget, arms.get(c.arm, len(arms)), c.arm)
+    return lambda c: (
+        experiments[c.experiment],
+        agents[c.agent],
+        c.seed,
+        c.depth,
+        c.budget,
+        arms.get(c.arm, len(arms)),
+        c.arm,
+    )
 
 
 __all__ = ["EXPERIMENTS", "Built", "Experiment", "get_experiment", "make_cells", "run_order", "schedule_key", "twin_of"]

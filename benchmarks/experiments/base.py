@@ -101,8 +101,17 @@ class Experiment:
         return tuple(self.builders)
 
 
-def make_cell(profile: Profile, experiment: str, agent: str, arm: str, depth: int, seed: int, budget: int,
-              source: str | None = None, tuning: tuple = ()) -> Cell:
+def make_cell(
+    profile: Profile,
+    experiment: str,
+    agent: str,
+    arm: str,
+    depth: int,
+    seed: int,
+    budget: int,
+    source: str | None = None,
+    tuning: tuple = (),
+) -> Cell:
     """A cell of ``profile`` (its episodes and shared config are part of the cell's key)."""
     config = tuple(sorted(profile.config.to_dict().items()))
     return Cell(experiment, agent, arm, depth, seed, budget, profile.n_episodes, source, config, tuning, profile.regime)

@@ -28,7 +28,12 @@ PAPER = {
     "deliberative": (0.067, 0.444, 0.558, 0.556),
     "oracle": (0.003, 0.047, 0.281, 0.519),
     "reactive": (0.000, 0.000, 0.000, 0.003),
-    "delib-oracle": ("+0.064 [+0.039, +0.094]", "+0.397 [+0.236, +0.564]", "+0.278 [+0.122, +0.428]", "+0.036 [-0.006, +0.092]"),
+    "delib-oracle": (
+        "+0.064 [+0.039, +0.094]",
+        "+0.397 [+0.236, +0.564]",
+        "+0.278 [+0.122, +0.428]",
+        "+0.036 [-0.006, +0.092]",
+    ),
     "ratios": {"raw": 3.3, "corrected": 2.5, "at10": 9.4},
 }
 
@@ -49,7 +54,9 @@ def twin(cell):
     ``deliberative_k4`` row."""
     if cell.depth != BUDGET_DEPTH or cell.agent not in AGENTS:
         return None
-    return dataclasses.replace(cell, experiment="within", agent="deliberative_k4" if cell.agent == "deliberative" else cell.agent)
+    return dataclasses.replace(
+        cell, experiment="within", agent="deliberative_k4" if cell.agent == "deliberative" else cell.agent
+    )
 
 
 def paired_means(results: Results) -> tuple[dict[int, float], dict[int, float]]:
@@ -73,7 +80,9 @@ def ratios(results: Results) -> dict:
     reach = [b for b in sorted(delib) if delib[b] >= best]
     out = {"oracle_best": best, "oracle_best_budget": best_budget}
     if reach:
-        out.update(delib_budget=reach[0], raw=best_budget / reach[0], corrected=best_budget / reach[0] / DEPTH_CORRECTION)
+        out.update(
+            delib_budget=reach[0], raw=best_budget / reach[0], corrected=best_budget / reach[0] / DEPTH_CORRECTION
+        )
     if 10 in delib and 10 in oracle:
         out["at10"] = delib[10] / oracle[10] if oracle[10] > 0 else None  # undefined: the oracle scores 0
         out["at10_values"] = (delib[10], oracle[10])
@@ -101,8 +110,11 @@ def table3(results: Results) -> tuple[str, dict]:
         lines += ["", "; ".join(f"{a}: {results.coverage('budget', a)}" for a in AGENTS) + "."]
     r = ratios(results)
     if r:
-        lines += ["", f"On the arms both agents have at each budget, the oracle's best mean is {r['oracle_best']:.3f}, "
-                      f"at {r['oracle_best_budget']} rollouts."]
+        lines += [
+            "",
+            f"On the arms both agents have at each budget, the oracle's best mean is {r['oracle_best']:.3f}, "
+            f"at {r['oracle_best_budget']} rollouts.",
+        ]
         if "raw" in r:
             lines.append(
                 f"The deliberative agent first reaches it at {r['delib_budget']} rollouts: a factor of {r['raw']:.1f} in raw "
@@ -115,7 +127,11 @@ def table3(results: Results) -> tuple[str, dict]:
         if "at10" in r:
             lines.append(
                 f"At 10 rollouts: deliberative {r['at10_values'][0]:.3f} vs oracle {r['at10_values'][1]:.3f}, "
-                + (f"a success ratio of {r['at10']:.1f}" if r["at10"] is not None else "no success ratio, since the oracle scores 0")
+                + (
+                    f"a success ratio of {r['at10']:.1f}"
+                    if r["at10"] is not None
+                    else "no success ratio, since the oracle scores 0"
+                )
                 + f" (paper 0.444 / 0.047 = {PAPER['ratios']['at10']})."
             )
         aggregates["ratios"] = r
@@ -142,7 +158,13 @@ def fig2(results: Results):
         return None
     if best_oracle is not None:
         ax.axhline(best_oracle, color="tab:green", linestyle="--", linewidth=1, label="oracle best")
-    ax.set(xscale="log", xlabel="expert rollouts", ylabel=f"success at K = {BUDGET_DEPTH}", title="Fig. 2: data efficiency", ylim=(-0.02, 1.02))
+    ax.set(
+        xscale="log",
+        xlabel="expert rollouts",
+        ylabel=f"success at K = {BUDGET_DEPTH}",
+        title="Fig. 2: data efficiency",
+        ylim=(-0.02, 1.02),
+    )
     ticks = sorted(set(budgets) | set(PAPER["budgets"]))
     ax.set_xticks(ticks, [str(b) for b in ticks])
     ax.minorticks_off()

@@ -36,14 +36,23 @@ def reader(view: str) -> Builder:
     return build
 
 
-AGENTS = {**{name: deliberative(view) for name, view in VIEWS.items()}, **{name: reader(v) for name, v in READERS.items()}}
+AGENTS = {
+    **{name: deliberative(view) for name, view in VIEWS.items()},
+    **{name: reader(v) for name, v in READERS.items()},
+}
 
 # Last entry: pooled K = 2..4.
 PAPER = {
     "V1": (0.631, 0.608, 0.586, 0.574, 0.590),
     "V2": (0.574, 0.506, 0.480, 0.455, 0.480),
     "V3": (0.237, 0.145, 0.091, 0.069, 0.102),
-    "V1-V2": ("+0.057 [+0.010, +0.103]", "+0.102 [+0.017, +0.183]", "+0.106 [+0.042, +0.169]", "+0.119 [+0.056, +0.183]", "+0.109 [+0.041, +0.175]"),
+    "V1-V2": (
+        "+0.057 [+0.010, +0.103]",
+        "+0.102 [+0.017, +0.183]",
+        "+0.106 [+0.042, +0.169]",
+        "+0.119 [+0.056, +0.183]",
+        "+0.109 [+0.041, +0.175]",
+    ),
     "p": (0.0625, 0.0781, 0.0312, 0.0312, 0.0312),
     "gate": "V1 0.590 vs V2 0.480, gap +0.109 [+0.041, +0.175], exact p = 0.031",
 }
@@ -72,8 +81,11 @@ def table4(results: Results) -> tuple[str, dict]:
         )
         aggregates[str(k)] = {**{v: e and e.to_dict() for v, e in est.items()}, "V1-V2": d and d.to_dict(), "p": p}
     if rows:
-        lines += ["", "; ".join(f"{v}: {results.coverage('coding', v)}" for v in VIEWS)
-                  + ". Each Δ and p pairs V1 with V2 on the arms both have."]
+        lines += [
+            "",
+            "; ".join(f"{v}: {results.coverage('coding', v)}" for v in VIEWS)
+            + ". Each Δ and p pairs V1 with V2 on the arms both have.",
+        ]
     reader_lines, aggregates["readers"] = readers_table(results)
     return "\n".join(lines + reader_lines), aggregates
 
@@ -92,11 +104,14 @@ def readers_table(results: Results) -> tuple[list[str], dict]:
         return [], {}
     lines = [
         "",
-        ("What each channel lets a scripted reader do: the DLS expert steering on the offset decoded from the "
-         "channel (the token's direction times its bin's length; the latent's centroid mean under its weights). "
-         "A diagnostic, not an agent of the paper."),
+        (
+            "What each channel lets a scripted reader do: the DLS expert steering on the offset decoded from the "
+            "channel (the token's direction times its bin's length; the latent's centroid mean under its weights). "
+            "A diagnostic, not an agent of the paper."
+        ),
         "",
-        "| K | expert reading V1 | V2 | V3 | skill on V1 | V2 | V3 |", "|---|---|---|---|---|---|---|",
+        "| K | expert reading V1 | V2 | V3 | skill on V1 | V2 | V3 |",
+        "|---|---|---|---|---|---|---|",
     ]
     aggregates = {}
     for k in depths:
@@ -118,13 +133,17 @@ def gate(results: Results) -> list:
     v2_arr = np.array([v2[a] for a in arms])
     clearance = None if None in floor else paired_difference(v2_arr, np.array(floor))
     holds = clearance is not None and clearance.low > 0
-    return [acceptance_gate(
-        "structured coding V1, cross-morphology, pooled K=2..4",
-        [v1[a] for a in arms], {"V2 token": v2_arr, "V3 latent": np.array([v3[a] for a in arms])},
-        control="V2 clears the cross reactive floor, CI excludes 0 (our pre-registration)",
-        control_value=clearance and clearance.mean,
-        control_holds=bool(holds), control_ci=clearance,
-    )]
+    return [
+        acceptance_gate(
+            "structured coding V1, cross-morphology, pooled K=2..4",
+            [v1[a] for a in arms],
+            {"V2 token": v2_arr, "V3 latent": np.array([v3[a] for a in arms])},
+            control="V2 clears the cross reactive floor, CI excludes 0 (our pre-registration)",
+            control_value=clearance and clearance.mean,
+            control_holds=bool(holds),
+            control_ci=clearance,
+        )
+    ]
 
 
 CODING = Experiment(

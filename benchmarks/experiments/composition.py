@@ -34,9 +34,13 @@ ARM_SHOTS = (3, 10)  # fixed before any run
 WALKREACH = TaskKey(BODY, 2, None, "WalkReach")
 
 PAPER = {
-    "composed": 0.983, "composed_seeds": (1.0, 1.0), "phase1": 1.0,
+    "composed": 0.983,
+    "composed_seeds": (1.0, 1.0),
+    "phase1": 1.0,
     "monolith": {10: 0.283, 20: 0.700, 40: 0.983},
-    "arm_transfer": (0.322, 0.096), "arm_scratch": (0.094, 0.039), "arm_gain": (0.228, 0.100),
+    "arm_transfer": (0.322, 0.096),
+    "arm_scratch": (0.094, 0.039),
+    "arm_gain": (0.228, 0.100),
     "arm_gain_seeds": (0.183, 0.367, 0.133),
 }
 
@@ -48,10 +52,15 @@ def locomotion_skill(runner, cell, config: AgentConfig):
     def build(resume):
         from policies import train_bc
 
-        demos = [d for base in QUADRUPEDS for d in runner.demos(key.with_arm(base), cell.budget, cell.seed, cell.regime)]
+        demos = [
+            d for base in QUADRUPEDS for d in runner.demos(key.with_arm(base), cell.budget, cell.seed, cell.regime)
+        ]
         return train_bc(key, demos, seed=cell.seed, config=config, resume=resume)
 
-    return runner.cached_training(f"loco-{cell.regime}-{'+'.join(QUADRUPEDS)}-K{SKILL_DEPTH}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}", build)
+    return runner.cached_training(
+        f"loco-{cell.regime}-{'+'.join(QUADRUPEDS)}-K{SKILL_DEPTH}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
+        build,
+    )
 
 
 def manipulation_skill(runner, cell, config: AgentConfig):
@@ -93,8 +102,9 @@ def arm_transfer(runner, cell, config: AgentConfig) -> Built:
     source = runner.bc_agent(key.with_arm(ARM_SOURCE), 100, cell.seed, config, cell.regime)
     agent = runner.cached_training(
         f"arm-xfer-{cell.regime}-{ARM_SOURCE}-to-{ARM}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
-        lambda resume: transfer(source, key, runner.demos(key, cell.budget, cell.seed, cell.regime), seed=cell.seed,
-                                resume=resume),
+        lambda resume: transfer(
+            source, key, runner.demos(key, cell.budget, cell.seed, cell.regime), seed=cell.seed, resume=resume
+        ),
     )
     return Built(agent, key)
 
@@ -110,8 +120,15 @@ def arm_expert(runner, cell, config: AgentConfig) -> Built:
     return Built(DLSExpert, TaskKey(ARM, 1))
 
 
-AGENTS = {"composed": composed, "monolith": monolith, "expert": walkreach_expert, "locomotion_on_g1": locomotion_on_g1,
-          "arm_transfer": arm_transfer, "arm_scratch": arm_scratch, "arm_expert": arm_expert}
+AGENTS = {
+    "composed": composed,
+    "monolith": monolith,
+    "expert": walkreach_expert,
+    "locomotion_on_g1": locomotion_on_g1,
+    "arm_transfer": arm_transfer,
+    "arm_scratch": arm_scratch,
+    "arm_expert": arm_expert,
+}
 
 
 def cells(profile):
@@ -164,17 +181,27 @@ def table(results: Results) -> tuple[str, dict]:
     for n in MONOLITH_DEMOS:
         values, p1 = _per_seed(results, "monolith", n), _per_seed(results, "monolith", n, "phase1")
         if values:
-            lines.append(f"| monolith (flat BC) | {n} | {_ms(values.values())} | {PAPER['monolith'].get(n, '–')} | {_ms(p1.values())} | – |")
+            lines.append(
+                f"| monolith (flat BC) | {n} | {_ms(values.values())} | {PAPER['monolith'].get(n, '–')} | {_ms(p1.values())} | – |"
+            )
             aggregates[f"monolith_n{n}"] = values
     if expert:
         lines.append(f"| the composite task's expert | – | {_ms(expert.values())} | – | – | – |")
     if loco:
-        lines += ["", f"The quadruped-trained locomotion skill alone on the G1's base (Goto-g1-K2, a body it never saw): "
-                  f"{_ms(loco.values())}."]
+        lines += [
+            "",
+            f"The quadruped-trained locomotion skill alone on the G1's base (Goto-g1-K2, a body it never saw): "
+            f"{_ms(loco.values())}.",
+        ]
         aggregates["locomotion_on_g1"] = loco
-    lines += ["", "Arm subsystem (G1 right arm, single reach, K = 1): a panda skill transferred (frozen trunk, new encoder "
-              "and head) against the same architecture from scratch, on the same target demonstrations, paired per seed.", "",
-              "| target demos | transfer | scratch | gain | per-seed gains | paper (transfer / scratch / gain) |", "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "Arm subsystem (G1 right arm, single reach, K = 1): a panda skill transferred (frozen trunk, new encoder "
+        "and head) against the same architecture from scratch, on the same target demonstrations, paired per seed.",
+        "",
+        "| target demos | transfer | scratch | gain | per-seed gains | paper (transfer / scratch / gain) |",
+        "|---|---|---|---|---|---|",
+    ]
     arm_expert = _per_seed(results, "arm_expert")
     for n in ARM_SHOTS:
         few, scratch = _per_seed(results, "arm_transfer", n), _per_seed(results, "arm_scratch", n)
@@ -182,10 +209,14 @@ def table(results: Results) -> tuple[str, dict]:
         if not seeds:
             continue
         gains = [few[s] - scratch[s] for s in seeds]
-        paper = (f"{PAPER['arm_transfer'][0]} ± {PAPER['arm_transfer'][1]} / {PAPER['arm_scratch'][0]} ± {PAPER['arm_scratch'][1]} / "
-                 f"+{PAPER['arm_gain'][0]} ± {PAPER['arm_gain'][1]}")
-        lines.append(f"| {n} | {_ms(few[s] for s in seeds)} | {_ms(scratch[s] for s in seeds)} | {_ms(gains)} | "
-                     f"{', '.join(f'{g:+.3f}' for g in gains)} | {paper} |")
+        paper = (
+            f"{PAPER['arm_transfer'][0]} ± {PAPER['arm_transfer'][1]} / {PAPER['arm_scratch'][0]} ± {PAPER['arm_scratch'][1]} / "
+            f"+{PAPER['arm_gain'][0]} ± {PAPER['arm_gain'][1]}"
+        )
+        lines.append(
+            f"| {n} | {_ms(few[s] for s in seeds)} | {_ms(scratch[s] for s in seeds)} | {_ms(gains)} | "
+            f"{', '.join(f'{g:+.3f}' for g in gains)} | {paper} |"
+        )
         aggregates[f"arm_n{n}"] = {"transfer": few, "scratch": scratch, "gains": gains}
     if arm_expert:
         lines.append(f"\nThe arm task's expert: {_ms(arm_expert.values())}.")
@@ -206,14 +237,26 @@ def fig3b(results: Results):
         x = [n for n, _ in points]
         ax.plot(x, [e.mean for e in est], marker="s", color="tab:green", label="monolith (flat BC on composite demos)")
         ax.fill_between(x, [e.low for e in est], [e.high for e in est], color="tab:green", alpha=0.15)
-        ax.plot(list(PAPER["monolith"]), list(PAPER["monolith"].values()), ":", marker="s", markerfacecolor="none", color="tab:green")
+        ax.plot(
+            list(PAPER["monolith"]),
+            list(PAPER["monolith"].values()),
+            ":",
+            marker="s",
+            markerfacecolor="none",
+            color="tab:green",
+        )
     if composed_s:
         e = bootstrap_mean_ci(composed_s)
         ax.axhline(e.mean, color="tab:blue", label="composed agent, 0 composite demos")
         ax.axhspan(e.low, e.high, color="tab:blue", alpha=0.12)
         ax.axhline(PAPER["composed"], color="tab:blue", linestyle=":", linewidth=1)
-    ax.set(xscale="log", xlabel="composite demonstrations", ylabel="walk-then-reach success", ylim=(-0.02, 1.02),
-           title="Fig. 3b: composition on the Unitree G1")
+    ax.set(
+        xscale="log",
+        xlabel="composite demonstrations",
+        ylabel="walk-then-reach success",
+        ylim=(-0.02, 1.02),
+        title="Fig. 3b: composition on the Unitree G1",
+    )
     ax.set_xticks(list(MONOLITH_DEMOS), [str(n) for n in MONOLITH_DEMOS])
     ax.minorticks_off()
     ax.legend(fontsize=8, title="dotted, hollow: paper", title_fontsize=7)

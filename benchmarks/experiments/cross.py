@@ -22,8 +22,18 @@ PAPER = {
     "deliberative": (0.617, 0.583, 0.583, 0.564),
     "oracle": (0.619, 0.594, 0.575, 0.558),
     "reactive": (0.619, 0.056, 0.003, 0.000),
-    "delib-reactive": ("-0.003 [-0.03, +0.03]", "+0.528 [+0.33, +0.70]", "+0.581 [+0.32, +0.83]", "+0.564 [+0.28, +0.83]"),
-    "delib-oracle": ("-0.003 [-0.03, +0.02]", "-0.011 [-0.03, +0.00]", "+0.008 [-0.01, +0.02]", "+0.006 [-0.01, +0.02]"),
+    "delib-reactive": (
+        "-0.003 [-0.03, +0.03]",
+        "+0.528 [+0.33, +0.70]",
+        "+0.581 [+0.32, +0.83]",
+        "+0.564 [+0.28, +0.83]",
+    ),
+    "delib-oracle": (
+        "-0.003 [-0.03, +0.02]",
+        "-0.011 [-0.03, +0.00]",
+        "+0.008 [-0.01, +0.02]",
+        "+0.006 [-0.01, +0.02]",
+    ),
     "gate": "deliberative 0.590 vs reactive 0.018, gap +0.571 [+0.337, +0.807]; depth-1 control gap -0.002",
 }
 
@@ -37,17 +47,24 @@ def gate(results: Results) -> list:
     c1, r1 = results.paired(("cross", "deliberative", 1), ("cross", "reactive", 1))
     control_ci = diff(c1, r1)
     control = control_ci.mean if control_ci else None
-    return [acceptance_gate(
-        "cross-morphology deliberative, pooled K=2..4",
-        [delib[a] for a in arms], {"reactive": np.array([reactive[a] for a in arms])},
-        control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN} (our pre-registration)", control_value=control,
-        control_holds=control is not None and abs(control) <= CONTROL_MARGIN, control_ci=control_ci,
-    )]
+    return [
+        acceptance_gate(
+            "cross-morphology deliberative, pooled K=2..4",
+            [delib[a] for a in arms],
+            {"reactive": np.array([reactive[a] for a in arms])},
+            control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN} (our pre-registration)",
+            control_value=control,
+            control_holds=control is not None and abs(control) <= CONTROL_MARGIN,
+            control_ci=control_ci,
+        )
+    ]
 
 
 def fig1b(results: Results):
     """Success against depth after transfer (the paper's Fig. 1b)."""
-    return depth_figure(results, "cross", [("cross", a, PAPER[a]) for a in AGENTS], "Fig. 1b: cross-morphology transfer")
+    return depth_figure(
+        results, "cross", [("cross", a, PAPER[a]) for a in AGENTS], "Fig. 1b: cross-morphology transfer"
+    )
 
 
 CROSS = Experiment(

@@ -31,13 +31,28 @@ def sizes(n_episodes: int) -> tuple[int, int, int]:
     """``(train per class, test per class, nominal)`` for a profile's episode count: 60 gives the paper's
     100 / 40 (a 120-episode test set) / 60 nominal calibration episodes."""
     return min(100, 2 * n_episodes), max(2, (2 * n_episodes) // 3), min(60, max(3, n_episodes))
+
+
 AXES = {"arm_to_quadruped": ("panda", "go2"), "sim_to_sim": ("panda", "panda_pybullet")}
 
 PAPER = {
-    "arm_to_quadruped": {"zero_shot": 0.667, "ci": (0.578, 0.745), "trivial": 0.242, "gap": "+0.425 [0.311, 0.539]",
-                         "divergence_only": 0.525, "matched": 0.808, "env_f1": 0.43},
-    "sim_to_sim": {"zero_shot": 0.700, "ci": (0.613, 0.775), "trivial": 0.642, "gap": "+0.058 [-0.060, 0.177]",
-                   "divergence_only": 0.600, "matched": 0.933},
+    "arm_to_quadruped": {
+        "zero_shot": 0.667,
+        "ci": (0.578, 0.745),
+        "trivial": 0.242,
+        "gap": "+0.425 [0.311, 0.539]",
+        "divergence_only": 0.525,
+        "matched": 0.808,
+        "env_f1": 0.43,
+    },
+    "sim_to_sim": {
+        "zero_shot": 0.700,
+        "ci": (0.613, 0.775),
+        "trivial": 0.642,
+        "gap": "+0.058 [-0.060, 0.177]",
+        "divergence_only": 0.600,
+        "matched": 0.933,
+    },
 }
 
 
@@ -111,7 +126,12 @@ def paired(a: np.ndarray, b: np.ndarray, seed: int) -> dict:
     discordant_a, discordant_b = int(np.sum(a & ~b)), int(np.sum(~a & b))
     n = discordant_a + discordant_b
     p = float(scipy_stats.binomtest(discordant_a, n, 0.5).pvalue) if n else 1.0
-    return {"gap": float(diff.mean()), "low": float(np.quantile(boots, 0.025)), "high": float(np.quantile(boots, 0.975)), "p": p}
+    return {
+        "gap": float(diff.mean()),
+        "low": float(np.quantile(boots, 0.025)),
+        "high": float(np.quantile(boots, 0.975)),
+        "p": p,
+    }
 
 
 def compute(runner, cell, config) -> dict:
@@ -132,25 +152,43 @@ def compute(runner, cell, config) -> dict:
     y_train, y_test = [e.label for e in fit_set], np.array([e.label for e in test_set])
     results = {}
     for name, names, train_on, train_base in (
-        ("zero_shot", FULL, fit_set, base_src), ("divergence_only", DIVERGENCE, fit_set, base_src),
-        ("trivial", TRIVIAL, fit_set, base_src), ("matched", FULL, matched_set, NominalBaseline.fit(matched_train)),
+        ("zero_shot", FULL, fit_set, base_src),
+        ("divergence_only", DIVERGENCE, fit_set, base_src),
+        ("trivial", TRIVIAL, fit_set, base_src),
+        ("matched", FULL, matched_set, NominalBaseline.fit(matched_train)),
     ):
         model = _classifier(cell.seed).fit(feature_matrix(train_on, train_base, names), [e.label for e in train_on])
-        predicted = model.predict(feature_matrix(test_set, base_tgt, names))  # the target body's own recalibrated baseline
+        predicted = model.predict(
+            feature_matrix(test_set, base_tgt, names)
+        )  # the target body's own recalibrated baseline
         correct = predicted == y_test
-        results[name] = {"accuracy": float(correct.mean()), "ci": wilson(int(correct.sum()), len(correct)),
-                         "f1": dict(zip(CLASSES, map(float, f1_score(y_test, predicted, labels=list(CLASSES), average=None)), strict=True)),
-                         "correct": correct.tolist()}
+        results[name] = {
+            "accuracy": float(correct.mean()),
+            "ci": wilson(int(correct.sum()), len(correct)),
+            "f1": dict(
+                zip(CLASSES, map(float, f1_score(y_test, predicted, labels=list(CLASSES), average=None)), strict=True)
+            ),
+            "correct": correct.tolist(),
+        }
     zero = np.array(results["zero_shot"]["correct"])
     for name in ("trivial", "divergence_only", "matched"):
         results[name]["vs_zero_shot"] = paired(zero, np.array(results[name]["correct"]), cell.seed)
-    return {"success": results["zero_shot"]["accuracy"], "n_test": len(test_set), "diagnosis": results,
-            "train_episodes": len(fit_set), "source": source, "target": target, "y_train_counts": {c: y_train.count(c) for c in CLASSES}}
+    return {
+        "success": results["zero_shot"]["accuracy"],
+        "n_test": len(test_set),
+        "diagnosis": results,
+        "train_episodes": len(fit_set),
+        "source": source,
+        "target": target,
+        "y_train_counts": {c: y_train.count(c) for c in CLASSES},
+    }
 
 
 def cells(profile):
     for axis in AXES:
-        yield make_cell(profile, "diagnosis", axis, AXES[axis][1], DEPTH, profile.seeds[0], sizes(profile.n_episodes)[1])
+        yield make_cell(
+            profile, "diagnosis", axis, AXES[axis][1], DEPTH, profile.seeds[0], sizes(profile.n_episodes)[1]
+        )
 
 
 def table(results: Results) -> tuple[str, dict]:
@@ -175,17 +213,28 @@ def table(results: Results) -> tuple[str, dict]:
             f"{vt['gap']:+.3f} [{vt['low']:+.3f}, {vt['high']:+.3f}], p = {vt['p']:.3g} | {ref['trivial']} ({ref['gap']}) | "
             f"{dv['accuracy']:.3f} | {vd['gap']:+.3f}, p = {vd['p']:.3g} | {ref['divergence_only']} | {mt['accuracy']:.3f} | {ref['matched']} |"
         )
-        f1_lines.append(f"| {r['source']} → {r['target']} | " + " | ".join(f"{zs['f1'][c]:.2f}" for c in CLASSES) + " |")
+        f1_lines.append(
+            f"| {r['source']} → {r['target']} | " + " | ".join(f"{zs['f1'][c]:.2f}" for c in CLASSES) + " |"
+        )
         aggregates[axis] = {k: {kk: vv for kk, vv in v.items() if kk != "correct"} for k, v in d.items()}
     if f1_lines:
-        lines += ["", "Per-class F1 of the zero-shot classifier (paper: environmental worst on the quadruped, 0.43):", "",
-                  "| axis | " + " | ".join(CLASSES) + " |", "|---" * (len(CLASSES) + 1) + "|", *f1_lines]
+        lines += [
+            "",
+            "Per-class F1 of the zero-shot classifier (paper: environmental worst on the quadruped, 0.43):",
+            "",
+            "| axis | " + " | ".join(CLASSES) + " |",
+            "|---" * (len(CLASSES) + 1) + "|",
+            *f1_lines,
+        ]
     n = next((r for r in results.records if r["cell"]["experiment"] == "diagnosis"), None)
     if n is not None:
         n_train, n_test, n_nominal = sizes(n["cell"]["n_episodes"])
-        lines += ["", f"Training: {n_train} episodes per class on the source side; test: {n_test} per class ({3 * n_test} "
-                  f"episodes) on the target side; {n_nominal} nominal episodes calibrate each side's baseline; depth {DEPTH}; "
-                  "random forests (300 trees). The sim-to-sim axis is a negative control, not a claim."]
+        lines += [
+            "",
+            f"Training: {n_train} episodes per class on the source side; test: {n_test} per class ({3 * n_test} "
+            f"episodes) on the target side; {n_nominal} nominal episodes calibrate each side's baseline; depth {DEPTH}; "
+            "random forests (300 trees). The sim-to-sim axis is a negative control, not a claim.",
+        ]
     return "\n".join(lines), aggregates
 
 

@@ -43,7 +43,11 @@ def compute(runner, cell, config) -> dict:
         row["unconstrained"] = "planned"
         rows.append(row)
     executed = [r for r in rows if r["typed"] == "executed"]
-    return {"success": sum(r["success"] for r in executed) / len(executed), "n_executions": N_EPISODES * len(executed), "goals": rows}
+    return {
+        "success": sum(r["success"] for r in executed) / len(executed),
+        "n_executions": N_EPISODES * len(executed),
+        "goals": rows,
+    }
 
 
 def cells(profile):
@@ -57,14 +61,21 @@ def table(results: Results) -> tuple[str, dict]:
         if r["cell"]["experiment"] != "feasibility":
             continue
         for g in r["goals"]:
-            typed = "executed" if g["typed"] == "executed" else f"refused: {g['reason'].split(' needs ')[1].split(',')[0].split(' which')[0]} missing"
+            typed = (
+                "executed"
+                if g["typed"] == "executed"
+                else f"refused: {g['reason'].split(' needs ')[1].split(',')[0].split(' which')[0]} missing"
+            )
             success = f"{g['success']:.2f}" if "success" in g else "–"
             lines.append(f"| {g['goal']} | {g['platform']} | {typed} | {success} | {g['unconstrained']} |")
         executed = sum(g["typed"] == "executed" for g in r["goals"])
         refused = sum(g["typed"] == "refused" for g in r["goals"])
-        lines += ["", f"Typed planner: executes {executed} (paper {PAPER['typed_executes']}), refuses {refused} "
-                  f"(paper {PAPER['typed_refuses']}); unconstrained planner: refuses 0 (paper {PAPER['unconstrained_refuses']}), "
-                  f"planning all {refused} infeasible goals for sensors the robot lacks. Execution: {N_EPISODES} episodes a goal."]
+        lines += [
+            "",
+            f"Typed planner: executes {executed} (paper {PAPER['typed_executes']}), refuses {refused} "
+            f"(paper {PAPER['typed_refuses']}); unconstrained planner: refuses 0 (paper {PAPER['unconstrained_refuses']}), "
+            f"planning all {refused} infeasible goals for sensors the robot lacks. Execution: {N_EPISODES} episodes a goal.",
+        ]
         aggregates = {"executed": executed, "refused": refused, "mean_execution_success": r["success"]}
     return "\n".join(lines), aggregates
 

@@ -28,9 +28,13 @@ from policies.grounding import (
 )
 
 PAPER = {
-    "Qwen3.6-27B, one view": (0.854, 0.851, 0.944), "Qwen3.6-27B, two views": (0.823, 0.809, 0.875),
-    "Gemma-4-E4B, one view": (0.740, 0.762, 0.792), "Gemma-4-E4B, two views": (0.635, 0.667, 0.667),
-    "random_forest": (0.792, None, None), "logistic_regression": (0.657, None, None), "colour_heuristic": (0.500, 0.667, None),
+    "Qwen3.6-27B, one view": (0.854, 0.851, 0.944),
+    "Qwen3.6-27B, two views": (0.823, 0.809, 0.875),
+    "Gemma-4-E4B, one view": (0.740, 0.762, 0.792),
+    "Gemma-4-E4B, two views": (0.635, 0.667, 0.667),
+    "random_forest": (0.792, None, None),
+    "logistic_regression": (0.657, None, None),
+    "colour_heuristic": (0.500, 0.667, None),
 }
 
 
@@ -47,8 +51,13 @@ def frames(runner, seed: int, n: int = N_FRAMES):
         out = []
         for frame in staged:
             views = [render_frame(frame, camera) for camera in (0, 1)]
-            out.append({"hashes": [frame_hash(v) for v in views], "probe": downsample(views[0]).tolist(),
-                        "heuristic": colour_heuristic(views[0])})
+            out.append(
+                {
+                    "hashes": [frame_hash(v) for v in views],
+                    "probe": downsample(views[0]).tolist(),
+                    "heuristic": colour_heuristic(views[0]),
+                }
+            )
         return {"frames": out, "staged": [f.to_dict() for f in staged]}
 
     return staged, runner.cached_json(f"grounding/frames-s{seed}-n{n}", build)
@@ -59,45 +68,73 @@ def compute(runner, cell, config) -> dict:
     truth = [f.near for f in staged]
     clear = [f.clear for f in staged]
     x = np.array([f["probe"] for f in rendered["frames"]])
-    rows = {name: scores(p["predictions"], truth, clear) for name, p in probe_scores(x, np.array(truth), seed=cell.seed).items()}
+    rows = {
+        name: scores(p["predictions"], truth, clear)
+        for name, p in probe_scores(x, np.array(truth), seed=cell.seed).items()
+    }
     rows["colour_heuristic"] = scores([f["heuristic"] for f in rendered["frames"]], truth, clear)
     vlm = dict(cell.tuning)
     if vlm.get("vlm_endpoint"):
         grounder = VLMGrounder(vlm["vlm_endpoint"], vlm.get("vlm_model", "default"))
         views = [[png_bytes(render_frame(f, camera)) for camera in (0, 1)] for f in staged]
         for two in (False, True):
-            rows[f"{grounder.model}, {'two views' if two else 'one view'}"] = scores(grounder.judge(views, two), truth, clear)
-    return {"success": rows["random_forest"]["accuracy"], "n_frames": len(staged), "grounding": rows,
-            "frame_hashes": [f["hashes"] for f in rendered["frames"]], "n_clear": int(sum(clear)), "n_near": int(sum(truth))}
+            rows[f"{grounder.model}, {'two views' if two else 'one view'}"] = scores(
+                grounder.judge(views, two), truth, clear
+            )
+    return {
+        "success": rows["random_forest"]["accuracy"],
+        "n_frames": len(staged),
+        "grounding": rows,
+        "frame_hashes": [f["hashes"] for f in rendered["frames"]],
+        "n_clear": int(sum(clear)),
+        "n_near": int(sum(truth)),
+    }
 
 
 def cells(profile):
     tuning = (("vlm_endpoint", profile.vlm_endpoint), ("vlm_model", profile.vlm_model)) if profile.vlm_endpoint else ()
-    yield make_cell(profile, "grounding", "frames", "panda", 1, profile.seeds[0], n_frames(profile.n_episodes), tuning=tuning)
+    yield make_cell(
+        profile, "grounding", "frames", "panda", 1, profile.seeds[0], n_frames(profile.n_episodes), tuning=tuning
+    )
 
 
 def table(results: Results) -> tuple[str, dict]:
-    lines = ["| model or comparator | accuracy | F1 | clear-case accuracy | paper (acc / F1 / clear) |", "|---|---|---|---|---|"]
+    lines = [
+        "| model or comparator | accuracy | F1 | clear-case accuracy | paper (acc / F1 / clear) |",
+        "|---|---|---|---|---|",
+    ]
     aggregates = {}
     for r in results.records:
         if r["cell"]["experiment"] != "grounding":
             continue
         rows = r["grounding"]
         measured_vlm = [k for k in rows if ", " in k]
-        for name in ("Qwen3.6-27B, one view", "Qwen3.6-27B, two views", "Gemma-4-E4B, one view", "Gemma-4-E4B, two views"):
+        for name in (
+            "Qwen3.6-27B, one view",
+            "Qwen3.6-27B, two views",
+            "Gemma-4-E4B, one view",
+            "Gemma-4-E4B, two views",
+        ):
             ref = " / ".join(f"{v:.3f}" for v in PAPER[name])
             lines.append(f"| {name} (VLM, zero-shot) | not measured | not measured | not measured | {ref} |")
         for name in measured_vlm:
             s = rows[name]
-            lines.append(f"| {name} (VLM, zero-shot) | {s['accuracy']:.3f} | {s['f1']:.3f} | {s['clear_accuracy']:.3f} | – |")
-        for name, label in (("random_forest", "pixel probe, random forest (trained)"),
-                            ("logistic_regression", "pixel probe, logistic regression (trained)"),
-                            ("colour_heuristic", "colour heuristic (untrained)")):
+            lines.append(
+                f"| {name} (VLM, zero-shot) | {s['accuracy']:.3f} | {s['f1']:.3f} | {s['clear_accuracy']:.3f} | – |"
+            )
+        for name, label in (
+            ("random_forest", "pixel probe, random forest (trained)"),
+            ("logistic_regression", "pixel probe, logistic regression (trained)"),
+            ("colour_heuristic", "colour heuristic (untrained)"),
+        ):
             s, ref = rows[name], PAPER[name]
             paper = " / ".join("–" if v is None else f"{v:.3f}" for v in ref)
             lines.append(f"| {label} | {s['accuracy']:.3f} | {s['f1']:.3f} | {s['clear_accuracy']:.3f} | {paper} |")
-        lines += ["", f"{r['n_frames']} frames ({r['n_near']} near, {r['n_clear']} clear); chance 0.50. VLM rows are measured "
-                  "only with --vlm-endpoint (an OpenAI-compatible server: vLLM, Ollama); none can be downloaded here."]
+        lines += [
+            "",
+            f"{r['n_frames']} frames ({r['n_near']} near, {r['n_clear']} clear); chance 0.50. VLM rows are measured "
+            "only with --vlm-endpoint (an OpenAI-compatible server: vLLM, Ollama); none can be downloaded here.",
+        ]
         aggregates = rows
     return "\n".join(lines), aggregates
 

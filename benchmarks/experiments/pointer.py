@@ -28,8 +28,15 @@ def table(results: Results) -> tuple[str, dict]:
     for r in results.records:
         c = r["cell"]
         if c["experiment"] == "pointer":
-            episodes[(c["agent"], c["arm"], c["depth"], c["seed"])] = (r["success"], r.get("episodes", {}).get("lengths"))
-    pairs = [(k, episodes[("env_side", *k[1:])]) for k in episodes if k[0] == "agent_side" and ("env_side", *k[1:]) in episodes]
+            episodes[(c["agent"], c["arm"], c["depth"], c["seed"])] = (
+                r["success"],
+                r.get("episodes", {}).get("lengths"),
+            )
+    pairs = [
+        (k, episodes[("env_side", *k[1:])])
+        for k in episodes
+        if k[0] == "agent_side" and ("env_side", *k[1:]) in episodes
+    ]
     identical = sum(episodes[k] == v for k, v in pairs)
     lines = [
         f"Identical cells (same success and the same length for every episode): **{identical} of {len(pairs)}** "
@@ -41,7 +48,9 @@ def table(results: Results) -> tuple[str, dict]:
     aggregates = {"identical": identical, "cells": len(pairs)}
     for k in results.depths("pointer"):
         est = {a: estimate(results.units("pointer", a, k).values()) for a in AGENTS}
-        lines.append(f"| {k} | {fmt(est['agent_side'])} | {fmt(est['env_side'])} | {paper_value(PAPER['means'], k - 1)} |")
+        lines.append(
+            f"| {k} | {fmt(est['agent_side'])} | {fmt(est['env_side'])} | {paper_value(PAPER['means'], k - 1)} |"
+        )
         aggregates[f"K{k}"] = {a: e and e.to_dict() for a, e in est.items()}
     differing = [k[1:] for k, v in pairs if episodes[k] != v]
     if differing:

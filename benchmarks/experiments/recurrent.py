@@ -25,15 +25,23 @@ def matched(runner, cell, config: AgentConfig) -> Built:
     agent = runner.cached_training(
         f"gru-matched-{cell.regime}-{cell.arm}-K{cell.depth}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
         lambda resume: train_recurrent_bc(
-            key, runner.demos(key, cell.budget, cell.seed, cell.regime), cell="gru", hidden_size=config.trunk_sizes[0],
-            lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed, resume=resume,
+            key,
+            runner.demos(key, cell.budget, cell.seed, cell.regime),
+            cell="gru",
+            hidden_size=config.trunk_sizes[0],
+            lr=config.learning_rate,
+            epochs=config.n_epochs,
+            seed=cell.seed,
+            resume=resume,
         ),
     )
     return Built(agent, key)
 
 
 def _tuned_name(regime: str, arm: str, depth: int, n: int, seed: int, chosen: dict) -> str:
-    return f"gru-tuned-{regime}-{arm}-K{depth}-n{n}-s{seed}-h{chosen['hidden_size']}-lr{chosen['lr']}-e{chosen['epochs']}"
+    return (
+        f"gru-tuned-{regime}-{arm}-K{depth}-n{n}-s{seed}-h{chosen['hidden_size']}-lr{chosen['lr']}-e{chosen['epochs']}"
+    )
 
 
 def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
@@ -50,9 +58,15 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
         from policies import tune_recurrent_bc
 
         agent, chosen = tune_recurrent_bc(
-            key, runner.demos(key, n, 0, regime), val_seed=VAL_SEED_BASE, seed=0,
-            hidden_sizes=grid["hidden_sizes"], lrs=grid["lrs"], epochs=grid["epochs"],
-            env_kwargs={"target_sampling": regime}, resume=runner.resume_path(name, suffix=""),
+            key,
+            runner.demos(key, n, 0, regime),
+            val_seed=VAL_SEED_BASE,
+            seed=0,
+            hidden_sizes=grid["hidden_sizes"],
+            lrs=grid["lrs"],
+            epochs=grid["epochs"],
+            env_kwargs={"target_sampling": regime},
+            resume=runner.resume_path(name, suffix=""),
         )
         runner.cached_agent(_tuned_name(regime, arm, TUNING_DEPTH, n, 0, chosen.__dict__), lambda: agent)
         return chosen.__dict__
@@ -69,8 +83,14 @@ def tuned(runner, cell, config: AgentConfig) -> Built:
     agent = runner.cached_training(
         _tuned_name(cell.regime, cell.arm, cell.depth, cell.budget, cell.seed, chosen),
         lambda resume: train_recurrent_bc(
-            key, runner.demos(key, cell.budget, cell.seed, cell.regime), cell="gru", hidden_size=chosen["hidden_size"],
-            lr=chosen["lr"], epochs=chosen["epochs"], seed=cell.seed, resume=resume,
+            key,
+            runner.demos(key, cell.budget, cell.seed, cell.regime),
+            cell="gru",
+            hidden_size=chosen["hidden_size"],
+            lr=chosen["lr"],
+            epochs=chosen["epochs"],
+            seed=cell.seed,
+            resume=resume,
         ),
     )
     return Built(agent, key, {"tuned_config": chosen})  # the report lists what each arm's tuning chose
@@ -120,7 +140,10 @@ def table2(results: Results) -> tuple[str, dict]:
     chosen = {r["cell"]["arm"]: r["tuned_config"] for r in results.records if "tuned_config" in r}
     if chosen:
         lines += ["", "| arm | tuned hidden | lr | epochs | validation success (K=1) |", "|---|---|---|---|---|"]
-        lines += [f"| {arm} | {c['hidden_size']} | {c['lr']:g} | {c['epochs']} | {c['val_success']:.2f} |" for arm, c in sorted(chosen.items())]
+        lines += [
+            f"| {arm} | {c['hidden_size']} | {c['lr']:g} | {c['epochs']} | {c['val_success']:.2f} |"
+            for arm, c in sorted(chosen.items())
+        ]
     return "\n".join(lines), aggregates
 
 

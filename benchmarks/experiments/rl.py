@@ -70,8 +70,16 @@ def sequence_bc(runner, cell, key: TaskKey, config: AgentConfig):
     hidden = config.trunk_sizes[0]
     return runner.cached_training(
         f"lstm-bc-{cell.regime}-{key.arm}-K{key.depth}-n{100}-s{cell.seed}-{runner.tag(config)}",
-        lambda resume: train_recurrent_bc(key, runner.demos(key, 100, cell.seed, cell.regime), cell="lstm", hidden_size=hidden,
-                                          lr=config.learning_rate, epochs=config.n_epochs, seed=cell.seed, resume=resume),
+        lambda resume: train_recurrent_bc(
+            key,
+            runner.demos(key, 100, cell.seed, cell.regime),
+            cell="lstm",
+            hidden_size=hidden,
+            lr=config.learning_rate,
+            epochs=config.n_epochs,
+            seed=cell.seed,
+            resume=resume,
+        ),
     )
 
 
@@ -93,16 +101,31 @@ def compute(runner, cell, config) -> dict:
     class Checkpoints(BaseCallback):
         def _on_step(self) -> bool:
             if self.num_timesteps // every > len(curve):
-                result = evaluate(SB3Agent(self.model, key), key, n_episodes=20, seed=RL_VAL_SEED,
-                                  env_kwargs={"target_sampling": cell.regime})
+                result = evaluate(
+                    SB3Agent(self.model, key),
+                    key,
+                    n_episodes=20,
+                    seed=RL_VAL_SEED,
+                    env_kwargs={"target_sampling": cell.regime},
+                )
                 curve.append((int(self.num_timesteps), result.success_rate))
             return True
 
     model.learn(total_timesteps=steps, callback=Checkpoints())
-    final = evaluate(SB3Agent(model, key), key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
-                     env_kwargs={"target_sampling": cell.regime})
+    final = evaluate(
+        SB3Agent(model, key),
+        key,
+        n_episodes=cell.n_episodes,
+        seed=EVAL_SEED_BASE + cell.seed,
+        env_kwargs={"target_sampling": cell.regime},
+    )
     venv.close()
-    return {"success": final.success_rate, "curve": curve, "env_steps": int(model.num_timesteps), "episodes": final.to_dict()}
+    return {
+        "success": final.success_rate,
+        "curve": curve,
+        "env_steps": int(model.num_timesteps),
+        "episodes": final.to_dict(),
+    }
 
 
 def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, tests) -> dict:
@@ -125,10 +148,15 @@ def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, 
 
     def score(learner_) -> dict:  # called once per point, in order
         start = time.perf_counter()
-        out = {"validation": evaluate(learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs).success_rate}
+        out = {
+            "validation": evaluate(
+                learner_, key, n_episodes=n_validation, seed=RL_VAL_SEED, env_kwargs=env_kwargs
+            ).success_rate
+        }
         if next(pending) in tests:
-            out["test"] = evaluate(learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed,
-                                   env_kwargs=env_kwargs).to_dict()
+            out["test"] = evaluate(
+                learner_, key, n_episodes=cell.n_episodes, seed=EVAL_SEED_BASE + cell.seed, env_kwargs=env_kwargs
+            ).to_dict()
         evaluation_s.append(time.perf_counter() - start)
         return out
 
@@ -136,10 +164,15 @@ def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, 
     scored = learn_with_checkpoints(learner, cell.budget, points, score)
     learner.venv.close()
     test_points = [(steps, s["test"]) for steps, s in scored if "test" in s]
-    return {"success": test_points[-1][1]["success_rate"], "curve": [(steps, s["validation"]) for steps, s in scored],
-            "tests": [(steps, t["success_rate"]) for steps, t in test_points], "episodes": test_points[-1][1],
-            "env_steps": int(learner.model.num_timesteps), "hyperparams": learner.entry.source,
-            "learn_s": time.perf_counter() - start - sum(evaluation_s)}
+    return {
+        "success": test_points[-1][1]["success_rate"],
+        "curve": [(steps, s["validation"]) for steps, s in scored],
+        "tests": [(steps, t["success_rate"]) for steps, t in test_points],
+        "episodes": test_points[-1][1],
+        "env_steps": int(learner.model.num_timesteps),
+        "hyperparams": learner.entry.source,
+        "learn_s": time.perf_counter() - start - sum(evaluation_s),
+    }
 
 
 def steps_to(curve, level: float) -> int | None:
@@ -174,15 +207,22 @@ def table(results: Results) -> tuple[str, dict]:
     for agent, view in VIEWS.items():
         cells_ = []
         for k in DEPTHS:
-            values = [r["success"] for r in results.records if r["cell"]["experiment"] == "rl" and r["cell"]["agent"] == agent and r["cell"]["depth"] == k]
+            values = [
+                r["success"]
+                for r in results.records
+                if r["cell"]["experiment"] == "rl" and r["cell"]["agent"] == agent and r["cell"]["depth"] == k
+            ]
             e = estimate(values) if values else None
             cells_.append(f"{fmt(e)} (n={len(values)} seeds)" if e else "n/a")
             aggregates[f"{agent}/K{k}"] = e and e.to_dict()
         lines.append(f"| {agent} | {view} | " + " | ".join(cells_) + " |")
     budgets = sorted({r["cell"]["budget"] for r in results.records if r["cell"]["experiment"] == "rl"})
     arms = sorted({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == "rl"})
-    lines += ["", f"Env-step budget per run: {', '.join(map(str, budgets))} (the dense reward the env defines; {N_ENVS} envs; "
-              f"arm {', '.join(arms)}). CIs bootstrap over seeds. The paper has no RL row: it leaves this route untested."]
+    lines += [
+        "",
+        f"Env-step budget per run: {', '.join(map(str, budgets))} (the dense reward the env defines; {N_ENVS} envs; "
+        f"arm {', '.join(arms)}). CIs bootstrap over seeds. The paper has no RL row: it leaves this route untested.",
+    ]
     return "\n".join(lines), aggregates
 
 

@@ -37,9 +37,18 @@ N_CURVE = 10
 N_VALIDATION = 20
 TEST_FRACTIONS = (4, 2, 1)  # test success at budget / 4, budget / 2 and the budget
 LEVEL = 0.8  # the validation level whose steps the budget multiple compares
-AGENTS = {"rppo_scratch": ("ppo_lstm", "NoHint"), "rppo_bc": ("ppo_lstm", "NoHint"),
-          "ppo_nohint": ("ppo", "NoHint"), "ppo_hint": ("ppo", "Hint")}
-GAPS = (("rppo_scratch", "ppo_hint"), ("rppo_scratch", "ppo_nohint"), ("rppo_bc", "ppo_hint"), ("rppo_bc", "ppo_nohint"))
+AGENTS = {
+    "rppo_scratch": ("ppo_lstm", "NoHint"),
+    "rppo_bc": ("ppo_lstm", "NoHint"),
+    "ppo_nohint": ("ppo", "NoHint"),
+    "ppo_hint": ("ppo", "Hint"),
+}
+GAPS = (
+    ("rppo_scratch", "ppo_hint"),
+    ("rppo_scratch", "ppo_nohint"),
+    ("rppo_bc", "ppo_hint"),
+    ("rppo_bc", "ppo_nohint"),
+)
 STYLES = {"rppo_scratch": "tab:purple", "rppo_bc": "tab:red", "ppo_nohint": "tab:gray", "ppo_hint": "tab:green"}
 
 
@@ -59,8 +68,14 @@ def compute(runner, cell, config) -> dict:
     learner = make_learner(algo, key, seed=cell.seed, env_kwargs={"target_sampling": cell.regime}, **overrides)
     if bc is not None:
         learner.model.policy.load_state_dict(bc.module.state_dict())
-    return scored_run(learner, key, cell, n_curve=N_CURVE, n_validation=N_VALIDATION,
-                      tests={max(1, cell.budget // f) for f in TEST_FRACTIONS})
+    return scored_run(
+        learner,
+        key,
+        cell,
+        n_curve=N_CURVE,
+        n_validation=N_VALIDATION,
+        tests={max(1, cell.budget // f) for f in TEST_FRACTIONS},
+    )
 
 
 def cells(profile):
@@ -73,8 +88,11 @@ def cells(profile):
 
 
 def _runs(results: Results, agent: str, depth: int) -> dict[tuple[str, int], dict]:
-    return {(r["cell"]["arm"], r["cell"]["seed"]): r for r in results.records
-            if r["cell"]["experiment"] == "rl_gap" and r["cell"]["agent"] == agent and r["cell"]["depth"] == depth}
+    return {
+        (r["cell"]["arm"], r["cell"]["seed"]): r
+        for r in results.records
+        if r["cell"]["experiment"] == "rl_gap" and r["cell"]["agent"] == agent and r["cell"]["depth"] == depth
+    }
 
 
 def gap(results: Results, a: str, b: str, depth: int):
@@ -93,14 +111,20 @@ def budget_multiple(results: Results, agent: str, depth: int) -> str:
     if not mine:
         return "n/a (no runs yet)"
     if not control or any(s is None for s in control):
-        return f"has no budget multiple to state: the informed control does not reach {LEVEL} on validation in every run"
+        return (
+            f"has no budget multiple to state: the informed control does not reach {LEVEL} on validation in every run"
+        )
     reference = float(np.median(control))
     reached = [steps_to(r["curve"], LEVEL) for r in mine]
     if all(s is not None for s in reached):
-        return f"needs {np.median(reached) / reference:.1f}x the informed control's env steps to reach {LEVEL} (medians)"
+        return (
+            f"needs {np.median(reached) / reference:.1f}x the informed control's env steps to reach {LEVEL} (medians)"
+        )
     budget = max(r["cell"]["budget"] for r in mine)
-    return (f"would need more than {budget / reference:.1f}x the informed control's env steps to reach {LEVEL} "
-            f"({sum(s is None for s in reached)} of {len(reached)} runs never do)")
+    return (
+        f"would need more than {budget / reference:.1f}x the informed control's env steps to reach {LEVEL} "
+        f"({sum(s is None for s in reached)} of {len(reached)} runs never do)"
+    )
 
 
 def answer(results: Results, depth: int) -> str:
@@ -120,13 +144,17 @@ def answer(results: Results, depth: int) -> str:
             verdict = "recovers it in part: it beats the memoryless control but trails the informed one"
         else:
             verdict = "does not recover it: it does not beat the memoryless control"
-        parts.append(f"{agent} {verdict} (vs PPO-Hint {fmt(to_hint, signed=True)}, vs PPO-NoHint "
-                     f"{fmt(to_nohint, signed=True)}); on validation it {budget_multiple(results, agent, depth)}")
+        parts.append(
+            f"{agent} {verdict} (vs PPO-Hint {fmt(to_hint, signed=True)}, vs PPO-NoHint "
+            f"{fmt(to_nohint, signed=True)}); on validation it {budget_multiple(results, agent, depth)}"
+        )
     if not parts:
         return ""
-    return (f"**The answer at K = {depth}, {budget} env steps per run.** " + "; ".join(parts) + ". "
-            "The rule: recovers where the gap to PPO-NoHint excludes zero upwards and the gap to PPO-Hint does not "
-            "exclude zero downwards; in part where only the first holds.")
+    return (
+        f"**The answer at K = {depth}, {budget} env steps per run.** " + "; ".join(parts) + ". "
+        "The rule: recovers where the gap to PPO-NoHint excludes zero upwards and the gap to PPO-Hint does not "
+        "exclude zero downwards; in part where only the first holds."
+    )
 
 
 def table(results: Results) -> tuple[str, dict]:
@@ -141,18 +169,28 @@ def table(results: Results) -> tuple[str, dict]:
                 continue
             e = estimate(r["success"] for r in runs.values())
             arms = sorted({arm for arm, _ in runs})
-            per_arm = ", ".join(f"{arm} {np.mean([r['success'] for (a, _), r in runs.items() if a == arm]):.3f}" for arm in arms)
+            per_arm = ", ".join(
+                f"{arm} {np.mean([r['success'] for (a, _), r in runs.items() if a == arm]):.3f}" for arm in arms
+            )
             lines.append(f"| {agent} | {view} | {run_units(list(runs.values()))} | {fmt(e)} | {per_arm} |")
             aggregates[f"{agent}/K{depth}"] = e and e.to_dict()
-        lines += ["", "| paired gap | mean [95% CI] | the first agent's env steps to "
-                  f"{LEVEL} on validation, against PPO-Hint's |", "|---|---|---|"]
+        lines += [
+            "",
+            "| paired gap | mean [95% CI] | the first agent's env steps to "
+            f"{LEVEL} on validation, against PPO-Hint's |",
+            "|---|---|---|",
+        ]
         for a, b in GAPS:
             g = gap(results, a, b, depth)
             aggregates[f"{a}-{b}/K{depth}"] = g and g.to_dict()
-            lines.append(f"| {a} − {b} | {fmt(g, signed=True)} | {budget_multiple(results, a, depth) if b == 'ppo_hint' else ''} |")
+            lines.append(
+                f"| {a} − {b} | {fmt(g, signed=True)} | {budget_multiple(results, a, depth) if b == 'ppo_hint' else ''} |"
+            )
         lines += ["", answer(results, depth), ""]
-    lines += ["Success on the held-out test episodes at the run's whole budget; CIs bootstrap over runs (arm x seed), "
-              "gaps over runs paired by arm and seed. Learning curves: fig_rl.png."]
+    lines += [
+        "Success on the held-out test episodes at the run's whole budget; CIs bootstrap over runs (arm x seed), "
+        "gaps over runs paired by arm and seed. Learning curves: fig_rl.png."
+    ]
     return "\n".join(lines), aggregates
 
 
@@ -175,12 +213,28 @@ def fig_rl(results: Results):
             values = np.array([[v for _, v in r["tests"][:n]] for r in runs])
             ax.plot(steps, values.mean(0), marker="o", color=color, label=f"{agent} ({len(runs)} runs)")
             ax.fill_between(steps, values.min(0), values.max(0), color=color, alpha=0.15)
-        deliberative = [r["success"] for r in results.records if r["cell"]["experiment"] == "within"
-                        and r["cell"]["agent"] == "deliberative" and r["cell"]["depth"] == depth and r["cell"]["arm"] in arms]
+        deliberative = [
+            r["success"]
+            for r in results.records
+            if r["cell"]["experiment"] == "within"
+            and r["cell"]["agent"] == "deliberative"
+            and r["cell"]["depth"] == depth
+            and r["cell"]["arm"] in arms
+        ]
         if deliberative:
-            ax.axhline(np.mean(deliberative), color="tab:blue", linestyle="--", linewidth=1,
-                       label=f"BC deliberative (within, {len(deliberative)} cells)")
-        ax.set(title=f"K = {depth}, arms {', '.join(sorted(arms))}", xlabel="env steps", ylabel="test success", ylim=(-0.02, 1.02))
+            ax.axhline(
+                np.mean(deliberative),
+                color="tab:blue",
+                linestyle="--",
+                linewidth=1,
+                label=f"BC deliberative (within, {len(deliberative)} cells)",
+            )
+        ax.set(
+            title=f"K = {depth}, arms {', '.join(sorted(arms))}",
+            xlabel="env steps",
+            ylabel="test success",
+            ylim=(-0.02, 1.02),
+        )
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(int(x))))
         ax.legend(fontsize=8, loc="upper left")
     fig.text(0.01, 0.005, "Lines: mean test success over runs (arm x seed); bands: the range over runs.", fontsize=7)

@@ -40,8 +40,11 @@ LEVELS = (0.8, 0.9)  # the validation levels whose first crossing the table repo
 OFF_POLICY = "sac"  # the search's choice (results/rl-search/search.md)
 # agent: (Zoo algo, view (None: the goal view), {depth: (budget grid, target)})
 AGENTS = {
-    "ppo_hint": ("ppo", "Hint", {1: ((50_000, 100_000, 200_000), 0.95),
-                                 **{k: ((250_000, 500_000, 1_000_000), 0.9) for k in (2, 3, 4)}}),
+    "ppo_hint": (
+        "ppo",
+        "Hint",
+        {1: ((50_000, 100_000, 200_000), 0.95), **{k: ((250_000, 500_000, 1_000_000), 0.9) for k in (2, 3, 4)}},
+    ),
     # Off-policy runs stop at 50k, half the target's allowance (the search's SAC held 1.00 from 20k to 30k on panda);
     # where the mean falls short at 50k, the target is not shown met, and a 100k grid would be the next run.
     f"{OFF_POLICY}_her": (OFF_POLICY, None, {1: ((10_000, 25_000, 50_000), 0.9)}),
@@ -87,13 +90,23 @@ def cells(profile):
             for agent, (_, _, depths) in AGENTS.items():
                 for depth in profile.depths:
                     if depth in depths:
-                        yield make_cell(profile, "rl_targets", agent, arm, depth, seed,
-                                        max(1, grid(agent, depth)[0][-1] // profile.rl_scale))
+                        yield make_cell(
+                            profile,
+                            "rl_targets",
+                            agent,
+                            arm,
+                            depth,
+                            seed,
+                            max(1, grid(agent, depth)[0][-1] // profile.rl_scale),
+                        )
 
 
 def _records(results: Results, agent: str, depth: int) -> list[dict]:
-    return [r for r in results.records if r["cell"]["experiment"] == "rl_targets" and r["cell"]["agent"] == agent
-            and r["cell"]["depth"] == depth]
+    return [
+        r
+        for r in results.records
+        if r["cell"]["experiment"] == "rl_targets" and r["cell"]["agent"] == agent and r["cell"]["depth"] == depth
+    ]
 
 
 def smallest_budget(records: list[dict], budgets, target: float) -> int | None:
@@ -106,8 +119,11 @@ def smallest_budget(records: list[dict], budgets, target: float) -> int | None:
 
 
 def table(results: Results) -> tuple[str, dict]:
-    lines = ["| agent | K | runs | test success at each budget of the grid | target | smallest budget meeting it | "
-             "validation env steps to 0.8 / 0.9 (median over runs) |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| agent | K | runs | test success at each budget of the grid | target | smallest budget meeting it | "
+        "validation env steps to 0.8 / 0.9 (median over runs) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     aggregates = {}
     for agent in AGENTS:
         for depth in AGENTS[agent][2]:
@@ -129,14 +145,24 @@ def table(results: Results) -> tuple[str, dict]:
             for level in LEVELS:
                 reached = [steps_to(r["curve"], level) for r in records]
                 done = [s for s in reached if s is not None]
-                aggregates[f"{agent}/K{depth}/steps_to_{level}"] = int(np.median(done)) if len(done) == len(reached) else None
-                medians.append(steps_label(int(np.median(done))) if len(done) == len(reached)
-                               else f"{len(done)} of {len(reached)} runs reach it")
+                aggregates[f"{agent}/K{depth}/steps_to_{level}"] = (
+                    int(np.median(done)) if len(done) == len(reached) else None
+                )
+                medians.append(
+                    steps_label(int(np.median(done)))
+                    if len(done) == len(reached)
+                    else f"{len(done)} of {len(reached)} runs reach it"
+                )
             aggregates[f"{agent}/K{depth}/smallest_budget"] = best
-            lines.append(f"| {agent} | {depth} | {run_units(records)} | {'; '.join(at)} | {target} | "
-                         f"{steps_label(best) if best else 'not met'} | {' / '.join(medians)} |")
-    lines += ["", "Success on each run's held-out test episodes; CIs bootstrap over runs (arm x seed). The budget is met "
-              "where the runs' mean reaches the target. Curves: fig_rl_targets.png (validation episodes)."]
+            lines.append(
+                f"| {agent} | {depth} | {run_units(records)} | {'; '.join(at)} | {target} | "
+                f"{steps_label(best) if best else 'not met'} | {' / '.join(medians)} |"
+            )
+    lines += [
+        "",
+        "Success on each run's held-out test episodes; CIs bootstrap over runs (arm x seed). The budget is met "
+        "where the runs' mean reaches the target. Curves: fig_rl_targets.png (validation episodes).",
+    ]
     return "\n".join(lines), aggregates
 
 
@@ -154,20 +180,37 @@ def fig_rl_targets(results: Results):
             ax.plot(steps, values, color="tab:gray", alpha=0.35, linewidth=0.8)
         n = min(len(r["curve"]) for r in records)
         steps = np.array(records[0]["curve"])[:n, 0]
-        ax.plot(steps, np.mean([np.array(r["curve"])[:n, 1] for r in records], axis=0), color="tab:blue", label="validation, mean")
+        ax.plot(
+            steps,
+            np.mean([np.array(r["curve"])[:n, 1] for r in records], axis=0),
+            color="tab:blue",
+            label="validation, mean",
+        )
         _, target = grid(agent, depth)
         budgets = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
         for i, budget in enumerate(budgets):
             values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
             if values:
-                ax.errorbar([budget], [np.mean(values)], yerr=[[np.mean(values) - min(values)], [max(values) - np.mean(values)]],
-                            fmt="s", color="tab:green", capsize=3, label="test (range over runs)" if i == 0 else None)
+                ax.errorbar(
+                    [budget],
+                    [np.mean(values)],
+                    yerr=[[np.mean(values) - min(values)], [max(values) - np.mean(values)]],
+                    fmt="s",
+                    color="tab:green",
+                    capsize=3,
+                    label="test (range over runs)" if i == 0 else None,
+                )
         ax.axhline(target, color="black", linestyle=":", linewidth=0.8, label=f"target {target}")
         ax.set(title=f"{agent}, K = {depth}", xlabel="env steps", ylim=(-0.02, 1.02))
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: steps_label(int(x))))
         ax.legend(fontsize=7, loc="lower right")
     axes[0][0].set_ylabel("success")
-    fig.text(0.01, 0.005, "Gray: each run's validation curve; blue: their mean; green: test success at the grid's budgets.", fontsize=7)
+    fig.text(
+        0.01,
+        0.005,
+        "Gray: each run's validation curve; blue: their mean; green: test success at the grid's budgets.",
+        fontsize=7,
+    )
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     return fig
 

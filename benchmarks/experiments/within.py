@@ -32,16 +32,33 @@ PAPER = {
     "deliberative": (0.631, 0.592, 0.569, 0.558),
     "oracle": (0.617, 0.581, 0.569, 0.558),
     "reactive": (0.628, 0.069, 0.000, 0.003),
-    "delib-reactive": ("+0.003 [-0.01, +0.02]", "+0.522 [+0.33, +0.69]", "+0.569 [+0.31, +0.82]", "+0.556 [+0.28, +0.81]"),
+    "delib-reactive": (
+        "+0.003 [-0.01, +0.02]",
+        "+0.522 [+0.33, +0.69]",
+        "+0.569 [+0.31, +0.82]",
+        "+0.556 [+0.28, +0.81]",
+    ),
     "delib-oracle": ("+0.014 [-0.01, +0.03]", "+0.011 [-0.02, +0.04]", "+0.000 [-0.04, +0.03]", "0.000 [-0.02, +0.02]"),
     # Table A1: (arm, agent) -> success at K = 1..4
     "A1": {
-        ("panda", "deliberative"): (0.73, 0.77, 0.85, 0.88), ("panda", "oracle"): (0.68, 0.80, 0.85, 0.90), ("panda", "reactive"): (0.68, 0.05, 0.00, 0.00),
-        ("kinova_gen3", "deliberative"): (0.88, 0.93, 1.00, 0.98), ("kinova_gen3", "oracle"): (0.85, 0.90, 0.98, 0.98), ("kinova_gen3", "reactive"): (0.87, 0.15, 0.00, 0.02),
-        ("sawyer", "deliberative"): (0.83, 0.78, 0.77, 0.82), ("sawyer", "oracle"): (0.85, 0.75, 0.78, 0.80), ("sawyer", "reactive"): (0.85, 0.10, 0.00, 0.00),
-        ("kuka_iiwa_14", "deliberative"): (0.40, 0.42, 0.33, 0.25), ("kuka_iiwa_14", "oracle"): (0.38, 0.35, 0.28, 0.22), ("kuka_iiwa_14", "reactive"): (0.42, 0.03, 0.00, 0.00),
-        ("ur10e", "deliberative"): (0.50, 0.50, 0.38, 0.35), ("ur10e", "oracle"): (0.52, 0.50, 0.47, 0.40), ("ur10e", "reactive"): (0.50, 0.05, 0.00, 0.00),
-        ("franka_fr3", "deliberative"): (0.43, 0.15, 0.08, 0.07), ("franka_fr3", "oracle"): (0.42, 0.18, 0.05, 0.05), ("franka_fr3", "reactive"): (0.45, 0.03, 0.00, 0.00),
+        ("panda", "deliberative"): (0.73, 0.77, 0.85, 0.88),
+        ("panda", "oracle"): (0.68, 0.80, 0.85, 0.90),
+        ("panda", "reactive"): (0.68, 0.05, 0.00, 0.00),
+        ("kinova_gen3", "deliberative"): (0.88, 0.93, 1.00, 0.98),
+        ("kinova_gen3", "oracle"): (0.85, 0.90, 0.98, 0.98),
+        ("kinova_gen3", "reactive"): (0.87, 0.15, 0.00, 0.02),
+        ("sawyer", "deliberative"): (0.83, 0.78, 0.77, 0.82),
+        ("sawyer", "oracle"): (0.85, 0.75, 0.78, 0.80),
+        ("sawyer", "reactive"): (0.85, 0.10, 0.00, 0.00),
+        ("kuka_iiwa_14", "deliberative"): (0.40, 0.42, 0.33, 0.25),
+        ("kuka_iiwa_14", "oracle"): (0.38, 0.35, 0.28, 0.22),
+        ("kuka_iiwa_14", "reactive"): (0.42, 0.03, 0.00, 0.00),
+        ("ur10e", "deliberative"): (0.50, 0.50, 0.38, 0.35),
+        ("ur10e", "oracle"): (0.52, 0.50, 0.47, 0.40),
+        ("ur10e", "reactive"): (0.50, 0.05, 0.00, 0.00),
+        ("franka_fr3", "deliberative"): (0.43, 0.15, 0.08, 0.07),
+        ("franka_fr3", "oracle"): (0.42, 0.18, 0.05, 0.05),
+        ("franka_fr3", "reactive"): (0.45, 0.03, 0.00, 0.00),
     },
     "gap-depth-correlation": 0.54,
 }
@@ -75,7 +92,11 @@ def agents_table(results: Results, experiment: str, paper: Mapping) -> tuple[str
 
 def rows_table(results: Results, experiment: str, rows: Mapping[str, str]) -> tuple[str, dict]:
     """Further agents by depth (mean [95% CI over arms]), and each one's paired gap to the deliberative agent."""
-    rows = {a: label for a, label in rows.items() if any(results.units(experiment, a, k) for k in results.depths(experiment))}
+    rows = {
+        a: label
+        for a, label in rows.items()
+        if any(results.units(experiment, a, k) for k in results.depths(experiment))
+    }
     if not rows:
         return "", {}
     depths = results.depths(experiment)
@@ -86,7 +107,9 @@ def rows_table(results: Results, experiment: str, rows: Mapping[str, str]) -> tu
         for k in depths:
             e = estimate(results.units(experiment, agent, k).values())
             d = diff(*results.paired((experiment, agent, k), (experiment, "deliberative", k)))
-            cells.append(f"{fmt(e)}" + (f" (Δ vs delib. {d.mean:+.3f})" if d is not None and agent != "deliberative" else ""))
+            cells.append(
+                f"{fmt(e)}" + (f" (Δ vs delib. {d.mean:+.3f})" if d is not None and agent != "deliberative" else "")
+            )
             out[f"{agent}/K{k}"] = e and e.to_dict()
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines), out
@@ -103,8 +126,13 @@ def supervision_table(results: Results, experiment: str) -> str:
         return ""
     lines = ["| agent | K | trajectories | samples | epochs | gradient steps |", "|---|---|---|---|---|---|"]
     for (agent, k), rows in sorted(stats.items()):
-        mean = {f: np.mean([row[f] for row in rows]) for f in ("n_trajectories", "n_samples", "n_epochs", "n_gradient_steps")}
-        lines.append(f"| {agent} | {k} | {mean['n_trajectories']:.0f} | {mean['n_samples']:,.0f} | {mean['n_epochs']:.0f} | {mean['n_gradient_steps']:,.0f} |")
+        mean = {
+            f: np.mean([row[f] for row in rows])
+            for f in ("n_trajectories", "n_samples", "n_epochs", "n_gradient_steps")
+        }
+        lines.append(
+            f"| {agent} | {k} | {mean['n_trajectories']:.0f} | {mean['n_samples']:,.0f} | {mean['n_epochs']:.0f} | {mean['n_gradient_steps']:,.0f} |"
+        )
     return "\n".join(lines)
 
 
@@ -125,7 +153,10 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
     )
     if 1 not in results.depths(experiment) or not all(results.units(experiment, a, 1) for a in AGENTS):
         return "", {}
-    lines = ["| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] | exact sign-flip p |", "|---|---|---|---|"]
+    lines = [
+        "| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] | exact sign-flip p |",
+        "|---|---|---|---|",
+    ]
     out = {}
     n_arms = 0
     for a, b, adds in contrasts:
@@ -137,14 +168,18 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
     beyond = _gap_beyond_depth1(results, experiment)
     if beyond is not None:
         d, p = beyond
-        lines.append(f"\nThe deliberative agent's pooled K = 2..4 gap to the reactive one, less each arm's K = 1 gap "
-                     f"(a difference in differences over {d.n_units} arms; not a gate row): {fmt(d, True)}, exact sign-flip p {p:.4f}.")
+        lines.append(
+            f"\nThe deliberative agent's pooled K = 2..4 gap to the reactive one, less each arm's K = 1 gap "
+            f"(a difference in differences over {d.n_units} arms; not a gate row): {fmt(d, True)}, exact sign-flip p {p:.4f}."
+        )
         out["delib-reactive_pooled_less_K1"] = {**d.to_dict(), "sign_flip_p": p}
-    lines.append("\nThe offset is the difference of two fields the reactive view already has (the end effector "
-                 "and the target), so it adds no information: a gap it opens is one of learning, not of what "
-                 "the agent can know. The null pair shows how large a gap "
-                 f"training seeds alone open with these arms and seeds. Over {n_arms} arms the bootstrap CI runs "
-                 f"narrow; the exact test's smallest possible p is 2/2^{n_arms} = {2 / 2 ** n_arms:.4f}.")
+    lines.append(
+        "\nThe offset is the difference of two fields the reactive view already has (the end effector "
+        "and the target), so it adds no information: a gap it opens is one of learning, not of what "
+        "the agent can know. The null pair shows how large a gap "
+        f"training seeds alone open with these arms and seeds. Over {n_arms} arms the bootstrap CI runs "
+        f"narrow; the exact test's smallest possible p is 2/2^{n_arms} = {2 / 2**n_arms:.4f}."
+    )
     return "\n".join(lines), out
 
 
@@ -155,7 +190,12 @@ def _gap_beyond_depth1(results: Results, experiment: str):
     arms = sorted(set.intersection(*(set(u) for u in (*pooled.values(), *single.values()))))
     if not arms:
         return None
-    gaps = np.array([pooled["deliberative"][x] - pooled["reactive"][x] - single["deliberative"][x] + single["reactive"][x] for x in arms])
+    gaps = np.array(
+        [
+            pooled["deliberative"][x] - pooled["reactive"][x] - single["deliberative"][x] + single["reactive"][x]
+            for x in arms
+        ]
+    )
     return estimate(gaps), sign_flip_test(gaps)
 
 
@@ -171,7 +211,8 @@ def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
             values = [results.units(experiment, agent, k).get(arm) for k in depths]
             ref = PAPER["A1"].get((arm, agent))
             lines.append(
-                f"| {arm} | {agent} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in values)
+                f"| {arm} | {agent} | "
+                + " | ".join("–" if v is None else f"{v:.2f}" for v in values)
                 + f" | {' / '.join(f'{x:.2f}' for x in ref) if ref else '–'} |"
             )
     correlations = expert_correlations(results, experiment)
@@ -179,14 +220,20 @@ def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
         lines.append("")
         agents = {a: r for a, r in correlations.items() if a != "gap-depth"}
         if agents:
-            lines.append("Pearson r over (arm, K) cells between the expert's success and each agent's: " + ", ".join(
-                f"{a} {r:+.2f}" for a, r in agents.items()))
+            lines.append(
+                "Pearson r over (arm, K) cells between the expert's success and each agent's: "
+                + ", ".join(f"{a} {r:+.2f}" for a, r in agents.items())
+            )
         else:
-            lines.append("Expert-agent correlation: not computed (no expert cells in this run, or the expert's success "
-                         "does not vary across them).")
+            lines.append(
+                "Expert-agent correlation: not computed (no expert cells in this run, or the expert's success "
+                "does not vary across them)."
+            )
         if "gap-depth" in correlations:
-            lines.append(f"Pooled Pearson r between the delib.−reactive gap and K (the paper's §4.1 figure, "
-                         f"{PAPER['gap-depth-correlation']:+.2f}): {correlations['gap-depth']:+.2f}")
+            lines.append(
+                f"Pooled Pearson r between the delib.−reactive gap and K (the paper's §4.1 figure, "
+                f"{PAPER['gap-depth-correlation']:+.2f}): {correlations['gap-depth']:+.2f}"
+            )
     return "\n".join(lines), correlations
 
 
@@ -195,11 +242,19 @@ def expert_correlations(results: Results, experiment: str) -> dict[str, float]:
     out = {}
     depths = results.depths(experiment)
     for agent in AGENTS:
-        pairs = [(results.units(experiment, "expert", k).get(a), v) for k in depths for a, v in results.units(experiment, agent, k).items()]
+        pairs = [
+            (results.units(experiment, "expert", k).get(a), v)
+            for k in depths
+            for a, v in results.units(experiment, agent, k).items()
+        ]
         pairs = [(x, y) for x, y in pairs if x is not None]
         if len(pairs) >= 3 and np.std([x for x, _ in pairs]) > 0 and np.std([y for _, y in pairs]) > 0:
             out[agent] = float(np.corrcoef(np.array(pairs).T)[0, 1])
-    gaps = [(k, g) for k in depths for g in np.subtract(*results.paired((experiment, "deliberative", k), (experiment, "reactive", k)))]
+    gaps = [
+        (k, g)
+        for k in depths
+        for g in np.subtract(*results.paired((experiment, "deliberative", k), (experiment, "reactive", k)))
+    ]
     if len({k for k, _ in gaps}) >= 2 and np.std([g for _, g in gaps]) > 0:
         out["gap-depth"] = float(np.corrcoef(np.array(gaps).T)[0, 1])
     return out
@@ -225,9 +280,16 @@ def rliable_section(results: Results) -> tuple[str, dict]:
     lines += [f"| {a} | {v['iqm']:.3f} [{v['low']:.2f}, {v['high']:.2f}] |" for a, v in iqm.items()]
     out = {"iqm": iqm}
     deep = [i for i, d in enumerate(depths) if d >= 2]
-    if "deliberative" in scores and "reactive" in scores and deep and len(scores["deliberative"]) == len(scores["reactive"]):
+    if (
+        "deliberative" in scores
+        and "reactive" in scores
+        and deep
+        and len(scores["deliberative"]) == len(scores["reactive"])
+    ):
         poi = probability_of_improvement(scores["deliberative"][:, deep], scores["reactive"][:, deep])
-        lines.append(f"\nP(deliberative > reactive) at K ≥ 2: {poi['probability']:.3f} [{poi['low']:.2f}, {poi['high']:.2f}]")
+        lines.append(
+            f"\nP(deliberative > reactive) at K ≥ 2: {poi['probability']:.3f} [{poi['low']:.2f}, {poi['high']:.2f}]"
+        )
         out["poi_delib_reactive"] = poi
     return "\n".join(lines), out
 

@@ -29,7 +29,9 @@ def analytic(runner, cell, config: AgentConfig) -> Built:
     from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent
 
     key = TaskKey(cell.arm, cell.depth, "AgentPointer")
-    return Built(BodyGeneralAgent(AnalyticReachSkill(), key), key, {"conditioning": BodyGeneralAgent.conditioning(cell.arm)})
+    return Built(
+        BodyGeneralAgent(AnalyticReachSkill(), key), key, {"conditioning": BodyGeneralAgent.conditioning(cell.arm)}
+    )
 
 
 def learned(runner, cell, config: AgentConfig) -> Built:
@@ -39,8 +41,12 @@ def learned(runner, cell, config: AgentConfig) -> Built:
     skill = runner.cached_agent(
         f"graph-skill-{cell.regime}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
         lambda: train_graph_skill(
-            {arm: runner.demos(TaskKey(arm, SKILL_DEPTH, "AgentPointer"), cell.budget, cell.seed, cell.regime) for arm in SOURCE_ARMS},
-            seed=cell.seed, config=config,
+            {
+                arm: runner.demos(TaskKey(arm, SKILL_DEPTH, "AgentPointer"), cell.budget, cell.seed, cell.regime)
+                for arm in SOURCE_ARMS
+            },
+            seed=cell.seed,
+            config=config,
         ),
     )
     key = TaskKey(cell.arm, cell.depth, "AgentPointer")
@@ -63,7 +69,11 @@ def cells(profile):
 
 
 def _conditioning(results: Results) -> dict[str, dict]:
-    return {r["cell"]["arm"]: r["conditioning"] for r in results.records if r["cell"]["experiment"] == "zeroshot" and "conditioning" in r}
+    return {
+        r["cell"]["arm"]: r["conditioning"]
+        for r in results.records
+        if r["cell"]["experiment"] == "zeroshot" and "conditioning" in r
+    }
 
 
 def table(results: Results) -> tuple[str, dict]:
@@ -82,28 +92,48 @@ def table(results: Results) -> tuple[str, dict]:
         aggregates[f"K{k}"] = {a: e and e.to_dict() for a, e in est.items()}
     single = results.units("zeroshot", "learned", 1)
     if single:
-        lines += ["", f"The learned skill's single-reach (K = 1) zero-shot rate: {np.mean(list(single.values())):.3f} "
-                  f"over {len(single)} arms (paper about {PAPER['learned_single_reach']})."]
+        lines += [
+            "",
+            f"The learned skill's single-reach (K = 1) zero-shot rate: {np.mean(list(single.values())):.3f} "
+            f"over {len(single)} arms (paper about {PAPER['learned_single_reach']}).",
+        ]
     conditioning = _conditioning(results)
-    arms = sorted({a for k in depths for a in results.units("zeroshot", "analytic", k)} | {a for k in depths for a in results.units("zeroshot", "learned", k)})
+    arms = sorted(
+        {a for k in depths for a in results.units("zeroshot", "analytic", k)}
+        | {a for k in depths for a in results.units("zeroshot", "learned", k)}
+    )
     if arms:
-        header = "| arm | joints | cond. J(home) | manipulability | " + " | ".join(
-            f"{a} K={k}" for a in ("expert", "analytic", "learned") for k in depths) + " |"
+        header = (
+            "| arm | joints | cond. J(home) | manipulability | "
+            + " | ".join(f"{a} K={k}" for a in ("expert", "analytic", "learned") for k in depths)
+            + " |"
+        )
         lines += ["", header, "|---" * (4 + 3 * len(depths)) + "|"]
         for arm in arms:
             c = conditioning.get(arm, {})
-            values = [results.units("zeroshot", a, k).get(arm) for a in ("expert", "analytic", "learned") for k in depths]
+            values = [
+                results.units("zeroshot", a, k).get(arm) for a in ("expert", "analytic", "learned") for k in depths
+            ]
             lines.append(
                 f"| {arm} | {c.get('n_joints', '–')} | {c.get('condition_number', float('nan')):.1f} | "
-                f"{c.get('manipulability', float('nan')):.4f} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in values) + " |"
+                f"{c.get('manipulability', float('nan')):.4f} | "
+                + " | ".join("–" if v is None else f"{v:.2f}" for v in values)
+                + " |"
             )
         correlations = _correlations(results, conditioning, depths)
         if correlations:
-            lines += ["", "Pearson r over arms of the analytic skill's success (mean over K) with: "
-                      + ", ".join(f"{name} {r:+.2f}" for name, r in correlations.items()) + "."]
+            lines += [
+                "",
+                "Pearson r over arms of the analytic skill's success (mean over K) with: "
+                + ", ".join(f"{name} {r:+.2f}" for name, r in correlations.items())
+                + ".",
+            ]
             aggregates["correlations"] = correlations
-    lines += ["", "A per-morphology BC policy cannot act on an unseen arm at all: its encoder and head are sized and "
-              "normalized for its own body (MorphologyMismatchError), the figure's zero line."]
+    lines += [
+        "",
+        "A per-morphology BC policy cannot act on an unseen arm at all: its encoder and head are sized and "
+        "normalized for its own body (MorphologyMismatchError), the figure's zero line.",
+    ]
     return "\n".join(lines), aggregates
 
 
@@ -118,9 +148,11 @@ def _correlations(results: Results, conditioning: dict, depths: list[int]) -> di
         return {}
     success = np.array([v[0] for v in per_arm.values()])
     out = {}
-    for name, column in (("manipulability", [v[1]["manipulability"] for v in per_arm.values()]),
-                         ("condition number", [v[1]["condition_number"] for v in per_arm.values()]),
-                         ("expert success", [v[2] for v in per_arm.values()])):
+    for name, column in (
+        ("manipulability", [v[1]["manipulability"] for v in per_arm.values()]),
+        ("condition number", [v[1]["condition_number"] for v in per_arm.values()]),
+        ("expert success", [v[2] for v in per_arm.values()]),
+    ):
         column = np.array(column, dtype=np.float64)
         if np.all(np.isfinite(column)) and np.std(column) > 0 and np.std(success) > 0:
             out[name] = float(np.corrcoef(success, column)[0, 1])
@@ -142,11 +174,22 @@ def fig3a(results: Results):
         points = [(k, e) for k, e in points if e is not None]
         if not points:
             continue
-        plot_series(ax, [k for k, _ in points], [e for _, e in points], style, label=f"{agent} skill" if agent != "expert" else "expert (bound)")
+        plot_series(
+            ax,
+            [k for k, _ in points],
+            [e for _, e in points],
+            style,
+            label=f"{agent} skill" if agent != "expert" else "expert (bound)",
+        )
         for k in depths:  # each arm, faint
             units = results.units("zeroshot", agent, k)
-            ax.scatter([k + {"analytic": -0.08, "learned": 0.08, "expert": 0.0}[agent]] * len(units), list(units.values()),
-                       s=6, alpha=0.25, color=ax.lines[-1].get_color())
+            ax.scatter(
+                [k + {"analytic": -0.08, "learned": 0.08, "expert": 0.0}[agent]] * len(units),
+                list(units.values()),
+                s=6,
+                alpha=0.25,
+                color=ax.lines[-1].get_color(),
+            )
         if agent in PAPER:
             plot_paper(ax, [k for k in depths if k <= 4], [PAPER[agent][k - 1] for k in depths if k <= 4], style)
     ax.plot(depths, [0.0] * len(depths), color="black", linewidth=2, label="per-morphology policy (cannot enter)")
