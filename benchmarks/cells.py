@@ -77,7 +77,8 @@ class Cell:
 def cell_key(cell: dict) -> str:
     """The file name of a cell, from its dict form: readable fields plus a hash of the whole config."""
     digest = hashlib.sha256(json.dumps(cell, sort_keys=True).encode()).hexdigest()[:16]
-    return f"{cell['experiment']}-{cell['agent']}-{cell['arm']}-K{cell['depth']}-s{cell['seed']}-n{cell['budget']}-{digest}"
+    fields = f"{cell['experiment']}-{cell['agent']}-{cell['arm']}-K{cell['depth']}-s{cell['seed']}-n{cell['budget']}"
+    return f"{fields}-{digest}"
 
 
 CELL_FIELDS = tuple(f.name for f in fields(Cell))

@@ -45,6 +45,8 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 import numpy as np  # noqa: E402
 
 from benchmarks.workers import run_saved  # noqa: E402
@@ -154,7 +156,8 @@ def choose_budget(runs: list[dict]) -> dict:
         "min_gradient_steps": floor,
         "per_run": per_run,
         "binding_run": binding,
-        "floor_from": f"{smallest['arm']} K=1 ({smallest['n_samples']} samples, {smallest['steps_per_epoch']} steps a pass)",
+        "floor_from": f"{smallest['arm']} K=1 ({smallest['n_samples']} samples, "
+        f"{smallest['steps_per_epoch']} steps a pass)",
     }
 
 

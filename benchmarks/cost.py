@@ -77,13 +77,15 @@ def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None 
         for k in ("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured")
     }
     lines = [
-        "| experiment | cells done | CPU-h spent | cells left | CPU-h left (estimated) | left, no finished cell of their class |",
+        "| experiment | cells done | CPU-h spent | cells left | CPU-h left (estimated) | left, no finished "
+        "cell of their class |",
         "|---|---|---|---|---|---|",
     ]
     for name, r in [*rows.items(), ("**total**", total)]:
         spent = f"{r['spent'] / 3600:.2f}" + (f" ({r['wall_only']} cells: wall time)" if r["wall_only"] else "")
         lines.append(
-            f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | {r['unmeasured']} |"
+            f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | "
+            f"{r['unmeasured']} |"
         )
     lines += [
         "",

@@ -15,6 +15,8 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 from policies.evaluation import evaluate  # noqa: E402
 from policies.expert import DLSExpert  # noqa: E402
 from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, env_id  # noqa: E402

@@ -26,6 +26,8 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
@@ -84,7 +86,8 @@ def init_spread(
     regime: str,
     config: AgentConfig,
 ) -> list[Spread]:
-    """Each view of ``(arm, depth)`` trained from every seed on ``demo_seed``'s ``n_demos`` rollouts, evaluated alike."""
+    """Each view of ``(arm, depth)`` trained from every seed on ``demo_seed``'s ``n_demos`` rollouts,
+    evaluated alike."""
     for view in views:
         if view not in WRAPPERS:
             raise InvalidArgumentError(f"unknown view {view!r}; accepted: {', '.join(WRAPPERS)}")
@@ -170,7 +173,8 @@ def main(argv: list[str] | None = None) -> None:
         config=profile.config,
     )
     print(
-        f"{args.arm} K={args.depth}, {args.regime} regime, the {profile.n_demos} rollouts of demo seed {args.demo_seed}, "
+        f"{args.arm} K={args.depth}, {args.regime} regime, the {profile.n_demos} rollouts of demo seed "
+        f"{args.demo_seed}, "
         f"{args.profile} budget, {args.episodes} test episodes per model"
     )
     print(spread_table(spreads))

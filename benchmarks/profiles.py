@@ -159,7 +159,8 @@ class Profile:
             missing = [a for a in self.agents if a not in offered]
             check(
                 not missing,
-                f"--agents: {', '.join(map(repr, missing))} not in the chosen experiments; choose from {', '.join(offered)}",
+                f"--agents: {', '.join(map(repr, missing))} not in the chosen experiments; choose from "
+                f"{', '.join(offered)}",
             )
         unknown = [a for a in self.arms if a not in ARMS]
         check(not unknown, f"--arms: unknown {', '.join(map(repr, unknown))}; known arms: {', '.join(ARMS)}")
@@ -208,7 +209,7 @@ def _field_flags():
 
 def add_profile_flags(parser: argparse.ArgumentParser) -> None:
     """The flags of every overridable :class:`Profile` field."""
-    for f, dest, flag in _field_flags():
+    for _field, dest, flag in _field_flags():
         parser.add_argument(flag["flag"], dest=dest, metavar=flag["flag"].lstrip("-").upper(), help=flag["help"])
 
 

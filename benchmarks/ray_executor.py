@@ -55,7 +55,8 @@ def address_problem(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str | N
         with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout):
             return None
     except OSError as exc:
-        return f"--ray-address: no Ray cluster answers at {address} ({exc.strerror or type(exc).__name__} within {timeout:g} s)"
+        why = exc.strerror or type(exc).__name__
+        return f"--ray-address: no Ray cluster answers at {address} ({why} within {timeout:g} s)"
 
 
 def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:

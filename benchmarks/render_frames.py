@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[0] = str(ROOT)
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 
 def expert_frames(env_id: str, seed: int) -> list:
     """Frames at the start, at each subgoal reached, and at the end of one expert episode."""

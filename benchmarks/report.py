@@ -26,7 +26,8 @@ GATE_HEADER = [
     "beside its value (the verdict reads the value, as pre-registered): a CI wider than the margin means the",
     "control cannot tell a gap of that size from noise.",
     "",
-    "| claim | claim mean | strongest baseline | baseline mean | gap [95% CI] | exact sign-flip p | control | control value [95% CI] | result |",
+    "| claim | claim mean | strongest baseline | baseline mean | gap [95% CI] | exact sign-flip p | control | "
+    "control value [95% CI] | result |",
     "|---|---|---|---|---|---|---|---|---|",
 ]
 
@@ -52,7 +53,8 @@ def budget_line(records: list[dict]) -> str:
     )
     return (
         f"Training budget: {', '.join(map(str, epochs))} epochs with a floor of {', '.join(map(str, floors))} gradient "
-        f"steps; {budgets}; {', '.join(map(str, episodes))} evaluation episodes per cell; target sampling {', '.join(regimes)}."
+        f"steps; {budgets}; {', '.join(map(str, episodes))} evaluation episodes per cell; target sampling "
+        f"{', '.join(regimes)}."
     )
 
 

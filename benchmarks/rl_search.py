@@ -37,6 +37,8 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 import numpy as np  # noqa: E402
 
 from benchmarks.experiments.rl import RL_VAL_SEED  # noqa: E402

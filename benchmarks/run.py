@@ -30,12 +30,13 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 # Only what parsing the command line needs is imported here, so --help answers at once;
 # the experiments (torch, SB3, MuJoCo) load after the arguments are read.
 from benchmarks.cells import Cell, CellStore  # noqa: E402
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args  # noqa: E402
 from benchmarks.workers import init_worker, run_claimed  # noqa: E402
-
 
 _RUNNER = None
 
@@ -304,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.report_only:
         print(
             f"{len(cells)} cells ({', '.join(profile.experiments)}; arms {', '.join(profile.arms)}; "
-            f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} episodes) -> {out}"
+            f"K {profile.depths}; seeds {profile.seeds}; {profile.n_demos} demos; {profile.n_episodes} "
+            f"episodes) -> {out}"
         )
         previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM,)}
         try:
@@ -344,12 +346,14 @@ def main(argv: list[str] | None = None) -> int:
         )
     if dropped:
         print(
-            f"note: {out / 'summary.json'} held {len(dropped)} records this run's flags do not cover, and now holds only "
+            f"note: {out / 'summary.json'} held {len(dropped)} records this run's flags do not cover, and now "
+            f"holds only "
             "this report's; their cells stay in the cache, and a report-only run with the full run's flags "
             "(e.g. --profile paper --report-only) writes them all back"
         )
     print(
-        f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} ({time.perf_counter() - start:.0f} s)"
+        f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} "
+        f"({time.perf_counter() - start:.0f} s)"
     )
     return 0
 

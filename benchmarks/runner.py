@@ -133,7 +133,8 @@ class CellRunner:
         return self._cached(path, f"model-{name}", lambda: save(build(), path), read, (CheckpointError,))
 
     def resume_path(self, name: str, suffix: str = ".pt"):
-        """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under its lock)."""
+        """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under
+        its lock)."""
         return self.store.cache / "resume" / f"{name}{suffix}"
 
     def cached_training(self, name: str, train: Callable, key: TaskKey | None = None):

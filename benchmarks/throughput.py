@@ -46,6 +46,8 @@ from pathlib import Path
 sys.path[0] = str(Path(__file__).resolve().parents[1])
 import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
 
+# isort: split
+
 import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -109,7 +111,8 @@ def throughput_table(arms: list[str], depth: int, n_steps: int, repeats: int = 5
             env = max(env, _env_rate(bare, actions))
             wrapped = max(wrapped, _env_rate(made, actions))
         lines.append(
-            f"| {arm} | {bare.frame_skip} | {raw:,.0f} | {env:,.0f} | {env / raw:.2f} | {wrapped:,.0f} | {wrapped / raw:.2f} |"
+            f"| {arm} | {bare.frame_skip} | {raw:,.0f} | {env:,.0f} | {env / raw:.2f} | {wrapped:,.0f} | "
+            f"{wrapped / raw:.2f} |"
         )
     return "\n".join(lines)
 
@@ -213,7 +216,8 @@ def _replayed_rate(arm: str, depth: int, episodes) -> float:
 
 @contextlib.contextmanager
 def _per_env_path():
-    """Evaluation and demo collection on ``gym.make`` envs stepped one by one (the path before the batch), for comparison."""
+    """Evaluation and demo collection on ``gym.make`` envs stepped one by one (the path before the batch),
+    for comparison."""
     import policies.demos
     import policies.evaluation
 
@@ -275,7 +279,8 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
         f"{eval_per_env:,.0f} | {replayed:,.0f} | {eval_per_env / replayed:.2f} |",
         f"| demo collection, batched expert ({n_demos} episodes) | {demo_steps:,} | {demo_rate:,.0f} | "
         f"{raw:,.0f} | {demo_rate / raw:.2f} |",
-        f"| demo collection on the per-env path | {demo_steps:,} | {demo_per_env:,.0f} | {raw:,.0f} | {demo_per_env / raw:.2f} |",
+        f"| demo collection on the per-env path | {demo_steps:,} | {demo_per_env:,.0f} | {raw:,.0f} | "
+        f"{demo_per_env / raw:.2f} |",
     ]
     return (
         "\n".join(rows)
@@ -342,7 +347,8 @@ def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: i
 def evaluation_parts_table(parts: dict[str, float], n_episodes: int) -> str:
     """Where a useful evaluation step's time goes, and physics' share of it."""
     rows = [
-        f"| part of a useful step ({n_episodes} episodes side by side, {parts['useful steps']:,} useful steps) | µs | share |",
+        f"| part of a useful step ({n_episodes} episodes side by side, {parts['useful steps']:,} useful "
+        f"steps) | µs | share |",
         "|---|---|---|",
     ]
     for name in ("physics", "batched step, the rest", "policy", "loop bookkeeping"):
@@ -504,7 +510,8 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
 
     th.set_num_threads(1)
     rows = [
-        "| K | trainer samples/s (real steps) | padded steps per real step | engine vs `nn.GRU` autograd, same batches |",
+        "| K | trainer samples/s (real steps) | padded steps per real step | engine vs `nn.GRU` autograd, "
+        "same batches |",
         "|---|---|---|---|",
     ]
     for depth in (1, 4):
@@ -519,7 +526,8 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
         rate = n_epochs * lengths.sum() / (time.perf_counter() - start)
         engine, reference = _gru_loss_rates(agent.module, batches, ("sequence_log_prob", "sequence_log_prob_reference"))
         rows.append(
-            f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} | {engine:,.0f} vs {reference:,.0f}: {engine / reference:.2f}× |"
+            f"| {depth} | {rate:,.0f} | {padded / lengths.sum():.2f} | {engine:,.0f} vs {reference:,.0f}: "
+            f"{engine / reference:.2f}× |"
         )
     return "\n".join(rows)
 
@@ -630,7 +638,8 @@ def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int =
                 continue
             rates[name] = max(rates[name], _learn_rate(build, _venv(key, n_envs, path), n_steps))
     lines = [
-        f"| learner ({n_envs} envs, {n_steps:,} env steps; best of {repeats}) | env steps/s | ratio to the batched envs "
+        f"| learner ({n_envs} envs, {n_steps:,} env steps; best of {repeats}) | env steps/s | ratio to the "
+        f"batched envs "
         "stepped alone | ratio to the per-env envs stepped alone |",
         "|---|---|---|---|",
     ]
@@ -662,7 +671,7 @@ def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
         model = build(venv)
         spent = dict.fromkeys(("env", "rollout", "train"), 0.0)
 
-        def timed(part, call):
+        def timed(part, call, spent=spent):
             def run(*args, **kwargs):
                 start = time.perf_counter()
                 out = call(*args, **kwargs)
@@ -745,6 +754,7 @@ def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 819
     ]
     with tempfile.TemporaryDirectory() as folder, context.Manager() as manager:
         checkpoint = save(agent, Path(folder) / "skill.safetensors")
+        pointer = TaskKey(arm, depth, "AgentPointer")
         jobs = {
             f"bare `mj_step`, {n_episodes} datas of {arm} round robin (control steps/s; the limit)": lambda barrier: (
                 "physics",
@@ -753,10 +763,10 @@ def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 819
                 12_000,
                 barrier,
             ),
-            f"evaluation, 3 x {n_episodes} episodes of {TaskKey(arm, depth, 'AgentPointer')} (useful steps/s)": lambda barrier: (
+            f"evaluation, 3 x {n_episodes} episodes of {pointer} (useful steps/s)": lambda barrier: (
                 "evaluation",
                 checkpoint,
-                TaskKey(arm, depth, "AgentPointer"),
+                pointer,
                 n_episodes,
                 barrier,
             ),

@@ -47,7 +47,7 @@ class Agent(Protocol):
         """``(metadata, module)``: JSON-able metadata and the module whose state dict is the weights."""
 
     @classmethod
-    def from_checkpoint(cls, meta: dict, env: gym.Env) -> "Agent":
+    def from_checkpoint(cls, meta: dict, env: gym.Env) -> Agent:
         """An agent of the shape ``meta`` describes, for ``env``'s spaces, with untrained weights."""
 
 
@@ -104,11 +104,11 @@ class BCAgent:
         return self.key.arm
 
     @property
-    def bc(self) -> "BCAgent":
+    def bc(self) -> BCAgent:
         """The feed-forward BC agent inside (itself): what transfer and RL continue from."""
         return self
 
-    def retargeted(self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None) -> "BCAgent":
+    def retargeted(self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None) -> BCAgent:
         """An agent of the same kind with another policy, acting in ``key``."""
         return BCAgent(policy, key, self.config, train_stats)
 
@@ -142,7 +142,7 @@ class BCAgent:
         return meta, self.policy
 
     @classmethod
-    def from_checkpoint(cls, meta: dict, env: gym.Env) -> "BCAgent":
+    def from_checkpoint(cls, meta: dict, env: gym.Env) -> BCAgent:
         config = AgentConfig.from_dict(meta["config"])
         policy = build_policy(env.observation_space, env.action_space, config, seed=0)
         stats = meta.get("train_stats")
@@ -187,7 +187,7 @@ class DeliberativeAgent:
 
     def retargeted(
         self, policy: SeqReachPolicy, key: TaskKey, train_stats: TrainStats | None = None
-    ) -> "DeliberativeAgent":
+    ) -> DeliberativeAgent:
         return DeliberativeAgent(self.skill.retargeted(policy, key, train_stats))
 
     def key_for(self, depth: int) -> TaskKey:
@@ -205,7 +205,7 @@ class DeliberativeAgent:
         return {**meta, "kind": self.kind}, module
 
     @classmethod
-    def from_checkpoint(cls, meta: dict, env: gym.Env) -> "DeliberativeAgent":
+    def from_checkpoint(cls, meta: dict, env: gym.Env) -> DeliberativeAgent:
         return cls(BCAgent.from_checkpoint(meta, env))
 
 

@@ -82,7 +82,7 @@ class ArmKinematics:
         return self.data.xanchor[self.joint_ids].copy(), self.data.xaxis[self.joint_ids].copy()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def kinematics(arm: str) -> ArmKinematics:
     return ArmKinematics(arm)
 
@@ -206,7 +206,7 @@ class GraphReachSkill:
         return meta, self.network
 
     @classmethod
-    def from_checkpoint(cls, meta: dict, env) -> "GraphReachSkill":
+    def from_checkpoint(cls, meta: dict, env) -> GraphReachSkill:
         stats = meta.get("train_stats")
         return cls(
             ChainMessagePassing(int(meta["hidden"]), int(meta["rounds"])),

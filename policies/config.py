@@ -85,7 +85,7 @@ class AgentConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "AgentConfig":
+    def from_dict(cls, data: dict) -> AgentConfig:
         return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__})
 
 
@@ -109,7 +109,7 @@ def check_seed(seed: object, name: str = "seed") -> int:
     return int(seed)
 
 
-def check_config(config: object) -> "AgentConfig":
+def check_config(config: object) -> AgentConfig:
     """``config`` itself, None as the default config, else :class:`InvalidArgumentError` (a dict is not a config)."""
     if config is None:
         return AgentConfig()

@@ -49,7 +49,9 @@ def _stack_obs(observations: list):
 def expert_episodes(
     key: TaskKey, seed: int, indices: range, *, batch: int = 16, **env_kwargs
 ) -> list[tuple[Trajectory, bool]]:
-    """Episodes ``indices`` of stream ``seed`` by the family's expert, ``batch`` side by side: ``(trajectory, success)``.
+    """Episodes ``indices`` of stream ``seed`` by the family's expert, ``batch`` side by side.
+
+    Returns ``(trajectory, success)`` per episode.
 
     Episode ``j`` is reset with :func:`episode_seed` ``(seed, j)``, so each
     episode is the same whatever the batch size or which other episodes run.
@@ -171,7 +173,8 @@ def collect_demos(
 def collect_indexed_demos(
     key: TaskKey | str, n_episodes: int, *, seed: int, batch: int = 16, progress: bool | None = None, **env_kwargs
 ) -> list[tuple[int, Trajectory]]:
-    """:func:`collect_demos` with each demo's episode index in the stream (its reset seed is ``episode_seed(seed, index)``)."""
+    """:func:`collect_demos` with each demo's episode index in the stream (its reset seed is
+    ``episode_seed(seed, index)``)."""
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise InvalidArgumentError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
     seed = check_seed(seed)

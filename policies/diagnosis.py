@@ -48,7 +48,7 @@ class Episode:
         return {**asdict(self), "pointer": self.pointer.tolist(), "distance": self.distance.tolist()}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Episode":
+    def from_dict(cls, data: dict) -> Episode:
         return cls(**{**data, "pointer": np.asarray(data["pointer"]), "distance": np.asarray(data["distance"])})
 
 
@@ -62,7 +62,7 @@ class NominalBaseline:
     jitter: float  # median |second difference| of the distance
 
     @classmethod
-    def fit(cls, episodes: list[Episode]) -> "NominalBaseline":
+    def fit(cls, episodes: list[Episode]) -> NominalBaseline:
         nominal = [e for e in episodes if e.label == "nominal" and e.success]
         if not nominal:
             raise InvalidArgumentError("a baseline needs successful nominal episodes")
@@ -89,7 +89,7 @@ def features(episode: Episode, baseline: NominalBaseline) -> dict[str, float]:
     near = d < 1.5 * r
     stall = longest = 0
     for i in range(len(d)):
-        stall = stall + 1 if near[i] and not (i in set(advances)) else 0
+        stall = stall + 1 if near[i] and i not in set(advances) else 0
         longest = max(longest, stall)
     unreached = [
         d[s].min()

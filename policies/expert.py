@@ -204,7 +204,8 @@ def goto_command(
     slow_down: float = 1.5,
     turn_gain: float = 2.0,
 ) -> np.ndarray:
-    """Head for ``waypoint``: holonomic velocity towards it (slowing within ``max_speed / slow_down`` m), turning to face it."""
+    """Head for ``waypoint``: holonomic velocity towards it (slowing within ``max_speed / slow_down`` m),
+    turning to face it."""
     error = rotate_to_body(yaw, np.asarray(waypoint[:2]) - (x, y))
     distance = float(np.linalg.norm(error))
     if distance < 1e-9:

@@ -143,7 +143,8 @@ def downsample(image: np.ndarray, size: int = PROBE_SIZE) -> np.ndarray:
 
 
 def colour_heuristic(image: np.ndarray, reach_px: int = 12) -> bool:
-    """Untrained: "near" when most of the red marker's pixels have robot (non-floor, non-red) pixels within ``reach_px``."""
+    """Untrained: "near" when most of the red marker's pixels have robot (non-floor, non-red) pixels within
+    ``reach_px``."""
     from scipy import ndimage
 
     rgb = image.astype(np.int32)

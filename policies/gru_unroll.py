@@ -38,6 +38,7 @@ class _GRURecurrence(th.autograd.Function):
             rz.unbind(0),
             n.unbind(0),
             out.unbind(0),
+            strict=True,
         )
         state = h0
         for t, step in enumerate(views):

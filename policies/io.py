@@ -67,7 +67,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def _host() -> str:
-    """This host's name as a temporary's name carries it (with the writer's pid), so a sweep can tell a dead writer's."""
+    """This host's name as a temporary's name carries it (with the writer's pid), so a sweep can tell a dead
+    writer's."""
     import re
 
     return re.sub(r"[^A-Za-z0-9]", "_", socket.gethostname()) or "host"

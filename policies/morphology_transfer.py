@@ -8,8 +8,8 @@ from pathlib import Path
 from imitation.data.types import Trajectory
 
 from policies.agents import BCAgent, DeliberativeAgent
-from policies.config import check_seed
 from policies.bc import check_demos, fit_bc, training_trajectories
+from policies.config import check_seed
 from policies.network import build_policy
 from seqreach_gym.errors import AgentEnvMismatchError, InvalidArgumentError
 from seqreach_gym.keys import TaskKey

@@ -75,7 +75,7 @@ class GRUSequencePolicy(nn.Module):
         self.hidden_size = hidden_size
 
     @classmethod
-    def build(cls, observation_space, action_space, hidden_size: int) -> "GRUSequencePolicy":
+    def build(cls, observation_space, action_space, hidden_size: int) -> GRUSequencePolicy:
         return cls(observation_space, action_space, hidden_size)
 
     def forward_sequence(self, obs: th.Tensor, state: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -135,7 +135,7 @@ class LSTMSequencePolicy(UnvalidatedGaussian, RecurrentActorCriticPolicy):
         super().__init__(observation_space, action_space, lr_schedule, *args, **with_foreach_optimizer(kwargs))
 
     @classmethod
-    def build(cls, observation_space, action_space, hidden_size: int) -> "LSTMSequencePolicy":
+    def build(cls, observation_space, action_space, hidden_size: int) -> LSTMSequencePolicy:
         return cls(observation_space, action_space, lambda _: 0.0, **lstm_policy_kwargs(hidden_size))
 
     @property
@@ -197,7 +197,8 @@ def lstm_pass(features, lstm_states, episode_starts, lstm: nn.LSTM, *, one_step_
 
 
 def _single_cell(lstm: nn.LSTM) -> bool:
-    """Whether ``lstm`` is one plain cell (what ``th.lstm_cell`` computes): one layer, one direction, biases, no projection."""
+    """Whether ``lstm`` is one plain cell (what ``th.lstm_cell`` computes): one layer, one direction, biases,
+    no projection."""
     return lstm.num_layers == 1 and not lstm.bidirectional and lstm.bias and lstm.proj_size == 0
 
 
@@ -262,7 +263,7 @@ class RecurrentAgent:
         return meta, self.module
 
     @classmethod
-    def from_checkpoint(cls, meta: dict, env: gym.Env) -> "RecurrentAgent":
+    def from_checkpoint(cls, meta: dict, env: gym.Env) -> RecurrentAgent:
         module = build_sequence_policy(env.observation_space, env.action_space, meta["cell"], int(meta["hidden_size"]))
         stats = meta.get("train_stats")
         return cls(

@@ -63,7 +63,8 @@ class ResumePoint:
         self._last_save = time.monotonic()
 
     def restore(self, module: nn.Module, optimizer: th.optim.Optimizer) -> tuple[int, Any] | None:
-        """Load a saved point into ``module`` and ``optimizer``: ``(next_epoch, rng_state)``, or None to start afresh."""
+        """Load a saved point into ``module`` and ``optimizer``: ``(next_epoch, rng_state)``, or None to
+        start afresh."""
         if not self.path.is_file():
             return None
         try:

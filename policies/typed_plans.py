@@ -117,7 +117,8 @@ def typed_plan(goal: Goal) -> tuple[Step, ...]:
         if missing:
             raise MissingCapabilityError(
                 f"goal {goal.name!r} on {platform.name}: step {i + 1} ({step.skill}"
-                f"{': ' + step.why if step.why else ''}) needs {', '.join(missing)}, which {platform.name} does not have "
+                f"{': ' + step.why if step.why else ''}) needs {', '.join(missing)}, which {platform.name} "
+                f"does not have "
                 f"(it has {', '.join(sorted(platform.capabilities))})"
             )
     return goal.steps

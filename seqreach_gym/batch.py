@@ -260,7 +260,8 @@ class SeqReachBatch:
     def _reward(
         self, before, ee, active_targets, distance, reached_now, reached, terminated
     ) -> tuple[np.ndarray, dict]:
-        """:meth:`SubgoalEnv._reward <seqreach_gym.subgoal_env.SubgoalEnv._reward>` of every row (the same operations)."""
+        """:meth:`SubgoalEnv._reward <seqreach_gym.subgoal_env.SubgoalEnv._reward>` of every row (the same
+        operations)."""
         if self.reward_type == "dense":
             progress = goal_distance(before, active_targets) - distance
             subgoal = self.subgoal_bonus * reached_now.astype(np.float64)
@@ -320,7 +321,8 @@ class SeqReachBatch:
         return before
 
     def _validated(self, actions, rows: np.ndarray) -> np.ndarray:
-        """The rows' actions as ``env.step`` checks them: a real dtype, one action per row, finite; clipped to [-1, 1]."""
+        """The rows' actions as ``env.step`` checks them: a real dtype, one action per row, finite; clipped
+        to [-1, 1]."""
         array = np.asarray(actions)
         if array.dtype.kind not in "fiu":
             raise InvalidActionError(f"action dtype must be a real number type (float32 expected), got {array.dtype}")

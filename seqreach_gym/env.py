@@ -286,7 +286,8 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
         if self.reward_type == "dense":
             if any("previous_achieved_goal" not in i for i in infos):
                 raise InvalidArgumentError(
-                    "compute_reward under reward_type='dense' reads info['previous_achieved_goal'] (the progress term), "
+                    "compute_reward under reward_type='dense' reads info['previous_achieved_goal'] (the "
+                    "progress term), "
                     "and these infos lack it; SB3's HerReplayBuffer keeps infos only with "
                     "replay_buffer_kwargs={'copy_info_dict': True}, or make the env with reward_type='sparse' "
                     "(a function of the two goals alone, as Fetch's)"

@@ -166,7 +166,7 @@ def _named_id(model: mujoco.MjModel, kind: str, name: str, spec: ArmSpec) -> int
 def _index_model(spec: ArmSpec, model: mujoco.MjModel) -> ArmModel:
     joint_ids = [_named_id(model, "joint", name, spec) for name in spec.joints]
     actuator_ids = []
-    for name, jid in zip(spec.joints, joint_ids):
+    for name, jid in zip(spec.joints, joint_ids, strict=True):
         matches = [
             a
             for a in range(model.nu)
@@ -211,7 +211,7 @@ def _index_model(spec: ArmSpec, model: mujoco.MjModel) -> ArmModel:
     )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_arm_model(arm: str) -> ArmModel:
     """The compiled task model of ``arm``, built once per process and then shared."""
     spec = get_arm(arm)
@@ -246,7 +246,7 @@ class BaseModel:
     stand_ctrl: np.ndarray
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_base_model(name: str) -> BaseModel:
     """The compiled model of base ``name`` (see :mod:`seqreach_gym.bases`), built once per process."""
     from seqreach_gym.bases import get_base

@@ -10,8 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from seqreach_gym.bases import get_base
-from seqreach_gym.goto import KinematicBaseMover, rotate_to_body
 from seqreach_gym.errors import InvalidArgumentError
+from seqreach_gym.goto import KinematicBaseMover, rotate_to_body
 from seqreach_gym.keys import TASKS
 from seqreach_gym.models import _index_model, load_arm_model, load_base_model
 from seqreach_gym.subgoal_env import SubgoalEnv, check_render_mode, check_reward_type, checked_float

@@ -23,7 +23,7 @@ def test_spec_matches_model(arm):
     am = load_arm_model(arm)
     model = am.model
     assert am is load_arm_model(arm), "models are loaded once per process"
-    for name, actuator in zip(spec.joints, am.actuator_ids):
+    for name, actuator in zip(spec.joints, am.actuator_ids, strict=True):
         joint = model.joint(name)
         assert int(model.jnt_type[joint.id]) == int(mujoco.mjtJoint.mjJNT_HINGE)
         # a position servo: fixed gain kp and bias -kp * qpos

@@ -77,7 +77,8 @@ def _play_both(key: TaskKey, n: int, steps: int, seed: int, **kwargs) -> dict:
 @pytest.mark.parametrize("regime", TARGET_SAMPLINGS)
 @pytest.mark.parametrize("view", VIEWS)
 def test_batched_episodes_equal_gym_make_envs_bit_for_bit(view, regime):
-    """Every view, both regimes, K = 1..3: observations, rewards, flags and infos, through subgoal advances and resets."""
+    """Every view, both regimes, K = 1..3: observations, rewards, flags and infos, through subgoal advances
+    and resets."""
     totals = {"advances": 0, "ends": 0}
     for depth in (1, 2, 3):
         counts = _play_both(TaskKey("panda", depth, view), 3, 160, seed=11 * depth, target_sampling=regime)

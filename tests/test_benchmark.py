@@ -508,7 +508,8 @@ def test_cost_flag_reports_a_finished_run_and_runs_nothing(tiny_run):
 
 
 def test_init_spread_retrains_each_view_on_the_cells_own_demos(tmp_path):
-    """One demo set, several training seeds: a seed repeats exactly, the demos are the cache's, bad names are refused."""
+    """One demo set, several training seeds: a seed repeats exactly, the demos are the cache's, bad names are
+    refused."""
     import numpy as np
 
     from benchmarks.init_spread import init_spread, spread_table

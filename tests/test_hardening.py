@@ -633,7 +633,8 @@ def test_human_render_without_a_display_fails_politely_and_check_env_passes():
 
 
 def _bounded(code: str, *, memory_gb: float = 2.0, timeout: float = 60) -> subprocess.CompletedProcess:
-    """``code`` in a fresh interpreter whose address space and wall time are capped (a regression cannot hang or OOM)."""
+    """``code`` in a fresh interpreter whose address space and wall time are capped (a regression cannot hang
+    or OOM)."""
     limit = int(memory_gb * 2**30)
     preamble = f"import resource; resource.setrlimit(resource.RLIMIT_AS, ({limit}, {limit}))\n"
     return subprocess.run(
@@ -1164,7 +1165,8 @@ def test_d26_headless_rendering_defaults_to_egl_or_says_what_to_set(gl, expected
     code = (
         "import gymnasium as gym\nfrom seqreach_gym.errors import RenderUnavailableError\n"
         "env = gym.make('SeqReach-panda-K1-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
-        "try:\n    print(env.render().shape)\nexcept RenderUnavailableError as exc:\n    print('RenderUnavailableError', exc)\n"
+        "try:\n    print(env.render().shape)\nexcept RenderUnavailableError as exc:\n    "
+        "print('RenderUnavailableError', exc)\n"
     )
     result = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, cwd=ROOT

@@ -111,9 +111,9 @@ def test_walkreach_body_frame_is_the_arm_tasks_frame():
 def test_composed_agent_takes_no_composite_demonstration():
     """The code path of the composed agent's builder asks for no WalkReach demos at all."""
     from benchmarks.cells import CellStore
+    from benchmarks.experiments.base import make_cell
     from benchmarks.experiments.composition import composed
     from benchmarks.profiles import Profile
-    from benchmarks.experiments.base import make_cell
     from benchmarks.runner import CellRunner
     from policies import AgentConfig
 

@@ -1,7 +1,6 @@
 import functools
 
 import gymnasium as gym
-
 import numpy as np
 import pytest
 import torch as th
@@ -29,12 +28,12 @@ FAST = AgentConfig(n_epochs=40, min_gradient_steps=0)
 EVAL_SEED = 10_000  # never a demo seed
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def demos(name: str, n: int, seed: int = 0):
     return tuple(collect_demos(name, n, seed=seed))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def trained(name: str, n: int = 40, seed: int = 0):
     return train_bc(name, demos(name, n), seed=seed, config=FAST)
 

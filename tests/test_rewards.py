@@ -24,7 +24,8 @@ def _expert_actions(depth: int, seed: int) -> list[np.ndarray]:
 
 
 def _play(key: TaskKey, seed: int, actions: list[np.ndarray], reward_type: str) -> tuple[float, int]:
-    """Discounted return and subgoals reached of ``actions`` from a seeded reset, then held still until the episode ends."""
+    """Discounted return and subgoals reached of ``actions`` from a seeded reset, then held still until the
+    episode ends."""
     env = make(key, reward_type=reward_type)
     env.reset(seed=seed)
     still = np.zeros(env.action_space.shape, dtype=np.float32)

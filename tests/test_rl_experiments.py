@@ -1,4 +1,5 @@
-"""The RL experiments of the paper profile (rl_targets, rl_gap): their records, their reading rules and the budget link."""
+"""The RL experiments of the paper profile (rl_targets, rl_gap): their records, their reading rules and the
+budget link."""
 
 import json
 import subprocess

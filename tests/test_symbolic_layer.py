@@ -12,7 +12,7 @@ import pytest
 
 from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent
 from policies.diagnosis import NominalBaseline, record_episode, record_episodes
-from policies.grounding import VLMGrounder, parse_answer, probe_scores, render_frame, frame_hash, stage_frames
+from policies.grounding import VLMGrounder, frame_hash, parse_answer, probe_scores, render_frame, stage_frames
 from policies.typed_plans import GOALS, MissingCapabilityError, typed_plan, unconstrained_plan
 from seqreach_gym import TaskKey, make
 from wrappers.faults import Fault

@@ -35,7 +35,8 @@ def _same(a, b) -> bool:
     ],
 )
 def test_transitions_equal_dummy_vec_env(key, kwargs):
-    """Observations, rewards, dones, infos (terminal_observation, TimeLimit.truncated) and reset infos, through auto-resets."""
+    """Observations, rewards, dones, infos (terminal_observation, TimeLimit.truncated) and reset infos,
+    through auto-resets."""
     reference = DummyVecEnv([lambda: make(key, **kwargs) for _ in range(3)])
     ours = SeqReachVecEnv(key, 3, **kwargs)
     reference.seed(5)

@@ -8,9 +8,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from policies.demos import collect_demos
 from policies.expert import DLSExpert
-from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv, env_id, wrapped_env_ids
+from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, SeqReachEnv, TaskKey, env_id, wrapped_env_ids
 from seqreach_gym.errors import CodebookError, PlanMismatchError, UnknownWrapperError
-from seqreach_gym import TaskKey
 from seqreach_gym.keys import ARM_VIEWS
 from wrappers import PLAN_VIEWS, WRAPPER_SPECS, WRAPPERS, PlanObservation, get_wrapper_class, make_wrapped_env
 from wrappers.coding import TOKEN_DIRECTIONS, decode_token, encode_token, token_index

@@ -18,7 +18,7 @@ from seqreach_gym.errors import MorphologyMismatchError
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def small_graph_skill():
     demos = {arm: collect_demos(TaskKey(arm, 2, "AgentPointer"), 3, seed=0) for arm in ("panda", "ur10e")}
     return train_graph_skill(demos, seed=0, config=AgentConfig(n_epochs=2, min_gradient_steps=0), hidden=16, rounds=2)

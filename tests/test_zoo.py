@@ -12,7 +12,6 @@ from stable_baselines3.common.vec_env import VecNormalize
 from policies import evaluate
 from policies.recurrent import LSTMSequencePolicy
 from policies.zoo import HYPERPARAMS, HyperparamsError, make_learner, read_entry
-from seqreach_gym import TaskKey
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -28,7 +28,7 @@ class DictObs:
     depth: int
 
     @classmethod
-    def of(cls, env: gym.Env) -> "DictObs":
+    def of(cls, env: gym.Env) -> DictObs:
         """The env's Dict space, or TypeError if it is not a bare SeqReach observation."""
         space = env.observation_space
         if not isinstance(space, spaces.Dict) or any(k not in space.spaces for k in REQUIRED_KEYS):

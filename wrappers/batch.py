@@ -33,7 +33,8 @@ GYM_MAKE_KEYWORDS = frozenset({"max_episode_steps", "autoreset", "apply_api_comp
 
 
 def batchable(key: TaskKey, env_kwargs: Mapping[str, Any] | None = None) -> bool:
-    """Whether ``key`` with ``env_kwargs`` can be stepped as a :class:`ViewBatch` (else: per env, through ``gym.make``)."""
+    """Whether ``key`` with ``env_kwargs`` can be stepped as a :class:`ViewBatch` (else: per env, through
+    ``gym.make``)."""
     if key.task != TASK or GYM_MAKE_KEYWORDS.intersection(env_kwargs or {}):
         return False
     return key.view is None or get_wrapper_spec(key.view).observes_batches

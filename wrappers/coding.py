@@ -104,7 +104,7 @@ class LatentCodebook:
         )
 
     @classmethod
-    def from_json(cls, text: str) -> "LatentCodebook":
+    def from_json(cls, text: str) -> LatentCodebook:
         data = json.loads(text)
         return cls(np.asarray(data["centroids"], dtype=np.float64), float(data["temperature"]))
 

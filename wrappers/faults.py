@@ -50,8 +50,9 @@ class Fault:
     seed: int
 
     @classmethod
-    def draw(cls, kind: str, rng: np.random.Generator, *, body: str, horizon: int) -> "Fault":
-        """A random fault of class ``kind`` for a body of type ``arm`` or ``base``, starting within ``horizon`` steps."""
+    def draw(cls, kind: str, rng: np.random.Generator, *, body: str, horizon: int) -> Fault:
+        """A random fault of class ``kind`` for a body of type ``arm`` or ``base``, starting within
+        ``horizon`` steps."""
         pool = VARIANTS[f"environmental_{body}"] if kind == "environmental" else VARIANTS[kind]
         return cls(
             kind,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from wrappers._dict_obs import DictObs
 from seqreach_gym._spec import SettableSpec
+from wrappers._dict_obs import DictObs
 from wrappers.layout import ObservationLayout
 
 

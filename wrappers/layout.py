@@ -19,7 +19,7 @@ class ObservationLayout:
     fields: tuple[tuple[str, int], ...]
 
     @classmethod
-    def of(cls, fields: Sequence[tuple[str, int]]) -> "ObservationLayout":
+    def of(cls, fields: Sequence[tuple[str, int]]) -> ObservationLayout:
         return cls(tuple((str(name), int(size)) for name, size in fields))
 
     @property

@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from seqreach_gym.goto import rotate_to_body
 from seqreach_gym._spec import SettableSpec
+from seqreach_gym.goto import rotate_to_body
 from wrappers.layout import ObservationLayout
 from wrappers.plan import ReachPlan
 from wrappers.skill import PlanObservation

@@ -40,7 +40,7 @@ class ReachPlan:
     completed: int = field(default=0)
 
     @classmethod
-    def from_targets(cls, targets: np.ndarray, threshold, *, depth: int | None = None) -> "ReachPlan":
+    def from_targets(cls, targets: np.ndarray, threshold, *, depth: int | None = None) -> ReachPlan:
         """A plan over ``targets`` (shape (K, 3) or flat (3K,)); checks K against ``depth``.
 
         ``threshold`` is one radius (m) for every subgoal, or one per subgoal.

@@ -23,9 +23,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from seqreach_gym._spec import SettableSpec
 from seqreach_gym.errors import CodebookError, PlanMismatchError
 from wrappers._dict_obs import DictObs
-from seqreach_gym._spec import SettableSpec
 from wrappers.coding import (
     DEFAULT_MAGNITUDE_EDGES,
     N_LATENTS,

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 
 from seqreach_gym.env import SeqReachEnv
-from seqreach_gym.seqreach import task_env_class
 from seqreach_gym.errors import UnknownWrapperError
+from seqreach_gym.seqreach import task_env_class
 from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation
 from wrappers.mobile import BaseFrameObservation, ComposedObservation, MonolithObservation
 from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation

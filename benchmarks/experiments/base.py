@@ -27,7 +27,7 @@ EVAL_SEED_BASE = 1_000_000  # held-out evaluation episodes; demos use the traini
 VAL_SEED_BASE = 2_000_000  # recurrent checkpoint selection; never the evaluation seed
 SKILL_DEPTH = 4  # the deliberative skill's segments come from depth-4 rollouts (the paper's accounting)
 # Cross-morphology pairing of the six source arms: each transfers to the next one in the table.
-CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:] + SOURCE_ARMS[:1])}
+CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:] + SOURCE_ARMS[:1], strict=True)}
 
 
 def cross_source(arm: str, arms: tuple[str, ...]) -> str:
@@ -92,7 +92,7 @@ class Experiment:
     gate: Callable[[Results], list] | None = None
     paper: Mapping[str, Any] = field(default_factory=dict)
     run_order: int = 0
-    compute: Callable[["CellRunner", Cell, AgentConfig], dict] | None = None
+    compute: Callable[[CellRunner, Cell, AgentConfig], dict] | None = None
     budget_unit: str | None = "expert rollouts per agent"
     twin: Callable[[Cell], Cell | None] | None = None
 
@@ -127,7 +127,7 @@ def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agen
     with the env's active subgoal instead of the plan's.
     """
 
-    def build(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+    def build(runner: CellRunner, cell: Cell, config: AgentConfig) -> Built:
         from policies import DeliberativeAgent
 
         key = TaskKey(cell.arm, skill_depth or cell.depth, view)
@@ -140,14 +140,14 @@ def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agen
 def flat(view: str) -> Builder:
     """A flat agent on ``view`` at the cell's depth (transferred from the cell's source if it has one)."""
 
-    def build(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+    def build(runner: CellRunner, cell: Cell, config: AgentConfig) -> Built:
         key = TaskKey(cell.arm, cell.depth, view)
         return Built(runner.trained_for(cell, key, config), key)
 
     return build
 
 
-def expert(runner: "CellRunner", cell: Cell, config: AgentConfig) -> Built:
+def expert(runner: CellRunner, cell: Cell, config: AgentConfig) -> Built:
     """The DLS expert itself on the cell's task: what the demonstrations can possibly be."""
     from policies import DLSExpert
 

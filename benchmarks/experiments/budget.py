@@ -117,9 +117,11 @@ def table3(results: Results) -> tuple[str, dict]:
         ]
         if "raw" in r:
             lines.append(
-                f"The deliberative agent first reaches it at {r['delib_budget']} rollouts: a factor of {r['raw']:.1f} in raw "
+                f"The deliberative agent first reaches it at {r['delib_budget']} rollouts: a factor of "
+                f"{r['raw']:.1f} in raw "
                 f"rollouts (paper {PAPER['ratios']['raw']}) and {r['corrected']:.1f} after dividing out the "
-                f"{DEPTH_CORRECTION:.2f} depth accounting (paper {PAPER['ratios']['corrected']}); budgets are the tested grid, "
+                f"{DEPTH_CORRECTION:.2f} depth accounting (paper {PAPER['ratios']['corrected']}); budgets are "
+                f"the tested grid, "
                 "not interpolated."
             )
         else:

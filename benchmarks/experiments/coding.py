@@ -26,7 +26,8 @@ READERS = {f"expert_{name}": view for name, view in VIEWS.items()}
 
 
 def reader(view: str) -> Builder:
-    """The DLS expert steering on the offset decoded from ``view``'s channel (:class:`policies.expert.CodedChannelExpert`)."""
+    """The DLS expert steering on the offset decoded from ``view``'s channel
+    (:class:`policies.expert.CodedChannelExpert`)."""
 
     def build(runner, cell: Cell, config) -> Built:
         from policies.expert import CodedChannelExpert
@@ -75,7 +76,8 @@ def table4(results: Results) -> tuple[str, dict]:
         p = sign_flip_test(a - b) if len(arms) else None
         j = 4 if isinstance(k, str) else (k - 1 if k <= 4 else None)
         lines.append(
-            f"| {k} | {fmt(est['V1'])} | {paper_value(PAPER['V1'], j)} | {fmt(est['V2'])} | {paper_value(PAPER['V2'], j)} | "
+            f"| {k} | {fmt(est['V1'])} | {paper_value(PAPER['V1'], j)} | {fmt(est['V2'])} | "
+            f"{paper_value(PAPER['V2'], j)} | "
             f"{fmt(est['V3'])} | {paper_value(PAPER['V3'], j)} | {fmt(d, True)} | {paper_value(PAPER['V1-V2'], j)} | "
             f"{'n/a' if p is None else f'{p:.4f}'} | {'–' if j is None else format(PAPER['p'][j], '.4f')} |"
         )

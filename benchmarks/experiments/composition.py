@@ -174,7 +174,8 @@ def table(results: Results) -> tuple[str, dict]:
     lines = [
         "| agent | composite demos | success (mean ± sd over seeds) | paper | phase-1 completion | paper |",
         "|---|---|---|---|---|---|",
-        f"| composed: plan + quadruped locomotion skill + arm skill | 0 | {_ms(composed_s.values())} | {PAPER['composed']} "
+        f"| composed: plan + quadruped locomotion skill + arm skill | 0 | {_ms(composed_s.values())} | "
+        f"{PAPER['composed']} "
         f"| {_ms(phase1.values())} | {PAPER['phase1']} |",
     ]
     aggregates = {"composed": composed_s, "phase1": phase1}
@@ -182,7 +183,8 @@ def table(results: Results) -> tuple[str, dict]:
         values, p1 = _per_seed(results, "monolith", n), _per_seed(results, "monolith", n, "phase1")
         if values:
             lines.append(
-                f"| monolith (flat BC) | {n} | {_ms(values.values())} | {PAPER['monolith'].get(n, '–')} | {_ms(p1.values())} | – |"
+                f"| monolith (flat BC) | {n} | {_ms(values.values())} | {PAPER['monolith'].get(n, '–')} | "
+                f"{_ms(p1.values())} | – |"
             )
             aggregates[f"monolith_n{n}"] = values
     if expert:
@@ -210,7 +212,8 @@ def table(results: Results) -> tuple[str, dict]:
             continue
         gains = [few[s] - scratch[s] for s in seeds]
         paper = (
-            f"{PAPER['arm_transfer'][0]} ± {PAPER['arm_transfer'][1]} / {PAPER['arm_scratch'][0]} ± {PAPER['arm_scratch'][1]} / "
+            f"{PAPER['arm_transfer'][0]} ± {PAPER['arm_transfer'][1]} / {PAPER['arm_scratch'][0]} ± "
+            f"{PAPER['arm_scratch'][1]} / "
             f"+{PAPER['arm_gain'][0]} ± {PAPER['arm_gain'][1]}"
         )
         lines.append(

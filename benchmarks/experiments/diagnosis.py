@@ -195,7 +195,8 @@ def table(results: Results) -> tuple[str, dict]:
     from wrappers.faults import CLASSES
 
     lines = [
-        "| transfer axis | zero-shot | 95% CI (Wilson) | paper | trivial | Δ vs trivial [95% CI], exact p | paper | divergence-only "
+        "| transfer axis | zero-shot | 95% CI (Wilson) | paper | trivial | Δ vs trivial [95% CI], exact p | "
+        "paper | divergence-only "
         "| Δ, p | paper | matched | paper |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -210,8 +211,10 @@ def table(results: Results) -> tuple[str, dict]:
         lines.append(
             f"| {r['source']} → {r['target']} | {zs['accuracy']:.3f} | [{zs['ci'][0]:.3f}, {zs['ci'][1]:.3f}] | "
             f"{ref['zero_shot']} [{ref['ci'][0]}, {ref['ci'][1]}] | {tv['accuracy']:.3f} | "
-            f"{vt['gap']:+.3f} [{vt['low']:+.3f}, {vt['high']:+.3f}], p = {vt['p']:.3g} | {ref['trivial']} ({ref['gap']}) | "
-            f"{dv['accuracy']:.3f} | {vd['gap']:+.3f}, p = {vd['p']:.3g} | {ref['divergence_only']} | {mt['accuracy']:.3f} | {ref['matched']} |"
+            f"{vt['gap']:+.3f} [{vt['low']:+.3f}, {vt['high']:+.3f}], p = {vt['p']:.3g} | {ref['trivial']} "
+            f"({ref['gap']}) | "
+            f"{dv['accuracy']:.3f} | {vd['gap']:+.3f}, p = {vd['p']:.3g} | {ref['divergence_only']} | "
+            f"{mt['accuracy']:.3f} | {ref['matched']} |"
         )
         f1_lines.append(
             f"| {r['source']} → {r['target']} | " + " | ".join(f"{zs['f1'][c]:.2f}" for c in CLASSES) + " |"
@@ -232,7 +235,8 @@ def table(results: Results) -> tuple[str, dict]:
         lines += [
             "",
             f"Training: {n_train} episodes per class on the source side; test: {n_test} per class ({3 * n_test} "
-            f"episodes) on the target side; {n_nominal} nominal episodes calibrate each side's baseline; depth {DEPTH}; "
+            f"episodes) on the target side; {n_nominal} nominal episodes calibrate each side's baseline; "
+            f"depth {DEPTH}; "
             "random forests (300 trees). The sim-to-sim axis is a negative control, not a claim.",
         ]
     return "\n".join(lines), aggregates

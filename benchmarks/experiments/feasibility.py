@@ -73,8 +73,10 @@ def table(results: Results) -> tuple[str, dict]:
         lines += [
             "",
             f"Typed planner: executes {executed} (paper {PAPER['typed_executes']}), refuses {refused} "
-            f"(paper {PAPER['typed_refuses']}); unconstrained planner: refuses 0 (paper {PAPER['unconstrained_refuses']}), "
-            f"planning all {refused} infeasible goals for sensors the robot lacks. Execution: {N_EPISODES} episodes a goal.",
+            f"(paper {PAPER['typed_refuses']}); unconstrained planner: refuses 0 (paper "
+            f"{PAPER['unconstrained_refuses']}), "
+            f"planning all {refused} infeasible goals for sensors the robot lacks. Execution: {N_EPISODES} "
+            f"episodes a goal.",
         ]
         aggregates = {"executed": executed, "refused": refused, "mean_execution_success": r["success"]}
     return "\n".join(lines), aggregates

@@ -251,7 +251,8 @@ def fig_rl(results: Results):
 
 RL = Experiment(
     name="rl",
-    title="RL for the recurrent gap at 100k env steps on the cumulative reward (beyond the paper; superseded by rl_gap)",
+    title="RL for the recurrent gap at 100k env steps on the cumulative reward "
+    "(beyond the paper; superseded by rl_gap)",
     builders={agent: None for agent in VIEWS},
     cells=cells,
     table=table,

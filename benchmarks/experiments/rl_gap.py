@@ -184,7 +184,8 @@ def table(results: Results) -> tuple[str, dict]:
             g = gap(results, a, b, depth)
             aggregates[f"{a}-{b}/K{depth}"] = g and g.to_dict()
             lines.append(
-                f"| {a} − {b} | {fmt(g, signed=True)} | {budget_multiple(results, a, depth) if b == 'ppo_hint' else ''} |"
+                f"| {a} − {b} | {fmt(g, signed=True)} | "
+                f"{budget_multiple(results, a, depth) if b == 'ppo_hint' else ''} |"
             )
         lines += ["", answer(results, depth), ""]
     lines += [

@@ -67,7 +67,8 @@ PAPER = {
 def agents_table(results: Results, experiment: str, paper: Mapping) -> tuple[str, dict]:
     """Table 1's layout: the three agents by depth and both paired contrasts, beside the paper's."""
     lines = [
-        "| K | Delib. | paper | Oracle | paper | Reactive | paper | Δ delib−reactive | paper | Δ delib−oracle | paper |",
+        "| K | Delib. | paper | Oracle | paper | Reactive | paper | Δ delib−reactive | paper | Δ delib−oracle "
+        "| paper |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     aggregates = {}
@@ -131,7 +132,8 @@ def supervision_table(results: Results, experiment: str) -> str:
             for f in ("n_trajectories", "n_samples", "n_epochs", "n_gradient_steps")
         }
         lines.append(
-            f"| {agent} | {k} | {mean['n_trajectories']:.0f} | {mean['n_samples']:,.0f} | {mean['n_epochs']:.0f} | {mean['n_gradient_steps']:,.0f} |"
+            f"| {agent} | {k} | {mean['n_trajectories']:.0f} | {mean['n_samples']:,.0f} | "
+            f"{mean['n_epochs']:.0f} | {mean['n_gradient_steps']:,.0f} |"
         )
     return "\n".join(lines)
 
@@ -170,7 +172,8 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
         d, p = beyond
         lines.append(
             f"\nThe deliberative agent's pooled K = 2..4 gap to the reactive one, less each arm's K = 1 gap "
-            f"(a difference in differences over {d.n_units} arms; not a gate row): {fmt(d, True)}, exact sign-flip p {p:.4f}."
+            f"(a difference in differences over {d.n_units} arms; not a gate row): {fmt(d, True)}, exact "
+            f"sign-flip p {p:.4f}."
         )
         out["delib-reactive_pooled_less_K1"] = {**d.to_dict(), "sign_flip_p": p}
     lines.append(
