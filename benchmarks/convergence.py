@@ -40,18 +40,15 @@ import os
 import sys
 from pathlib import Path
 
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from benchmarks.workers import run_saved  # noqa: E402
-from policies.io import write_json_atomic, write_text_atomic  # noqa: E402
-from seqreach_gym.arms import SOURCE_ARMS  # noqa: E402
+from benchmarks.workers import run_saved
+from policies.io import write_json_atomic, write_text_atomic
+from seqreach_gym.arms import SOURCE_ARMS
 
 MAX_EPOCHS = 300
 EVERY = 10

@@ -6,20 +6,15 @@ python benchmarks/expert_success.py --arms all --episodes 100
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
-from policies.evaluation import evaluate  # noqa: E402
-from policies.expert import DLSExpert  # noqa: E402
-from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, env_id  # noqa: E402
+from policies.evaluation import evaluate
+from policies.expert import DLSExpert
+from seqreach_gym import ARMS, REGISTERED_DEPTHS, SOURCE_ARMS, env_id
 
 
 def expert_success(arm: str, depth: int, n_episodes: int, seed: int = 0, target_sampling: str = "near_home") -> float:

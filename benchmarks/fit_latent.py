@@ -21,22 +21,18 @@ recovers the offset from it on the held-out offsets (R^2).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import wrappers  # noqa: E402
-from policies.demos import collect_demos  # noqa: E402
-from seqreach_gym import SOURCE_ARMS, TaskKey, make  # noqa: E402
-from wrappers.coding import (  # noqa: E402
+import wrappers
+from policies.demos import collect_demos
+from seqreach_gym import SOURCE_ARMS, TaskKey, make
+from wrappers.coding import (
     DEFAULT_CODEBOOK_FILE,
     TARGET_CONFIDENCE,
     LatentCodebook,
@@ -44,7 +40,7 @@ from wrappers.coding import (  # noqa: E402
     mean_top_probability,
     write_codebook,
 )
-from wrappers.layout import get_layout  # noqa: E402
+from wrappers.layout import get_layout
 
 DEFAULT_FIT_ARMS: tuple[str, ...] = SOURCE_ARMS[:-1]  # five of the six: the last source arm is held out
 DEFAULT_OUT = Path(wrappers.__file__).with_name(DEFAULT_CODEBOOK_FILE)

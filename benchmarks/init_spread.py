@@ -16,29 +16,25 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
-import numpy as np  # noqa: E402
-import torch as th  # noqa: E402
+import numpy as np
+import torch as th
 
-from benchmarks.cells import CellStore  # noqa: E402
-from benchmarks.experiments.base import EVAL_SEED_BASE  # noqa: E402
-from benchmarks.profiles import PROFILES  # noqa: E402
-from benchmarks.runner import CellRunner  # noqa: E402
-from policies import AgentConfig, DeliberativeAgent, evaluate, train_bc  # noqa: E402
-from seqreach_gym.errors import InvalidArgumentError  # noqa: E402
-from seqreach_gym.keys import TARGET_SAMPLINGS, TaskKey  # noqa: E402
-from wrappers.table import WRAPPERS, get_wrapper_spec  # noqa: E402
+from benchmarks.cells import CellStore
+from benchmarks.experiments.base import EVAL_SEED_BASE
+from benchmarks.profiles import PROFILES
+from benchmarks.runner import CellRunner
+from policies import AgentConfig, DeliberativeAgent, evaluate, train_bc
+from seqreach_gym.errors import InvalidArgumentError
+from seqreach_gym.keys import TARGET_SAMPLINGS, TaskKey
+from wrappers.table import WRAPPERS, get_wrapper_spec
 
 
 @dataclass(frozen=True)

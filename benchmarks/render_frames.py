@@ -9,16 +9,11 @@ walk, end of the reach) and ``docs/seqreach_panda.png``. Each frame takes about
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(ROOT)
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
-# isort: split
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def expert_frames(env_id: str, seed: int) -> list:

@@ -34,16 +34,15 @@ import sys
 import time
 from pathlib import Path
 
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from benchmarks.experiments.rl import RL_VAL_SEED  # noqa: E402
-from benchmarks.workers import run_saved  # noqa: E402
-from policies.io import write_json_atomic, write_text_atomic  # noqa: E402
+from benchmarks.experiments.rl import RL_VAL_SEED
+from benchmarks.workers import run_saved
+from policies.io import write_json_atomic, write_text_atomic
 
 ARM, TRAIN_SEED = "panda", 0
 VALIDATION_SEED, N_VALIDATION = RL_VAL_SEED, 30

@@ -25,18 +25,15 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 from pathlib import Path
 
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
 # Only what parsing the command line needs is imported here, so --help answers at once;
 # the experiments (torch, SB3, MuJoCo) load after the arguments are read.
-from benchmarks.cells import Cell, CellStore  # noqa: E402
-from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args  # noqa: E402
-from benchmarks.workers import init_worker, run_claimed  # noqa: E402
+from benchmarks.cells import Cell, CellStore
+from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args
+from benchmarks.workers import init_worker, run_claimed
 
 _RUNNER = None
 

@@ -37,24 +37,20 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import sys
 import time
 from pathlib import Path
 
-# Run as a script, this folder would come first on sys.path and its modules could shadow the
-# standard library; the project root takes its place.
-sys.path[0] = str(Path(__file__).resolve().parents[1])
-import benchmarks  # noqa: E402,F401 (importing the package drops gymnasium-robotics' notice)
+import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics' notice)
 
 # isort: split
 
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import gymnasium as gym
+import mujoco
+import numpy as np
 
-from seqreach_gym import SOURCE_ARMS, SeqReachEnv, TaskKey, env_id  # noqa: E402
-from seqreach_gym.keys import ARM_VIEWS  # noqa: E402
-from wrappers import PlanObservation, make_wrapped_env  # noqa: E402
+from seqreach_gym import SOURCE_ARMS, SeqReachEnv, TaskKey, env_id
+from seqreach_gym.keys import ARM_VIEWS
+from wrappers import PlanObservation, make_wrapped_env
 
 
 def _random_actions(env: gym.Env, n_steps: int, seed: int = 0) -> np.ndarray:
