@@ -30,7 +30,7 @@ from torch import nn
 
 from policies.agents import as_batch
 from policies.bc import adam, check_demos
-from policies.config import TrainStats, check_seed
+from policies.config import AgentConfig, TrainStats, check_seed
 from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
 from policies.io import write_json_atomic
@@ -299,9 +299,9 @@ def train_recurrent_bc(
     demos: Sequence[Trajectory],
     *,
     cell: str = "gru",
-    hidden_size: int = 256,
-    lr: float = 1e-3,
-    epochs: int = 60,
+    hidden_size: int = AgentConfig.trunk_sizes[0],
+    lr: float = AgentConfig.learning_rate,
+    epochs: int = AgentConfig.n_epochs,
     seed: int,
     sequences_per_batch: int = 8,
     on_epoch: Callable[[int, RecurrentAgent], None] | None = None,
@@ -309,6 +309,9 @@ def train_recurrent_bc(
     resume: str | Path | None = None,
 ) -> RecurrentAgent:
     """Sequence BC of a recurrent policy on NoHint demonstrations (whole-episode batches).
+
+    The width, learning rate and epoch budget default to :class:`~policies.config.AgentConfig`'s, the
+    feed-forward agents' (256, 1e-3, 300).
 
     ``on_epoch(epoch, agent)``, if given, is called after each epoch (for
     checkpoint selection; it may return True to stop training there); the same
