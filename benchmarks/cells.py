@@ -11,8 +11,6 @@ on one folder share the work instead of doing it twice.
 from __future__ import annotations
 
 import contextlib
-import errno
-import fcntl
 import hashlib
 import json
 import math
@@ -22,6 +20,8 @@ import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+
+import filelock
 
 from policies.io import write_json_atomic
 
@@ -129,54 +129,29 @@ def _is_int(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-class FileLock:
-    """An exclusive ``flock`` on ``path`` that leaves no file behind.
-
-    The lock file is unlinked while still held; a process that opened it just
-    before sees its inode gone from the path once it gets the lock, and tries
-    again on the new file, so two holders can never coexist.
-    """
-
-    def __init__(self, path: Path):
-        self.path = Path(path)
-        self._fd: int | None = None
-
-    def acquire(self, block: bool = True) -> bool:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        while True:
-            fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
-            except OSError as exc:
-                os.close(fd)
-                if exc.errno in (errno.EAGAIN, errno.EACCES):
-                    return False
-                raise
-            try:
-                if os.fstat(fd).st_ino == os.stat(self.path).st_ino:
-                    self._fd = fd
-                    return True
-            except FileNotFoundError:
-                pass
-            os.close(fd)  # the file was released (unlinked) while this process waited: retry on the new one
-
-    def release(self) -> None:
-        if self._fd is None:
-            return
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(self.path)
-        os.close(self._fd)
-        self._fd = None
-
-
 @contextlib.contextmanager
 def file_lock(path: Path, block: bool = True) -> Iterator[bool]:
-    """``with file_lock(p) as held:``; ``held`` is False only when ``block`` is False and another holds it."""
-    lock = FileLock(path)
-    held = lock.acquire(block)
+    """``with file_lock(p) as held:``, an exclusive ``filelock.FileLock`` on ``p`` that leaves no file behind.
+
+    ``held`` is False only when ``block`` is False and another process holds it. The
+    lock file is unlinked while still held: a process that opened it just before finds
+    its inode unlinked once it gets the lock, and filelock tries again on the new file,
+    so two holders never coexist. Where the filesystem has no ``flock`` (some network
+    filesystems), filelock falls back to its soft lock.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = filelock.FileLock(path)
     try:
-        yield held
+        lock.acquire(blocking=block)
+    except filelock.Timeout:
+        yield False
+        return
+    try:
+        yield True
     finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
         lock.release()
 
 
