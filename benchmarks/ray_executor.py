@@ -81,16 +81,13 @@ def run_cells_ray(cells: list, store, workers: int, address: str | None, advance
         ray.init(num_cpus=workers, **options)
     task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(_run_cell)
     try:
+        from benchmarks.workers import schedule
+
+        def finished(refs):
+            done, _ = ray.wait(refs, num_returns=1)
+            return [(ref, ray.get(ref)) for ref in done]
+
         todo = [c for c in cells if not store.is_done(c)]
-        pending = {task.remote(str(store.root), cell, False): cell for cell in todo}
-        busy = []
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                cell = pending.pop(ref)
-                if advance(ray.get(ref)) == "busy":
-                    busy.append(cell)
-            if not pending and busy:
-                pending, busy = {task.remote(str(store.root), cell, True): cell for cell in busy}, []
+        schedule(todo, lambda cell, block: task.remote(str(store.root), cell, block), finished, advance)
     finally:
         ray.shutdown()

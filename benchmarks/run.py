@@ -16,6 +16,7 @@ gate.md and each experiment's figures.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import signal
 import sys
@@ -33,7 +34,7 @@ import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics'
 # the experiments (torch, SB3, MuJoCo) load after the arguments are read.
 from benchmarks.cells import Cell, CellStore
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args
-from benchmarks.workers import init_worker, run_claimed
+from benchmarks.workers import init_worker, run_claimed, schedule
 
 _RUNNER = None
 
@@ -93,25 +94,25 @@ def run_cells(
             return counts
         if workers <= 1:
             _init_worker(str(store.root))
-            busy = [c for c in todo if advance(_run_in_worker(c, False)) == "busy"]
-            for cell in busy:
-                advance(_run_in_worker(cell, True))
+            # A handle is the deferred call itself; waiting runs the first pending one, so cells run in order.
+            schedule(
+                todo,
+                lambda c, block: functools.partial(_run_in_worker, c, block),
+                lambda handles: [(handles[0], handles[0]())],
+                advance,
+            )
             return counts
         context = get_context("spawn")
         pool = ProcessPoolExecutor(
             workers, mp_context=context, initializer=_init_worker, initargs=(str(store.root), os.getpid())
         )
+
+        def finished(futures):
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            return [(future, future.result()) for future in done]  # result() re-raises a worker's error here
+
         try:
-            busy = []
-            pending = {pool.submit(_run_in_worker, c, False): c for c in todo}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    cell = pending.pop(future)
-                    if advance(future.result()) == "busy":  # result() re-raises a worker's error here
-                        busy.append(cell)
-                if not pending and busy:
-                    pending, busy = {pool.submit(_run_in_worker, c, True): c for c in busy}, []
+            schedule(todo, lambda c, block: pool.submit(_run_in_worker, c, block), finished, advance)
         except BaseException:
             for process in list(getattr(pool, "_processes", {}).values()):  # no public terminate before 3.14
                 process.terminate()

@@ -51,6 +51,27 @@ def run_claimed(runner, cell, block: bool) -> str:
     return "done"
 
 
+def schedule(cells, submit, wait_any, advance) -> None:
+    """The one scheduler loop of every executor (the serial loop, the local pool and Ray).
+
+    Each cell is submitted without blocking on its claim (``submit(cell, False)`` returns
+    a hashable handle); ``wait_any(handles)`` returns ``(handle, outcome)`` pairs of some
+    that ended, and ``advance(outcome)`` is called as each ends. A cell another run holds
+    comes back ``"busy"`` and is put off; once nothing else is pending, the put-off cells
+    are submitted again, now waiting for their claims (``submit(cell, True)``), so
+    concurrent runs on one folder share the work.
+    """
+    pending = {submit(cell, False): cell for cell in cells}
+    busy = []
+    while pending:
+        for handle, outcome in wait_any(list(pending)):
+            cell = pending.pop(handle)
+            if advance(outcome) == "busy":
+                busy.append(cell)
+        if not pending and busy:
+            pending, busy = {submit(cell, True): cell for cell in busy}, []
+
+
 def run_saved(jobs: dict, compute, runs_dir, workers: int, announce=None) -> None:
     """``compute(*args)`` for each ``name: args`` of ``jobs`` whose ``<runs_dir>/<name>.json`` is missing, in spawned
     workers that die with this process; each result is saved as it ends (a killed study loses no finished run),

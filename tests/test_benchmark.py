@@ -629,3 +629,23 @@ def test_budget_ratios_compare_the_agents_on_the_arms_both_have():
     r = ratios(Results(records))
     assert r["at10_values"] == (0.5, 0.25) and r["at10"] == 2.0  # ur10e has no oracle cell and is left out
     assert r["oracle_best"] == 0.5 and r["delib_budget"] == 10 and r["raw"] == 3.0
+
+
+def test_the_one_scheduler_loop_puts_busy_cells_off_then_waits_for_them_in_order():
+    from benchmarks.workers import schedule
+
+    held = {"b", "d"}  # claimed by another run: busy until waited for
+    calls, outcomes = [], []
+
+    def submit(cell, block):
+        calls.append((cell, block))
+        return object()  # a handle, as a future or an ObjectRef would be
+
+    def wait_any(handles):
+        handle = handles[0]
+        cell, block = calls[len(outcomes)]
+        return [(handle, "busy" if cell in held and not block else "done")]
+
+    schedule(["a", "b", "c", "d"], submit, wait_any, lambda outcome: outcomes.append(outcome) or outcome)
+    assert calls == [("a", False), ("b", False), ("c", False), ("d", False), ("b", True), ("d", True)]
+    assert outcomes == ["done", "busy", "done", "busy", "done", "done"]
