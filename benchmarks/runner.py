@@ -42,7 +42,7 @@ class CellRunner:
     """Computes cells against a :class:`CellStore`; one instance per worker process."""
 
     # Demonstrations read back from the cache, by file identity and view: cells of one worker
-    # reuse them instead of re-reading and re-validating the file (about 2% of a quick run).
+    # reuse them instead of re-reading and re-validating the file.
     MEMO_SIZE = 16
 
     def __init__(self, store: CellStore):

@@ -92,8 +92,8 @@ def _seeded_rliable(seed: int):
 
 def iqm(scores: np.ndarray) -> float:
     """rliable's ``metrics.aggregate_iqm`` (``scipy.stats.trim_mean(scores, 0.25, axis=None)``), computed
-    the way SciPy does but without its per-call dispatch, which cost about 0.6 ms of each of the
-    thousands of bootstrap replicates; the result is bit-for-bit SciPy's (tested)."""
+    the way SciPy does but without its per-call dispatch, which dominated each of the thousands of
+    bootstrap replicates; the result is bit-for-bit SciPy's (tested)."""
     a = np.asarray(scores).ravel()
     low = int(0.25 * a.size)
     high = a.size - low

@@ -73,8 +73,8 @@ def training_trajectories(view: str, demos: Sequence[Trajectory]) -> list[Trajec
 ENGINES = ("lean", "imitation")
 
 # Adam's multi-tensor ("foreach") update does the per-tensor loop's arithmetic, so on CPU it gives
-# bit-identical weights (tested), with one dispatch per step instead of one per tensor and op:
-# about 10% of a BC step on the shared network. Torch picks it by default only on GPUs.
+# bit-identical weights (tested), with one dispatch per step instead of one per tensor and op.
+# Torch picks it by default only on GPUs.
 ADAM_FOREACH = True
 
 

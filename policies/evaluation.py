@@ -29,7 +29,7 @@ from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.batch import ViewBatch, batchable
 
-MAX_SIDE_BY_SIDE = 64  # episodes stepped together; more run in further batches (about 1.4 MB of env each)
+MAX_SIDE_BY_SIDE = 64  # episodes stepped together (each holds a built env); more run in further batches
 POOLED_TASKS = 3  # the envs of this many recent (key, kwargs) stay built for the next evaluation
 
 

@@ -30,7 +30,7 @@ class _GRURecurrence(th.autograd.Function):
         h = h3 // 3
         out, gh = gi.new_zeros(steps, rows, h), gi.new_zeros(steps, rows, h3)
         rz, n = gi.new_zeros(steps, rows, 2 * h), gi.new_zeros(steps, rows, h)
-        w_t = w_hh.t().contiguous()  # MKL runs the few-row product about twice as fast on it as on a transposed view
+        w_t = w_hh.t().contiguous()  # MKL runs the few-row product faster on it than on a transposed view
         views = zip(
             gi[..., : 2 * h].unbind(0),
             gi[..., 2 * h :].unbind(0),

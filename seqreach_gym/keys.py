@@ -25,15 +25,15 @@ from seqreach_gym.errors import InvalidDepthError, UnknownArmError, UnknownEnvId
 
 TASK = "SeqReach"
 REGISTERED_DEPTHS: tuple[int, ...] = (1, 2, 3, 4)
-# Targets are drawn at reset, up to 2,000 forward-kinematics samples each, and an
-# episode runs 90 K control steps: K = 64 resets in well under a second and runs
-# 5,760 steps. Deeper tasks are refused rather than left to hang in reset.
+# Targets are drawn at reset, up to 2,000 forward-kinematics samples each, and an episode
+# runs 90 K control steps, so a depth bounds both; deeper tasks are refused rather than left
+# to hang in reset.
 MAX_DEPTH = 64
+# How targets are sampled (the env's ``target_sampling``; see seqreach_gym.workspace).
+TARGET_SAMPLINGS: tuple[str, ...] = ("near_home", "workspace")
 # The agent views, in the order of the wrapper table (``wrappers.table``), which a
 # test holds equal to this list. Registration needs only the names, so that
 # ``import gymnasium`` imports nothing of ours above the task package.
-# How targets are sampled (the env's ``target_sampling``; see seqreach_gym.workspace).
-TARGET_SAMPLINGS: tuple[str, ...] = ("near_home", "workspace")
 ARM_VIEWS: tuple[str, ...] = ("Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets")
 BASE_VIEWS: tuple[str, ...] = ("BaseFrame",)
 COMPOSITE_VIEWS: tuple[str, ...] = ("Composed", "Monolith")

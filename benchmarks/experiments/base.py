@@ -25,7 +25,9 @@ if TYPE_CHECKING:
 
 EVAL_SEED_BASE = 1_000_000  # held-out evaluation episodes; demos use the training seed itself
 VAL_SEED_BASE = 2_000_000  # recurrent checkpoint selection; never the evaluation seed
-SKILL_DEPTH = 4  # the deliberative skill's segments come from depth-4 rollouts (the paper's accounting)
+# The rollout depth of the experiments whose one skill serves every depth (budget, zeroshot, composition: the
+# paper's accounting); within and cross train each cell's skill on its own depth-K rollouts (see deliberative).
+SKILL_DEPTH = 4
 # Cross-morphology pairing of the six source arms: each transfers to the next one in the table.
 CROSS_PAIRS: dict[str, str] = {t: s for s, t in zip(SOURCE_ARMS, SOURCE_ARMS[1:] + SOURCE_ARMS[:1], strict=True)}
 

@@ -39,8 +39,7 @@ PAPER = {
 
 
 def n_frames(n_episodes: int) -> int:
-    """The paper's 96 frames at the paper profile's 60 episodes; 16 for small runs (rendering is about a
-    second a view)."""
+    """The paper's 96 frames at the paper profile's 60 episodes; 16 for small runs (rendering on CPU is slow)."""
     return N_FRAMES if n_episodes >= 60 else 16
 
 
