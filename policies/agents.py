@@ -37,7 +37,11 @@ class Agent(Protocol):
     def kind(self) -> str: ...
 
     def predict(
-        self, observation, state=None, episode_start=None, deterministic: bool = False
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
     ) -> tuple[np.ndarray, Any]: ...
 
     def check_serves(self, key: TaskKey) -> None:
@@ -124,7 +128,13 @@ class BCAgent:
                 f"{type(self).__name__} ({self.kind}) cannot act in {key}: " + "; ".join(problems)
             )
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
         if not deterministic:
             return self.policy.predict(observation, state, episode_start, deterministic)
         # The mean action, clipped to the action space as SB3's predict does, without its per-call overhead.
@@ -197,7 +207,13 @@ class DeliberativeAgent:
     def check_serves(self, key: TaskKey) -> None:
         self.skill.check_serves(key)
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
         return self.skill.predict(observation, state, episode_start, deterministic)
 
     def to_checkpoint(self) -> tuple[dict, nn.Module]:

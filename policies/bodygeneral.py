@@ -26,7 +26,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -270,7 +270,13 @@ class BodyGeneralAgent:
                 f"this binding of the skill serves {self.key.arm}'s {self.key.view} view, not {key}"
             )
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         obs, single = as_batch(observation)
         n = self.n_joints
         q, qvel, error = (
@@ -370,7 +376,13 @@ class AnalyticBaseController:
     def __init__(self, max_speed: float = 0.5, max_turn_rate: float = 1.0):
         self.max_speed, self.max_turn_rate = max_speed, max_turn_rate
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         from policies.expert import goto_command
 
         obs, single = as_batch(observation)

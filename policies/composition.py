@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -48,7 +48,13 @@ class ComposedAgent:
         if TaskKey.coerce(key) != self.key:
             raise AgentEnvMismatchError(f"this composed agent acts in {self.key}, not {key}")
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         obs, single = as_batch(observation)
         n_arm = self.manipulation.policy.action_space.shape[0]
         actions = np.zeros((len(obs), 3 + n_arm), dtype=np.float32)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import gymnasium as gym
 import mujoco
@@ -60,7 +61,13 @@ class _Expert:
         """imitation's policy-callable form of :meth:`predict`."""
         return self.predict(observations, states, episode_starts)
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         if self.vectorized:
             return np.stack([self.compute_action(env) for env in self.envs]), state
         return self.compute_action(self.envs[0]), state

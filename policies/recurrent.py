@@ -246,7 +246,13 @@ class RecurrentAgent:
         if key != self.key:
             raise AgentEnvMismatchError(f"recurrent agent for {self.key} cannot act in {key}")
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
         obs, single = as_batch(observation)
         starts = (
             np.zeros(len(obs), dtype=bool)

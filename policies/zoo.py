@@ -180,7 +180,13 @@ class Learner:
     def normalizer(self) -> VecNormalize | None:
         return self.venv if isinstance(self.venv, VecNormalize) else None
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
