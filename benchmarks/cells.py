@@ -63,6 +63,16 @@ class Cell:
     regime: str = "near_home"
     protocol: int = PROTOCOL
 
+    @classmethod
+    def from_dict(cls, data: dict) -> Cell:
+        """The cell of a record's ``cell`` dict (:meth:`to_dict`'s inverse)."""
+        fields_ = {
+            **data,
+            "config": tuple(sorted(data["config"].items())),
+            "tuning": tuple(sorted(data["tuning"].items())),
+        }
+        return cls(**fields_)
+
     def to_dict(self) -> dict:
         out = asdict(self)
         out["config"] = dict(self.config)

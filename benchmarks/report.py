@@ -126,6 +126,9 @@ def build_report(records: list[dict], out: Path) -> dict:
             if fig is not None:  # never an empty figure
                 save_figure(fig, out / name)
                 written.append(name)
+    from benchmarks.leaderboard import leaderboard_markdown, plugin_sections
+
+    sections += plugin_sections(records)
     sections += [
         "Cells are means over arms (each arm: mean over seeds) with percentile-bootstrap 95% CIs over arms; "
         "Δ columns are paired over arms. Paper columns are the paper's reported values.",
@@ -135,6 +138,7 @@ def build_report(records: list[dict], out: Path) -> dict:
     ]
     write_text_atomic(out / "tables.md", "\n".join(sections))
     write_text_atomic(out / "gate.md", gate_markdown(gates))
+    write_text_atomic(out / "leaderboard.md", leaderboard_markdown(records))
     summary = {
         "cells": [summary_record(r) for r in records],
         "aggregates": aggregates,

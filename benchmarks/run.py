@@ -16,6 +16,8 @@ gate.md and each experiment's figures.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import functools
 import os
 import signal
@@ -185,6 +187,48 @@ def restore_from_summary(store: CellStore, cells: list[Cell], records: dict[str,
     return restored
 
 
+def _published_plugin_cells(published: dict[str, dict]) -> list[Cell]:
+    """The cells of the plugin rows a summary holds (restored like any cell, so a fresh checkout keeps them)."""
+    from benchmarks.plugins import is_plugin_cell
+
+    cells = []
+    for record in published.values():
+        if isinstance(record.get("cell"), dict) and is_plugin_cell(record["cell"]):
+            with contextlib.suppress(TypeError, ValueError):
+                cells.append(Cell.from_dict(record["cell"]))
+    return cells
+
+
+def _kept_plugin_records(published: dict[str, dict], have: set[str]) -> list[dict]:
+    """The summary's plugin rows: a run of the paper's agents keeps them (they are rows of the same protocol)."""
+    from benchmarks.plugins import is_plugin_cell
+
+    return [
+        r
+        for key, r in published.items()
+        if key not in have and isinstance(r.get("cell"), dict) and is_plugin_cell(r["cell"])
+    ]
+
+
+def _merged(published: dict[str, dict], *groups: list[dict]) -> list[dict]:
+    """One record per cell key, later groups winning; a plugin's rows of an older version of its source give way to
+    the newest group's version of that plugin."""
+    from benchmarks.plugins import is_plugin_cell
+
+    def version(record: dict) -> tuple[str, str] | None:
+        cell = record["cell"]
+        return (cell["agent"], cell["tuning"]["digest"]) if is_plugin_cell(cell) else None
+
+    merged = dict(published)
+    for group in groups:
+        current = {v for r in group if (v := version(r)) is not None}
+        names = {name for name, _ in current}
+        stale = {k for k, r in merged.items() if (v := version(r)) is not None and v[0] in names and v not in current}
+        merged = {k: r for k, r in merged.items() if k not in stale}
+        merged.update({r["key"]: r for r in group})
+    return list(merged.values())
+
+
 STORE_FOLDERS = ("cells", "cache", "locks", "corrupt")  # what a CellStore writes under --out
 
 
@@ -226,6 +270,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--ray-address", help="an existing Ray cluster (default: start a local instance with --workers CPUs)"
     )
+    parser.add_argument(
+        "--agent-plugin",
+        metavar="SPEC",
+        help="score your own agent: MODULE:FUNC, a factory build(key, demos, seed, config) trained under the "
+        "protocol; or a ready agent (MODULE:OBJ, a .safetensors checkpoint, ALGO:PATH.zip); see benchmarks/plugins.py",
+    )
+    parser.add_argument("--agent-name", metavar="NAME", help="the plugin's row name (with --agent-plugin)")
     parser.add_argument("--out", type=_out_folder, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
     parser.add_argument(
@@ -245,6 +296,7 @@ def _fail(lines: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from benchmarks.experiments import EXPERIMENTS, make_cells
+    from seqreach_gym.errors import PluginError, SeqReachError
 
     problems = []
     try:
@@ -263,12 +315,25 @@ def main(argv: list[str] | None = None) -> int:
         if (problem := address_problem(args.ray_address)) is not None:
             problems.append(problem)
     from policies.config import resume_interval  # no torch: --help and bad flags stay fast
-    from seqreach_gym.errors import SeqReachError
 
     try:  # read by every training's resume points, so a bad value fails here rather than in a worker
         resume_interval()
     except SeqReachError as exc:
         problems.append(str(exc))
+    plugin = None
+    if (args.agent_plugin is None) != (args.agent_name is None):
+        problems.append("--agent-plugin and --agent-name go together: the plugin and its row's name")
+    elif args.agent_plugin is not None and not problems:
+        from benchmarks.plugins import LAYOUT, load_plugin
+
+        if not set(profile.experiments) & set(LAYOUT):
+            problems.append(f"--agent-plugin: a plugin's row joins {', '.join(LAYOUT)}; choose one with --experiments")
+        else:
+            taken = tuple(sorted({a for e in EXPERIMENTS.values() for a in e.agents}))
+            try:
+                plugin = load_plugin(args.agent_plugin, args.agent_name, taken)
+            except SeqReachError as exc:
+                problems.append(str(exc))
     out = args.out or Path("results") / args.profile
     if args.report_only or args.cost:
         if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
@@ -290,6 +355,14 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     cells = make_cells(profile)
     published = summary_records(out)  # read once: the report below rewrites the file
+    baseline: list[Cell] = []
+    if plugin is not None:
+        # The paper agents' cells are read (the cache, else the committed summary), never computed: only the
+        # plugin's cells run, each mirroring a paper agent's cell of the same arms, seeds and episodes.
+        from benchmarks.plugins import plugin_cells
+
+        baseline = cells
+        cells = plugin_cells(plugin, make_cells(dataclasses.replace(profile, agents=())))
     if args.cost:
         from benchmarks.cost import cost_table
 
@@ -297,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
         print(cost_table(cells, records, workers=args.workers))
         return 0
-    restored = restore_from_summary(store, cells, published)
+    restored = restore_from_summary(store, baseline + cells + _published_plugin_cells(published), published)
     if restored:
         print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")
     if not args.report_only:
@@ -310,6 +383,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             counts = run_cells(cells, store, args.workers, args.executor, args.ray_address)
             print(f"computed {counts['done']} cells here; {counts['skipped']} were finished by another run meanwhile")
+        except PluginError as exc:  # an outside agent failed in a cell: say which, keep every finished cell
+            done = sum(store.is_done(c) for c in cells)
+            return _fail([str(exc), f"{done} of {len(cells)} cells are saved in {out / 'cells'} and kept"])
         except (KeyboardInterrupt, Interrupted):
             done = sum(store.is_done(c) for c in cells)
             print(
@@ -322,6 +398,17 @@ def main(argv: list[str] | None = None) -> int:
             for s, handler in previous.items():
                 signal.signal(s, handler)
     records = [r for r in (store.read(c) for c in cells) if r is not None]
+    if plugin is not None:
+        missing = sum(store.read(c) is None for c in baseline)
+        if missing:
+            print(
+                f"note: {missing} of the paper agents' {len(baseline)} cells are neither cached nor in the summary; "
+                "the plugin's rows are compared where both exist"
+            )
+        # Everything the summary held stays in it: the plugin's cells join the published ones.
+        records = _merged(published, [r for r in (store.read(c) for c in baseline) if r is not None], records)
+    else:
+        records = _merged({}, records, _kept_plugin_records(published, {r["key"] for r in records}))
     if not records:
         return _fail(
             [

@@ -21,6 +21,7 @@ import torch as th
 from benchmarks.cells import Cell, CellStore
 from benchmarks.experiments import get_experiment, twin_of
 from benchmarks.experiments.base import EVAL_SEED_BASE
+from benchmarks.plugins import build_plugin, is_plugin_cell, plugin_failure
 from policies import (
     AgentConfig,
     collect_demos,
@@ -203,14 +204,15 @@ class CellRunner:
             }
             self.store.write(cell, record)
             return record
-        built = experiment.builders[cell.agent](self, cell, config)
-        result = evaluate(
-            built.agent,
-            built.key,
-            n_episodes=cell.n_episodes,
-            seed=EVAL_SEED_BASE + cell.seed,
-            env_kwargs={"target_sampling": cell.regime, **built.env_kwargs},
-        )
+        if is_plugin_cell(cell):  # an outside agent's row (benchmarks.plugins): its errors name it and the cell
+            built = build_plugin(self, cell, config)
+            try:
+                result = _evaluate_built(built, cell)
+            except Exception as exc:
+                raise plugin_failure(cell, exc) from exc
+        else:
+            built = experiment.builders[cell.agent](self, cell, config)
+            result = _evaluate_built(built, cell)
         stats = getattr(built.agent, "train_stats", None)
         record = {
             "success": result.success_rate,
@@ -222,6 +224,17 @@ class CellRunner:
         }
         self.store.write(cell, record)
         return record
+
+
+def _evaluate_built(built, cell: Cell):
+    """The cell's held-out evaluation of a built agent: its episodes, seeds and regime."""
+    return evaluate(
+        built.agent,
+        built.key,
+        n_episodes=cell.n_episodes,
+        seed=EVAL_SEED_BASE + cell.seed,
+        env_kwargs={"target_sampling": cell.regime, **built.env_kwargs},
+    )
 
 
 def _elapsed(start: float, cpu_start: float) -> dict:

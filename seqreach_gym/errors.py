@@ -118,3 +118,7 @@ class CheckpointError(SeqReachError, ValueError):
 
 class ExpertFailureError(SeqReachError, RuntimeError):
     """The expert succeeds too rarely on a task to collect the demonstrations asked for."""
+
+
+class PluginError(SeqReachError, RuntimeError):
+    """An outside agent plugin that cannot be loaded, raised, returned no agent, or acted wrongly in a cell."""
