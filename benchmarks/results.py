@@ -58,6 +58,15 @@ class Results:
         arms = sorted(set(ua) & set(ub))
         return np.array([ua[x] for x in arms]), np.array([ub[x] for x in arms])
 
+    def plugin_agents(self, experiment: str) -> list[str]:
+        """The outside agents (``--agent-plugin`` rows) with cells in ``experiment``, in the order they appear."""
+        names: list[str] = []
+        for r in self.records:
+            c = r["cell"]
+            if c["experiment"] == experiment and "plugin" in c.get("tuning", {}) and c["agent"] not in names:
+                names.append(c["agent"])
+        return names
+
     def pooled(self, experiment: str, agent: str) -> dict[str, float]:
         """Per-arm mean over the run's depths in K = 2..4 (the regime where progress matters)."""
         depths = [d for d in self.depths(experiment) if d in POOLED]

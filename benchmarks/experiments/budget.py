@@ -146,13 +146,14 @@ def fig2(results: Results):
     budgets = results.budgets("budget")
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     best_oracle = None
-    for agent in AGENTS:
+    for agent in [*AGENTS, *results.plugin_agents("budget")]:
         points = [(b, estimate(results.units("budget", agent, BUDGET_DEPTH, b).values())) for b in budgets]
         points = [(b, e) for b, e in points if e is not None]
         if not points:
             continue
         plot_series(ax, [b for b, _ in points], [e for _, e in points], agent)
-        plot_paper(ax, PAPER["budgets"], PAPER[agent], agent)
+        if agent in PAPER:
+            plot_paper(ax, PAPER["budgets"], PAPER[agent], agent)
         if agent == "oracle":
             best_oracle = max(e.mean for _, e in points)
     if not ax.lines:

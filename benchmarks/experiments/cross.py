@@ -62,9 +62,8 @@ def gate(results: Results) -> list:
 
 def fig1b(results: Results):
     """Success against depth after transfer (the paper's Fig. 1b)."""
-    return depth_figure(
-        results, "cross", [("cross", a, PAPER[a]) for a in AGENTS], "Fig. 1b: cross-morphology transfer"
-    )
+    series = [("cross", a, PAPER[a]) for a in AGENTS] + [("cross", n, None) for n in results.plugin_agents("cross")]
+    return depth_figure(results, "cross", series, "Fig. 1b: cross-morphology transfer")
 
 
 CROSS = Experiment(

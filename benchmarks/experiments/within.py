@@ -325,6 +325,7 @@ def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, di
 def fig1a(results: Results):
     """Success against depth within morphology, with the tuned GRU overlaid (the paper's Fig. 1a)."""
     series = [("within", a, PAPER[a]) for a in AGENTS] + [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
+    series += [("within", name, None) for name in results.plugin_agents("within")]
     return depth_figure(results, "within", series, "Fig. 1a: within morphology")
 
 
