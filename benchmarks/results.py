@@ -21,9 +21,11 @@ class Results:
     def __init__(self, records: list[dict]):
         self.records = records
         self.index: dict[tuple, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+        self.by_seed: dict[tuple, dict[tuple[str, int], float]] = defaultdict(dict)
         for r in records:
             c = r["cell"]
             self.index[(c["experiment"], c["agent"], c["depth"], c["budget"])][c["arm"]].append(r["success"])
+            self.by_seed[(c["experiment"], c["agent"], c["depth"], c["budget"])][(c["arm"], c["seed"])] = r["success"]
 
     def has(self, experiment: str) -> bool:
         return any(k[0] == experiment for k in self.index)
@@ -57,6 +59,21 @@ class Results:
         ua, ub = self.units(*a), self.units(*b)
         arms = sorted(set(ua) & set(ub))
         return np.array([ua[x] for x in arms]), np.array([ub[x] for x in arms])
+
+    def paired_by_seed(self, a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """Per-arm values of two (experiment, agent, depth[, budget]) series over the (arm, seed) cells both have:
+        each arm's mean over its common seeds, so a series run at fewer seeds is met on those seeds alone."""
+
+        def cells(series: tuple) -> dict[tuple[str, int], float]:
+            experiment, agent, depth, *budget = series
+            chosen = budget[0] if budget else self.main_budget(experiment)
+            return self.by_seed.get((experiment, agent, depth, chosen), {})
+
+        ca, cb = cells(a), cells(b)
+        common = sorted(set(ca) & set(cb))
+        arms = sorted({arm for arm, _ in common})
+        mean = lambda c, arm: float(np.mean([c[u] for u in common if u[0] == arm]))  # noqa: E731
+        return np.array([mean(ca, arm) for arm in arms]), np.array([mean(cb, arm) for arm in arms])
 
     def plugin_agents(self, experiment: str) -> list[str]:
         """The outside agents (``--agent-plugin`` rows) with cells in ``experiment``, in the order they appear."""

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks.cells import CellStore
@@ -649,3 +650,25 @@ def test_the_one_scheduler_loop_puts_busy_cells_off_then_waits_for_them_in_order
     schedule(["a", "b", "c", "d"], submit, wait_any, lambda outcome: outcomes.append(outcome) or outcome)
     assert calls == [("a", False), ("b", False), ("c", False), ("d", False), ("b", True), ("d", True)]
     assert outcomes == ["done", "busy", "done", "busy", "done", "done"]
+
+
+def test_table2_pairs_the_deliberative_agent_and_the_tuned_gru_seed_by_seed():
+    from benchmarks.experiments.recurrent import table2
+    from benchmarks.results import Results, diff
+
+    def record(experiment, agent, arm, seed, success):
+        cell = {"experiment": experiment, "agent": agent, "arm": arm, "depth": 2, "seed": seed, "budget": 100}
+        return {"cell": cell, "success": success}
+
+    delib = {("a", 0): 0.9, ("a", 1): 0.1, ("a", 2): 0.2, ("b", 0): 0.8, ("b", 1): 0.3, ("b", 2): 0.1, ("c", 0): 0.7}
+    tuned = {("a", 0): 0.5, ("b", 0): 0.4, ("c", 0): 0.6}
+    records = [record("within", "deliberative", arm, s, v) for (arm, s), v in delib.items()]
+    records += [record("recurrent", "gru_tuned", arm, s, v) for (arm, s), v in tuned.items()]
+    records += [record("recurrent", "gru_matched", arm, s, 0.0) for arm, s in delib]
+    results = Results(records)
+    a, b = results.paired_by_seed(("within", "deliberative", 2), ("recurrent", "gru_tuned", 2))
+    np.testing.assert_allclose(a, [0.9, 0.8, 0.7])  # seed 0 alone: the seeds both rows have
+    np.testing.assert_allclose(b, [0.5, 0.4, 0.6])
+    _, aggregates = table2(results)
+    assert aggregates["K2"]["delib-tuned"] == diff(a, b).to_dict()
+    assert abs(aggregates["K2"]["delib-tuned"]["mean"] - 0.3) < 1e-12  # every seed's per-arm means would give 0.0

@@ -120,7 +120,9 @@ def table2(results: Results) -> tuple[str, dict]:
         est_matched = estimate(results.units("recurrent", "gru_matched", k).values())
         est_tuned = estimate(results.units("recurrent", "gru_tuned", k).values())
         delib = estimate(results.units("within", "deliberative", k).values())
-        d = diff(*results.paired(("within", "deliberative", k), ("recurrent", "gru_tuned", k)))
+        # seed by seed: the tuned GRU runs at --tuned-seeds only, and the deliberative mean over more seeds would
+        # mix training-seed variance into the gap
+        d = diff(*results.paired_by_seed(("within", "deliberative", k), ("recurrent", "gru_tuned", k)))
         i = k - 1
         lines.append(
             f"| {k} | {fmt(est_matched)} | {paper_value(PAPER['gru_matched'], i)} | {fmt(est_tuned)} | "
@@ -135,7 +137,8 @@ def table2(results: Results) -> tuple[str, dict]:
     lines += [
         "",
         f"GRU (matched): {results.coverage('recurrent', 'gru_matched')}; "
-        f"GRU (tuned): {results.coverage('recurrent', 'gru_tuned')}.",
+        f"GRU (tuned): {results.coverage('recurrent', 'gru_tuned')}. Δ delib−tuned is paired seed by seed: each "
+        "arm's mean over the seeds both rows have, then paired over arms (the Delib. column is every seed's mean).",
     ]
     chosen = {r["cell"]["arm"]: r["tuned_config"] for r in results.records if "tuned_config" in r}
     if chosen:
