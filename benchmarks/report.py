@@ -58,7 +58,7 @@ def budget_line(records: list[dict]) -> str:
     )
 
 
-def gate_markdown(rows) -> str:
+def gate_markdown(rows, readings: list[str] = ()) -> str:
     lines = list(GATE_HEADER)
     for r in rows:
         cv = (
@@ -73,6 +73,15 @@ def gate_markdown(rows) -> str:
         lines.append("| (no cross or coding cells in this run) | | | | | | | | |")
     quoted = [f"{e.name}: {e.paper['gate']}" for e in EXPERIMENTS.values() if e.gate and "gate" in e.paper]
     lines += ["", "Paper: " + "; ".join(quoted)]
+    if readings:
+        lines += [
+            "",
+            "## Diagnostic readings (not gate rows)",
+            "",
+            "Each prediction was fixed in code before its row's cells ran; the verdict reads the mean, as stated.",
+            "",
+            *[f"- {line}" for line in readings],
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -111,6 +120,7 @@ def build_report(records: list[dict], out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     results = Results(records)
     sections, aggregates, gates, written = ["# SeqReach results (ours beside the paper's)", ""], {}, [], []
+    readings: list[str] = []
     for experiment in EXPERIMENTS.values():
         if not results.has(experiment.name):
             continue
@@ -121,6 +131,8 @@ def build_report(records: list[dict], out: Path) -> dict:
         sections += [text, ""]
         if experiment.gate:
             gates += experiment.gate(results)
+        if experiment.readings:
+            readings += experiment.readings(results)
         for name, draw in experiment.figures.items():
             fig = draw(results)
             if fig is not None:  # never an empty figure
@@ -137,7 +149,7 @@ def build_report(records: list[dict], out: Path) -> dict:
         "",
     ]
     write_text_atomic(out / "tables.md", "\n".join(sections))
-    write_text_atomic(out / "gate.md", gate_markdown(gates))
+    write_text_atomic(out / "gate.md", gate_markdown(gates, readings))
     write_text_atomic(out / "leaderboard.md", leaderboard_markdown(records))
     summary = {
         "cells": [summary_record(r) for r in records],

@@ -34,7 +34,7 @@ TARGET_SAMPLINGS: tuple[str, ...] = ("near_home", "workspace")
 # The agent views, in the order of the wrapper table (``wrappers.table``), which a
 # test holds equal to this list. Registration needs only the names, so that
 # ``import gymnasium`` imports nothing of ours above the task package.
-ARM_VIEWS: tuple[str, ...] = ("Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets")
+ARM_VIEWS: tuple[str, ...] = ("Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets", "NoHintOffsets")
 BASE_VIEWS: tuple[str, ...] = ("BaseFrame",)
 COMPOSITE_VIEWS: tuple[str, ...] = ("Composed", "Monolith")
 VIEW_NAMES: tuple[str, ...] = (*ARM_VIEWS, *BASE_VIEWS, *COMPOSITE_VIEWS)

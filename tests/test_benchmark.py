@@ -672,3 +672,24 @@ def test_table2_pairs_the_deliberative_agent_and_the_tuned_gru_seed_by_seed():
     _, aggregates = table2(results)
     assert aggregates["K2"]["delib-tuned"] == diff(a, b).to_dict()
     assert abs(aggregates["K2"]["delib-tuned"]["mean"] - 0.3) < 1e-12  # every seed's per-arm means would give 0.0
+
+
+def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
+    from benchmarks.experiments.within import OFFSETS_COLLAPSE, OFFSETS_MARGIN, offsets_readings
+    from benchmarks.results import Results
+
+    assert (OFFSETS_MARGIN, OFFSETS_COLLAPSE) == (0.05, 0.10)  # the pre-registration: changing it is a new row
+
+    def record(agent, arm, depth, success):
+        cell = {"experiment": "cross", "agent": agent, "arm": arm, "depth": depth, "seed": 0, "budget": 100}
+        return {"cell": cell, "success": success}
+
+    arms = ("a", "b", "c")
+    base = [record("deliberative", arm, k, 0.6) for arm in arms for k in (1, 2)]
+    assert "has no cells in this run" in offsets_readings(Results(base), "cross")[0]
+    near = base + [record("nohint_offsets", arm, 1, 0.62) for arm in arms]
+    near += [record("nohint_offsets", arm, 2, 0.02) for arm in arms]
+    (first, second) = offsets_readings(Results(near), "cross")
+    assert "(i)" in first and "**holds**" in first and "(ii)" in second and "**holds**" in second
+    far = base + [record("nohint_offsets", arm, k, 0.3) for arm in arms for k in (1, 2)]
+    assert all("**fails**" in line for line in offsets_readings(Results(far), "cross"))

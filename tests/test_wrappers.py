@@ -22,7 +22,7 @@ def test_wrapped_ids_are_arms_times_depths_times_wrappers():
     registered = {i for i in gym.registry if i.startswith("SeqReach-") and i.count("-") == 4}
     registered = {i for i in registered if TaskKey.parse(i).depth in REGISTERED_DEPTHS}  # not ids made on demand
     assert registered == expected == set(wrapped_env_ids())
-    assert set(ARM_VIEWS) == {"Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets"}
+    assert set(ARM_VIEWS) == {"Hint", "NoHint", "AgentPointer", "Token", "Latent", "HintNoTargets", "NoHintOffsets"}
     assert set(WRAPPERS) == set(ARM_VIEWS) | {"BaseFrame", "Composed", "Monolith"}
 
 
@@ -96,6 +96,33 @@ def test_nohint_aliases_states_that_differ_only_in_progress():
         views.append((wrapper.observation(raw), wrapper.observation(advanced)))
     np.testing.assert_array_equal(views[0][0], views[0][1])
     assert not np.array_equal(views[1][0], views[1][1]), "the Hint view does reveal progress"
+
+
+@pytest.mark.parametrize("depth", [1, 3])
+def test_nohint_offsets_are_each_target_minus_the_end_effector_on_every_step_and_read_no_progress(depth):
+    env = gym.make(env_id("panda", depth, "NoHintOffsets"))
+    tampered = gym.make(env_id("panda", depth, "NoHintOffsets"))
+    layout = env.get_wrapper_attr("layout")
+    obs, _ = env.reset(seed=3)
+    other, _ = tampered.reset(seed=3)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        targets, ee = obs[layout["targets"]].reshape(depth, 3), obs[layout["ee_pos"]]
+        np.testing.assert_allclose(obs[layout["target_offsets"]].reshape(depth, 3), targets - ee, atol=1e-6)
+        np.testing.assert_array_equal(obs, other)  # the env's progress state never reaches the view
+        np.testing.assert_array_equal(obs[: layout["target_offsets"].start], _nohint(env))
+        tampered.unwrapped.active_index = depth - 1  # the env now claims the last subgoal is active
+        action = rng.uniform(-1, 1, 7).astype(np.float32)
+        obs, _, terminated, truncated, _ = env.step(action)
+        other, *_ = tampered.step(action)
+        if terminated or truncated:
+            break
+
+
+def _nohint(env):
+    """The NoHint view of ``env``'s state: NoHintOffsets is it, then the offsets."""
+    view = _agent_wrapper(gym.make(env.spec.id.replace("NoHintOffsets", "NoHint")))
+    return view.observation(env.unwrapped._get_obs())
 
 
 @pytest.mark.parametrize("view", [v for v in PLAN_VIEWS if v in ARM_VIEWS])

@@ -7,7 +7,7 @@ says which agent each view defines and whether a plan drives it.
 from __future__ import annotations
 
 from wrappers.coding import LatentCodebook
-from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation
+from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation, NoHintOffsetsObservation
 from wrappers.layout import ObservationLayout, get_layout
 from wrappers.plan import ReachPlan, ReachSubgoal
 from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation
@@ -31,6 +31,7 @@ __all__ = [
     "LatentCodebook",
     "LatentObservation",
     "NoHintObservation",
+    "NoHintOffsetsObservation",
     "ObservationLayout",
     "PlanObservation",
     "ReachPlan",

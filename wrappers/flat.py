@@ -70,6 +70,31 @@ class HintObservation(NoHintObservation):
         )
 
 
+class NoHintOffsetsObservation(NoHintObservation):
+    """A diagnostic view, not an agent of the paper: the reactive view plus every target's offset from the end effector.
+
+    Layout (float32, length ``2n + 3 + 6K``; also ``self.layout``):
+    ``qpos`` (n), ``qvel`` (n), ``ee_pos`` (3), ``targets`` (3K, in order),
+    ``target_offsets`` (3K: target k minus the end effector, in the targets' order).
+
+    It carries no progress state (nothing says which subgoal is active, so the
+    aliasing of NoHint stays), and at K = 1 it holds the deliberative skill's
+    features: the reactive view plus the active target's offset. It tests whether
+    the depth-1 control's gap comes from the offset's feature form rather than
+    from information the reactive agent lacks.
+    """
+
+    def _extra(self, dict_obs):
+        span = np.tile(dict_obs.offset_span, dict_obs.depth)
+        return [("target_offsets", 3 * dict_obs.depth)], [(-span, span)]
+
+    def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        targets = observation["targets"]
+        by_target = targets.reshape(*targets.shape[:-1], self._depth, 3)
+        offsets = (by_target - observation["achieved_goal"][..., None, :]).reshape(targets.shape)
+        return np.concatenate((observation["observation"], targets, offsets), axis=-1, dtype=np.float32)
+
+
 class HintNoTargetsObservation(NoHintObservation):
     """A diagnostic view, not an agent of the paper: the oracle's progress state without the target block.
 

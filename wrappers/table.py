@@ -15,7 +15,7 @@ import gymnasium as gym
 from seqreach_gym.env import SeqReachEnv
 from seqreach_gym.errors import UnknownWrapperError
 from seqreach_gym.seqreach import task_env_class
-from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation
+from wrappers.flat import HintNoTargetsObservation, HintObservation, NoHintObservation, NoHintOffsetsObservation
 from wrappers.mobile import BaseFrameObservation, ComposedObservation, MonolithObservation
 from wrappers.skill import AgentPointerObservation, LatentObservation, PlanObservation, TokenObservation
 
@@ -66,6 +66,9 @@ WRAPPER_SPECS: dict[str, WrapperSpec] = {
         WrapperSpec("Token", TokenObservation, "deliberative skill, coding V2 (token)"),
         WrapperSpec("Latent", LatentObservation, "deliberative skill, coding V3 (latent)"),
         WrapperSpec("HintNoTargets", HintNoTargetsObservation, "diagnostic: oracle-flat without the target block"),
+        WrapperSpec(
+            "NoHintOffsets", NoHintOffsetsObservation, "diagnostic: reactive plus every target's offset, no progress"
+        ),
         WrapperSpec("BaseFrame", BaseFrameObservation, "locomotion skill (body-invariant base view)"),
         WrapperSpec("Composed", ComposedObservation, "composed agent: goto then reach, two independent skills"),
         WrapperSpec("Monolith", MonolithObservation, "monolithic policy on composite demonstrations"),

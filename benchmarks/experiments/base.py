@@ -79,6 +79,8 @@ class Experiment:
             headline score, and what it rests on under names of its own).
         budget_unit: What a cell's ``budget`` counts, for the report's budget line
             (None: a sweep its own table lists).
+        readings: Pre-registered readings of diagnostic rows (not gate rows): sentences for ``gate.md``,
+            each with its prediction, fixed in code before the row's cells ran, and whether it held.
         twin: For a cell, the cell of another experiment that is computed exactly as
             this one is (the same builder on the same task, seed, budget, config and
             evaluation), or None; a finished twin's record is reused, not recomputed.
@@ -97,6 +99,7 @@ class Experiment:
     compute: Callable[[CellRunner, Cell, AgentConfig], dict] | None = None
     budget_unit: str | None = "expert rollouts per agent"
     twin: Callable[[Cell], Cell | None] | None = None
+    readings: Callable[[Results], list[str]] | None = None
 
     @property
     def agents(self) -> tuple[str, ...]:

@@ -9,14 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
-from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, sections
+from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, offsets_readings, sections
 from benchmarks.results import Results, depth_figure, diff
 from benchmarks.stats import acceptance_gate
 
 # Our pre-registration, fixed before any run (the paper gives no margin): a depth-1 gap
 # within this is "no gap", so the control holds.
 CONTROL_MARGIN = 0.05
-BUILDERS = {**AGENTS, "deliberative_k4": EXTRA_ROWS["deliberative_k4"][1]}
+BUILDERS = {**AGENTS, **{name: EXTRA_ROWS[name][1] for name in ("deliberative_k4", "nohint_offsets")}}
 
 PAPER = {
     "deliberative": (0.617, 0.583, 0.583, 0.564),
@@ -76,4 +76,5 @@ CROSS = Experiment(
     gate=gate,
     paper=PAPER,
     run_order=7,
+    readings=lambda results: offsets_readings(results, "cross"),
 )

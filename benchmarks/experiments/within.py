@@ -24,6 +24,7 @@ AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), 
 EXTRA_ROWS = {
     "deliberative_k4": ("Delib., one depth-4 skill for every K", deliberative("AgentPointer", SKILL_DEPTH)),
     "oracle_no_targets": ("Hint without targets (diagnostic, not a paper agent)", flat("HintNoTargets")),
+    "nohint_offsets": ("NoHint plus every target's offset (diagnostic, not a paper agent)", flat("NoHintOffsets")),
     "expert": ("DLS expert (the demonstrator)", expert),
 }
 BUILDERS = {**AGENTS, **{name: build for name, (_, build) in EXTRA_ROWS.items()}}
@@ -322,6 +323,40 @@ def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, di
     return text, aggregates
 
 
+# What the failed depth-1 control measures (issue 32), fixed before the nohint_offsets cells ran: NoHintOffsets
+# holds the skill's K = 1 features and no progress state, so if the control's gap is the offset's feature form,
+# (i) its K = 1 gap to the deliberative agent lies within the control's margin and (ii) it still collapses at K >= 2.
+OFFSETS_MARGIN = 0.05  # the registered control's margin (cross.CONTROL_MARGIN)
+OFFSETS_COLLAPSE = 0.10  # "collapses": pooled K = 2..4 success at most this
+
+
+def offsets_readings(results: Results, experiment: str) -> list[str]:
+    """The two pre-registered readings of the ``nohint_offsets`` row in ``experiment`` (see above)."""
+    if not any(results.units(experiment, "nohint_offsets", k) for k in results.depths(experiment)):
+        return [f"{experiment}: the NoHintOffsets row has no cells in this run; its readings wait for them."]
+    lines = []
+    gap = diff(*results.paired((experiment, "nohint_offsets", 1), (experiment, "deliberative", 1)))
+    if gap is None:
+        lines.append(f"{experiment}: (i) needs K = 1 cells of both nohint_offsets and deliberative.")
+    else:
+        held = "holds" if abs(gap.mean) <= OFFSETS_MARGIN else "fails"
+        lines.append(
+            f"{experiment}: (i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over {gap.n_units} arms; "
+            f"prediction |gap| ≤ {OFFSETS_MARGIN}: **{held}**."
+        )
+    pooled = results.pooled(experiment, "nohint_offsets")
+    if not pooled:
+        lines.append(f"{experiment}: (ii) needs cells at K = 2..4.")
+    else:
+        e = estimate(pooled.values())
+        held = "holds" if e.mean <= OFFSETS_COLLAPSE else "fails"
+        lines.append(
+            f"{experiment}: (ii) NoHintOffsets pooled over K = 2..4 is {fmt(e)}; prediction (still collapses) "
+            f"≤ {OFFSETS_COLLAPSE}: **{held}**."
+        )
+    return lines
+
+
 def fig1a(results: Results):
     """Success against depth within morphology, with the tuned GRU overlaid (the paper's Fig. 1a)."""
     series = [("within", a, PAPER[a]) for a in AGENTS] + [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
@@ -338,4 +373,5 @@ WITHIN = Experiment(
     figures={"fig1a.png": fig1a},
     paper=PAPER,
     run_order=5,
+    readings=lambda results: offsets_readings(results, "within"),
 )
