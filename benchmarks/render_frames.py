@@ -38,15 +38,32 @@ def expert_frames(env_id: str, seed: int) -> list:
     return frames
 
 
-def save_strip(frames: list, path: Path, titles: list[str]) -> None:
+def grounding_sheet(path: Path, seed: int = 0, per_class: int = 3) -> None:
+    """The grounding experiment's frames to look at: clear near cases on top, clear far cases below, each at full
+    size (camera 0, what the probes see) and at 16x16, from the frames the experiment stages."""
+    from policies.grounding import downsample, render_frame, stage_frames
+
+    staged = stage_frames(seed)
+    chosen = [f for f in staged if f.near and f.clear][:per_class] + [f for f in staged if not f.near and f.clear][
+        :per_class
+    ]
+    images = [render_frame(f, 0) for f in chosen]
+    small = [(downsample(im, 16).reshape(16, 16, 3) * 255).astype("uint8") for im in images]
+    titles = [f"{'near' if f.near else 'far'}, {f.distance:.3f} m (frame {f.index})" for f in chosen]
+    save_strip(images, path, titles, rows=2)
+    save_strip(small, path.with_name(path.stem + "_16x16.png"), titles, rows=2)
+
+
+def save_strip(frames: list, path: Path, titles: list[str], rows: int = 1) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(frames), figsize=(4 * len(frames), 3.4))
-    for ax, frame, title in zip(axes, frames, titles, strict=True):
-        ax.imshow(frame)
+    columns = -(-len(frames) // rows)
+    fig, axes = plt.subplots(rows, columns, figsize=(4 * columns, 3.4 * rows), squeeze=False)
+    for ax, frame, title in zip(axes.ravel(), frames, titles, strict=True):
+        ax.imshow(frame, interpolation="nearest")
         ax.set_title(title, fontsize=10)
         ax.axis("off")
     fig.tight_layout()
@@ -60,7 +77,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--grounding-only", action="store_true", help="only the grounding frames' contact sheet")
     args = parser.parse_args(argv)
+    grounding_sheet(args.out / "grounding_frames.png")
+    if args.grounding_only:
+        return 0
     g1 = expert_frames("WalkReach-g1-v0", args.seed)
     save_strip(g1[:3], args.out / "walkreach_g1.png", ["start", "walk done (subgoal 1)", "reach done (subgoal 2)"])
     panda = expert_frames("SeqReach-panda-K3-v0", args.seed)

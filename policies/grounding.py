@@ -4,10 +4,19 @@ The predicate is the one the plan checks: is the end effector within 0.1 m of
 the target? Frames are staged deterministically from a seed: a panda pose near
 home, the target marker placed at a chosen distance from the end effector
 (balanced near and far; "clear" cases at least 3 cm from the threshold), drawn
-from two cameras. Comparators: pixel probes trained on 16x16 frames
+from two cameras. Comparators: pixel probes trained on 16x16 and 64x64 frames
 (scikit-learn), an untrained colour heuristic, and any vision-language model
 served behind an OpenAI-compatible chat endpoint (vLLM, Ollama, ...), asked
 one view or two views at a time and answered strictly ``yes`` or ``no``.
+
+The frame design (:data:`FRAME_DESIGN` 2) was fixed before any probe saw it: each
+camera looks at the midpoint of the end effector and the target from
+:data:`FRAMING_DISTANCE`, so the farthest pair (0.25 m apart) fits with a margin
+and a pixel spans the same length in every frame; both are drawn as opaque 2 cm
+spheres in colours the scene lacks, the target red and the end effector green,
+and the arm is drawn translucent, since the end-effector point sits inside the hand.
+Design 1 (kept for its record) drew only the target, from a camera at the arm's
+default view, where the 2 cm marker covered about a twentieth of a 16x16 cell.
 """
 
 from __future__ import annotations
@@ -25,7 +34,15 @@ THRESHOLD = 0.10  # m: the predicate's radius
 CLEAR_MARGIN = 0.03  # m: a clear case is at least this far from the threshold
 N_FRAMES = 96
 PROBE_SIZE = 16
+PROBE_SIZES = (16, 64)
 CAMERAS = ({"azimuth": 135.0, "elevation": -25.0}, {"azimuth": 45.0, "elevation": -55.0})
+FRAME_DESIGN = 2
+FRAMING_DISTANCE = 0.55  # m from the midpoint: the view spans 2 * 0.55 * tan(22.5 deg) = 0.46 m
+MARKER_RADIUS = 0.02  # m
+ARM_ALPHA = 0.25  # the arm drawn translucent: the end-effector point sits inside the hand, hidden from most views
+MIN_MARKER_PIXELS = 20  # fewer pixels of a marker's colour than this: the marker is hidden
+TARGET_RGBA = np.array([0.95, 0.05, 0.05, 1.0], dtype=np.float32)
+EE_RGBA = np.array([0.05, 0.9, 0.05, 1.0], dtype=np.float32)
 
 
 @dataclass(frozen=True)
@@ -91,7 +108,7 @@ def stage_frames(seed: int = 0, n: int = N_FRAMES) -> list[StagedFrame]:
 
 
 def render_frame(frame: StagedFrame, camera: int = 0) -> np.ndarray:
-    """The scene of ``frame`` from camera ``camera`` (480x480 RGB; the target a red sphere of 2 cm)."""
+    """The scene of ``frame`` from camera ``camera`` (480x480 RGB; see the module docstring for the design)."""
     import mujoco
 
     env, viewer = _renderer()
@@ -99,12 +116,30 @@ def render_frame(frame: StagedFrame, camera: int = 0) -> np.ndarray:
     env.data.qpos[:] = am.home_qpos
     env.data.qpos[am.qpos_adr] = frame.qpos
     mujoco.mj_forward(env.model, env.data)
-    env.targets = np.array([frame.target])
-    env.thresholds = np.array([0.02])  # the marker's drawn radius
-    env.active_index, env.subgoals_reached = 0, 0
+    ee = env.data.site_xpos[am.ee_site_id].copy()
+    target = np.array(frame.target)
+    env.frame_markers = [(target, MARKER_RADIUS, TARGET_RGBA), (ee, MARKER_RADIUS, EE_RGBA)]
     for name, value in CAMERAS[camera].items():
         setattr(viewer.cam, name, value)
-    return np.asarray(env.render()).copy()
+    viewer.cam.lookat[:] = (ee + target) / 2
+    viewer.cam.distance = FRAMING_DISTANCE
+    model = env.model  # shared by every panda env of the process: the arm's translucency is put back at once
+    saved = model.mat_rgba.copy(), model.geom_rgba.copy()
+    arm = model.geom_bodyid > 0  # the world body holds the floor
+    try:
+        model.mat_rgba[np.unique(model.geom_matid[arm & (model.geom_matid >= 0)]), 3] *= ARM_ALPHA
+        model.geom_rgba[arm, 3] *= ARM_ALPHA
+        # With translucent geoms, the first render after a change of scene differs from the next ones in a few
+        # pixels by one level; the second is the same every time, so a frame is the second.
+        env.render()
+        return np.asarray(env.render()).copy()
+    finally:
+        model.mat_rgba[:], model.geom_rgba[:] = saved
+
+
+def metres_per_pixel(image: np.ndarray) -> float:
+    """The length a pixel spans at the cameras' look-at distance (the free camera's 45 degree field of view)."""
+    return 2 * FRAMING_DISTANCE * np.tan(np.radians(22.5)) / image.shape[0]
 
 
 _RENDERER = None
@@ -116,7 +151,15 @@ def _renderer():
     if _RENDERER is None:
         from seqreach_gym.env import SeqReachEnv
 
-        env = SeqReachEnv("panda", 1, render_mode="rgb_array")
+        class FrameEnv(SeqReachEnv):
+            """The panda, drawing the staged frame's markers instead of the task's targets."""
+
+            frame_markers: list = []
+
+            def _markers(self):
+                return self.frame_markers
+
+        env = FrameEnv("panda", 1, render_mode="rgb_array")
         env.reset(seed=0)
         env.render()
         _RENDERER = (env, env._renderer._get_viewer("rgb_array"))
@@ -142,20 +185,23 @@ def downsample(image: np.ndarray, size: int = PROBE_SIZE) -> np.ndarray:
     return (blocks.mean(axis=(1, 3)) / 255.0).ravel()
 
 
-def colour_heuristic(image: np.ndarray, reach_px: int = 12) -> bool:
-    """Untrained: "near" when most of the red marker's pixels have robot (non-floor, non-red) pixels within
-    ``reach_px``."""
-    from scipy import ndimage
+def marker_masks(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of the red target and of the green end-effector marker (the scene has neither colour)."""
+    r, g, b = np.moveaxis(image.astype(np.int32), -1, 0)
+    return (r > g + 40) & (r > b + 40), (g > r + 30) & (g > b + 30)  # by hue: seen through the arm they fade
 
-    rgb = image.astype(np.int32)
-    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 90) & (rgb[..., 2] < 90)
-    floor = np.abs(rgb - np.array([209, 214, 219])).sum(-1) < 60
-    background = (rgb.sum(-1) < 40) | floor
-    robot = ~red & ~background
-    if red.sum() == 0:
-        return False
-    near_robot = ndimage.binary_dilation(robot, iterations=reach_px)
-    return bool((near_robot & red).sum() / red.sum() > 0.5)
+
+def colour_heuristic(image: np.ndarray) -> bool | None:
+    """Untrained: "near" when the two markers' centres, in pixels at the look-at distance, lie within 0.1 m.
+
+    It reads the image plane only (a separation along the view axis looks shorter), and a hidden marker is no
+    answer (None, counted wrong).
+    """
+    red, green = marker_masks(image)
+    if red.sum() < MIN_MARKER_PIXELS or green.sum() < MIN_MARKER_PIXELS:
+        return None
+    centres = [np.argwhere(mask).mean(axis=0) for mask in (red, green)]
+    return bool(np.linalg.norm(centres[0] - centres[1]) * metres_per_pixel(image) < THRESHOLD)
 
 
 def probe_scores(x: np.ndarray, y: np.ndarray, *, seed: int = 0, folds: int = 5) -> dict[str, dict]:
@@ -196,13 +242,13 @@ def scores(predictions, truth, clear) -> dict[str, float]:
 
 # ----------------------------------------------------------------- VLM adapter
 ONE_VIEW_PROMPT = (
-    "The image shows a robot arm and a small red sphere. Is the tip of the robot arm (its end effector) within "
-    "10 centimeters of the red sphere? Answer with exactly one word: yes or no."
+    "The image shows a robot arm with a small green sphere at its tip (its end effector), and a small red sphere. "
+    "Is the green sphere within 10 centimeters of the red sphere? Answer with exactly one word: yes or no."
 )
 TWO_VIEW_PROMPT = (
-    "The two images show the same scene from two cameras: a robot arm and a small red sphere. Using both views, is "
-    "the tip of the robot arm (its end effector) within 10 centimeters of the red sphere? Answer yes only if both "
-    "views agree that it is. Answer with exactly one word: yes or no."
+    "The two images show the same scene from two cameras: a robot arm with a small green sphere at its tip (its end "
+    "effector), and a small red sphere. Using both views, is the green sphere within 10 centimeters of the red "
+    "sphere? Answer yes only if both views agree that it is. Answer with exactly one word: yes or no."
 )
 
 

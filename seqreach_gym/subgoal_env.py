@@ -181,6 +181,17 @@ class SubgoalEnv(gym.Env):
         """World positions to draw the targets at (the targets themselves unless in another frame)."""
         return self.targets
 
+    def _markers(self) -> list[tuple[np.ndarray, float, np.ndarray]]:
+        """``(position, radius, rgba)`` of each marker a frame draws: the active target red, the others blue
+        until reached, then green; each as large as its success radius."""
+        markers = []
+        for k, target in enumerate(self._marker_positions()):
+            rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
+            if k == self.active_index and self.subgoals_reached < self.depth:
+                rgba = _ACTIVE_RGBA
+            markers.append((target, self.thresholds[k], rgba))
+        return markers
+
     # ----------------------------------------------------------------- state
     @property
     def active_target(self) -> np.ndarray:
@@ -305,11 +316,8 @@ class SubgoalEnv(gym.Env):
         # viewer (and its GL context) alive after close() until a full garbage collection.
         viewer._add_marker_to_scene = functools.partial(_add_marker, viewer.scn)
         viewer._markers.clear()  # the offscreen viewer never clears its markers itself
-        for k, target in enumerate(self._marker_positions()):
-            rgba = _REACHED_RGBA if k < self.subgoals_reached else _PENDING_RGBA
-            if k == self.active_index and self.subgoals_reached < self.depth:
-                rgba = _ACTIVE_RGBA
-            viewer.add_marker(pos=target, radius=self.thresholds[k], rgba=rgba)
+        for position, radius, rgba in self._markers():
+            viewer.add_marker(pos=position, radius=radius, rgba=rgba)
         camera = {"camera_id": getattr(self, "camera_id", None), "camera_name": getattr(self, "camera_name", None)}
         if camera["camera_id"] is None and camera["camera_name"] is None:
             camera = {"camera_id": -1}  # the free camera at the env's default view (Gymnasium would look for "track")

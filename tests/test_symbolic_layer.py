@@ -87,6 +87,33 @@ def test_frames_regenerate_bit_identically():
     assert frame_hash(render_frame(frames[3], 1)) == first
 
 
+def test_frame_design_2_frames_both_markers_and_leaves_the_shared_model_as_it_was():
+    from policies.grounding import colour_heuristic, marker_masks, metres_per_pixel
+    from seqreach_gym.models import load_arm_model
+
+    model = load_arm_model("panda").model
+    before = model.mat_rgba.copy(), model.geom_rgba.copy()
+    frames = stage_frames(0, 8)
+    seen = 0
+    for frame in frames:
+        image = render_frame(frame, 0)
+        red, green = marker_masks(image)
+        seen += red.sum() >= 20 and green.sum() >= 20
+    assert seen >= 6, "the end effector and the target are in view in most frames"
+    np.testing.assert_array_equal(model.mat_rgba, before[0])  # the arm's translucency is put back
+    np.testing.assert_array_equal(model.geom_rgba, before[1])
+    # the heuristic reads the markers' centres at the look-at scale: 0.08 m apart is near, 0.12 m is far
+    canvas = np.full((480, 480, 3), 200, dtype=np.uint8)
+    px = metres_per_pixel(canvas)
+    for metres, near in ((0.08, True), (0.12, False)):
+        image = canvas.copy()
+        image[230:250, 100:120] = (240, 10, 10)
+        offset = int(round(metres / px))
+        image[230:250, 100 + offset : 120 + offset] = (10, 230, 10)
+        assert colour_heuristic(image) is near
+    assert colour_heuristic(canvas) is None  # no marker in view: no answer
+
+
 def test_probe_folds_are_fixed_by_seed():
     rng = np.random.default_rng(0)
     x, y = rng.normal(size=(40, 12)), np.array([0, 1] * 20)

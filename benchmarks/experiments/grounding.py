@@ -1,9 +1,10 @@
 """Grounding the near-target predicate from pixels (paper §4.8, Table 6).
 
 96 staged frames (balanced near and far; three quarters clear of the threshold
-by 3 cm), regenerated from a seed and checked against their hashes; pixel
-probes on 16x16 frames (logistic regression, random forest; 5-fold
-cross-validation with folds fixed by seed); an untrained colour heuristic; and
+by 3 cm; frame design 2, see :mod:`policies.grounding`), regenerated from a seed
+and checked against their hashes; pixel probes on 16x16 and 64x64 frames
+(logistic regression, random forest; 5-fold cross-validation with folds fixed
+by seed); an untrained colour heuristic; and
 vision-language models when ``--vlm-endpoint`` names an OpenAI-compatible
 server (no model can be downloaded here, so otherwise those rows say "not measured").
 """
@@ -15,7 +16,9 @@ import numpy as np
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.results import Results
 from policies.grounding import (
+    FRAME_DESIGN,
     N_FRAMES,
+    PROBE_SIZES,
     VLMGrounder,
     colour_heuristic,
     downsample,
@@ -54,24 +57,24 @@ def frames(runner, seed: int, n: int = N_FRAMES):
             out.append(
                 {
                     "hashes": [frame_hash(v) for v in views],
-                    "probe": downsample(views[0]).tolist(),
+                    **{f"probe{size}": downsample(views[0], size).tolist() for size in PROBE_SIZES},
                     "heuristic": colour_heuristic(views[0]),
                 }
             )
         return {"frames": out, "staged": [f.to_dict() for f in staged]}
 
-    return staged, runner.cached_json(f"grounding/frames-s{seed}-n{n}", build)
+    return staged, runner.cached_json(f"grounding/frames-v{FRAME_DESIGN}-s{seed}-n{n}", build)
 
 
 def compute(runner, cell, config) -> dict:
     staged, rendered = frames(runner, cell.seed, cell.budget)
     truth = [f.near for f in staged]
     clear = [f.clear for f in staged]
-    x = np.array([f["probe"] for f in rendered["frames"]])
-    rows = {
-        name: scores(p["predictions"], truth, clear)
-        for name, p in probe_scores(x, np.array(truth), seed=cell.seed).items()
-    }
+    rows = {}
+    for size in PROBE_SIZES:
+        x = np.array([f[f"probe{size}"] for f in rendered["frames"]])
+        for name, p in probe_scores(x, np.array(truth), seed=cell.seed).items():
+            rows[name if size == PROBE_SIZES[0] else f"{name}_{size}"] = scores(p["predictions"], truth, clear)
     rows["colour_heuristic"] = scores([f["heuristic"] for f in rendered["frames"]], truth, clear)
     vlm = dict(cell.tuning)
     if vlm.get("vlm_endpoint"):
@@ -92,7 +95,8 @@ def compute(runner, cell, config) -> dict:
 
 
 def cells(profile):
-    tuning = (("vlm_endpoint", profile.vlm_endpoint), ("vlm_model", profile.vlm_model)) if profile.vlm_endpoint else ()
+    vlm = (("vlm_endpoint", profile.vlm_endpoint), ("vlm_model", profile.vlm_model)) if profile.vlm_endpoint else ()
+    tuning = (("frame_design", FRAME_DESIGN), *vlm)
     yield make_cell(
         profile, "grounding", "frames", "panda", 1, profile.seeds[0], n_frames(profile.n_episodes), tuning=tuning
     )
@@ -123,17 +127,23 @@ def table(results: Results) -> tuple[str, dict]:
                 f"| {name} (VLM, zero-shot) | {s['accuracy']:.3f} | {s['f1']:.3f} | {s['clear_accuracy']:.3f} | – |"
             )
         for name, label in (
-            ("random_forest", "pixel probe, random forest (trained)"),
-            ("logistic_regression", "pixel probe, logistic regression (trained)"),
+            ("random_forest", "pixel probe, random forest, 16x16 (trained)"),
+            ("logistic_regression", "pixel probe, logistic regression, 16x16 (trained)"),
+            ("random_forest_64", "pixel probe, random forest, 64x64 (trained; beyond the paper)"),
+            ("logistic_regression_64", "pixel probe, logistic regression, 64x64 (trained; beyond the paper)"),
             ("colour_heuristic", "colour heuristic (untrained)"),
         ):
-            s, ref = rows[name], PAPER[name]
+            if name not in rows:  # a record of frame design 1 has the 16x16 probes only
+                continue
+            s, ref = rows[name], PAPER.get(name, (None, None, None))
             paper = " / ".join("–" if v is None else f"{v:.3f}" for v in ref)
             lines.append(f"| {label} | {s['accuracy']:.3f} | {s['f1']:.3f} | {s['clear_accuracy']:.3f} | {paper} |")
         lines += [
             "",
-            f"{r['n_frames']} frames ({r['n_near']} near, {r['n_clear']} clear); chance 0.50. VLM rows are measured "
-            "only with --vlm-endpoint (an OpenAI-compatible server: vLLM, Ollama); none can be downloaded here.",
+            f"{r['n_frames']} frames ({r['n_near']} near, {r['n_clear']} clear), frame design "
+            f"{dict(r['cell'].get('tuning', {})).get('frame_design', 1)} (docs/grounding_frames.png); chance 0.50. "
+            "VLM rows are measured only with --vlm-endpoint (an OpenAI-compatible server: vLLM, Ollama); none can be "
+            "downloaded here.",
         ]
         aggregates = rows
     return "\n".join(lines), aggregates
