@@ -252,7 +252,17 @@ def make_learner(
         module, _, name = policy.rpartition(".")
         policy = getattr(importlib.import_module(module), name)
     model = algorithms()[algo](policy, venv, seed=int(seed), device="cpu", verbose=0, **entry.algorithm_kwargs())
+    if "tensorboard_log" not in entry.algorithm_kwargs():
+        model.set_logger(silent_logger())
     return Learner(entry, model, venv)
+
+
+def silent_logger():
+    """An SB3 logger that writes nothing anywhere: with ``verbose=0`` and no TensorBoard, SB3's own makes an empty
+    ``SB3-<time>`` folder in the temporary directory on every ``learn``, and a sweep leaves hundreds behind."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
 
 
 __all__ = [
@@ -264,4 +274,5 @@ __all__ = [
     "learn_with_checkpoints",
     "make_learner",
     "read_entry",
+    "silent_logger",
 ]

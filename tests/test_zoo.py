@@ -90,3 +90,14 @@ def test_the_rl_zoo_cli_trains_and_saves_with_the_shipped_file(tmp_path):
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert list(tmp_path.glob("sac/SeqReach-panda-K1-v0_1/SeqReach-panda-K1-v0.zip"))
+
+
+def test_a_learner_leaves_no_empty_sb3_folder_in_the_temporary_directory(tmp_path, monkeypatch):
+    import tempfile
+
+    from policies.zoo import make_learner
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    learner = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0, n_envs=2)
+    learner.model.learn(64)
+    assert not list(tmp_path.glob("SB3-*"))

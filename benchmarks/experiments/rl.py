@@ -88,6 +88,7 @@ def compute(runner, cell, config) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
 
     from policies import evaluate, make_vec_env
+    from policies.zoo import silent_logger
 
     th.manual_seed(cell.seed)
     steps = cell.budget
@@ -111,6 +112,7 @@ def compute(runner, cell, config) -> dict:
                 curve.append((int(self.num_timesteps), result.success_rate))
             return True
 
+    model.set_logger(silent_logger())
     model.learn(total_timesteps=steps, callback=Checkpoints())
     final = evaluate(
         SB3Agent(model, key),
