@@ -171,17 +171,25 @@ def test_paper_profile_cell_keys_are_pinned():
     regimes, the new experiments); the committed results/paper cells carry these keys. Then the
     coding experiment's scripted channel readers added 216 cells, leaving the 1,967 before them
     and their order as they were; then the RL experiments of issue 29 (rl_targets, rl_gap) added
-    69, leaving the 2,183 before them and their order as they were.
+    69, leaving the 2,183 before them and their order as they were. Then issue 32 added the
+    NoHintOffsets diagnostic row (144 cells in within and cross) and grounding frame design 2
+    (the one grounding cell's key); every other key and its order stayed as it was.
     """
     import hashlib
 
+    def digest(kept):
+        return hashlib.sha256("\n".join(c.key for c in kept).encode()).hexdigest()[:16]
+
     cells = make_cells(PROFILES["paper"])
-    assert len(cells) == 2252
+    assert len(cells) == 2396
     assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 69
-    cells = [c for c in cells if c.experiment not in ("rl_targets", "rl_gap")]
-    assert hashlib.sha256("\n".join(c.key for c in cells).encode()).hexdigest()[:16] == "d1176fff9fc1b036"
-    before = "\n".join(c.key for c in cells if not c.agent.startswith("expert_V"))
-    assert hashlib.sha256(before.encode()).hexdigest()[:16] == "721befa4b9ceb03e"
+    assert sum(c.agent == "nohint_offsets" for c in cells) == 144
+    cells = [c for c in cells if c.experiment not in ("rl_targets", "rl_gap") and c.agent != "nohint_offsets"]
+    assert digest(cells) == "008613955dd49885"
+    assert digest([c for c in cells if c.experiment != "grounding"]) == "1acd7793193842ea"  # as before issue 32
+    # The 1,967 before the scripted channel readers (grounding left out: design 2 changed its key).
+    before = [c for c in cells if not c.agent.startswith("expert_V") and c.experiment != "grounding"]
+    assert digest(before) == "e2ac0c075ab38226"
 
 
 def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():
