@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from benchmarks.experiments import EXPERIMENTS
-from benchmarks.results import Results, fmt
+from benchmarks.results import Results, fmt, fmt_p
 from benchmarks.stats import MIN_GATE_UNITS
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
 
@@ -66,7 +66,7 @@ def gate_markdown(rows, readings: list[str] = ()) -> str:
         )
         lines.append(
             f"| {r.claim} | {r.claim_mean:.3f} | {r.baseline} | {r.baseline_mean:.3f} | {fmt(r.gap, True)} | "
-            f"{r.p_sign_flip:.4f} | {r.control} ({'holds' if r.control_holds else 'fails'}) | {cv} | "
+            f"{fmt_p(r.p_sign_flip, r.gap.n_units)} | {r.control} ({'holds' if r.control_holds else 'fails'}) | {cv} | "
             f"**{r.verdict}** |"
         )
     if not rows:

@@ -92,11 +92,29 @@ class Results:
         return {arm: float(np.mean([u[arm] for u in per_depth])) for arm in arms}
 
 
+ONE_ARM = "n/a (one arm)"  # where a CI or a p-value needs several arms and a run has one
+
+
 def fmt(e: Estimate | None, signed: bool = False) -> str:
+    """``mean [low, high]``; a CI over one arm is no interval, and says so."""
     if e is None:
         return "n/a"
     s = "+" if signed else ""
+    if e.n_units < 2:
+        return f"{e.mean:{s}.3f} [{ONE_ARM}]"
     return f"{e.mean:{s}.3f} [{e.low:{s}.2f}, {e.high:{s}.2f}]"
+
+
+def n_arms_text(n: int) -> str:
+    """``"1 arm"``, ``"3 arms"``."""
+    return f"{n} arm{'' if n == 1 else 's'}"
+
+
+def fmt_p(p: float | None, n_units: int) -> str:
+    """An exact sign-flip p over ``n_units`` arms (over one arm every sign pattern ties: no test)."""
+    if p is None:
+        return "n/a"
+    return ONE_ARM if n_units < 2 else f"{p:.4f}"
 
 
 def estimate(values) -> Estimate | None:
@@ -177,5 +195,5 @@ def finish_figure(fig, ax, results: Results, experiment: str) -> None:
     labels.append("paper (same colour)")
     ax.legend(handles, labels, fontsize=8)
     n_arms = len({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == experiment})
-    fig.text(0.01, 0.005, f"Lines: mean over {n_arms} arms; bands: 95% bootstrap CIs over arms.", fontsize=7)
+    fig.text(0.01, 0.005, f"Lines: mean over {n_arms_text(n_arms)}; bands: 95% bootstrap CIs over arms.", fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))

@@ -274,6 +274,30 @@ def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path, pub
         assert (tmp_path / name).read_text() == (folder / name).read_text(), name
 
 
+def test_a_one_arm_report_prints_no_interval_and_no_test(tmp_path):
+    """Over one arm a bootstrap CI collapses to its mean and every sign pattern ties: the report says n/a."""
+    import re
+
+    from benchmarks.report import build_report, records_from_summary
+    from benchmarks.results import ONE_ARM
+
+    summary = ROOT / "results" / "paper" / "summary.json"
+    if not summary.is_file():
+        pytest.skip("no published paper run in this checkout")
+    records = [
+        r
+        for r in records_from_summary(summary)
+        if r["cell"]["arm"] == "panda" and r["cell"]["experiment"] in ("within", "cross", "coding")
+    ]
+    build_report(records, tmp_path)
+    text = (tmp_path / "tables.md").read_text() + (tmp_path / "gate.md").read_text()
+    assert ONE_ARM in text
+    collapsed = re.findall(r"\[([+-]?\d+\.\d+), \1\]", text)  # an interval whose ends agree: [0.25, 0.25]
+    assert not collapsed, collapsed[:5]
+    assert "over 1 arms" not in text and "p 1.0000" not in text
+    assert re.search(r"P\(deliberative > reactive\) at K ≥ 2: [\d.]+ \[n/a \(one arm\)\]", text)
+
+
 def test_agents_flag_keeps_the_named_agents_and_names_the_choices():
     from benchmarks.profiles import ProfileError, profile_from_args
     from benchmarks.run import build_parser

@@ -17,7 +17,7 @@ import numpy as np
 
 from benchmarks.cells import Cell
 from benchmarks.experiments.base import Builder, Built, Experiment, agent_sweep, deliberative
-from benchmarks.results import Results, diff, estimate, fmt, paper_value
+from benchmarks.results import Results, diff, estimate, fmt, fmt_p, paper_value
 from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
 from seqreach_gym.keys import TaskKey
 
@@ -79,7 +79,7 @@ def table4(results: Results) -> tuple[str, dict]:
             f"| {k} | {fmt(est['V1'])} | {paper_value(PAPER['V1'], j)} | {fmt(est['V2'])} | "
             f"{paper_value(PAPER['V2'], j)} | "
             f"{fmt(est['V3'])} | {paper_value(PAPER['V3'], j)} | {fmt(d, True)} | {paper_value(PAPER['V1-V2'], j)} | "
-            f"{'n/a' if p is None else f'{p:.4f}'} | {'–' if j is None else format(PAPER['p'][j], '.4f')} |"
+            f"{fmt_p(p, len(arms))} | {'–' if j is None else format(PAPER['p'][j], '.4f')} |"
         )
         aggregates[str(k)] = {**{v: e and e.to_dict() for v, e in est.items()}, "V1-V2": d and d.to_dict(), "p": p}
     if rows:

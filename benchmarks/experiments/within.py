@@ -17,7 +17,17 @@ from collections.abc import Mapping
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
-from benchmarks.results import Results, depth_figure, diff, estimate, fmt, paper_value
+from benchmarks.results import (
+    ONE_ARM,
+    Results,
+    depth_figure,
+    diff,
+    estimate,
+    fmt,
+    fmt_p,
+    n_arms_text,
+    paper_value,
+)
 from benchmarks.stats import probability_of_improvement, rliable_aggregates, sign_flip_test
 
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
@@ -28,6 +38,8 @@ EXTRA_ROWS = {
     "expert": ("DLS expert (the demonstrator)", expert),
 }
 BUILDERS = {**AGENTS, **{name: build for name, (_, build) in EXTRA_ROWS.items()}}
+PAPER_DEPTHS = (1, 2, 3, 4)  # the depths of the paper's tables and its §4.1 gap-depth correlation
+GAP_DEPTH_PAPER = "gap-depth-K1-4"  # the correlation's aggregate over PAPER_DEPTHS, where a run has more
 
 PAPER = {
     "deliberative": (0.631, 0.592, 0.569, 0.558),
@@ -165,7 +177,7 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
     for a, b, adds in contrasts:
         x, y = results.paired((experiment, a, 1), (experiment, b, 1))
         d, p = diff(x, y), sign_flip_test(x - y) if len(x) else None
-        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} | {'n/a' if p is None else f'{p:.4f}'} |")
+        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} | {fmt_p(p, len(x))} |")
         out[f"{a}-{b}"] = d and {**d.to_dict(), "sign_flip_p": p}
         n_arms = max(n_arms, len(x))
     beyond = _gap_beyond_depth1(results, experiment)
@@ -173,16 +185,20 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
         d, p = beyond
         lines.append(
             f"\nThe deliberative agent's pooled K = 2..4 gap to the reactive one, less each arm's K = 1 gap "
-            f"(a difference in differences over {d.n_units} arms; not a gate row): {fmt(d, True)}, exact "
-            f"sign-flip p {p:.4f}."
+            f"(a difference in differences over {n_arms_text(d.n_units)}; not a gate row): {fmt(d, True)}, exact "
+            f"sign-flip p {fmt_p(p, d.n_units)}."
         )
         out["delib-reactive_pooled_less_K1"] = {**d.to_dict(), "sign_flip_p": p}
     lines.append(
         "\nThe offset is the difference of two fields the reactive view already has (the end effector "
         "and the target), so it adds no information: a gap it opens is one of learning, not of what "
         "the agent can know. The null pair shows how large a gap "
-        f"training seeds alone open with these arms and seeds. Over {n_arms} arms the bootstrap CI runs "
-        f"narrow; the exact test's smallest possible p is 2/2^{n_arms} = {2 / 2**n_arms:.4f}."
+        + (
+            f"training seeds alone open with these arms and seeds. Over {n_arms} arms the bootstrap CI runs "
+            f"narrow; the exact test's smallest possible p is 2/2^{n_arms} = {2 / 2**n_arms:.4f}."
+            if n_arms >= 2
+            else "training seeds alone open. Over one arm there is no CI and no test."
+        )
     )
     return "\n".join(lines), out
 
@@ -222,7 +238,7 @@ def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
     correlations = expert_correlations(results, experiment)
     if correlations:
         lines.append("")
-        agents = {a: r for a, r in correlations.items() if a != "gap-depth"}
+        agents = {a: r for a, r in correlations.items() if not a.startswith("gap-depth")}
         if agents:
             lines.append(
                 "Pearson r over (arm, K) cells between the expert's success and each agent's: "
@@ -233,10 +249,17 @@ def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
                 "Expert-agent correlation: not computed (no expert cells in this run, or the expert's success "
                 "does not vary across them)."
             )
-        if "gap-depth" in correlations:
+        paper_r = f"{PAPER['gap-depth-correlation']:+.2f}"
+        if GAP_DEPTH_PAPER in correlations:
             lines.append(
-                f"Pooled Pearson r between the delib.−reactive gap and K (the paper's §4.1 figure, "
-                f"{PAPER['gap-depth-correlation']:+.2f}): {correlations['gap-depth']:+.2f}"
+                f"Pooled Pearson r between the delib.−reactive gap and K over the paper's K = 1..4: "
+                f"{correlations[GAP_DEPTH_PAPER]:+.2f} (the paper's §4.1 figure, over the same depths: {paper_r}); "
+                f"over every K run ({', '.join(map(str, depths))}): {correlations['gap-depth']:+.2f}"
+            )
+        elif "gap-depth" in correlations:
+            lines.append(
+                f"Pooled Pearson r between the delib.−reactive gap and K over K = {', '.join(map(str, depths))} "
+                f"(the paper's §4.1 figure, over K = 1..4: {paper_r}): {correlations['gap-depth']:+.2f}"
             )
     return "\n".join(lines), correlations
 
@@ -259,15 +282,20 @@ def expert_correlations(results: Results, experiment: str) -> dict[str, float]:
         for k in depths
         for g in np.subtract(*results.paired((experiment, "deliberative", k), (experiment, "reactive", k)))
     ]
-    if len({k for k, _ in gaps}) >= 2 and np.std([g for _, g in gaps]) > 0:
-        out["gap-depth"] = float(np.corrcoef(np.array(gaps).T)[0, 1])
+    # Over every K run, and over the paper's K = 1..4 alone (its §4.1 figure's depths) where the run has more.
+    spans = {"gap-depth": gaps}
+    if any(k > PAPER_DEPTHS[-1] for k in depths):
+        spans[GAP_DEPTH_PAPER] = [(k, g) for k, g in gaps if k in PAPER_DEPTHS]
+    for name, pairs in spans.items():
+        if len({k for k, _ in pairs}) >= 2 and np.std([g for _, g in pairs]) > 0:
+            out[name] = float(np.corrcoef(np.array(pairs).T)[0, 1])
     return out
 
 
 def rliable_section(results: Results) -> tuple[str, dict]:
     """IQM per agent over (arm x seed runs, depth tasks) and P(deliberative > reactive) at K >= 2."""
     depths = results.depths("within")
-    scores = {}
+    scores, arms_run = {}, set()
     for agent in AGENTS:
         runs = defaultdict(dict)
         for r in results.records:
@@ -277,11 +305,13 @@ def rliable_section(results: Results) -> tuple[str, dict]:
         complete = [k for k in sorted(runs) if all(d in runs[k] for d in depths)]
         if complete:
             scores[agent] = np.array([[runs[k][d] for d in depths] for k in complete])
+            arms_run.update(arm for arm, _ in complete)
     if not scores:
         return "", {}
     iqm = rliable_aggregates(scores)
     lines = ["| agent | IQM over arm×seed runs and K tasks [95% stratified-bootstrap CI] |", "|---|---|"]
-    lines += [f"| {a} | {v['iqm']:.3f} [{v['low']:.2f}, {v['high']:.2f}] |" for a, v in iqm.items()]
+    interval = lambda v: ONE_ARM if len(arms_run) < 2 else f"{v['low']:.2f}, {v['high']:.2f}"  # noqa: E731
+    lines += [f"| {a} | {v['iqm']:.3f} [{interval(v)}] |" for a, v in iqm.items()]
     out = {"iqm": iqm}
     deep = [i for i, d in enumerate(depths) if d >= 2]
     if (
@@ -291,9 +321,7 @@ def rliable_section(results: Results) -> tuple[str, dict]:
         and len(scores["deliberative"]) == len(scores["reactive"])
     ):
         poi = probability_of_improvement(scores["deliberative"][:, deep], scores["reactive"][:, deep])
-        lines.append(
-            f"\nP(deliberative > reactive) at K ≥ 2: {poi['probability']:.3f} [{poi['low']:.2f}, {poi['high']:.2f}]"
-        )
+        lines.append(f"\nP(deliberative > reactive) at K ≥ 2: {poi['probability']:.3f} [{interval(poi)}]")
         out["poi_delib_reactive"] = poi
     return "\n".join(lines), out
 
@@ -341,7 +369,8 @@ def offsets_readings(results: Results, experiment: str) -> list[str]:
     else:
         held = "holds" if abs(gap.mean) <= OFFSETS_MARGIN else "fails"
         lines.append(
-            f"{experiment}: (i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over {gap.n_units} arms; "
+            f"{experiment}: (i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over "
+            f"{n_arms_text(gap.n_units)}; "
             f"prediction |gap| ≤ {OFFSETS_MARGIN}: **{held}**."
         )
     pooled = results.pooled(experiment, "nohint_offsets")

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, make_cell
-from benchmarks.results import Results, estimate, fmt, paper_value, plot_paper, plot_series
+from benchmarks.results import Results, estimate, fmt, n_arms_text, paper_value, plot_paper, plot_series
 from policies.config import AgentConfig
 from seqreach_gym.arms import SOURCE_ARMS, UNSEEN_ARMS
 from seqreach_gym.keys import TaskKey
@@ -95,7 +95,7 @@ def table(results: Results) -> tuple[str, dict]:
         lines += [
             "",
             f"The learned skill's single-reach (K = 1) zero-shot rate: {np.mean(list(single.values())):.3f} "
-            f"over {len(single)} arms (paper about {PAPER['learned_single_reach']}).",
+            f"over {n_arms_text(len(single))} (paper about {PAPER['learned_single_reach']}).",
         ]
     conditioning = _conditioning(results)
     arms = sorted(
