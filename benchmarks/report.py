@@ -32,6 +32,13 @@ GATE_HEADER = [
 ]
 
 
+BROKEN_INSTALL = (
+    "A FAIL here is a verdict on the data, not an error. A broken install looks different: it stops before any "
+    "table with an import or model-loading error, or every agent scores 0 at every depth. Here the first claim "
+    "({claim}) scores {mean:.3f}, against its baseline's {base:.3f}."
+)
+
+
 def budget_line(records: list[dict]) -> str:
     """What the run trained with, read off its cells (a run may mix configurations only on purpose).
 
@@ -71,6 +78,12 @@ def gate_markdown(rows, readings: list[str] = ()) -> str:
         )
     if not rows:
         lines.append("| (no cross or coding cells in this run) | | | | | | | | |")
+    else:
+        lines += ["", "Why each verdict:", ""]
+        lines += [f"- {r.claim}: **{r.verdict}**, because {r.reason}." for r in rows]
+        if not all(r.passed for r in rows):
+            first = rows[0]
+            lines += ["", BROKEN_INSTALL.format(claim=first.claim, mean=first.claim_mean, base=first.baseline_mean)]
     quoted = [f"{e.name}: {e.paper['gate']}" for e in EXPERIMENTS.values() if e.gate and "gate" in e.paper]
     lines += ["", "Paper: " + "; ".join(quoted)]
     if readings:

@@ -186,6 +186,26 @@ class GateRow:
             )
         return "PASS" if self.passed else "FAIL"
 
+    @property
+    def reason(self) -> str:
+        """Why the verdict is what it is, in one sentence read off the row (the gate's reading)."""
+        if not self.enough_units:
+            return (
+                f"a slice of {self.gap.n_units} arm{'s' if self.gap.n_units != 1 else ''} cannot certify a claim: "
+                f"the gate needs {MIN_GATE_UNITS} independent arms"
+            )
+        clear = self.gap.low > 0
+        if self.passed:
+            return "the gap's CI excludes 0 and the pre-registered control holds"
+        if clear:
+            return (
+                "the claim's own gap is clear (its CI excludes 0), and the verdict is the pre-registered "
+                "control's, which does not hold: a measured result, not a fault"
+            )
+        if self.control_holds:
+            return "the gap's CI includes 0 (the control holds)"
+        return "the gap's CI includes 0, and the pre-registered control does not hold"
+
     def to_dict(self) -> dict:
         return {
             **asdict(self),

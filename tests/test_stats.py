@@ -57,9 +57,24 @@ def test_gate_passes_and_fails_on_constructed_cases():
         "d", claim, {"reactive": weak, "oracle": strong}, control="c", control_value=0.0, control_holds=True
     )
     assert row.baseline == "oracle" and not row.passed
-    # a failed control fails the claim however large its gap
+    # a failed control fails the claim however large its gap, and the row says the control decided it
     row = acceptance_gate("d", claim, {"reactive": weak}, control="c", control_value=0.3, control_holds=False)
     assert row.gap.low > 0 and not row.passed
+    assert "pre-registered control's, which does not hold" in row.reason
+
+
+def test_each_gate_verdict_gives_its_reason():
+    claim, weak = np.array([0.6, 0.7, 0.5, 0.8]), np.array([0.0, 0.1, 0.0, 0.05])
+    noisy = np.array([0.7, 0.5, 0.6, 0.75])
+    gate = (
+        lambda values, holds, n=4: acceptance_gate(  # noqa: E731
+            "d", claim[:n], {"b": values[:n]}, control="c", control_value=0.0, control_holds=holds
+        )
+    )
+    assert gate(weak, True).reason.startswith("the gap's CI excludes 0")
+    assert gate(noisy, True).reason == "the gap's CI includes 0 (the control holds)"
+    assert "does not hold" in gate(noisy, False).reason and "includes 0" in gate(noisy, False).reason
+    assert gate(weak, True, n=1).reason.startswith("a slice of 1 arm cannot certify")
 
 
 def test_gate_does_not_judge_a_claim_on_too_few_arms():
@@ -125,7 +140,7 @@ def test_gate_row_shows_the_controls_own_ci_without_judging_by_it():
     )
     assert row.passed and row.control_ci.low < -0.05 < 0.05 < row.control_ci.high  # wide, yet the value holds
     assert row.to_dict()["control_ci"]["mean"] == pytest.approx(gap.mean())
-    line = gate_markdown([row]).splitlines()[-3]
+    line = next(x for x in gate_markdown([row]).splitlines() if x.startswith("| d |"))
     assert f"| {row.control_ci.mean:+.3f} [{row.control_ci.low:+.2f}, {row.control_ci.high:+.2f}] |" in line
     bare = acceptance_gate("d", [0.9] * 3, {"reactive": [0.0] * 3}, control="c", control_value=0.01, control_holds=True)
     assert bare.to_dict()["control_ci"] is None and "| +0.010 |" in gate_markdown([bare])
