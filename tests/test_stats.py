@@ -66,11 +66,10 @@ def test_gate_passes_and_fails_on_constructed_cases():
 def test_each_gate_verdict_gives_its_reason():
     claim, weak = np.array([0.6, 0.7, 0.5, 0.8]), np.array([0.0, 0.1, 0.0, 0.05])
     noisy = np.array([0.7, 0.5, 0.6, 0.75])
-    gate = (
-        lambda values, holds, n=4: acceptance_gate(  # noqa: E731
-            "d", claim[:n], {"b": values[:n]}, control="c", control_value=0.0, control_holds=holds
-        )
-    )
+
+    def gate(values, holds, n=4):
+        return acceptance_gate("d", claim[:n], {"b": values[:n]}, control="c", control_value=0.0, control_holds=holds)
+
     assert gate(weak, True).reason.startswith("the gap's CI excludes 0")
     assert gate(noisy, True).reason == "the gap's CI includes 0 (the control holds)"
     assert "does not hold" in gate(noisy, False).reason and "includes 0" in gate(noisy, False).reason
