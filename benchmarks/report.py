@@ -10,6 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from benchmarks.experiments import EXPERIMENTS
+from benchmarks.experiments.base import EVAL_SEED_BASE
+from benchmarks.narrative import Finding, report_markdown
 from benchmarks.results import Results, fmt, fmt_p
 from benchmarks.stats import MIN_GATE_UNITS
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
@@ -63,6 +65,52 @@ def budget_line(records: list[dict]) -> str:
         f"steps; {budgets}; {', '.join(map(str, episodes))} evaluation episodes per cell; target sampling "
         f"{', '.join(regimes)}."
     )
+
+
+def plural(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def run_preamble(records: list[dict], gates) -> list[str]:
+    """What the run is (its cells, arms, seeds, episodes, CPU time) and the gate's verdicts, for ``REPORT.md``."""
+    cells = [r["cell"] for r in records]
+    arms = sorted({c["arm"] for c in cells})
+    seeds = sorted({c["seed"] for c in cells})
+    cpu_h = sum(r.get("cpu_seconds", r.get("seconds", 0.0)) for r in records) / 3600
+    lines = [
+        f"The run: {len(records)} cells of {plural(len({c['experiment'] for c in cells}), 'experiment')} over "
+        f"{len(arms)} bodies, training seeds {', '.join(map(str, seeds))}, "
+        f"{', '.join(map(str, sorted({c['n_episodes'] for c in cells})))} held-out episodes a cell; "
+        f"{cpu_h:.1f} CPU-hours inside the cells.",
+        "",
+    ]
+    if gates:
+        lines += ["**Acceptance gate** (`gate.md`):", ""]
+        lines += [
+            f"- {g.claim}: {g.claim_mean:.3f} against {g.baseline} {g.baseline_mean:.3f}, gap {fmt(g.gap, True)}: "
+            f"**{g.verdict}**, because {g.reason}."
+            for g in gates
+        ]
+        lines.append("")
+    return lines
+
+
+def run_closing(records: list[dict]) -> list[str]:
+    """The caveats every section shares: what the seeds vary, and the training budget."""
+    cells = [r["cell"] for r in records]
+    seeds = sorted({c["seed"] for c in cells})
+    lines = ["## What every section shares", ""]
+    episodes = max((c["n_episodes"] for c in cells), default=0)
+    if len(seeds) > 1 and episodes:
+        spread = seeds[-1] - seeds[0]
+        lines.append(
+            f"- Seed s evaluates the held-out episodes {EVAL_SEED_BASE:,} + s onwards, so training seeds "
+            f"{', '.join(map(str, seeds))} share {episodes - spread} to {episodes - 1} of their {episodes} test "
+            "episodes: the seeds vary the training (demos, initialisation, batches), hardly the test. The CIs are over "
+            "arms, the independent units."
+        )
+    lines += [f"- {budget_line(records)}", ""]
+    return lines
 
 
 def gate_markdown(rows, readings: list[str] = ()) -> str:
@@ -126,7 +174,7 @@ def save_figure(fig, path: Path) -> None:
 
 
 def build_report(records: list[dict], out: Path) -> dict:
-    """Write ``tables.md``, ``gate.md``, ``summary.json`` and the figures into ``out``."""
+    """Write ``tables.md``, ``gate.md``, ``REPORT.md``, ``leaderboard.md``, ``summary.json`` and the figures."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -134,10 +182,13 @@ def build_report(records: list[dict], out: Path) -> dict:
     results = Results(records)
     sections, aggregates, gates, written = ["# SeqReach results (ours beside the paper's)", ""], {}, [], []
     readings: list[str] = []
+    findings: list[tuple[str, Finding]] = []
     for experiment in EXPERIMENTS.values():
         if not results.has(experiment.name):
             continue
         text, aggregates[experiment.name] = experiment.table(results)
+        if experiment.findings is not None and (found := experiment.findings(results, aggregates[experiment.name])):
+            findings.append((experiment.title, found))
         sections += [f"## {experiment.title}", ""]
         if experiment.note:
             sections += [experiment.note, ""]
@@ -164,6 +215,7 @@ def build_report(records: list[dict], out: Path) -> dict:
     write_text_atomic(out / "tables.md", "\n".join(sections))
     write_text_atomic(out / "gate.md", gate_markdown(gates, readings))
     write_text_atomic(out / "leaderboard.md", leaderboard_markdown(records))
+    write_text_atomic(out / "REPORT.md", report_markdown(findings, run_preamble(records, gates), run_closing(records)))
     summary = {
         "cells": [summary_record(r) for r in records],
         "aggregates": aggregates,

@@ -89,6 +89,7 @@ def test_tables_rebuild_from_summary_alone(tiny_run, tmp_path):
     build_report(records_from_summary(tiny_run / "summary.json"), tmp_path)
     assert (tmp_path / "tables.md").read_text() == (tiny_run / "tables.md").read_text()
     assert (tmp_path / "gate.md").read_text() == (tiny_run / "gate.md").read_text()
+    assert (tmp_path / "REPORT.md").read_bytes() == (tiny_run / "REPORT.md").read_bytes()
 
 
 def test_skill_and_flat_cells_record_identical_supervision_at_depth_1(tiny_run):
@@ -270,8 +271,8 @@ def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path, pub
     if not (folder / "summary.json").is_file():
         pytest.skip(f"no published {published} run in this checkout")
     build_report(records_from_summary(folder / "summary.json"), tmp_path)
-    for name in ("tables.md", "gate.md"):
-        assert (tmp_path / name).read_text() == (folder / name).read_text(), name
+    for name in ("tables.md", "gate.md", "REPORT.md"):
+        assert (tmp_path / name).read_bytes() == (folder / name).read_bytes(), name
 
 
 def test_a_one_arm_report_prints_no_interval_and_no_test(tmp_path):

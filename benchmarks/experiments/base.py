@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from benchmarks.cells import Cell
+from benchmarks.narrative import Finding
 from benchmarks.profiles import Profile
 from benchmarks.results import Results
 from policies.config import AgentConfig
@@ -81,6 +82,8 @@ class Experiment:
             (None: a sweep its own table lists).
         readings: Pre-registered readings of diagnostic rows (not gate rows): sentences for ``gate.md``,
             each with its prediction, fixed in code before the row's cells ran, and whether it held.
+        findings: Its section of ``REPORT.md`` (the paper's claim, ours, the reading) from the results and the
+            aggregates its table returned (None: nothing to report from this run).
         twin: For a cell, the cell of another experiment that is computed exactly as
             this one is (the same builder on the same task, seed, budget, config and
             evaluation), or None; a finished twin's record is reused, not recomputed.
@@ -100,6 +103,7 @@ class Experiment:
     budget_unit: str | None = "expert rollouts per agent"
     twin: Callable[[Cell], Cell | None] | None = None
     readings: Callable[[Results], list[str]] | None = None
+    findings: Callable[[Results, dict], Finding | None] | None = None
 
     @property
     def agents(self) -> tuple[str, ...]:

@@ -16,10 +16,12 @@ import dataclasses
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, deliberative, flat, make_cell
+from benchmarks.narrative import Finding, mean, series
 from benchmarks.results import Results, diff, estimate, finish_figure, fmt, paper_value, plot_paper, plot_series
 
 BUDGET_DEPTH = 3
 REACTIVE_UP_TO = 100
+REACH_TOLERANCE = 0.01  # "reaches the oracle's best": its mean comes within this of it (fixed, stated in the table)
 DEPTH_CORRECTION = SKILL_DEPTH / BUDGET_DEPTH  # the skill's reach supervisions per rollout, relative
 AGENTS = {"deliberative": deliberative("AgentPointer", SKILL_DEPTH), "oracle": flat("Hint"), "reactive": flat("NoHint")}
 
@@ -70,23 +72,81 @@ def paired_means(results: Results) -> tuple[dict[int, float], dict[int, float]]:
     return delib, oracle
 
 
+def _reach(delib: dict[int, float], target: float) -> tuple[int, float] | None:
+    """The first grid budget whose deliberative mean comes within :data:`REACH_TOLERANCE` of ``target``, and the
+    budget where the line between it and the grid point before it does, interpolated in log rollouts."""
+    grid = sorted(delib)
+    level = target - REACH_TOLERANCE
+    for i, b in enumerate(grid):
+        if delib[b] >= level:
+            if i == 0:
+                return b, float(b)
+            a = grid[i - 1]
+            frac = (level - delib[a]) / (delib[b] - delib[a])
+            return b, float(np.exp(np.log(a) + frac * (np.log(b) - np.log(a))))
+    return None
+
+
+def _matching(delib: dict[int, float], oracle: dict[int, float], budgets: list[int]) -> dict:
+    """Peak matching over ``budgets``: the oracle's best mean, and the rollouts the deliberative agent needs for it."""
+    o, d = {b: oracle[b] for b in budgets if b in oracle}, {b: delib[b] for b in budgets if b in delib}
+    if not o or not d:
+        return {}
+    best_budget = max(o, key=lambda b: (o[b], -b))
+    out = {"oracle_best": o[best_budget], "oracle_best_budget": best_budget}
+    reach = _reach(d, o[best_budget])
+    if reach is not None:
+        grid, interpolated = reach
+        out.update(
+            delib_budget=grid,
+            raw=best_budget / grid,
+            corrected=best_budget / grid / DEPTH_CORRECTION,
+            delib_budget_interpolated=interpolated,
+            raw_interpolated=best_budget / interpolated,
+            corrected_interpolated=best_budget / interpolated / DEPTH_CORRECTION,
+        )
+    return out
+
+
 def ratios(results: Results) -> dict:
-    """The paper's budget ratios, from our cells: peak matching and the success ratio at 10 rollouts."""
+    """The paper's budget ratios, from our cells: peak matching (on every budget run, and on the paper's own grid
+    up to its largest budget) and the success ratio at 10 rollouts with the successes it rests on."""
     delib, oracle = paired_means(results)
     if not delib or not oracle:
         return {}
-    best_budget = max(oracle, key=lambda b: (oracle[b], -b))
-    best = oracle[best_budget]
-    reach = [b for b in sorted(delib) if delib[b] >= best]
-    out = {"oracle_best": best, "oracle_best_budget": best_budget}
-    if reach:
-        out.update(
-            delib_budget=reach[0], raw=best_budget / reach[0], corrected=best_budget / reach[0] / DEPTH_CORRECTION
-        )
+    budgets = sorted(set(delib) & set(oracle))
+    out = _matching(delib, oracle, budgets)
+    paper_grid = [b for b in budgets if b <= max(PAPER["budgets"])]
+    if paper_grid and paper_grid != budgets:
+        out["paper_grid"] = _matching(delib, oracle, paper_grid)
     if 10 in delib and 10 in oracle:
         out["at10"] = delib[10] / oracle[10] if oracle[10] > 0 else None  # undefined: the oracle scores 0
         out["at10_values"] = (delib[10], oracle[10])
+        out["at10_successes"] = {a: successes(results, a, 10) for a in ("deliberative", "oracle")}
     return out
+
+
+def successes(results: Results, agent: str, budget: int) -> tuple[int, int]:
+    """(successful episodes, episodes) over ``agent``'s depth-3 cells at ``budget``."""
+    cells = [
+        r
+        for r in results.records
+        if r["cell"]["experiment"] == "budget" and r["cell"]["agent"] == agent and r["cell"]["budget"] == budget
+    ]
+    return int(round(sum(r["success"] * r["cell"]["n_episodes"] for r in cells))), sum(
+        r["cell"]["n_episodes"] for r in cells
+    )
+
+
+def matching_text(r: dict, lead: str) -> str:
+    """How many rollouts the deliberative agent needs for the oracle's best, on the grid and interpolated."""
+    return (
+        f"{lead}The deliberative agent comes within {REACH_TOLERANCE} of it at {r['delib_budget']} rollouts on the "
+        f"grid, {r['delib_budget_interpolated']:.1f} interpolated in log rollouts: a factor of {r['raw']:.1f} "
+        f"({r['raw_interpolated']:.1f} interpolated) in raw rollouts (paper {PAPER['ratios']['raw']}), "
+        f"{r['corrected']:.1f} ({r['corrected_interpolated']:.1f}) after dividing out the {DEPTH_CORRECTION:.2f} "
+        f"depth accounting (paper {PAPER['ratios']['corrected']})."
+    )
 
 
 def table3(results: Results) -> tuple[str, dict]:
@@ -115,17 +175,14 @@ def table3(results: Results) -> tuple[str, dict]:
             f"On the arms both agents have at each budget, the oracle's best mean is {r['oracle_best']:.3f}, "
             f"at {r['oracle_best_budget']} rollouts.",
         ]
-        if "raw" in r:
+        lines += [matching_text(r, "")] if "raw" in r else ["The deliberative agent reaches it at no tested budget."]
+        if r.get("paper_grid"):
+            g = r["paper_grid"]
             lines.append(
-                f"The deliberative agent first reaches it at {r['delib_budget']} rollouts: a factor of "
-                f"{r['raw']:.1f} in raw "
-                f"rollouts (paper {PAPER['ratios']['raw']}) and {r['corrected']:.1f} after dividing out the "
-                f"{DEPTH_CORRECTION:.2f} depth accounting (paper {PAPER['ratios']['corrected']}); budgets are "
-                f"the tested grid, "
-                "not interpolated."
+                f"On the paper's grid alone (up to {max(PAPER['budgets'])} rollouts) the oracle's best is "
+                f"{g['oracle_best']:.3f}, at {g['oracle_best_budget']} rollouts. "
+                + (matching_text(g, "") if "raw" in g else "The deliberative agent reaches it at no budget there.")
             )
-        else:
-            lines.append("The deliberative agent reaches it at no tested budget.")
         if "at10" in r:
             lines.append(
                 f"At 10 rollouts: deliberative {r['at10_values'][0]:.3f} vs oracle {r['at10_values'][1]:.3f}, "
@@ -134,10 +191,63 @@ def table3(results: Results) -> tuple[str, dict]:
                     if r["at10"] is not None
                     else "no success ratio, since the oracle scores 0"
                 )
-                + f" (paper 0.444 / 0.047 = {PAPER['ratios']['at10']})."
+                + f" (paper 0.444 / 0.047 = {PAPER['ratios']['at10']}); it rests on "
+                + " and ".join(
+                    f"{n:,} {a} successes in {total:,} episodes" for a, (n, total) in r["at10_successes"].items()
+                )
+                + "."
             )
         aggregates["ratios"] = r
     return "\n".join(lines), aggregates
+
+
+def findings(results: Results, agg: dict) -> Finding | None:
+    """Table 3's section of ``REPORT.md``."""
+    grid = [b for b in PAPER["budgets"] if f"n{b}" in agg and agg[f"n{b}"].get("deliberative")]
+    if not grid:
+        return None
+    at = lambda agent, b: mean(agg[f"n{b}"].get(agent))  # noqa: E731
+    paper = {a: [PAPER[a][PAPER["budgets"].index(b)] for b in grid] for a in ("deliberative", "oracle")}
+    claim = (
+        f"At K = {BUDGET_DEPTH}, over {', '.join(map(str, grid))} expert rollouts, the deliberative agent reaches "
+        f"{series(paper['deliberative'])} and the oracle-flat agent {series(paper['oracle'])}: the plan-plus-skill "
+        f"agent needs {PAPER['ratios']['raw']} times fewer rollouts for the oracle's best "
+        f"({PAPER['ratios']['corrected']} after the depth accounting), and is {PAPER['ratios']['at10']} times as "
+        "successful at 10."
+    )
+    ours = (
+        f"Deliberative {series([at('deliberative', b) for b in grid])}, oracle-flat "
+        f"{series([at('oracle', b) for b in grid])}, reactive {series([at('reactive', b) for b in grid])}."
+    )
+    beyond = [b for b in results.budgets("budget") if b > max(PAPER["budgets"]) and f"n{b}" in agg]
+    if beyond:
+        ours += (
+            f" Past the paper's grid, at {', '.join(map(str, beyond))} rollouts: deliberative "
+            f"{series([at('deliberative', b) for b in beyond])}, oracle-flat "
+            f"{series([at('oracle', b) for b in beyond])}."
+        )
+    r = agg.get("ratios", {})
+    readings = []
+    g = r.get("paper_grid", r)
+    if "raw" in g:
+        readings.append(
+            f"On the paper's grid the deliberative agent needs {g['raw']:.1f} times fewer rollouts "
+            f"({g['raw_interpolated']:.1f} interpolated in log rollouts; {g['corrected']:.1f} after the depth "
+            f"accounting) for the oracle's best there, {g['oracle_best']:.3f}."
+        )
+    if "paper_grid" in r and "raw" in r:
+        readings.append(
+            f"The oracle-flat agent keeps learning past that grid: its best is {r['oracle_best']:.3f} at "
+            f"{r['oracle_best_budget']} rollouts, which the deliberative agent reaches within {REACH_TOLERANCE} at "
+            f"{r['delib_budget']} ({r['raw']:.1f} times fewer)."
+        )
+    if r.get("at10") is not None:
+        (nd, total_d), (no, total_o) = r["at10_successes"]["deliberative"], r["at10_successes"]["oracle"]
+        readings.append(
+            f"At 10 rollouts the success ratio is {r['at10']:.1f}, resting on {no} oracle successes in {total_o:,} "
+            f"episodes (deliberative {nd} in {total_d:,}): a ratio of small counts."
+        )
+    return Finding(claim, ours, " ".join(readings))
 
 
 def fig2(results: Results):
@@ -191,4 +301,5 @@ BUDGET = Experiment(
     run_order=10,
     budget_unit=None,
     twin=twin,
+    findings=findings,
 )

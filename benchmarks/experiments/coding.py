@@ -17,6 +17,7 @@ import numpy as np
 
 from benchmarks.cells import Cell
 from benchmarks.experiments.base import Builder, Built, Experiment, agent_sweep, deliberative
+from benchmarks.narrative import Finding, est, excludes_zero
 from benchmarks.results import Results, diff, estimate, fmt, fmt_p, paper_value
 from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
 from seqreach_gym.keys import TaskKey
@@ -148,6 +149,64 @@ def gate(results: Results) -> list:
     ]
 
 
+def same_cells(results: Results, a: tuple[str, str], b: tuple[str, str]) -> tuple[int, int]:
+    """(cells of series ``a`` with the same success as ``b``'s cell of the same arm, depth and seed, cells paired)."""
+    index = {
+        (c["arm"], c["depth"], c["seed"]): r["success"]
+        for r in results.records
+        if ((c := r["cell"])["experiment"], c["agent"]) == b
+    }
+    pairs = [
+        (r["success"], index[key])
+        for r in results.records
+        if ((c := r["cell"])["experiment"], c["agent"]) == a and (key := (c["arm"], c["depth"], c["seed"])) in index
+    ]
+    return sum(x == y for x, y in pairs), len(pairs)
+
+
+def findings(results: Results, agg: dict) -> Finding | None:
+    """Table 4's section of ``REPORT.md``."""
+    pooled = agg.get("pooled 2–4")
+    if not pooled or not all(pooled.get(v) for v in VIEWS):
+        return None
+    claim = (
+        f"Coding the planner-to-skill channel as structured coordinates (V1) transfers best: pooled over K = 2..4, "
+        f"V1 {PAPER['V1'][4]:.3f}, the 78-way token V2 {PAPER['V2'][4]:.3f}, the 8-centroid latent V3 "
+        f"{PAPER['V3'][4]:.3f}; V1 − V2 {PAPER['V1-V2'][4]}, exact p = {PAPER['p'][4]}."
+    )
+    ours = (
+        f"Pooled over K = 2..4: V1 {est(pooled['V1'])}, V2 {est(pooled['V2'])}, V3 {est(pooled['V3'])}; "
+        f"V1 − V2 {est(pooled['V1-V2'], True)}, exact p = {fmt_p(pooled['p'], pooled['V1-V2']['n_units'])}."
+    )
+    gap = pooled["V1-V2"]
+    order = sorted(VIEWS, key=lambda v: -pooled[v]["mean"])
+    reading = (
+        f"The ordering is {' > '.join(order)}"
+        + (" as in the paper" if order == list(VIEWS) else ", not the paper's V1 > V2 > V3")
+        + (
+            "; V1's lead over V2 is clear (its CI excludes 0)."
+            if excludes_zero(gap) and gap["mean"] > 0
+            else "; V1's lead over V2 is not established (its CI includes 0)."
+        )
+        + f" V3 keeps {pooled['V3']['mean'] / pooled['V1']['mean']:.2f} of V1's success, against the paper's "
+        f"{PAPER['V3'][4] / PAPER['V1'][4]:.2f}."
+    )
+    notes = []
+    same, total = same_cells(results, ("coding", "V1"), ("cross", "deliberative"))
+    if total:
+        notes.append(
+            f"V1 is the cross block's deliberative agent: the same builder under the same protocol, with the same "
+            f"success in {same} of {total} cells."
+        )
+    same, total = same_cells(results, ("coding", "expert_V1"), ("within", "expert"))
+    if total:
+        notes.append(
+            f"The expert reading V1 is the within expert itself (a twin cell): the same success in {same} of "
+            f"{total} cells."
+        )
+    return Finding(claim, ours, reading, tuple(notes))
+
+
 CODING = Experiment(
     name="coding",
     title="Table 4: interface codings, cross-morphology",
@@ -158,4 +217,5 @@ CODING = Experiment(
     paper=PAPER,
     run_order=8,
     twin=twin,
+    findings=findings,
 )

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
-from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, offsets_readings, sections
+from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, findings, offsets_readings, sections
 from benchmarks.results import Results, depth_figure, diff
 from benchmarks.stats import acceptance_gate
 
@@ -77,4 +77,5 @@ CROSS = Experiment(
     paper=PAPER,
     run_order=7,
     readings=lambda results: offsets_readings(results, "cross"),
+    findings=lambda results, agg: findings(results, agg, "cross", PAPER),
 )

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
+from benchmarks.narrative import Finding, compare, depths_text, est, excludes_zero, mean, series
 from benchmarks.results import (
     ONE_ARM,
     Results,
@@ -38,6 +39,7 @@ EXTRA_ROWS = {
     "expert": ("DLS expert (the demonstrator)", expert),
 }
 BUILDERS = {**AGENTS, **{name: build for name, (_, build) in EXTRA_ROWS.items()}}
+REACTIVE_COLLAPSE = 0.1  # the report's reading: "collapses" means at most this from K = 2 on
 PAPER_DEPTHS = (1, 2, 3, 4)  # the depths of the paper's tables and its §4.1 gap-depth correlation
 GAP_DEPTH_PAPER = "gap-depth-K1-4"  # the correlation's aggregate over PAPER_DEPTHS, where a run has more
 
@@ -351,6 +353,91 @@ def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, di
     return text, aggregates
 
 
+def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) -> Finding | None:
+    """The section of ``REPORT.md`` for Table 1's ``experiment`` block (within or cross), from its aggregates."""
+    depths = [k for k in results.depths(experiment) if f"K{k}" in agg]
+    shown = [k for k in depths if k in PAPER_DEPTHS]
+    if not shown or not all(a in agg[f"K{shown[0]}"] for a in AGENTS):
+        return None
+    at = lambda agent, k: mean(agg[f"K{k}"].get(agent))  # noqa: E731
+    ours = {a: [at(a, k) for k in shown] for a in AGENTS}
+    theirs = {a: [paper[a][k - 1] for k in shown] for a in AGENTS}
+    deep = [k for k in shown if k >= 2]
+    where = "within a morphology" if experiment == "within" else "transferred to a new body (frozen trunk)"
+    claim = (
+        f"{where.capitalize()}, the deliberative agent holds {series(theirs['deliberative'])} at "
+        f"{depths_text(shown)}, the oracle-flat agent ties it ({series(theirs['oracle'])}), and the reactive agent "
+        f"collapses after one subgoal ({series(theirs['reactive'])})."
+    )
+    text = (
+        f"Over {results.coverage(experiment, 'deliberative')}: deliberative {series(ours['deliberative'])}, "
+        f"oracle-flat {series(ours['oracle'])}, reactive {series(ours['reactive'])} at {depths_text(shown)}."
+    )
+    if deep:
+        text += (
+            f" At K = {deep[0]}, deliberative − reactive is {est(agg[f'K{deep[0]}']['delib-reactive'], True)} "
+            f"and deliberative − oracle {est(agg[f'K{deep[0]}']['delib-oracle'], True)} (paired over arms)."
+        )
+    readings = []
+    if deep:
+        worst = max(at("reactive", k) for k in deep)
+        collapsed = worst < REACTIVE_COLLAPSE
+        readings.append(
+            f"The reactive collapse {'reproduces' if collapsed else 'does not reproduce'}: "
+            f"{at('reactive', shown[0]):.3f} at K = {shown[0]}, at most {worst:.3f} from K = {deep[0]} on."
+        )
+        ties = [k for k in deep if not excludes_zero(agg[f"K{k}"]["delib-oracle"])]
+        if ties == deep:
+            readings.append("The oracle tie reproduces: no deliberative − oracle CI at K ≥ 2 excludes 0.")
+        else:
+            gaps = [mean(agg[f"K{k}"]["delib-oracle"]) for k in deep if k not in ties]
+            readings.append(
+                f"The oracle tie does not reproduce: at {len(deep) - len(ties)} of {len(deep)} depths from K = 2 "
+                f"the deliberative agent is ahead by {min(gaps):+.3f} to {max(gaps):+.3f}, each CI excluding 0."
+            )
+    level = float(np.mean(ours["deliberative"]))
+    paper_level = float(np.mean(theirs["deliberative"]))
+    readings.append(
+        f"The deliberative agent's mean over these depths, {level:.3f}, is {compare(level, paper_level)} the "
+        f"paper's {paper_level:.3f}."
+    )
+    notes = []
+    expert = [agg.get("rows", {}).get(f"expert/K{k}") for k in shown]
+    if all(expert):
+        notes.append(
+            f"The DLS expert, whose successful rollouts are the demos, succeeds {series([mean(e) for e in expert])}: "
+            "the agents' ceiling."
+        )
+    views = agg.get("depth1_views", {})
+    if "deliberative-reactive" in views:
+        notes.append(
+            f"At K = 1 the deliberative view adds only the offset to the reactive one, and opens "
+            f"{est(views['deliberative-reactive'], True)} over it (paper {paper['delib-reactive'][0]}): the gap the "
+            "gate's depth-1 control reads in the cross block."
+        )
+    corr = agg.get("correlations", {})
+    if GAP_DEPTH_PAPER in corr or "gap-depth" in corr:
+        r14 = corr.get(GAP_DEPTH_PAPER, corr.get("gap-depth"))
+        notes.append(
+            f"Pearson r between the deliberative − reactive gap and K over K = 1..4: {r14:+.2f} (paper "
+            f"{PAPER['gap-depth-correlation']:+.2f}, over the same depths)"
+            + (
+                f"; over every K run ({', '.join(map(str, depths))}): {corr['gap-depth']:+.2f}."
+                if GAP_DEPTH_PAPER in corr
+                else "."
+            )
+        )
+    rl = agg.get("rliable", {})
+    if rl.get("iqm"):
+        iqm = ", ".join(f"{a} {v['iqm']:.3f}" for a, v in rl["iqm"].items())
+        poi = rl.get("poi_delib_reactive")
+        notes.append(
+            f"rliable IQM over arm × seed runs and K tasks: {iqm}"
+            + (f"; P(deliberative > reactive) at K ≥ 2 = {poi['probability']:.3f}." if poi else ".")
+        )
+    return Finding(claim, text, " ".join(readings), tuple(notes))
+
+
 # What the failed depth-1 control measures (issue 32), fixed before the nohint_offsets cells ran: NoHintOffsets
 # holds the skill's K = 1 features and no progress state, so if the control's gap is the offset's feature form,
 # (i) its K = 1 gap to the deliberative agent lies within the control's margin and (ii) it still collapses at K >= 2.
@@ -403,4 +490,5 @@ WITHIN = Experiment(
     paper=PAPER,
     run_order=5,
     readings=lambda results: offsets_readings(results, "within"),
+    findings=lambda results, agg: findings(results, agg, "within", PAPER),
 )
