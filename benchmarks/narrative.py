@@ -76,15 +76,17 @@ def compare(ours: float, paper: float, tolerance: float = 0.05) -> str:
     return "above" if ours > paper else "below"
 
 
-def section(title: str, finding: Finding) -> list[str]:
+def section(title: str, finding: Finding, figures: Sequence[str] = ()) -> list[str]:
     lines = [f"## {title}", "", f"**Paper.** {finding.claim}", "", f"**Ours.** {finding.ours}", ""]
     lines += [f"**Reading.** {finding.reading}", ""]
     lines += [f"- {note}" for note in finding.notes]
-    return lines + ([""] if finding.notes else [])
+    lines += [""] if finding.notes else []
+    lines += [line for name in figures for line in (f"![{name}]({name})", "")]
+    return lines
 
 
-def report_markdown(sections: list[tuple[str, Finding]], preamble: list[str], closing: list[str]) -> str:
+def report_markdown(sections: list[tuple[str, Finding, list[str]]], preamble: list[str], closing: list[str]) -> str:
     lines = list(HEADER) + preamble
-    for title, finding in sections:
-        lines += section(title, finding)
+    for title, finding, figures in sections:
+        lines += section(title, finding, figures)
     return "\n".join(lines + closing).rstrip("\n") + "\n"

@@ -182,13 +182,11 @@ def build_report(records: list[dict], out: Path) -> dict:
     results = Results(records)
     sections, aggregates, gates, written = ["# SeqReach results (ours beside the paper's)", ""], {}, [], []
     readings: list[str] = []
-    findings: list[tuple[str, Finding]] = []
+    findings: list[tuple[str, Finding, list[str]]] = []
     for experiment in EXPERIMENTS.values():
         if not results.has(experiment.name):
             continue
         text, aggregates[experiment.name] = experiment.table(results)
-        if experiment.findings is not None and (found := experiment.findings(results, aggregates[experiment.name])):
-            findings.append((experiment.title, found))
         sections += [f"## {experiment.title}", ""]
         if experiment.note:
             sections += [experiment.note, ""]
@@ -197,11 +195,15 @@ def build_report(records: list[dict], out: Path) -> dict:
             gates += experiment.gate(results)
         if experiment.readings:
             readings += experiment.readings(results)
+        drawn = []
         for name, draw in experiment.figures.items():
             fig = draw(results)
             if fig is not None:  # never an empty figure
                 save_figure(fig, out / name)
-                written.append(name)
+                drawn.append(name)
+        written += drawn
+        if experiment.findings is not None and (found := experiment.findings(results, aggregates[experiment.name])):
+            findings.append((experiment.title, found, drawn))
     from benchmarks.leaderboard import leaderboard_markdown, plugin_sections
 
     sections += plugin_sections(records)

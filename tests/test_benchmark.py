@@ -275,6 +275,39 @@ def test_committed_paper_tables_rebuild_from_the_committed_summary(tmp_path, pub
         assert (tmp_path / name).read_bytes() == (folder / name).read_bytes(), name
 
 
+@pytest.mark.parametrize("published", ["paper", "paper-workspace"])
+def test_the_committed_report_links_only_figures_that_exist_and_reads_each_experiment(published):
+    import re
+
+    from benchmarks.report import records_from_summary
+
+    folder = ROOT / "results" / published
+    if not (folder / "REPORT.md").is_file():
+        pytest.skip(f"no published {published} report in this checkout")
+    report = (folder / "REPORT.md").read_text()
+    linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
+    assert linked and all((folder / name).is_file() for name in linked), linked
+    ran = {r["cell"]["experiment"] for r in records_from_summary(folder / "summary.json")}
+    for name in ran:
+        experiment = EXPERIMENTS[name]
+        if experiment.findings is not None:
+            assert f"## {experiment.title}" in report, name
+
+
+def test_report_sentences_follow_the_data(tiny_run, tmp_path):
+    """Change one cell's success and the report's sentence about it changes with it: nothing in it is typed."""
+    from benchmarks.report import build_report, records_from_summary
+
+    records = records_from_summary(tiny_run / "summary.json")
+    before = (tiny_run / "REPORT.md").read_text()
+    for r in records:
+        if r["cell"]["experiment"] == "within" and r["cell"]["agent"] == "reactive":
+            r["success"] = 0.987654  # no success of the tiny run
+    build_report(records, tmp_path)
+    after = (tmp_path / "REPORT.md").read_text()
+    assert after != before and "0.988" in after and "The reactive collapse does not reproduce" in after
+
+
 def test_a_one_arm_report_prints_no_interval_and_no_test(tmp_path):
     """Over one arm a bootstrap CI collapses to its mean and every sign pattern ties: the report says n/a."""
     import re

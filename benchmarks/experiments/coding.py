@@ -188,8 +188,12 @@ def findings(results: Results, agg: dict) -> Finding | None:
             if excludes_zero(gap) and gap["mean"] > 0
             else "; V1's lead over V2 is not established (its CI includes 0)."
         )
-        + f" V3 keeps {pooled['V3']['mean'] / pooled['V1']['mean']:.2f} of V1's success, against the paper's "
-        f"{PAPER['V3'][4] / PAPER['V1'][4]:.2f}."
+        + (
+            f" V3 keeps {pooled['V3']['mean'] / pooled['V1']['mean']:.2f} of V1's success, against the paper's "
+            f"{PAPER['V3'][4] / PAPER['V1'][4]:.2f}."
+            if pooled["V1"]["mean"] > 0
+            else ""
+        )
     )
     notes = []
     same, total = same_cells(results, ("coding", "V1"), ("cross", "deliberative"))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, make_cell
+from benchmarks.narrative import Finding
 from benchmarks.results import Results
 from benchmarks.stats import bootstrap_mean_ci
 from policies.config import AgentConfig
@@ -226,6 +227,50 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(results: Results, agg: dict) -> Finding | None:
+    """The walk-then-reach section of ``REPORT.md``."""
+    if not agg.get("composed"):
+        return None
+    avg = lambda values: float(np.mean(list(values.values())))  # noqa: E731
+    monolith = {n: avg(agg[f"monolith_n{n}"]) for n in MONOLITH_DEMOS if agg.get(f"monolith_n{n}")}
+    claim = (
+        f"On the Unitree G1, composing the plan with a locomotion skill trained on the Go2 and an arm skill "
+        f"succeeds {PAPER['composed']} with no composite demos (phase-1 completion {PAPER['phase1']}), while a flat "
+        f"monolith needs composite demos ({', '.join(f'{v} at {n}' for n, v in PAPER['monolith'].items())}); a "
+        f"panda skill transferred to the G1's arm gains {PAPER['arm_gain'][0]:+.3f} over scratch."
+    )
+    ours = f"Composed {avg(agg['composed']):.3f} (phase 1 {avg(agg['phase1']):.3f}, mean over seeds)" + (
+        "; monolith " + ", ".join(f"{v:.3f} at {n}" for n, v in monolith.items()) + " composite demos"
+        if monolith
+        else ""
+    )
+    arm = [(n, agg[f"arm_n{n}"]) for n in ARM_SHOTS if agg.get(f"arm_n{n}")]
+    if arm:
+        ours += "; arm transfer − scratch " + ", ".join(
+            f"{np.mean(a['gains']):+.3f} at {n} target demos" for n, a in arm
+        )
+    readings = [
+        f"Composition {'reproduces' if avg(agg['composed']) >= PAPER['composed'] - 0.05 else 'falls short'}: "
+        f"{avg(agg['composed']):.3f} against the paper's {PAPER['composed']}."
+    ]
+    shared = [n for n in monolith if n in PAPER["monolith"]]
+    if shared:
+        weaker = all(monolith[n] < PAPER["monolith"][n] for n in shared)
+        readings.append(
+            f"Our monolith is {'weaker than' if weaker else 'not uniformly weaker than'} the paper's at every shared "
+            "demo count (" + ", ".join(f"{monolith[n]:.3f} vs {PAPER['monolith'][n]}" for n in shared) + ")."
+        )
+    if arm:
+        gains = [g for _, a in arm for g in a["gains"]]
+        readings.append(
+            "The arm subsystem does not reproduce: the transferred skill is below scratch in "
+            f"{sum(g < 0 for g in gains)} of {len(gains)} seed pairs."
+            if sum(g < 0 for g in gains) > len(gains) / 2
+            else f"The transferred arm skill beats scratch in {sum(g > 0 for g in gains)} of {len(gains)} seed pairs."
+        )
+    return Finding(claim, ours + ".", " ".join(readings))
+
+
 def fig3b(results: Results):
     import matplotlib.pyplot as plt
 
@@ -275,6 +320,7 @@ COMPOSITION = Experiment(
     builders=AGENTS,
     cells=cells,
     table=table,
+    findings=findings,
     figures={"fig3b.png": fig3b},
     paper=PAPER,
     run_order=1,

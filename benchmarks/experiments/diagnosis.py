@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
+from benchmarks.narrative import Finding
 from benchmarks.results import Results
 from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
@@ -242,6 +243,46 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(agg: dict) -> Finding | None:
+    """The failure-attribution section of ``REPORT.md``."""
+    if "arm_to_quadruped" not in agg:
+        return None
+    a, ref = agg["arm_to_quadruped"], PAPER["arm_to_quadruped"]
+    vt = a["trivial"]["vs_zero_shot"]
+    claim = (
+        f"A failure classifier trained on an arm's symbolic traces attributes failures on a quadruped zero-shot: "
+        f"accuracy {ref['zero_shot']} [{ref['ci'][0]}, {ref['ci'][1]}] against a trivial {ref['trivial']} "
+        f"(gap {ref['gap']}), divergence-only {ref['divergence_only']}, matched {ref['matched']}; environmental "
+        f"faults transfer worst (F1 {ref['env_f1']})."
+    )
+    ours = (
+        f"Zero-shot {a['zero_shot']['accuracy']:.3f} [{a['zero_shot']['ci'][0]:.3f}, {a['zero_shot']['ci'][1]:.3f}], "
+        f"trivial {a['trivial']['accuracy']:.3f} (gap {vt['gap']:+.3f} [{vt['low']:+.3f}, {vt['high']:+.3f}]), "
+        f"divergence-only {a['divergence_only']['accuracy']:.3f}, matched {a['matched']['accuracy']:.3f}; per-class "
+        "F1 " + ", ".join(f"{c} {f:.2f}" for c, f in a["zero_shot"]["f1"].items()) + "."
+    )
+    worst = min(a["zero_shot"]["f1"], key=a["zero_shot"]["f1"].get)
+    clear = vt["low"] > 0
+    readings = [
+        (
+            "Attribution transfers: the zero-shot classifier beats the trivial one (the CI excludes 0)"
+            if clear
+            else "Attribution is not shown to transfer: the gap to the trivial classifier's CI includes 0"
+        )
+        + f"; {worst} faults transfer worst."
+    ]
+    if "sim_to_sim" in agg:
+        s, sref = agg["sim_to_sim"], PAPER["sim_to_sim"]
+        st = s["trivial"]["vs_zero_shot"]
+        spans = st["low"] <= 0 <= st["high"]
+        readings.append(
+            f"The MuJoCo → PyBullet negative control scores {s['zero_shot']['accuracy']:.3f} against trivial "
+            f"{s['trivial']['accuracy']:.3f}, a difference of {st['gap']:+.3f} [{st['low']:+.3f}, {st['high']:+.3f}] "
+            f"that {'spans zero, as in the paper' if spans else 'excludes zero, unlike the paper'} ({sref['gap']})."
+        )
+    return Finding(claim, ours, " ".join(readings))
+
+
 DIAGNOSIS = Experiment(
     name="diagnosis",
     title="Failure attribution across bodies (§4.8, Table 5)",
@@ -251,5 +292,6 @@ DIAGNOSIS = Experiment(
     paper=PAPER,
     run_order=2,
     compute=compute,
+    findings=lambda results, agg: findings(agg),
     budget_unit="test episodes per fault class",
 )

@@ -11,6 +11,7 @@ check.
 from __future__ import annotations
 
 from benchmarks.experiments.base import EVAL_SEED_BASE, Experiment, make_cell
+from benchmarks.narrative import Finding
 from benchmarks.results import Results
 from policies.typed_plans import GOALS, PLATFORMS, MissingCapabilityError, typed_plan, unconstrained_plan
 from seqreach_gym.keys import TaskKey
@@ -82,12 +83,28 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(agg: dict) -> Finding | None:
+    """The feasibility section of ``REPORT.md``."""
+    if "executed" not in agg:
+        return None
+    exact = (agg["executed"], agg["refused"]) == (PAPER["typed_executes"], PAPER["typed_refuses"])
+    return Finding(
+        f"A typed plan screens goals by the body's capabilities: of {PAPER['feasible']} feasible and "
+        f"{PAPER['infeasible']} infeasible goals, the typed planner executes {PAPER['typed_executes']} and refuses "
+        f"{PAPER['typed_refuses']}; an unconstrained planner refuses {PAPER['unconstrained_refuses']}.",
+        f"The typed planner executes {agg['executed']} (mean execution success {agg['mean_execution_success']:.2f}) "
+        f"and refuses {agg['refused']}, each refusal naming the missing capability.",
+        "The screening reproduces exactly." if exact else "The screening differs from the paper's counts.",
+    )
+
+
 FEASIBILITY = Experiment(
     name="feasibility",
     title="Feasibility screening by a typed plan (§4.8)",
     builders={"typed": None},
     cells=cells,
     table=table,
+    findings=lambda results, agg: findings(agg),
     paper=PAPER,
     run_order=4,
     compute=compute,

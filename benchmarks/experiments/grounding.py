@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
+from benchmarks.narrative import Finding, compare
 from benchmarks.results import Results
 from policies.grounding import (
     FRAME_DESIGN,
@@ -149,12 +150,51 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(results: Results, agg: dict) -> Finding | None:
+    """The grounding section of ``REPORT.md``."""
+    if "random_forest" not in agg:
+        return None
+    record = next(r for r in results.records if r["cell"]["experiment"] == "grounding")
+    design = dict(record["cell"].get("tuning", {})).get("frame_design", 1)
+    acc = {name: agg[name]["accuracy"] for name in agg if "accuracy" in agg[name]}
+    claim = (
+        f"The predicate 'the end effector is within 0.1 m of the target' is grounded from 16x16 pixels by trained "
+        f"probes (random forest {PAPER['random_forest'][0]}, logistic regression {PAPER['logistic_regression'][0]}) "
+        f"and by zero-shot VLMs (up to {max(v[0] for k, v in PAPER.items() if ', ' in k)}); an untrained colour "
+        f"heuristic scores {PAPER['colour_heuristic'][0]}."
+    )
+    sizes = [("16x16", ""), ("64x64", "_64")]
+    ours = (
+        f"On {record['n_frames']} frames of design {design} (chance 0.50): "
+        + "; ".join(
+            f"at {size}, random forest {acc['random_forest' + tag]:.3f}, logistic regression "
+            f"{acc['logistic_regression' + tag]:.3f}"
+            for size, tag in sizes
+            if "random_forest" + tag in acc
+        )
+        + f"; the colour heuristic {acc['colour_heuristic']:.3f}."
+    )
+    measured = [k for k in agg if ", " in k]
+    reading = (
+        f"The random-forest probe is {compare(acc['random_forest'], PAPER['random_forest'][0])} the paper's, the "
+        f"logistic probe {compare(acc['logistic_regression'], PAPER['logistic_regression'][0])} it, the heuristic "
+        f"{compare(acc['colour_heuristic'], PAPER['colour_heuristic'][0])} it. "
+        + (
+            f"VLM rows measured: {', '.join(measured)}."
+            if measured
+            else "The VLM rows are not measured: no model can be downloaded here (`--vlm-endpoint` measures them)."
+        )
+    )
+    return Finding(claim, ours, reading)
+
+
 GROUNDING = Experiment(
     name="grounding",
     title="Grounding the predicate from pixels (§4.8, Table 6)",
     builders={"frames": None},
     cells=cells,
     table=table,
+    findings=lambda results, agg: findings(results, agg),
     paper=PAPER,
     run_order=3,
     compute=compute,

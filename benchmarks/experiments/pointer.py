@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 from benchmarks.experiments.base import Experiment, agent_sweep, deliberative
+from benchmarks.narrative import Finding, series
 from benchmarks.results import Results, estimate, fmt, paper_value
 
 AGENTS = {"agent_side": deliberative("AgentPointer"), "env_side": deliberative("AgentPointer", pointer="env")}
@@ -58,12 +59,30 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(agg: dict) -> Finding | None:
+    """The pointer check's section of ``REPORT.md``."""
+    if not agg.get("cells"):
+        return None
+    depths = sorted(int(k[1:]) for k in agg if k.startswith("K"))
+    means = [agg[f"K{k}"]["agent_side"]["mean"] for k in depths]
+    return Finding(
+        f"Completion detected by the agent's own pointer and by the env's active subgoal give identical episodes "
+        f"({PAPER['identical']} cells).",
+        f"{agg['identical']} of {agg['cells']} cells identical, episode by episode; the skill scores {series(means)} "
+        "on both sides.",
+        "The plan's own pointer is as good as the env's privileged one: the check reproduces."
+        if agg["identical"] == agg["cells"]
+        else f"{agg['cells'] - agg['identical']} cells differ: the agent's pointer is not the env's.",
+    )
+
+
 POINTER = Experiment(
     name="pointer",
     title="Pointer check (§3.3): agent-side against env-side completion detection",
     builders=AGENTS,
     cells=lambda profile: agent_sweep(profile, "pointer", tuple(AGENTS), transfer=False),
     table=table,
+    findings=lambda results, agg: findings(agg),
     paper=PAPER,
     run_order=6,
     twin=twin,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
+from benchmarks.narrative import Finding, depths_text, est, excludes_zero, mean, series
 from benchmarks.results import Results, diff, estimate, fmt, paper_value
 from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
@@ -150,6 +151,40 @@ def table2(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(results: Results, agg: dict) -> Finding | None:
+    """Table 2's section of ``REPORT.md``."""
+    depths = [k for k in results.depths("recurrent") if k <= len(PAPER["gru_tuned"]) and agg.get(f"K{k}")]
+    if not depths or not all(agg[f"K{k}"].get("gru_tuned") for k in depths):
+        return None
+    at = lambda row, k: mean(agg[f"K{k}"].get(row))  # noqa: E731
+    paper = lambda row: series([PAPER[row][k - 1] for k in depths])  # noqa: E731
+    claim = (
+        f"A recurrent reactive agent does not recover progress tracking from demos: a GRU on the reactive view, at "
+        f"the shared budget ({paper('gru_matched')} at {depths_text(depths)}) or tuned per arm "
+        f"({paper('gru_tuned')}), matches the deliberative agent at K = 1 only (Δ {PAPER['delib-tuned'][0]})."
+    )
+    ours = (
+        f"GRU matched {series([at('gru_matched', k) for k in depths])}, tuned "
+        f"{series([at('gru_tuned', k) for k in depths])} ({results.coverage('recurrent', 'gru_tuned')}); "
+        f"deliberative − tuned, paired seed by seed: {est(agg[f'K{depths[0]}']['delib-tuned'], True)} at "
+        f"K = {depths[0]}."
+    )
+    deep = [k for k in depths if k >= 2]
+    worst = max((at("gru_tuned", k) for k in deep), default=None)
+    reading = (
+        f"The recurrent collapse reproduces: the tuned GRU scores at most {worst:.3f} from K = 2 on."
+        if worst is not None and worst < 0.1
+        else f"The tuned GRU holds up to {worst:.3f} from K = 2 on."
+        if worst is not None
+        else ""
+    ) + (
+        " At K = 1 it does not reach parity with the deliberative agent (the paired gap's CI excludes 0)."
+        if excludes_zero(agg[f"K{depths[0]}"]["delib-tuned"])
+        else " At K = 1 it is at parity with the deliberative agent (the paired gap's CI includes 0)."
+    )
+    return Finding(claim, ours, reading.strip())
+
+
 RECURRENT = Experiment(
     name="recurrent",
     title="Table 2: recurrent reactive controls",
@@ -158,4 +193,5 @@ RECURRENT = Experiment(
     table=table2,
     paper=PAPER,
     run_order=14,  # last: the costly tuning
+    findings=findings,
 )

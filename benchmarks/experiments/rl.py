@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import EVAL_SEED_BASE, VAL_SEED_BASE, Experiment, make_cell
+from benchmarks.narrative import Finding
 from benchmarks.results import Results, estimate, fmt
 from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
@@ -222,10 +223,34 @@ def table(results: Results) -> tuple[str, dict]:
     arms = sorted({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == "rl"})
     lines += [
         "",
-        f"Env-step budget per run: {', '.join(map(str, budgets))} (the dense reward the env defines; {N_ENVS} envs; "
+        f"Env-step budget per run: {', '.join(map(str, budgets))} (reward_type={REWARD_TYPE!r}; {N_ENVS} envs; "
         f"arm {', '.join(arms)}). CIs bootstrap over seeds. The paper has no RL row: it leaves this route untested.",
     ]
     return "\n".join(lines), aggregates
+
+
+def findings(agg: dict) -> Finding | None:
+    """The superseded RL record's section of ``REPORT.md``: what it could and could not say."""
+    values = {k: v["mean"] for k, v in agg.items() if v}
+    if not values:
+        return None
+    best = max(values.values())
+    informed = max((v for k, v in values.items() if k.startswith("ppo_hint/")), default=None)
+    learned = informed is not None and informed >= 0.5
+    return Finding(
+        "The paper leaves RL untested: a recurrent policy trained by RL could in principle recover progress "
+        "tracking through exploration (§6).",
+        f"At 100k env steps on reward_type={REWARD_TYPE!r}, the best learner scores {best:.3f} ("
+        + ", ".join(f"{k} {v:.3f}" for k, v in values.items())
+        + ").",
+        (
+            "The informed PPO-Hint control learns, so the record can be read against it."
+            if learned
+            else "Since the informed PPO-Hint control does not learn either, this record cannot answer the question."
+        )
+        + f" reward_type={REWARD_TYPE!r} pays an agent to stall before the last target from K = 2 on; the record is "
+        "superseded by the rl_targets and rl_gap sections.",
+    )
 
 
 def fig_rl(results: Results):
@@ -261,5 +286,6 @@ RL = Experiment(
     figures={"fig_rl_record.png": fig_rl},
     run_order=9,
     compute=compute,
+    findings=lambda results, agg: findings(agg),
     budget_unit="env steps per RL run",
 )

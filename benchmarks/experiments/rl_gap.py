@@ -27,6 +27,7 @@ import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.experiments.rl import run_units, scored_run, sequence_bc, steps_label, steps_to
+from benchmarks.narrative import Finding, est
 from benchmarks.results import Results, estimate, fmt
 from benchmarks.stats import paired_difference
 from seqreach_gym.keys import TaskKey
@@ -195,6 +196,32 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(results: Results, agg: dict) -> Finding | None:
+    """The recurrent gap's section of ``REPORT.md``: the rule-read answer of :func:`answer`, per depth."""
+    depths = [d for d in DEPTHS if agg.get(f"ppo_hint/K{d}")]
+    if not depths:
+        return None
+    k = depths[0]
+    runs = _runs(results, "ppo_hint", k)
+    arms = sorted({arm for arm, _ in runs})
+    budget = steps_label(max(r["cell"]["budget"] for r in runs.values()))
+    ours = (
+        f"At K = {k}, {budget} env steps a run, on {', '.join(arms)} (test success over arm × seed runs): "
+        + ", ".join(f"{a} {est(agg.get(f'{a}/K{k}'))}" for a in AGENTS if agg.get(f"{a}/K{k}"))
+        + "."
+    )
+    have = {a: len(_runs(results, a, k)) for a in AGENTS}
+    missing = [f"{a} ({n} of {len(runs)} runs)" for a, n in have.items() if n < len(runs)]
+    text = answer(results, k).replace(f"**The answer at K = {k}, {budget} env steps per run.** ", "")
+    return Finding(
+        "Not measured in the paper: it leaves open whether a recurrent policy trained by RL recovers progress "
+        "tracking through exploration (§6).",
+        ours,
+        text,
+        (f"Runs still missing: {', '.join(missing)}.",) if missing else (),
+    )
+
+
 def fig_rl(results: Results):
     import matplotlib.pyplot as plt
 
@@ -252,5 +279,6 @@ RL_GAP = Experiment(
     figures={"fig_rl.png": fig_rl},
     run_order=13,
     compute=compute,
+    findings=findings,
     budget_unit="env steps per RL run",
 )

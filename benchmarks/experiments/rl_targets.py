@@ -30,6 +30,7 @@ import numpy as np
 
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.experiments.rl import run_units, scored_run, steps_label, steps_to
+from benchmarks.narrative import Finding, est
 from benchmarks.results import Results, estimate, fmt
 from seqreach_gym.keys import TaskKey
 
@@ -166,6 +167,45 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+def findings(results: Results, agg: dict) -> Finding | None:
+    """The RL targets' section of ``REPORT.md``: each target, met or not, at the smallest budget of its grid."""
+    rows, missing = [], []
+    for agent, (_, _, depths) in AGENTS.items():
+        for depth, (_, target) in depths.items():
+            records = _records(results, agent, depth)
+            if not records:
+                missing.append(f"{agent} at K = {depth}")
+                continue
+            scaled = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
+            best = agg.get(f"{agent}/K{depth}/smallest_budget")
+            last = agg.get(f"{agent}/K{depth}/{scaled[-1]}")
+            to = agg.get(f"{agent}/K{depth}/steps_to_0.9")
+            rows.append(
+                f"{agent} at K = {depth}, runs {run_units(records)}: "
+                + (
+                    f"target {target} met at {steps_label(best)} env steps ({est(agg.get(f'{agent}/K{depth}/{best}'))})"
+                    if best
+                    else f"target {target} not met within {steps_label(scaled[-1])} ({est(last)} there)"
+                )
+                + (f", 0.9 on validation at {steps_label(to)} (median)" if to else "")
+            )
+    if not rows:
+        return None
+    met = sum("met at" in r for r in rows)
+    targets = "; ".join(
+        f"{agent} ≥ {target} at K = {depth} within {steps_label(budgets[-1])} env steps"
+        for agent, (_, _, depths) in AGENTS.items()
+        for depth, (budgets, target) in depths.items()
+    )
+    return Finding(
+        f"Not in the paper (beyond it): the suite's shipped RL settings must learn, against targets fixed before the "
+        f"runs, over 3 seeds on the first {N_ARMS} source arms: {targets}.",
+        "; ".join(rows) + ".",
+        f"{met} of {len(rows)} targets run are met, with the shipped `hyperparams/` settings.",
+        (f"Not run yet: {', '.join(missing)}.",) if missing else (),
+    )
+
+
 def fig_rl_targets(results: Results):
     import matplotlib.pyplot as plt
 
@@ -224,5 +264,6 @@ RL_TARGETS = Experiment(
     figures={"fig_rl_targets.png": fig_rl_targets},
     run_order=12,
     compute=compute,
+    findings=findings,
     budget_unit="env steps per RL run (the last of its grid)",
 )

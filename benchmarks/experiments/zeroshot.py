@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, make_cell
+from benchmarks.narrative import Finding, compare, depths_text, mean, series
 from benchmarks.results import Results, estimate, fmt, n_arms_text, paper_value, plot_paper, plot_series
 from policies.config import AgentConfig
 from seqreach_gym.arms import SOURCE_ARMS, UNSEEN_ARMS
@@ -137,6 +138,59 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+WEAK_R = 0.3  # the report's reading: |r| below this is "does not follow"
+
+
+def findings(results: Results, agg: dict) -> Finding | None:
+    """The zero-shot section of ``REPORT.md``."""
+    depths = [k for k in results.depths("zeroshot") if k <= len(PAPER["analytic"]) and agg.get(f"K{k}")]
+    if not depths or not all(agg[f"K{k}"].get(a) for k in depths for a in ("analytic", "learned")):
+        return None
+    at = lambda a: series([mean(agg[f"K{k}"][a]) for k in depths])  # noqa: E731
+    arms = len(results.units("zeroshot", "analytic", depths[0]))
+    claim = (
+        f"Under the morphology-invariant plan, a skill enters unseen arms zero-shot: the analytic DLS skill succeeds "
+        f"{series(PAPER['analytic'])} at K = 1..4 and the learned body-general skill {series(PAPER['learned'])}; a "
+        "per-morphology policy cannot enter at all."
+    )
+    ours = f"On {arms} unseen arms at {depths_text(depths)}: analytic {at('analytic')}, learned {at('learned')}."
+    same, total = identical_to_expert(results)
+    corr = agg.get("correlations", {})
+    level = {a: float(np.mean([mean(agg[f"K{k}"][a]) for k in depths])) for a in ("analytic", "learned")}
+    paper = {a: float(np.mean([PAPER[a][k - 1] for k in depths])) for a in ("analytic", "learned")}
+    reading = (
+        f"Averaged over these depths the analytic skill's {level['analytic']:.3f} is "
+        f"{compare(level['analytic'], paper['analytic'])} the paper's {paper['analytic']:.3f}, and the learned "
+        f"skill's {level['learned']:.3f} {compare(level['learned'], paper['learned'])} the paper's "
+        f"{paper['learned']:.3f}. The analytic skill is the expert's own controller, so it sits at the expert's "
+        f"level ({at('expert')})."
+        + (
+            f" Its success {'does not follow' if _weak(corr) else 'follows'} "
+            f"the arms' conditioning (Pearson r with manipulability "
+            f"{corr['manipulability']:+.2f}, with the Jacobian's condition number {corr['condition number']:+.2f})."
+            if "manipulability" in corr and "condition number" in corr
+            else ""
+        )
+    )
+    notes = (f"The analytic row is the expert itself: identical episodes in {same} of {total} cells.",) if total else ()
+    return Finding(claim, ours, reading, notes)
+
+
+def _weak(corr: dict) -> bool:
+    return max(abs(corr["manipulability"]), abs(corr["condition number"])) < WEAK_R
+
+
+def identical_to_expert(results: Results) -> tuple[int, int]:
+    """(analytic cells whose every episode matches the expert's cell of the same arm, depth and seed, cells paired)."""
+    by = {}
+    for r in results.records:
+        c = r["cell"]
+        if c["experiment"] == "zeroshot" and c["agent"] in ("analytic", "expert"):
+            by[(c["agent"], c["arm"], c["depth"], c["seed"])] = (r["success"], r.get("episodes"))
+    pairs = [(v, by[("expert", *k[1:])]) for k, v in by.items() if k[0] == "analytic" and ("expert", *k[1:]) in by]
+    return sum(a == b for a, b in pairs), len(pairs)
+
+
 def _correlations(results: Results, conditioning: dict, depths: list[int]) -> dict[str, float]:
     per_arm = {}
     for arm, c in conditioning.items():
@@ -205,6 +259,7 @@ ZEROSHOT = Experiment(
     builders=AGENTS,
     cells=cells,
     table=table,
+    findings=findings,
     figures={"fig3a.png": fig3a},
     paper=PAPER,
     run_order=0,
