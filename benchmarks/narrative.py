@@ -43,6 +43,7 @@ def est(d: Mapping | None, signed: bool = False) -> str:
     if d is None:
         return "n/a"
     s = "+" if signed else ""
+    d = {k: (0.0 if isinstance(v, float) and abs(v) < 5e-4 else v) for k, v in d.items()}  # no "-0.000"
     if d.get("n_units", 2) < 2:
         return f"{d['mean']:{s}.3f} (one arm)"
     return f"{d['mean']:{s}.3f} [{d['low']:{s}.2f}, {d['high']:{s}.2f}]"

@@ -109,6 +109,16 @@ def run_closing(records: list[dict]) -> list[str]:
             "episodes: the seeds vary the training (demos, initialisation, batches), hardly the test. The CIs are over "
             "arms, the independent units."
         )
+    spent: dict[str, float] = {}
+    for r in records:
+        spent[r["cell"]["experiment"]] = spent.get(r["cell"]["experiment"], 0.0) + r.get(
+            "cpu_seconds", r.get("seconds", 0.0)
+        )
+    lines.append(
+        "- CPU-hours inside the cells, by experiment (`--cost` adds what is left): "
+        + ", ".join(f"{name} {s / 3600:.2f}" for name, s in sorted(spent.items(), key=lambda kv: -kv[1]))
+        + "."
+    )
     lines += [f"- {budget_line(records)}", ""]
     return lines
 

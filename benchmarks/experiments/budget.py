@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, deliberative, flat, make_cell
-from benchmarks.narrative import Finding, mean, series
+from benchmarks.narrative import Finding, est, excludes_zero, mean, series
 from benchmarks.results import Results, diff, estimate, finish_figure, fmt, paper_value, plot_paper, plot_series
 
 BUDGET_DEPTH = 3
@@ -240,6 +240,13 @@ def findings(results: Results, agg: dict) -> Finding | None:
             f"The oracle-flat agent keeps learning past that grid: its best is {r['oracle_best']:.3f} at "
             f"{r['oracle_best_budget']} rollouts, which the deliberative agent reaches within {REACH_TOLERANCE} at "
             f"{r['delib_budget']} ({r['raw']:.1f} times fewer)."
+        )
+    swept = [b for b in results.budgets("budget") if f"n{b}" in agg and agg[f"n{b}"].get("delib-oracle")]
+    caught = [b for b in swept if not excludes_zero(agg[f"n{b}"]["delib-oracle"])]
+    if caught:
+        readings.append(
+            f"The oracle-flat agent catches up (deliberative − oracle CI includes 0) at {caught[0]} rollouts: "
+            f"{est(agg[f'n{caught[0]}']['delib-oracle'], True)} (paper: at {PAPER['budgets'][-1]})."
         )
     if r.get("at10") is not None:
         (nd, total_d), (no, total_o) = r["at10_successes"]["deliberative"], r["at10_successes"]["oracle"]

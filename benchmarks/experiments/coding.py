@@ -17,7 +17,7 @@ import numpy as np
 
 from benchmarks.cells import Cell
 from benchmarks.experiments.base import Builder, Built, Experiment, agent_sweep, deliberative
-from benchmarks.narrative import Finding, est, excludes_zero
+from benchmarks.narrative import Finding, est, excludes_zero, mean, series
 from benchmarks.results import Results, diff, estimate, fmt, fmt_p, paper_value
 from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
 from seqreach_gym.keys import TaskKey
@@ -201,6 +201,19 @@ def findings(results: Results, agg: dict) -> Finding | None:
         notes.append(
             f"V1 is the cross block's deliberative agent: the same builder under the same protocol, with the same "
             f"success in {same} of {total} cells."
+        )
+    readers = agg.get("readers", {})
+    if readers:
+        depths = sorted(readers, key=int)
+        notes.append(
+            "What each channel lets a scripted reader do (the DLS expert steering on the decoded offset; a "
+            "diagnostic): "
+            + "; ".join(
+                f"reading {v} {series([mean(readers[k].get(f'expert_{v}')) for k in depths])}"
+                for v in VIEWS
+                if all(readers[k].get(f"expert_{v}") for k in depths)
+            )
+            + f" at K = {', '.join(depths)}."
         )
     same, total = same_cells(results, ("coding", "expert_V1"), ("within", "expert"))
     if total:

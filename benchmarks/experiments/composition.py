@@ -268,7 +268,13 @@ def findings(results: Results, agg: dict) -> Finding | None:
             if sum(g < 0 for g in gains) > len(gains) / 2
             else f"The transferred arm skill beats scratch in {sum(g > 0 for g in gains)} of {len(gains)} seed pairs."
         )
-    return Finding(claim, ours + ".", " ".join(readings))
+    notes = ()
+    if agg.get("locomotion_on_g1"):
+        notes = (
+            f"The quadruped-trained locomotion skill alone on the G1's base, a body it never saw: "
+            f"{avg(agg['locomotion_on_g1']):.3f}.",
+        )
+    return Finding(claim, ours + ".", " ".join(readings), notes)
 
 
 def fig3b(results: Results):

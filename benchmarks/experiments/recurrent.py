@@ -182,7 +182,26 @@ def findings(results: Results, agg: dict) -> Finding | None:
         if excludes_zero(agg[f"K{depths[0]}"]["delib-tuned"])
         else " At K = 1 it is at parity with the deliberative agent (the paired gap's CI includes 0)."
     )
-    return Finding(claim, ours, reading.strip())
+    notes = []
+    first = depths[0]
+    matched_vs_tuned = diff(
+        *results.paired_by_seed(("recurrent", "gru_matched", first), ("recurrent", "gru_tuned", first))
+    )
+    if matched_vs_tuned is not None:
+        notes.append(
+            f"On the tuned GRU's own seeds, matched − tuned at K = {first} is {est(matched_vs_tuned.to_dict(), True)}: "
+            + ("tuning did not help." if matched_vs_tuned.mean >= 0 else "tuning helped.")
+        )
+    chosen = [r["tuned_config"] for r in results.records if "tuned_config" in r]
+    if chosen:
+        notes.append(
+            f"The tuning chose hidden {', '.join(sorted({str(c['hidden_size']) for c in chosen}, key=int))}, lr "
+            f"{', '.join(sorted({format(c['lr'], 'g') for c in chosen}))}, {min(c['epochs'] for c in chosen)}–"
+            f"{max(c['epochs'] for c in chosen)} epochs, with validation success "
+            f"{min(c['val_success'] for c in chosen):.2f}–{max(c['val_success'] for c in chosen):.2f} at K = "
+            f"{TUNING_DEPTH} (per arm: `tables.md`)."
+        )
+    return Finding(claim, ours, reading.strip(), tuple(notes))
 
 
 RECURRENT = Experiment(

@@ -408,12 +408,38 @@ def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) ->
             f"The DLS expert, whose successful rollouts are the demos, succeeds {series([mean(e) for e in expert])}: "
             "the agents' ceiling."
         )
+    rows = agg.get("rows", {})
+    for row, what in (
+        ("oracle_no_targets", "The oracle's view without its block of all K targets"),
+        ("deliberative_k4", "One depth-4 skill for every K (four times the reach segments a K = 1 cell gets)"),
+        ("nohint_offsets", "The reactive view plus every target's offset (no progress state)"),
+    ):
+        values = [rows.get(f"{row}/K{k}") for k in shown]
+        if all(values):
+            gaps = [mean(v) - at("deliberative", k) for v, k in zip(values, shown, strict=True)]
+            notes.append(
+                f"{what} scores {series([mean(v) for v in values])}, {min(gaps):+.3f} to {max(gaps):+.3f} from the "
+                "deliberative agent."
+            )
     views = agg.get("depth1_views", {})
     if "deliberative-reactive" in views:
         notes.append(
             f"At K = 1 the deliberative view adds only the offset to the reactive one, and opens "
             f"{est(views['deliberative-reactive'], True)} over it (paper {paper['delib-reactive'][0]}): the gap the "
             "gate's depth-1 control reads in the cross block."
+        )
+    if "oracle-reactive" in views and "deliberative-oracle" in views:
+        notes.append(
+            f"At K = 1 the oracle's view is the skill's plus a subgoal index that is always 0: oracle − reactive "
+            f"{est(views['oracle-reactive'], True)}, deliberative − oracle {est(views['deliberative-oracle'], True)} "
+            "(the null pair: how far training seeds alone reach)."
+        )
+    beyond = views.get("delib-reactive_pooled_less_K1")
+    if beyond:
+        notes.append(
+            f"Each arm's pooled K = 2..4 deliberative − reactive gap less its own K = 1 gap: {est(beyond, True)} "
+            f"(exact p = {fmt_p(beyond['sign_flip_p'], beyond['n_units'])}; a difference in differences, not a gate "
+            "row)."
         )
     corr = agg.get("correlations", {})
     if GAP_DEPTH_PAPER in corr or "gap-depth" in corr:

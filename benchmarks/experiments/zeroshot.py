@@ -138,6 +138,7 @@ def table(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+N_WEAKEST = 4  # the report lists this many of the learned skill's weakest arms
 WEAK_R = 0.3  # the report's reading: |r| below this is "does not follow"
 
 
@@ -172,8 +173,20 @@ def findings(results: Results, agg: dict) -> Finding | None:
             else ""
         )
     )
-    notes = (f"The analytic row is the expert itself: identical episodes in {same} of {total} cells.",) if total else ()
-    return Finding(claim, ours, reading, notes)
+    notes = [f"The analytic row is the expert itself: identical episodes in {same} of {total} cells."] if total else []
+    first, last = depths[0], depths[-1]
+    learned = {k: results.units("zeroshot", "learned", k) for k in (first, last)}
+    weakest = sorted(learned[last], key=learned[last].get)[:N_WEAKEST]
+    if weakest:
+        notes.append(
+            f"The learned skill's weakest arms at K = {last}: "
+            + ", ".join(
+                f"{a} ({learned[first].get(a, float('nan')):.2f} at K = {first}, {learned[last][a]:.2f})"
+                for a in weakest
+            )
+            + "."
+        )
+    return Finding(claim, ours, reading, tuple(notes))
 
 
 def _weak(corr: dict) -> bool:
