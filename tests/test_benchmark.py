@@ -287,6 +287,8 @@ def test_the_committed_report_links_only_figures_that_exist_and_reads_each_exper
     report = (folder / "REPORT.md").read_text()
     linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     assert linked and all((folder / name).is_file() for name in linked), linked
+    for target in re.findall(r"(?<!!)\[[^\]]*\]\(([^)]+)\)", report):
+        assert (folder / target).exists(), target
     ran = {r["cell"]["experiment"] for r in records_from_summary(folder / "summary.json")}
     for name in ran:
         experiment = EXPERIMENTS[name]

@@ -72,9 +72,9 @@ def _readme_snippets() -> list[str]:
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_readme_snippets())))
 def test_readme_python_snippets_run(index, tmp_path):
+    """The README's examples run in the default test run (a newcomer's first five minutes)."""
     code = _readme_snippets()[index]
     result = subprocess.run(
         [sys.executable, "-c", code],
@@ -89,6 +89,20 @@ def test_readme_python_snippets_run(index, tmp_path):
 
 def test_readme_has_python_snippets():
     assert len(_readme_snippets()) >= 2
+
+
+def test_readme_is_short_links_what_exists_and_types_no_result():
+    """At most 200 lines, no times of day or run dates, every local link resolves, and its one results table is
+    the one `python -m benchmarks.readme` writes from the committed summary."""
+    from benchmarks import readme
+
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    assert not re.search(r"\b\d{1,2}:\d{2}\b|\b20\d\d-\d\d-\d\d\b", text), "a time of day or a run date"
+    for target in re.findall(r"\]\(([^)#]+)\)", text):
+        if "://" not in target:
+            assert (ROOT / target).exists(), target
+    assert readme.main(["--check"]) == 0, "run python -m benchmarks.readme"
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["--agents", "bogus"]], ids=["help", "bad-flag"])

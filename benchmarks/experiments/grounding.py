@@ -185,7 +185,18 @@ def findings(results: Results, agg: dict) -> Finding | None:
             else "The VLM rows are not measured: no model can be downloaded here (`--vlm-endpoint` measures them)."
         )
     )
-    return Finding(claim, ours, reading)
+    notes = ()
+    if design == 2:
+        from policies.grounding import ARM_ALPHA, FRAMING_DISTANCE
+
+        notes = (
+            f"Frame design 2, fixed before any probe saw it: each camera looks at the end effector-target midpoint "
+            f"from "
+            f"{FRAMING_DISTANCE} m, the target drawn red and the end effector green, the arm at alpha {ARM_ALPHA}; "
+            "contact sheets at full size and 16x16: [docs/grounding_frames.png](../../docs/grounding_frames.png), "
+            "[docs/grounding_frames_16x16.png](../../docs/grounding_frames_16x16.png).",
+        )
+    return Finding(claim, ours, reading, notes)
 
 
 GROUNDING = Experiment(
