@@ -167,18 +167,26 @@ def _figure(runs: list[dict], path: Path) -> None:
     from policies.io import atomic_path
 
     views = (*BC_VIEWS, "GRU")
-    fig, axes = plt.subplots(2, len(views), figsize=(3 * len(views), 6), squeeze=False)
+    fig, axes = plt.subplots(2, len(views), figsize=(3 * len(views), 6.4), squeeze=False)
     for r in runs:
         ax = axes[DEPTHS.index(r["depth"])][views.index(r["view"])]
         losses = np.asarray(r["losses"])
-        ax.plot(
-            r["epochs"], (losses - losses.min()) / max(losses[0] - losses.min(), 1e-12), linewidth=1, label=r["arm"]
-        )
-        ax.axvline(stopped_improving(r["epochs"], r["losses"]), color="gray", linewidth=0.5)
+        # Scaled to the run's own range: a curve that only rises after its first point (NoHint at K = 4 overfits
+        # from the start) stays on the axes, where scaling by the first point's drop sent it off them.
+        span = max(losses.max() - losses.min(), 1e-12)
+        line = ax.plot(r["epochs"], (losses - losses.min()) / span, linewidth=1, label=r["arm"])[0]
+        ax.axvline(stopped_improving(r["epochs"], r["losses"]), color=line.get_color(), linewidth=0.6, alpha=0.5)
         ax.set(title=f"{r['view']}, K={r['depth']}", xlabel="epoch", ylim=(-0.05, 1.05))
-    axes[0][0].set_ylabel("held-out action MSE (0 = its minimum, 1 = at epoch 10)")
+    fig.supylabel("held-out action loss, scaled per run (0 = its minimum, 1 = its maximum)", fontsize=9)
     axes[0][0].legend(fontsize=6)
-    fig.tight_layout()
+    fig.text(
+        0.01,
+        0.005,
+        "Vertical lines: the epoch at which each run (same colour) last improved by more than "
+        f"{TOLERANCE:.0%} of its total fall, the budget rule's reading.",
+        fontsize=8,
+    )
+    fig.tight_layout(rect=(0.01, 0.03, 1, 1))
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
@@ -188,7 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("results/convergence"))
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--figure-only", action="store_true", help="redraw curves.png from curves.json, train nothing")
     args = parser.parse_args(argv)
+    if args.figure_only:
+        _figure(json.loads((args.out / "curves.json").read_text())["runs"], args.out / "curves.png")
+        return 0
     runs_dir = args.out / "runs"
     run_saved(
         {f"{a}-K{k}-{v}": (a, k, v) for a, k, v in RUNS},

@@ -139,7 +139,9 @@ AGENT_STYLES = {
     "oracle": ("tab:green", "s"),
     "reactive": ("tab:red", "^"),
     "gru_tuned": ("tab:purple", "d"),
+    "expert": ("black", "*"),
 }
+PAPER_NUDGE = 0.06  # x offset between the paper series' hollow markers, so coinciding values stay visible
 
 
 def plot_series(ax, x: list, estimates: list[Estimate], agent: str, label: str | None = None) -> None:
@@ -149,23 +151,42 @@ def plot_series(ax, x: list, estimates: list[Estimate], agent: str, label: str |
     ax.fill_between(x, [e.low for e in estimates], [e.high for e in estimates], color=color, alpha=0.15)
 
 
-def plot_paper(ax, x: Sequence, values: Sequence, agent: str) -> None:
-    """The paper's values for ``agent``: hollow markers on a dotted line, in the agent's colour."""
+def plot_paper(ax, x: Sequence, values: Sequence, agent: str, nudge: float = 0.0) -> None:
+    """The paper's values for ``agent``: hollow markers on a dotted line, in the agent's colour, ``nudge`` to the side
+    (in x units) so that series with the same values stay apart."""
     color, marker = AGENT_STYLES.get(agent, ("tab:gray", "x"))
-    ax.plot(x, values, linestyle=":", marker=marker, markerfacecolor="none", color=color, alpha=0.8)
+    ax.plot(
+        [v + nudge for v in x], values, linestyle=":", marker=marker, markersize=7, markerfacecolor="none", color=color
+    )
 
 
 def depth_sweep(ax, results: Results, series: Sequence[tuple[str, str, Sequence[float] | None]], title: str) -> bool:
-    """Success against depth for ``(experiment, agent, paper values by K)`` series; False if none has cells."""
+    """Success against depth for ``(experiment, agent, paper values by K)`` series; False if none has cells.
+
+    A series of another experiment than the first (an overlay, such as Table 2's GRU on Fig. 1a) says in its
+    label which seeds it averages."""
     drawn = False
+    with_paper = [s for s in series if s[2] is not None]
     for experiment, agent, paper in series:
         points = [(d, estimate(results.units(experiment, agent, d).values())) for d in results.depths(experiment)]
         points = [(d, e) for d, e in points if e is not None]
         if points:
-            plot_series(ax, [d for d, _ in points], [e for _, e in points], agent)
+            label = "DLS expert (the demos' ceiling)" if agent == "expert" else agent.replace("_", " ")
+            if experiment != series[0][0]:
+                seeds = sorted(
+                    {
+                        r["cell"]["seed"]
+                        for r in results.records
+                        if (r["cell"]["experiment"], r["cell"]["agent"]) == (experiment, agent)
+                    }
+                )
+                label += f" ({experiment}, seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))})"
+            plot_series(ax, [d for d, _ in points], [e for _, e in points], agent, label=label)
             if paper is not None:
                 depths = [d for d, _ in points if d <= len(paper)]
-                plot_paper(ax, depths, [paper[d - 1] for d in depths], agent)
+                i = next(j for j, s in enumerate(with_paper) if s[1] == agent)
+                nudge = (i - (len(with_paper) - 1) / 2) * PAPER_NUDGE
+                plot_paper(ax, depths, [paper[d - 1] for d in depths], agent, nudge)
             drawn = True
     ax.set(xlabel="depth K", ylabel="success", title=title, ylim=(-0.02, 1.02))
     return drawn
@@ -186,14 +207,19 @@ def depth_figure(
     return fig
 
 
-def finish_figure(fig, ax, results: Results, experiment: str) -> None:
-    """Legend (ours solid, the paper's hollow and dotted) and a caption saying what the bands are."""
+def finish_figure(fig, ax, results: Results, experiment: str, caption: str = "", outside: bool = False) -> None:
+    """Legend (ours solid, the paper's hollow and dotted) and a caption saying what the bands are (and ``caption``);
+    ``outside`` puts the legend right of the axes, clear of every series."""
     from matplotlib.lines import Line2D
 
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Line2D([], [], linestyle=":", marker="o", markerfacecolor="none", color="black"))
     labels.append("paper (same colour)")
-    ax.legend(handles, labels, fontsize=8)
+    if outside:
+        ax.legend(handles, labels, fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+    else:
+        ax.legend(handles, labels, fontsize=8)
     n_arms = len({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == experiment})
-    fig.text(0.01, 0.005, f"Lines: mean over {n_arms_text(n_arms)}; bands: 95% bootstrap CIs over arms.", fontsize=7)
+    text = f"Lines: mean over {n_arms_text(n_arms)}; bands: 95% bootstrap CIs over arms. {caption}".rstrip()
+    fig.text(0.01, 0.005, text, fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))

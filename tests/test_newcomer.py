@@ -30,7 +30,13 @@ def _check_quick_outputs(out: Path) -> None:
     assert "cross-morphology deliberative, pooled K=2..4" in gate and "no cross or coding cells" not in gate
     assert "depth-1 gap" in gate
     assert "Why each verdict:" in gate and "a verdict on the data, not an error" in gate  # a FAIL is not a fault
-    assert sorted(summary["figures"]) == ["fig1a.png", "fig1b.png", "fig2.png"]
+    assert sorted(summary["figures"]) == [
+        "fig1a.png",
+        "fig1b.png",
+        "fig2.png",
+        "fig_rliable_cross.png",
+        "fig_rliable_within.png",
+    ]
     for name in summary["figures"]:
         assert (out / name).stat().st_size > 10_000, name
     tables = (out / "tables.md").read_text()

@@ -277,7 +277,12 @@ def fig2(results: Results):
         plt.close(fig)
         return None
     if best_oracle is not None:
-        ax.axhline(best_oracle, color="tab:green", linestyle="--", linewidth=1, label="oracle best")
+        ours = f"our oracle's best ({best_oracle:.3f})"
+        ax.axhline(best_oracle, color="tab:green", linestyle="--", linewidth=1, label=ours)
+        paper_best = max(PAPER["oracle"])
+        ax.axhline(
+            paper_best, color="tab:green", linestyle=":", linewidth=1, label=f"the paper's oracle best ({paper_best})"
+        )
     ax.set(
         xscale="log",
         xlabel="expert rollouts",

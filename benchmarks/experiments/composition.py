@@ -303,7 +303,13 @@ def fig3b(results: Results):
         e = bootstrap_mean_ci(composed_s)
         ax.axhline(e.mean, color="tab:blue", label="composed agent, 0 composite demos")
         ax.axhspan(e.low, e.high, color="tab:blue", alpha=0.12)
-        ax.axhline(PAPER["composed"], color="tab:blue", linestyle=":", linewidth=1)
+        ax.axhline(
+            PAPER["composed"],
+            color="tab:blue",
+            linestyle=":",
+            linewidth=1,
+            label=f"paper's composed agent ({PAPER['composed']})",
+        )
     ax.set(
         xscale="log",
         xlabel="composite demonstrations",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
-from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, findings, offsets_readings, sections
+from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, findings, offsets_readings, rliable_figure, sections
 from benchmarks.results import Results, depth_figure, diff
 from benchmarks.stats import acceptance_gate
 
@@ -72,7 +72,7 @@ CROSS = Experiment(
     builders=BUILDERS,
     cells=lambda profile: agent_sweep(profile, "cross", tuple(BUILDERS), transfer=True),
     table=lambda results: sections(results, "cross", PAPER),
-    figures={"fig1b.png": fig1b},
+    figures={"fig1b.png": fig1b, "fig_rliable_cross.png": lambda results: rliable_figure(results, "cross")},
     gate=gate,
     paper=PAPER,
     run_order=7,

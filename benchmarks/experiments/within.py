@@ -19,6 +19,7 @@ import numpy as np
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
 from benchmarks.narrative import Finding, compare, depths_text, est, excludes_zero, mean, series
 from benchmarks.results import (
+    AGENT_STYLES,
     ONE_ARM,
     Results,
     depth_figure,
@@ -39,6 +40,7 @@ EXTRA_ROWS = {
     "expert": ("DLS expert (the demonstrator)", expert),
 }
 BUILDERS = {**AGENTS, **{name: build for name, (_, build) in EXTRA_ROWS.items()}}
+POI_REPS = 2000  # stratified-bootstrap resamples of the rliable figures
 REACTIVE_COLLAPSE = 0.1  # the report's reading: "collapses" means at most this from K = 2 on
 PAPER_DEPTHS = (1, 2, 3, 4)  # the depths of the paper's tables and its §4.1 gap-depth correlation
 GAP_DEPTH_PAPER = "gap-depth-K1-4"  # the correlation's aggregate over PAPER_DEPTHS, where a run has more
@@ -294,20 +296,76 @@ def expert_correlations(results: Results, experiment: str) -> dict[str, float]:
     return out
 
 
-def rliable_section(results: Results) -> tuple[str, dict]:
-    """IQM per agent over (arm x seed runs, depth tasks) and P(deliberative > reactive) at K >= 2."""
-    depths = results.depths("within")
+def run_scores(results: Results, experiment: str) -> tuple[dict[str, np.ndarray], set[str]]:
+    """rliable's score matrices: per agent, (arm x seed runs, depth tasks) of success; and the arms they cover."""
+    depths = results.depths(experiment)
     scores, arms_run = {}, set()
     for agent in AGENTS:
         runs = defaultdict(dict)
         for r in results.records:
             c = r["cell"]
-            if c["experiment"] == "within" and c["agent"] == agent and c["budget"] == results.main_budget("within"):
+            if c["experiment"] == experiment and c["agent"] == agent and c["budget"] == results.main_budget(experiment):
                 runs[(c["arm"], c["seed"])][c["depth"]] = r["success"]
         complete = [k for k in sorted(runs) if all(d in runs[k] for d in depths)]
         if complete:
             scores[agent] = np.array([[runs[k][d] for d in depths] for k in complete])
             arms_run.update(arm for arm, _ in complete)
+    return scores, arms_run
+
+
+def rliable_figure(results: Results, experiment: str):
+    """rliable's performance profiles (fraction of runs above each success level, over all depths) and the
+    probability that the deliberative agent beats each rival on a depth task, with stratified-bootstrap CIs."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from rliable import library as rly
+    from rliable import plot_utils
+
+    from benchmarks.stats import _seeded_rliable
+
+    scores, arms_run = run_scores(results, experiment)
+    rivals = [a for a in AGENTS if a != "deliberative" and a in scores]
+    if "deliberative" not in scores or not rivals or len(arms_run) < 2:
+        return None
+    if any(len(scores[a]) != len(scores["deliberative"]) for a in rivals):
+        return None
+    taus = np.linspace(0.0, 1.0, 41)
+    with _seeded_rliable(0):
+        profiles, cis = rly.create_performance_profile(scores, taus, reps=POI_REPS)
+    poi = {f"deliberative,{a}": probability_of_improvement(scores["deliberative"], scores[a]) for a in rivals}
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={"width_ratios": [1.4, 1]})
+    colors = {a: AGENT_STYLES[a][0] for a in scores}
+    plot_utils.plot_performance_profiles(
+        profiles, taus, performance_profile_cis=cis, colors=colors, xlabel=r"success $\tau$", ax=left
+    )
+    left.set_title(f"{experiment}: performance profiles (arm × seed runs, every K)", fontsize=10)
+    left.legend(
+        [Line2D([], [], color=colors[a], linewidth=2) for a in profiles], list(profiles), fontsize=9, loc="lower left"
+    )
+    plot_utils.plot_probability_of_improvement(
+        {k: v["probability"] for k, v in poi.items()},
+        {k: np.array([v["low"], v["high"]]) for k, v in poi.items()},
+        ax=right,
+        colors=[AGENT_STYLES[a][0] for a in rivals],
+        xlabel="P(deliberative > rival) on a depth task",
+        left_ylabel="",
+        right_ylabel="",
+    )
+    fig.text(
+        0.01,
+        0.005,
+        f"95% stratified-bootstrap CIs ({POI_REPS} resamples) over {n_arms_text(len(arms_run))} "
+        "x seeds; rliable's estimators.",
+        fontsize=7,
+    )
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return fig
+
+
+def rliable_section(results: Results) -> tuple[str, dict]:
+    """IQM per agent over (arm x seed runs, depth tasks) and P(deliberative > reactive) at K >= 2."""
+    depths = results.depths("within")
+    scores, arms_run = run_scores(results, "within")
     if not scores:
         return "", {}
     iqm = rliable_aggregates(scores)
@@ -501,7 +559,8 @@ def offsets_readings(results: Results, experiment: str) -> list[str]:
 
 def fig1a(results: Results):
     """Success against depth within morphology, with the tuned GRU overlaid (the paper's Fig. 1a)."""
-    series = [("within", a, PAPER[a]) for a in AGENTS] + [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
+    series = [("within", a, PAPER[a]) for a in AGENTS] + [("within", "expert", None)]
+    series += [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
     series += [("within", name, None) for name in results.plugin_agents("within")]
     return depth_figure(results, "within", series, "Fig. 1a: within morphology")
 
@@ -512,7 +571,7 @@ WITHIN = Experiment(
     builders=BUILDERS,
     cells=lambda profile: agent_sweep(profile, "within", tuple(BUILDERS), transfer=False),
     table=lambda results: sections(results, "within", PAPER),
-    figures={"fig1a.png": fig1a},
+    figures={"fig1a.png": fig1a, "fig_rliable_within.png": lambda results: rliable_figure(results, "within")},
     paper=PAPER,
     run_order=5,
     readings=lambda results: offsets_readings(results, "within"),

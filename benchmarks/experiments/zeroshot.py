@@ -234,8 +234,9 @@ def fig3a(results: Results):
     depths = results.depths("zeroshot")
     if not depths:
         return None
-    fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    styles = {"analytic": "deliberative", "learned": "gru_tuned", "expert": "oracle"}
+    fig, ax = plt.subplots(figsize=(8.0, 4.2))
+    # The expert first, wide and pale, so the analytic skill (its own controller, the same episodes) shows on top.
+    styles = {"expert": "oracle", "analytic": "deliberative", "learned": "gru_tuned"}
     for agent, style in styles.items():
         points = [(k, estimate(results.units("zeroshot", agent, k).values())) for k in depths]
         points = [(k, e) for k, e in points if e is not None]
@@ -248,6 +249,10 @@ def fig3a(results: Results):
             style,
             label=f"{agent} skill" if agent != "expert" else "expert (bound)",
         )
+        if agent == "expert":
+            ax.lines[-1].set(linewidth=6, alpha=0.35, markersize=11)
+        elif agent == "analytic":
+            ax.lines[-1].set(linestyle="--")
         for k in depths:  # each arm, faint
             units = results.units("zeroshot", agent, k)
             ax.scatter(
@@ -262,7 +267,7 @@ def fig3a(results: Results):
     ax.plot(depths, [0.0] * len(depths), color="black", linewidth=2, label="per-morphology policy (cannot enter)")
     ax.set(xlabel="depth K", ylabel="zero-shot success", title="Fig. 3a: zero-shot on unseen arms", ylim=(-0.02, 1.02))
     ax.set_xticks(depths)
-    finish_figure(fig, ax, results, "zeroshot")
+    finish_figure(fig, ax, results, "zeroshot", caption="Faint dots: each unseen arm's mean over seeds.", outside=True)
     return fig
 
 
