@@ -286,6 +286,7 @@ PROFILES: dict[str, Profile] = {
             "rl_targets",
             "rl_gap",
             "depth",
+            "ceiling",
         ),
         SOURCE_ARMS,
         DEPTHS,

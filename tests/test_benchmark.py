@@ -174,7 +174,8 @@ def test_paper_profile_cell_keys_are_pinned():
     and their order as they were; then the RL experiments of issue 29 (rl_targets, rl_gap) added
     69, leaving the 2,183 before them and their order as they were. Then issue 32 added the
     NoHintOffsets diagnostic row (144 cells in within and cross) and grounding frame design 2
-    (the one grounding cell's key); every other key and its order stayed as it was.
+    (the one grounding cell's key), then the workspace demo sweep (ceiling, 30 cells); every other key and its
+    order stayed as it was.
     """
     import hashlib
 
@@ -182,10 +183,12 @@ def test_paper_profile_cell_keys_are_pinned():
         return hashlib.sha256("\n".join(c.key for c in kept).encode()).hexdigest()[:16]
 
     cells = make_cells(PROFILES["paper"])
-    assert len(cells) == 2396
+    assert len(cells) == 2426
+    assert sum(c.experiment == "ceiling" for c in cells) == 30
     assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 69
     assert sum(c.agent == "nohint_offsets" for c in cells) == 144
-    cells = [c for c in cells if c.experiment not in ("rl_targets", "rl_gap") and c.agent != "nohint_offsets"]
+    later = ("rl_targets", "rl_gap", "ceiling")
+    cells = [c for c in cells if c.experiment not in later and c.agent != "nohint_offsets"]
     assert digest(cells) == "008613955dd49885"
     assert digest([c for c in cells if c.experiment != "grounding"]) == "1acd7793193842ea"  # as before issue 32
     # The 1,967 before the scripted channel readers (grounding left out: design 2 changed its key).
@@ -308,6 +311,22 @@ def test_report_sentences_follow_the_data(tiny_run, tmp_path):
     build_report(records, tmp_path)
     after = (tmp_path / "REPORT.md").read_text()
     assert after != before and "0.988" in after and "The reactive collapse does not reproduce" in after
+
+
+def test_the_workspace_demo_sweep_runs_end_to_end_and_reads_its_rule(tmp_path):
+    """The ceiling experiment's tiny grid (1, 3 and 10 times 2 demos) trains, scores against the expert, and
+    its table gives the pre-registered reading."""
+    out = tmp_path / "ceiling"
+    flags = ["--experiments", "ceiling", "--arms", "panda", "--demos", "2", "--workers", "1"]
+    result = _run(out, *flags, "--agents", "deliberative,oracle,reactive,expert")
+    assert result.returncode == 0, result.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    cells = {(r["cell"]["agent"], r["cell"]["budget"]) for r in summary["cells"]}
+    assert cells == {("expert", 2)} | {(a, b) for a in ("deliberative", "oracle", "reactive") for b in (2, 6, 20)}
+    assert {r["cell"]["regime"] for r in summary["cells"]} == {"workspace"}
+    tables = (out / "tables.md").read_text()
+    assert "deliberative / expert" in tables and "Reading (fixed before the cells ran" in tables
+    assert "## Is the workspace regime's ceiling data?" in (out / "REPORT.md").read_text()
 
 
 def test_a_one_arm_report_prints_no_interval_and_no_test(tmp_path):

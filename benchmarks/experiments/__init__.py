@@ -10,6 +10,7 @@ from __future__ import annotations
 from benchmarks.cells import Cell
 from benchmarks.experiments.base import Built, Experiment
 from benchmarks.experiments.budget import BUDGET
+from benchmarks.experiments.ceiling import CEILING
 from benchmarks.experiments.coding import CODING
 from benchmarks.experiments.composition import COMPOSITION
 from benchmarks.experiments.cross import CROSS
@@ -45,6 +46,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         RL_TARGETS,
         RL_GAP,
         DEPTH,
+        CEILING,
     )
 }
 
