@@ -483,8 +483,12 @@ def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) ->
     if "deliberative-reactive" in views:
         notes.append(
             f"At K = 1 the deliberative view adds only the offset to the reactive one, and opens "
-            f"{est(views['deliberative-reactive'], True)} over it (paper {paper['delib-reactive'][0]}): the gap the "
-            "gate's depth-1 control reads in the cross block."
+            f"{est(views['deliberative-reactive'], True)} over it (paper {paper['delib-reactive'][0]})"
+            + (
+                f": this is the gate's depth-1 control, whose pre-registered margin is ±{OFFSETS_MARGIN}."
+                if experiment == "cross"
+                else "; the gate's depth-1 control reads the same gap after transfer (the cross block)."
+            )
         )
     if "oracle-reactive" in views and "deliberative-oracle" in views:
         notes.append(
