@@ -299,6 +299,23 @@ def test_the_committed_report_links_only_figures_that_exist_and_reads_each_exper
             assert f"## {experiment.title}" in report, name
 
 
+@pytest.mark.parametrize(
+    "keep",
+    [lambda c: c["depth"] == 1, lambda c: c["agent"] not in ("deliberative", "expert")],
+    ids=["one-depth", "no-deliberative"],
+)
+def test_a_partial_report_writes_without_error(tmp_path, keep):
+    """A run holding some of each experiment's cells still gets its report: sections that lack what they read
+    are left out, never a crash."""
+    from benchmarks.report import build_report, records_from_summary
+
+    summary = ROOT / "results" / "paper" / "summary.json"
+    if not summary.is_file():
+        pytest.skip("no published paper run in this checkout")
+    build_report([r for r in records_from_summary(summary) if keep(r["cell"])], tmp_path)
+    assert (tmp_path / "REPORT.md").read_text().startswith("# SeqReach report")
+
+
 def test_report_sentences_follow_the_data(tiny_run, tmp_path):
     """Change one cell's success and the report's sentence about it changes with it: nothing in it is typed."""
     from benchmarks.report import build_report, records_from_summary

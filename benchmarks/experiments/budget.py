@@ -129,13 +129,11 @@ def ratios(results: Results) -> dict:
 def successes(results: Results, agent: str, budget: int) -> tuple[int, int]:
     """(successful episodes, episodes) over ``agent``'s depth-3 cells at ``budget``."""
     cells = [
-        r
+        (r["success"], r.get("n_episodes", r["cell"].get("n_episodes", 0)))
         for r in results.records
         if r["cell"]["experiment"] == "budget" and r["cell"]["agent"] == agent and r["cell"]["budget"] == budget
     ]
-    return int(round(sum(r["success"] * r["cell"]["n_episodes"] for r in cells))), sum(
-        r["cell"]["n_episodes"] for r in cells
-    )
+    return int(round(sum(s * n for s, n in cells))), sum(n for _, n in cells)
 
 
 def matching_text(r: dict, lead: str) -> str:

@@ -414,8 +414,9 @@ def sections(results: Results, experiment: str, paper: Mapping) -> tuple[str, di
 def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) -> Finding | None:
     """The section of ``REPORT.md`` for Table 1's ``experiment`` block (within or cross), from its aggregates."""
     depths = [k for k in results.depths(experiment) if f"K{k}" in agg]
-    shown = [k for k in depths if k in PAPER_DEPTHS]
-    if not shown or not all(a in agg[f"K{shown[0]}"] for a in AGENTS):
+    # the depths every agent has (a partial run may lack some)
+    shown = [k for k in depths if k in PAPER_DEPTHS and all(agg[f"K{k}"].get(a) for a in AGENTS)]
+    if not shown:
         return None
     at = lambda agent, k: mean(agg[f"K{k}"].get(agent))  # noqa: E731
     ours = {a: [at(a, k) for k in shown] for a in AGENTS}
