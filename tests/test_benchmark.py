@@ -790,7 +790,7 @@ def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
 
     arms = ("a", "b", "c")
     base = [record("deliberative", arm, k, 0.6) for arm in arms for k in (1, 2)]
-    assert "has no cells in this run" in offsets_readings(Results(base), "cross")[0]
+    assert offsets_readings(Results(base), "cross") == []  # no row, nothing to read (the quick profile's case)
     near = base + [record("nohint_offsets", arm, 1, 0.62) for arm in arms]
     near += [record("nohint_offsets", arm, 2, 0.02) for arm in arms]
     (first, second) = offsets_readings(Results(near), "cross")

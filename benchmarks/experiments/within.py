@@ -535,9 +535,10 @@ OFFSETS_COLLAPSE = 0.10  # "collapses": pooled K = 2..4 success at most this
 
 
 def offsets_readings(results: Results, experiment: str) -> list[str]:
-    """The two pre-registered readings of the ``nohint_offsets`` row in ``experiment`` (see above)."""
+    """The two pre-registered readings of the ``nohint_offsets`` row in ``experiment`` (see above); none where the
+    run has no cells of the row (the quick profile never asks for it)."""
     if not any(results.units(experiment, "nohint_offsets", k) for k in results.depths(experiment)):
-        return [f"{experiment}: the NoHintOffsets row has no cells in this run; its readings wait for them."]
+        return []
     lines = []
     gap = diff(*results.paired((experiment, "nohint_offsets", 1), (experiment, "deliberative", 1)))
     if gap is None:
