@@ -22,6 +22,11 @@ def _class(cell: Cell) -> tuple:
     return cell.experiment, cell.agent, cell.depth, cell.budget
 
 
+def spent_seconds(record: dict) -> float:
+    """The CPU seconds a finished cell's worker spent (its wall seconds for records older than that field)."""
+    return record.get("cpu_seconds", record.get("seconds", 0.0))
+
+
 def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
     """Per experiment (in run order): cells, done, CPU seconds spent, of them wall-only, left, estimated
     CPU seconds left and cells left with no measured class."""
@@ -40,7 +45,7 @@ def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
         record = records.get(cell.key)
         if record is not None:
             row["done"] += 1
-            row["spent"] += record.get("cpu_seconds", record.get("seconds", 0.0))
+            row["spent"] += spent_seconds(record)
             row["wall_only"] += "cpu_seconds" not in record
             continue
         row["left"] += 1

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from benchmarks.cost import spent_seconds
 from benchmarks.experiments import EXPERIMENTS
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from benchmarks.narrative import Finding, report_markdown
-from benchmarks.results import Results, fmt, fmt_p
+from benchmarks.results import Results, fmt, fmt_p, plural
 from benchmarks.stats import MIN_GATE_UNITS
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
 
@@ -67,16 +68,12 @@ def budget_line(records: list[dict]) -> str:
     )
 
 
-def plural(n: int, noun: str) -> str:
-    return f"{n} {noun}{'' if n == 1 else 's'}"
-
-
 def run_preamble(records: list[dict], gates) -> list[str]:
     """What the run is (its cells, arms, seeds, episodes, CPU time) and the gate's verdicts, for ``REPORT.md``."""
     cells = [r["cell"] for r in records]
     arms = sorted({c["arm"] for c in cells})
     seeds = sorted({c["seed"] for c in cells})
-    cpu_h = sum(r.get("cpu_seconds", r.get("seconds", 0.0)) for r in records) / 3600
+    cpu_h = sum(spent_seconds(r) for r in records) / 3600
     lines = [
         f"The run: {len(records)} cells of {plural(len({c['experiment'] for c in cells}), 'experiment')} over "
         f"{len(arms)} bodies, training seeds {', '.join(map(str, seeds))}, "
@@ -111,9 +108,7 @@ def run_closing(records: list[dict]) -> list[str]:
         )
     spent: dict[str, float] = {}
     for r in records:
-        spent[r["cell"]["experiment"]] = spent.get(r["cell"]["experiment"], 0.0) + r.get(
-            "cpu_seconds", r.get("seconds", 0.0)
-        )
+        spent[r["cell"]["experiment"]] = spent.get(r["cell"]["experiment"], 0.0) + spent_seconds(r)
     lines.append(
         "- CPU-hours inside the cells, by experiment (`--cost` adds what is left): "
         + ", ".join(f"{name} {s / 3600:.2f}" for name, s in sorted(spent.items(), key=lambda kv: -kv[1]))

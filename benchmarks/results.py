@@ -105,9 +105,13 @@ def fmt(e: Estimate | None, signed: bool = False) -> str:
     return f"{e.mean:{s}.3f} [{e.low:{s}.2f}, {e.high:{s}.2f}]"
 
 
-def n_arms_text(n: int) -> str:
+def plural(n: int, noun: str) -> str:
     """``"1 arm"``, ``"3 arms"``."""
-    return f"{n} arm{'' if n == 1 else 's'}"
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def n_arms_text(n: int) -> str:
+    return plural(n, "arm")
 
 
 def fmt_p(p: float | None, n_units: int) -> str:
