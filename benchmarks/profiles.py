@@ -21,7 +21,11 @@ from seqreach_gym.keys import MAX_DEPTH, TARGET_SAMPLINGS
 
 DEPTHS = (1, 2, 3, 4)
 BUDGETS = (3, 10, 30, 100, 300, 1000)
-TUNED_GRID = {"hidden_sizes": (128, 256, 512), "lrs": (1e-3, 3e-4), "epochs": 200}
+# The tuned GRU's grid (issue 32 item 3). It contains the matched GRU's configuration: hidden 256 (the trunk
+# width), lr 1e-3 and, because a checkpoint is scored every 20 epochs up to 300, its 300 epochs, so tuning can
+# never choose worse than matched on validation. Checkpoints are scored on 60 validation episodes (the test
+# cells' count), where 20 had left a choice among close candidates to a few episodes.
+TUNED_GRID = {"hidden_sizes": (128, 256, 512), "lrs": (1e-3, 3e-4), "epochs": 300, "val_episodes": 60}
 
 
 class ProfileError(SeqReachError, ValueError):
@@ -40,11 +44,15 @@ def _csv(cast: Callable[[str], Any]) -> Callable[[str], tuple]:
 
 
 def _grid(text: str) -> tuple:
-    hidden, lrs, epochs = text.split(":")
+    """``HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES]`` as the tuned grid's sorted items (validation episodes default 60)."""
+    parts = text.split(":")
+    if len(parts) not in (3, 4):
+        raise ValueError(f"expected HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES], got {text!r}")
     grid = {
-        "hidden_sizes": tuple(int(h) for h in hidden.split(",")),
-        "lrs": tuple(float(x) for x in lrs.split(",")),
-        "epochs": int(epochs),
+        "hidden_sizes": tuple(int(h) for h in parts[0].split(",")),
+        "lrs": tuple(float(x) for x in parts[1].split(",")),
+        "epochs": int(parts[2]),
+        "val_episodes": int(parts[3]) if len(parts) == 4 else TUNED_GRID["val_episodes"],
     }
     return tuple(sorted(grid.items()))
 
@@ -97,12 +105,16 @@ class Profile:
     tuned_grid: tuple = field(
         default=tuple(sorted(TUNED_GRID.items())),
         metadata=_flag(
-            "--tune-grid", _grid, "tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS (default 128,256,512:0.001,0.0003:200)"
+            "--tune-grid",
+            _grid,
+            "tuned-GRU grid as HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES] (default 128,256,512:0.001,0.0003:300:60)",
         ),
     )
-    # The paper trains the tuned GRU's chosen config once per depth; the tuning itself uses seed 0.
+    # The paper trains the tuned GRU's chosen config at every depth; the tuning itself uses seed 0. The paper
+    # profile trains it at all three seeds, so Table 2 pairs it with the deliberative agent seed by seed.
     tuned_seeds: tuple[int, ...] = field(
-        default=(0,), metadata=_flag("--tuned-seeds", _csv(int), "which of --seeds the tuned GRU trains on (default 0)")
+        default=(0,),
+        metadata=_flag("--tuned-seeds", _csv(int), "which of --seeds the tuned GRU trains on (paper: 0,1,2)"),
     )
     # RL runs of the recurrent-gap experiment: 100k env steps each (16 runs take about an hour of CPU).
     rl_steps: int = field(default=100_000, metadata=_flag("--rl-steps", int, "env-step budget of each RL run"))
@@ -184,8 +196,12 @@ class Profile:
         check(self.config.min_gradient_steps >= 0, f"--min-steps: must be >= 0, got {self.config.min_gradient_steps}")
         grid = dict(self.tuned_grid)
         check(
-            all(h >= 1 for h in grid["hidden_sizes"]) and all(lr > 0 for lr in grid["lrs"]) and grid["epochs"] >= 1,
-            f"--tune-grid: hidden sizes and epochs must be >= 1 and learning rates > 0, got {grid}",
+            all(h >= 1 for h in grid["hidden_sizes"])
+            and all(lr > 0 for lr in grid["lrs"])
+            and grid["epochs"] >= 1
+            and grid["val_episodes"] >= 1,
+            f"--tune-grid: hidden sizes, epochs and validation episodes must be >= 1 and learning rates > 0, "
+            f"got {grid}",
         )
         check(
             "recurrent" not in self.experiments or set(self.tuned_seeds) <= set(self.seeds),
@@ -293,5 +309,6 @@ PROFILES: dict[str, Profile] = {
         (0, 1, 2),
         n_episodes=60,
         n_demos=100,
+        tuned_seeds=(0, 1, 2),
     ),
 }

@@ -205,8 +205,9 @@ KNOBS: tuple[Knob, ...] = (
         "TUNED_GRID",
         "constant",
         "benchmarks.profiles:TUNED_GRID",
-        "{'hidden_sizes': (128, 256, 512), 'lrs': (0.001, 0.0003), 'epochs': 200}",
-        "The tuned GRU's grid; `--tune-grid HIDDEN,..:LR,..:EPOCHS` overrides it for a run.",
+        "{'hidden_sizes': (128, 256, 512), 'lrs': (0.001, 0.0003), 'epochs': 300, 'val_episodes': 60}",
+        "The tuned GRU's grid (it contains the matched GRU's configuration) and its validation episodes; "
+        "`--tune-grid HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES]` overrides it for a run.",
     ),
     # --- settings documented where they are defined
     Knob(

@@ -33,7 +33,7 @@ TINY = [
     "--min-steps",
     "0",
     "--tune-grid",
-    "16:0.001:2",
+    "16:0.001:2:3",
     "--workers",
     "2",
 ]
@@ -155,14 +155,45 @@ def test_tuned_gru_trains_on_its_own_seeds():
     import dataclasses
 
     paper = PROFILES["paper"]
-    assert {c.seed for c in make_cells(paper) if c.agent == "gru_tuned"} == {0}
+    # issue 32 item 3: the tuned GRU trains at every seed, so Table 2 pairs it with the deliberative agent
+    assert {c.seed for c in make_cells(paper) if c.agent == "gru_tuned"} == {0, 1, 2}
     assert {c.seed for c in make_cells(paper) if c.agent == "gru_matched"} == {0, 1, 2}
-    wider = dataclasses.replace(paper, tuned_seeds=(0, 2))
-    assert {c.seed for c in make_cells(wider) if c.agent == "gru_tuned"} == {0, 2}
+    narrower = dataclasses.replace(paper, tuned_seeds=(0, 2))
+    assert {c.seed for c in make_cells(narrower) if c.agent == "gru_tuned"} == {0, 2}
     # the tuned seeds constrain --seeds only where the tuned GRU runs
     known = tuple(EXPERIMENTS)
     assert dataclasses.replace(paper, seeds=(1, 2)).problems(known)
     assert not dataclasses.replace(paper, seeds=(1, 2), experiments=("within",)).problems(known)
+
+
+def test_the_tuned_grid_contains_the_matched_configuration():
+    """Tuning can never choose worse than the matched GRU on validation: its configuration is a candidate."""
+    import inspect
+
+    from policies import tune_recurrent_bc
+
+    paper = PROFILES["paper"]
+    grid, config = dict(paper.tuned_grid), paper.config
+    select_every = inspect.signature(tune_recurrent_bc).parameters["select_every"].default
+    assert config.trunk_sizes[0] in grid["hidden_sizes"]  # the matched GRU's hidden size
+    assert config.learning_rate in grid["lrs"]
+    # its epoch count is a scored checkpoint: every select_every epochs, and the last
+    assert config.n_epochs <= grid["epochs"]
+    assert config.n_epochs % select_every == 0 or config.n_epochs == grid["epochs"]
+    assert grid["val_episodes"] == paper.n_episodes == 60
+
+
+def test_the_tune_grid_flag_takes_validation_episodes():
+    import dataclasses
+
+    from benchmarks.profiles import _grid
+
+    assert dict(_grid("16:0.001:2")) == {"hidden_sizes": (16,), "lrs": (0.001,), "epochs": 2, "val_episodes": 60}
+    assert dict(_grid("16,32:0.001:2:5"))["val_episodes"] == 5
+    with pytest.raises(ValueError, match=r"HIDDEN,..:LR,..:EPOCHS\[:VAL_EPISODES\]"):
+        _grid("16:0.001")
+    bad = dataclasses.replace(PROFILES["paper"], tuned_grid=_grid("16:0.001:2:0"))
+    assert any("validation episodes" in p for p in bad.problems(tuple(EXPERIMENTS)))
 
 
 def test_paper_profile_cell_keys_are_pinned():
@@ -175,7 +206,9 @@ def test_paper_profile_cell_keys_are_pinned():
     69, leaving the 2,183 before them and their order as they were. Then issue 32 added the
     NoHintOffsets diagnostic row (144 cells in within and cross) and grounding frame design 2
     (the one grounding cell's key), then the workspace demo sweep (ceiling, 30 cells); every other key and its
-    order stayed as it was.
+    order stayed as it was. Then issue 32 item 3 trained the tuned GRU at all three seeds, with the matched
+    configuration in its grid and 60 validation episodes: 72 tuned cells, all with new keys, in place of 24. The
+    digests of the earlier steps below leave the tuned cells out; every other key and its order stayed as it was.
     """
     import hashlib
 
@@ -183,17 +216,21 @@ def test_paper_profile_cell_keys_are_pinned():
         return hashlib.sha256("\n".join(c.key for c in kept).encode()).hexdigest()[:16]
 
     cells = make_cells(PROFILES["paper"])
-    assert len(cells) == 2426
+    assert len(cells) == 2474
     assert sum(c.experiment == "ceiling" for c in cells) == 30
     assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 69
     assert sum(c.agent == "nohint_offsets" for c in cells) == 144
+    tuned = [c for c in cells if c.agent == "gru_tuned"]
+    assert len(tuned) == 72 and digest(tuned) == "8800e60e6a3b5e7b"
+    cells = [c for c in cells if c.agent != "gru_tuned"]
+    assert digest(cells) == "7245160299f77ca7"  # as before item 3
     later = ("rl_targets", "rl_gap", "ceiling")
     cells = [c for c in cells if c.experiment not in later and c.agent != "nohint_offsets"]
-    assert digest(cells) == "008613955dd49885"
-    assert digest([c for c in cells if c.experiment != "grounding"]) == "1acd7793193842ea"  # as before issue 32
-    # The 1,967 before the scripted channel readers (grounding left out: design 2 changed its key).
+    assert digest(cells) == "dcd0ce038b2f803d"
+    assert digest([c for c in cells if c.experiment != "grounding"]) == "052882865b5dee6d"  # as before issue 32
+    # The ones before the scripted channel readers (grounding left out: design 2 changed its key).
     before = [c for c in cells if not c.agent.startswith("expert_V") and c.experiment != "grounding"]
-    assert digest(before) == "e2ac0c075ab38226"
+    assert digest(before) == "65f2646b3bf4fb9a"
 
 
 def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():

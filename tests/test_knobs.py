@@ -71,6 +71,7 @@ def test_the_trainers_keyword_defaults_agree_with_agent_config_and_the_tuned_gri
     assert tuple(tune["hidden_sizes"].default) == TUNED_GRID["hidden_sizes"]
     assert tuple(tune["lrs"].default) == TUNED_GRID["lrs"]
     assert tune["epochs"].default == TUNED_GRID["epochs"]
+    assert tune["n_val_episodes"].default == TUNED_GRID["val_episodes"]
 
 
 def test_docs_knobs_md_is_the_generated_table():

@@ -66,6 +66,7 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
             hidden_sizes=grid["hidden_sizes"],
             lrs=grid["lrs"],
             epochs=grid["epochs"],
+            n_val_episodes=grid["val_episodes"],
             env_kwargs={"target_sampling": regime},
             resume=runner.resume_path(name, suffix=""),
         )
