@@ -16,7 +16,9 @@ Two forms, one interface (``--agent-plugin SPEC --agent-name NAME``):
   build on the target arm's demos alone.
 * **Evaluation only**: ``SPEC`` is a ready agent: ``MODULE:OBJ`` for an object
   with SB3's ``predict``, a ``.safetensors`` checkpoint of ours, or
-  ``ALGO:PATH.zip`` for an SB3 model (``ALGO`` one of :func:`policies.zoo.algorithms`).
+  ``ALGO:PATH.zip`` for an SB3 model (``ALGO`` one of :func:`policies.zoo.algorithms`),
+  scored on observations normalized by its ``VecNormalize`` statistics where the RL
+  Zoo saves them (:func:`normalizer_file`).
   It is evaluated on the cells whose task it serves, and its row says
   "not trained under the protocol".
 
@@ -190,7 +192,11 @@ def load_plugin(spec: str, name: str, taken: tuple[str, ...] = ()) -> AgentPlugi
         except Exception as exc:
             raise PluginError(f"--agent-plugin {spec}: {type(exc).__name__}: {exc}") from exc
         view = getattr(model, "seqreach_view", None) or "NoHint"
-        return AgentPlugin(name, f"{module}:{_portable(path)}", _digest_file(path), view, False, ready=model)
+        digest, stats = _digest_file(path), normalizer_file(path)
+        if stats is not None:  # scored on the observations it was trained on; the statistics join its identity
+            model = NormalizedModel(model, _load_normalizer(stats, spec))
+            digest = hashlib.sha256((digest + _digest_file(stats)).encode()).hexdigest()
+        return AgentPlugin(name, f"{module}:{_portable(path)}", digest, view, False, ready=model)
     try:
         loaded = _import(module)
     except PluginError:
@@ -214,6 +220,68 @@ def load_plugin(spec: str, name: str, taken: tuple[str, ...] = ()) -> AgentPlugi
     view = _check_view(getattr(target, "view", "NoHint"), where)
     adapt = getattr(target, "adapt", None) or getattr(loaded, "adapt", None)
     return AgentPlugin(name, stored, digest, view, True, factory=target, adapt=adapt)
+
+
+def normalizer_file(model: Path) -> Path | None:
+    """The ``VecNormalize`` statistics saved with an SB3 model, where the RL Zoo puts them, or None.
+
+    The Zoo saves ``<folder>/<env_id>.zip`` (and ``best_model.zip``) with the statistics in
+    ``<folder>/<env_id>/vecnormalize.pkl``; a bare ``vecnormalize.pkl`` beside the model is read too. Two
+    candidate subfolders are ambiguous and raise :class:`PluginError`.
+    """
+    named = model.with_suffix("") / "vecnormalize.pkl"
+    if named.is_file():
+        return named
+    if (beside := model.parent / "vecnormalize.pkl").is_file():
+        return beside
+    found = sorted(model.parent.glob("*/vecnormalize.pkl"))
+    if len(found) > 1:
+        raise PluginError(
+            f"--agent-plugin: {model} has {len(found)} candidate VecNormalize statistics "
+            f"({', '.join(str(f) for f in found)}); keep the model's own beside it as vecnormalize.pkl"
+        )
+    return found[0] if found else None
+
+
+def _load_normalizer(path: Path, spec: str) -> Any:
+    """SB3's ``VecNormalize`` from its pickle (``VecNormalize.load`` without an env), frozen for evaluation."""
+    import pickle
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        with path.open("rb") as f:
+            normalizer = pickle.load(f)  # SB3 saves these statistics as a pickle
+    except Exception as exc:
+        raise PluginError(f"--agent-plugin {spec}: reading {path} raised {type(exc).__name__}: {exc}") from exc
+    if not isinstance(normalizer, VecNormalize):
+        raise PluginError(f"--agent-plugin {spec}: {path} holds a {type(normalizer).__name__}, not a VecNormalize")
+    normalizer.training, normalizer.norm_reward = False, False
+    return normalizer
+
+
+class NormalizedModel:
+    """An SB3 model that normalizes observations with its training run's frozen ``VecNormalize`` statistics, as the
+    Zoo's ``enjoy`` does; SB3's ``predict`` otherwise."""
+
+    def __init__(self, model: Any, normalizer: Any):
+        self.model, self.normalizer = model, normalizer
+        self.seqreach_view = getattr(model, "seqreach_view", None)
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
+        observation = self.normalizer.normalize_obs(observation)
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+    def __getattr__(self, name: str) -> Any:  # observation_space, policy, ... as the model has them
+        if name == "model":  # not set yet (unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.model, name)
 
 
 _LOADED: dict[tuple, AgentPlugin] = {}

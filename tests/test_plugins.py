@@ -207,3 +207,41 @@ def test_the_committed_leaderboard_is_generated_from_the_committed_paper_summary
         "regenerate it: python -m benchmarks.leaderboard"
     )
     assert "| deliberative |" in committed and "| reactive |" in committed
+
+
+def test_an_sb3_zip_is_scored_with_its_vecnormalize_statistics_where_the_zoo_saves_them(tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from benchmarks.plugins import NormalizedModel, load_plugin
+    from seqreach_gym.errors import PluginError
+
+    env_id = "SeqReach-panda-K1-NoHint-v0"
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make(env_id)]))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(32)  # the running statistics move off their initial zeros and ones
+    folder = tmp_path / "ppo" / f"{env_id}_1"  # the RL Zoo's layout: <folder>/<env_id>.zip, <folder>/<env_id>/
+    (folder / env_id).mkdir(parents=True)
+    model.save(folder / f"{env_id}.zip")
+    venv.save(folder / env_id / "vecnormalize.pkl")
+    spec = f"ppo:{folder / f'{env_id}.zip'}"
+
+    plugin = load_plugin(spec, "zoo_ppo")
+    assert isinstance(plugin.ready, NormalizedModel) and not plugin.trained
+    obs = np.stack([gym.make(env_id).reset(seed=s)[0] for s in range(4)])
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    np.testing.assert_array_equal(plugin.ready.predict(obs, deterministic=True)[0], expected)
+    assert plugin.ready.observation_space == model.observation_space  # what decides the tasks it serves
+
+    (folder / env_id / "vecnormalize.pkl").rename(folder / "vecnormalize.pkl")  # beside the model: read too
+    assert load_plugin(spec, "zoo_ppo").digest == plugin.digest
+    (folder / "vecnormalize.pkl").unlink()  # no statistics: the raw model, and another identity
+    bare = load_plugin(spec, "zoo_ppo")
+    assert not isinstance(bare.ready, NormalizedModel) and bare.digest != plugin.digest
+
+    for sub in ("a", "b"):
+        (folder / sub).mkdir()
+        venv.save(folder / sub / "vecnormalize.pkl")
+    with pytest.raises(PluginError, match="2 candidate VecNormalize statistics"):
+        load_plugin(spec, "zoo_ppo")
