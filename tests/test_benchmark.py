@@ -815,6 +815,23 @@ def test_table2_pairs_the_deliberative_agent_and_the_tuned_gru_seed_by_seed():
     assert abs(aggregates["K2"]["delib-tuned"]["mean"] - 0.3) < 1e-12  # every seed's per-arm means would give 0.0
 
 
+def test_table2s_report_section_says_the_tuned_cells_are_missing_rather_than_vanishing():
+    from benchmarks.experiments.recurrent import findings, table2
+    from benchmarks.results import Results
+
+    def record(agent, arm, depth, success):
+        cell = {"experiment": "recurrent", "agent": agent, "arm": arm, "depth": depth, "seed": 0, "budget": 100}
+        return {"cell": cell, "success": success}
+
+    matched = [record("gru_matched", arm, k, 0.5 if k == 1 else 0.02) for arm in "abc" for k in (1, 2)]
+    results = Results(matched)
+    found = findings(results, table2(results)[1])
+    assert "GRU tuned: no cells" in found.ours and "waits for the tuned GRU's cells" in found.reading
+    assert "at most 0.020 from K = 2" in found.reading
+    both = Results(matched + [record("gru_tuned", arm, k, 0.0) for arm in "abc" for k in (1, 2)])
+    assert "waits" not in findings(both, table2(both)[1]).reading
+
+
 def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
     from benchmarks.experiments.within import OFFSETS_COLLAPSE, OFFSETS_MARGIN, offsets_readings
     from benchmarks.results import Results

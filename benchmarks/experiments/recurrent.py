@@ -155,7 +155,7 @@ def table2(results: Results) -> tuple[str, dict]:
 def findings(results: Results, agg: dict) -> Finding | None:
     """Table 2's section of ``REPORT.md``."""
     depths = [k for k in results.depths("recurrent") if k <= len(PAPER["gru_tuned"]) and agg.get(f"K{k}")]
-    if not depths or not all(agg[f"K{k}"].get("gru_tuned") for k in depths):
+    if not depths:
         return None
     at = lambda row, k: mean(agg[f"K{k}"].get(row))  # noqa: E731
     paper = lambda row: series([PAPER[row][k - 1] for k in depths])  # noqa: E731
@@ -164,6 +164,18 @@ def findings(results: Results, agg: dict) -> Finding | None:
         f"the shared budget ({paper('gru_matched')} at {depths_text(depths)}) or tuned per arm "
         f"({paper('gru_tuned')}), matches the deliberative agent at K = 1 only (Δ {PAPER['delib-tuned'][0]})."
     )
+    if not all(agg[f"K{k}"].get("gru_tuned") for k in depths):  # the matched row alone: say what is missing
+        if not all(agg[f"K{k}"].get("gru_matched") for k in depths):
+            return None
+        deep = [at("gru_matched", k) for k in depths if k >= 2]
+        return Finding(
+            claim,
+            f"GRU matched {series([at('gru_matched', k) for k in depths])} "
+            f"({results.coverage('recurrent', 'gru_matched')}); GRU tuned: "
+            f"{results.coverage('recurrent', 'gru_tuned')} of this run's grid yet.",
+            (f"The matched GRU scores at most {max(deep):.3f} from K = 2 on. " if deep else "")
+            + "The tuned comparison waits for the tuned GRU's cells.",
+        )
     ours = (
         f"GRU matched {series([at('gru_matched', k) for k in depths])}, tuned "
         f"{series([at('gru_tuned', k) for k in depths])} ({results.coverage('recurrent', 'gru_tuned')}); "
