@@ -16,7 +16,7 @@ from typing import Any
 
 from policies.config import AgentConfig
 from seqreach_gym.arms import ARMS, SOURCE_ARMS
-from seqreach_gym.errors import SeqReachError
+from seqreach_gym.errors import InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import MAX_DEPTH, TARGET_SAMPLINGS
 
 DEPTHS = (1, 2, 3, 4)
@@ -47,7 +47,7 @@ def _grid(text: str) -> tuple:
     """``HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES]`` as the tuned grid's sorted items (validation episodes default 60)."""
     parts = text.split(":")
     if len(parts) not in (3, 4):
-        raise ValueError(f"expected HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES], got {text!r}")
+        raise InvalidArgumentError(f"expected HIDDEN,..:LR,..:EPOCHS[:VAL_EPISODES], got {text!r}")
     grid = {
         "hidden_sizes": tuple(int(h) for h in parts[0].split(",")),
         "lrs": tuple(float(x) for x in parts[1].split(",")),
