@@ -266,7 +266,6 @@ class NormalizedModel:
 
     def __init__(self, model: Any, normalizer: Any):
         self.model, self.normalizer = model, normalizer
-        self.seqreach_view = getattr(model, "seqreach_view", None)
 
     def predict(
         self,

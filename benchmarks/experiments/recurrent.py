@@ -164,20 +164,20 @@ def findings(results: Results, agg: dict) -> Finding | None:
         f"the shared budget ({paper('gru_matched')} at {depths_text(depths)}) or tuned per arm "
         f"({paper('gru_tuned')}), matches the deliberative agent at K = 1 only (Δ {PAPER['delib-tuned'][0]})."
     )
+    matched = series([at("gru_matched", k) for k in depths])
     if not all(agg[f"K{k}"].get("gru_tuned") for k in depths):  # the matched row alone: say what is missing
         if not all(agg[f"K{k}"].get("gru_matched") for k in depths):
             return None
         deep = [at("gru_matched", k) for k in depths if k >= 2]
         return Finding(
             claim,
-            f"GRU matched {series([at('gru_matched', k) for k in depths])} "
-            f"({results.coverage('recurrent', 'gru_matched')}); GRU tuned: "
+            f"GRU matched {matched} ({results.coverage('recurrent', 'gru_matched')}); GRU tuned: "
             f"{results.coverage('recurrent', 'gru_tuned')} of this run's grid yet.",
             (f"The matched GRU scores at most {max(deep):.3f} from K = 2 on. " if deep else "")
             + "The tuned comparison waits for the tuned GRU's cells.",
         )
     ours = (
-        f"GRU matched {series([at('gru_matched', k) for k in depths])}, tuned "
+        f"GRU matched {matched}, tuned "
         f"{series([at('gru_tuned', k) for k in depths])} ({results.coverage('recurrent', 'gru_tuned')}); "
         f"deliberative − tuned, paired seed by seed: {est(agg[f'K{depths[0]}']['delib-tuned'], True)} at "
         f"K = {depths[0]}."
