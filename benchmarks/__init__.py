@@ -4,7 +4,20 @@ gymnasium-robotics 1.2.x prints a notice about its Adroit envs, which SeqReach n
 uses, each time it is imported: in every process, workers included. Importing this
 package drops it, so the benchmark's commands print only their own output; the
 library (``seqreach_gym``, ``wrappers``, ``policies``) leaves it alone.
+
+A worker that one of the benchmark's process pools spawns re-imports its script, and so
+this package, seconds before the pool's initializer runs (torch, MuJoCo). From here on
+it dies with the process that spawned it, so a worker stopped during those imports
+does not outlive a killed run (the initializer ties it again, which changes nothing).
 """
+
+import multiprocessing
+import os
+
+if multiprocessing.current_process().name != "MainProcess":  # a spawned child, still preparing
+    from benchmarks.workers import die_with_parent
+
+    die_with_parent(os.getppid())
 
 try:
     import farama_notifications

@@ -9,14 +9,19 @@ import threading
 import time
 
 _PR_SET_PDEATHSIG = 1
+_TIED_TO: set[int] = set()  # the parents this process already dies with (one watchdog each)
 
 
 def die_with_parent(parent: int) -> None:
     """End this worker when ``parent`` ends, however it ends (SIGKILL included).
 
     Linux: the kernel sends SIGKILL when the parent goes (``PR_SET_PDEATHSIG``);
-    anywhere: a watchdog thread exits once the parent pid changes.
+    anywhere: a watchdog thread exits once the parent pid changes. A second call
+    for the same parent does nothing.
     """
+    if parent in _TIED_TO:
+        return
+    _TIED_TO.add(parent)
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     except (OSError, AttributeError):
