@@ -3,7 +3,17 @@
 import os
 from pathlib import Path
 
+import pytest
+
 _SHARED_MENAGERIE = Path(__file__).resolve().parents[1].parent / "shared" / "menagerie"
 if "MENAGERIE_ROOT" not in os.environ and _SHARED_MENAGERIE.is_dir():
     os.environ["MENAGERIE_ROOT"] = str(_SHARED_MENAGERIE)
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_the_session_tmp(tmp_path_factory):
+    """SB3's learn() without a logger makes an SB3-<time> folder in /tmp; keep the tests' inside pytest's tmp."""
+    if "SB3_LOGDIR" not in os.environ:
+        os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3-logs"))
+    yield

@@ -98,6 +98,7 @@ def test_a_learner_leaves_no_empty_sb3_folder_in_the_temporary_directory(tmp_pat
     from policies.zoo import make_learner
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)  # conftest points it into pytest's tmp; SB3 would use it
     learner = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0, n_envs=2)
     learner.model.learn(64)
     assert not list(tmp_path.glob("SB3-*"))
