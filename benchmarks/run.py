@@ -398,6 +398,7 @@ def main(argv: list[str] | None = None) -> int:
             for s, handler in previous.items():
                 signal.signal(s, handler)
     records = [r for r in (store.read(c) for c in cells) if r is not None]
+    own = len(records)  # this run's own cells; the plugin rows and baseline merged in below are not among them
     if plugin is not None:
         missing = sum(store.read(c) is None for c in baseline)
         if missing:
@@ -423,8 +424,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = build_report(records, out)
     print((out / "tables.md").read_text())
     print((out / "gate.md").read_text())
-    if len(records) < len(cells):
-        print(f"note: {len(records)} of this profile's {len(cells)} cells are done; the tables cover those")
+    if own < len(cells):
+        print(f"note: {own} of this run's {len(cells)} cells are done; the tables cover those")
     if others:
         print(
             f"note: {others} other cells in {out / 'cells'} belong to other configurations and are not in this report"

@@ -68,7 +68,9 @@ def plugin_file(tmp_path_factory):
     return path
 
 
-def test_a_plugin_row_joins_the_tables_and_leaderboard_and_no_baseline_cell_is_recomputed(baseline, plugin_file):
+def test_a_plugin_row_joins_the_tables_and_leaderboard_and_no_baseline_cell_is_recomputed(
+    baseline, plugin_file, tmp_path
+):
     before, n_before = _baseline_mtimes(baseline), len(_summary(baseline))
     result = _run(baseline, "--agent-plugin", f"{plugin_file}:build", "--agent-name", "hist")
     assert result.returncode == 0, result.stderr[-3000:]
@@ -90,6 +92,18 @@ def test_a_plugin_row_joins_the_tables_and_leaderboard_and_no_baseline_cell_is_r
     again = _run(baseline, "--report-only")
     assert again.returncode == 0, again.stderr[-3000:]
     assert len([r for r in _summary(baseline) if r["cell"]["agent"] == "hist"]) == PLUGIN_CELLS
+    assert "cells are done" not in again.stdout, "every cell of the run is done"
+    # the count of done cells is the run's own, not inflated by the plugin rows the summary keeps
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    summary = json.loads((baseline / "summary.json").read_text())
+    n_baseline = len(summary["cells"]) - PLUGIN_CELLS
+    summary["cells"] = [r for r in summary["cells"] if r["cell"]["agent"] != "deliberative"]
+    (fresh / "summary.json").write_text(json.dumps(summary))
+    partial = _run(fresh, "--report-only")
+    assert partial.returncode == 0, partial.stderr[-3000:]
+    n_left = len(summary["cells"]) - PLUGIN_CELLS
+    assert f"note: {n_left} of this run's {n_baseline} cells are done" in partial.stdout
 
 
 def test_editing_the_plugin_invalidates_its_cells_and_only_its_cells(baseline, plugin_file):
