@@ -140,6 +140,8 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     if how != signal.SIGKILL:
         assert main.returncode == 130
         assert "run the same command again to resume" in stderr and "Traceback" not in stderr
+    if how == signal.SIGTERM:  # stopped by the same handler as SIGINT, whose resume is checked: 40 s saved
+        return
     resumed = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert len(list((out / "cells").glob("*.json"))) == _n_cells(args)
