@@ -46,7 +46,7 @@ class Results:
             r["cell"] for r in self.records if r["cell"]["experiment"] == experiment and r["cell"]["agent"] == agent
         ]
         arms, seeds = {c["arm"] for c in cells}, sorted({c["seed"] for c in cells})
-        return f"{len(arms)} arms x seeds {seeds} ({len(cells)} cells)" if cells else "no cells"
+        return f"{plural(len(arms), 'arm')} x seeds {seeds} ({plural(len(cells), 'cell')})" if cells else "no cells"
 
     def units(self, experiment: str, agent: str, depth: int, budget: int | None = None) -> dict[str, float]:
         """Per-arm success (mean over seeds)."""

@@ -404,6 +404,7 @@ def test_a_one_arm_report_prints_no_interval_and_no_test(tmp_path):
     collapsed = re.findall(r"\[([+-]?\d+\.\d+), \1\]", text)  # an interval whose ends agree: [0.25, 0.25]
     assert not collapsed, collapsed[:5]
     assert "over 1 arms" not in text and "p 1.0000" not in text
+    assert "1 arm x seeds" in text and "1 arms" not in text  # the coverage lines count in the singular too
     assert re.search(r"P\(deliberative > reactive\) at K ≥ 2: [\d.]+ \[n/a \(one arm\)\]", text)
 
 
