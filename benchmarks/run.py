@@ -43,8 +43,8 @@ _RUNNER = None
 
 def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
-    if parent is not None:  # first, before seconds of imports: a worker stopped during them still dies with the run
-        init_worker(parent)  # the main process handles Ctrl-C and stops the workers
+    if parent is not None:  # importing benchmarks already tied it to the run; this adds Ctrl-C
+        init_worker(parent)  # ignored here: the main process handles it and stops the workers
     import torch
 
     from benchmarks.runner import CellRunner
