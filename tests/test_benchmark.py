@@ -852,3 +852,26 @@ def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
     assert "(i)" in first and "**holds**" in first and "(ii)" in second and "**holds**" in second
     far = base + [record("nohint_offsets", arm, k, 0.3) for arm in arms for k in (1, 2)]
     assert all("**fails**" in line for line in offsets_readings(Results(far), "cross"))
+
+
+def test_the_offsets_rows_readings_reach_the_report_beside_its_row():
+    from benchmarks.experiments.within import PAPER, findings, sections
+    from benchmarks.results import Results
+
+    def record(agent, arm, depth, success):
+        cell = {"experiment": "within", "agent": agent, "arm": arm, "depth": depth, "seed": 0, "budget": 100}
+        return {"cell": cell, "success": success}
+
+    views = {"deliberative": 0.6, "oracle": 0.6, "reactive": 0.5}
+    base = [record(agent, arm, k, v) for agent, v in views.items() for arm in "abc" for k in (1, 2)]
+
+    def notes(records):
+        results = Results(records)
+        return [n for n in findings(results, sections(results, "within", PAPER)[1], "within", PAPER).notes]
+
+    assert not any("pre-registered readings" in n for n in notes(base))  # the quick profile has no such row
+    offsets = [record("nohint_offsets", arm, k, 0.58 if k == 1 else 0.2) for arm in "abc" for k in (1, 2)]
+    (line,) = [n for n in notes(base + offsets) if "pre-registered readings" in n]
+    assert "(i) NoHintOffsets − deliberative at K = 1 is -0.020" in line and "|gap| ≤ 0.05: **holds**" in line
+    assert "(ii) NoHintOffsets pooled over K = 2..4 is 0.200" in line and "≤ 0.1: **fails**" in line
+    assert "within:" not in line  # gate.md's block prefix is dropped inside the within section

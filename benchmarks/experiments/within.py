@@ -480,6 +480,10 @@ def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) ->
                 f"{what} scores {series([mean(v) for v in values])}, {min(gaps):+.3f} to {max(gaps):+.3f} from the "
                 "deliberative agent."
             )
+    prefix = f"{experiment}: "
+    offsets = [line.removeprefix(prefix) for line in offsets_readings(results, experiment)]
+    if offsets:
+        notes.append("The NoHintOffsets row's pre-registered readings (as in gate.md): " + " ".join(offsets))
     views = agg.get("depth1_views", {})
     if "deliberative-reactive" in views:
         notes.append(
