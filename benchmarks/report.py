@@ -199,7 +199,7 @@ def build_report(records: list[dict], out: Path) -> dict:
         if experiment.gate:
             gates += experiment.gate(results)
         if experiment.readings:
-            readings += experiment.readings(results)
+            readings += [f"{experiment.name}: {line}" for line in experiment.readings(results)]
         drawn = []
         for name, draw in experiment.figures.items():
             fig = draw(results)

@@ -867,7 +867,7 @@ def test_the_offsets_rows_readings_reach_the_report_beside_its_row():
 
     def notes(records):
         results = Results(records)
-        return [n for n in findings(results, sections(results, "within", PAPER)[1], "within", PAPER).notes]
+        return list(findings(results, sections(results, "within", PAPER)[1], "within", PAPER).notes)
 
     assert not any("pre-registered readings" in n for n in notes(base))  # the quick profile has no such row
     offsets = [record("nohint_offsets", arm, k, 0.58 if k == 1 else 0.2) for arm in "abc" for k in (1, 2)]

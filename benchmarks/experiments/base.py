@@ -80,7 +80,8 @@ class Experiment:
             headline score, and what it rests on under names of its own).
         budget_unit: What a cell's ``budget`` counts, for the report's budget line
             (None: a sweep its own table lists).
-        readings: Pre-registered readings of diagnostic rows (not gate rows): sentences for ``gate.md``,
+        readings: Pre-registered readings of diagnostic rows (not gate rows): sentences for ``gate.md`` (which
+            labels each with the experiment's name),
             each with its prediction, fixed in code before the row's cells ran, and whether it held.
         findings: Its section of ``REPORT.md`` (the paper's claim, ours, the reading) from the results and the
             aggregates its table returned (None: nothing to report from this run).

@@ -480,8 +480,7 @@ def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) ->
                 f"{what} scores {series([mean(v) for v in values])}, {min(gaps):+.3f} to {max(gaps):+.3f} from the "
                 "deliberative agent."
             )
-    prefix = f"{experiment}: "
-    offsets = [line.removeprefix(prefix) for line in offsets_readings(results, experiment)]
+    offsets = offsets_readings(results, experiment)
     if offsets:
         notes.append("The NoHintOffsets row's pre-registered readings (as in gate.md): " + " ".join(offsets))
     views = agg.get("depth1_views", {})
@@ -546,22 +545,22 @@ def offsets_readings(results: Results, experiment: str) -> list[str]:
     lines = []
     gap = diff(*results.paired((experiment, "nohint_offsets", 1), (experiment, "deliberative", 1)))
     if gap is None:
-        lines.append(f"{experiment}: (i) needs K = 1 cells of both nohint_offsets and deliberative.")
+        lines.append("(i) needs K = 1 cells of both nohint_offsets and deliberative.")
     else:
         held = "holds" if abs(gap.mean) <= OFFSETS_MARGIN else "fails"
         lines.append(
-            f"{experiment}: (i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over "
+            f"(i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over "
             f"{n_arms_text(gap.n_units)}; "
             f"prediction |gap| ≤ {OFFSETS_MARGIN}: **{held}**."
         )
     pooled = results.pooled(experiment, "nohint_offsets")
     if not pooled:
-        lines.append(f"{experiment}: (ii) needs cells at K = 2..4.")
+        lines.append("(ii) needs cells at K = 2..4.")
     else:
         e = estimate(pooled.values())
         held = "holds" if e.mean <= OFFSETS_COLLAPSE else "fails"
         lines.append(
-            f"{experiment}: (ii) NoHintOffsets pooled over K = 2..4 is {fmt(e)}; prediction (still collapses) "
+            f"(ii) NoHintOffsets pooled over K = 2..4 is {fmt(e)}; prediction (still collapses) "
             f"≤ {OFFSETS_COLLAPSE}: **{held}**."
         )
     return lines
