@@ -373,6 +373,11 @@ def main(argv: list[str] | None = None) -> int:
     restored = restore_from_summary(store, baseline + cells + _published_plugin_cells(published), published)
     if restored:
         print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")
+    from benchmarks.experiments.recurrent import restore_tunings
+
+    if tunings := restore_tunings(store, cells, published):
+        arms = f"{tunings} arm{'s' * (tunings != 1)}"
+        print(f"restored the GRU tunings of {arms} from what their finished tuned cells record")
     if not args.report_only:
         print(
             f"{len(cells)} cells ({', '.join(profile.experiments)}; arms {', '.join(profile.arms)}; "

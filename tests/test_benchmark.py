@@ -289,6 +289,39 @@ def test_finished_cells_restore_from_a_committed_summary(tiny_run, tmp_path):
     assert (fresh / "tables.md").read_text() == (tiny_run / "tables.md").read_text()
 
 
+def test_a_fresh_checkout_restores_each_arms_tuning_from_what_its_tuned_cells_record(tiny_run, tmp_path):
+    """The tuned cells still to run read their arm's choice back instead of searching the grid again.
+
+    The restored file equals the one the search wrote; an arm whose records
+    disagree is not restored, so its search runs again.
+    """
+    import shutil
+
+    searched = {p.name: json.loads(p.read_text()) for p in (tiny_run / "cache" / "tuning").glob("*.json")}
+    assert len(searched) == 2, searched
+
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    shutil.copy(tiny_run / "summary.json", fresh / "summary.json")
+    result = _run(fresh, "--report-only")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "restored the GRU tunings of 2 arms " in result.stdout
+    assert {p.name: json.loads(p.read_text()) for p in (fresh / "cache" / "tuning").glob("*.json")} == searched
+
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    tuned = [r for r in summary["cells"] if r["cell"]["agent"] == "gru_tuned"]
+    odd = next(r for r in tuned if r["cell"]["depth"] == 2)
+    odd["tuned_config"]["hidden_size"] += 1
+    split = tmp_path / "split"
+    split.mkdir()
+    (split / "summary.json").write_text(json.dumps(summary))
+    result = _run(split, "--report-only")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "restored the GRU tunings of 1 arm " in result.stdout
+    restored = list((split / "cache" / "tuning").glob("*.json"))
+    assert len(restored) == 1 and odd["cell"]["arm"] not in restored[0].name
+
+
 def test_the_shared_budget_is_the_convergence_studys_choice():
     """AgentConfig's defaults are what benchmarks/convergence.py's rule chose on the committed curves."""
     from benchmarks.convergence import choose_budget

@@ -45,6 +45,49 @@ def _tuned_name(regime: str, arm: str, depth: int, n: int, seed: int, chosen: di
     )
 
 
+def _tuning_name(regime: str, arm: str, n: int, grid: dict) -> str:
+    from benchmarks.runner import CellRunner
+
+    return f"tuning/gru-{regime}-{arm}-n{n}-{CellRunner.tag(grid)}"
+
+
+def restore_tunings(store, cells, records: dict[str, dict]) -> int:
+    """Write back each arm's tuning from the ``tuned_config`` its finished tuned cells record, where absent.
+
+    A fresh checkout restores the committed cells but has no cache, so the
+    cells still to run would search the grid again (about 12 CPU-min an arm)
+    to choose what the committed records already say the search chose: the
+    search is deterministic, so this is the same choice. An arm whose records
+    disagree, or hold no valid choice, is not restored: its tuning runs.
+    """
+    import dataclasses
+
+    from benchmarks.cells import record_problem
+    from policies.io import write_json_atomic
+    from policies.recurrent import TunedRecurrentConfig
+
+    chosen: dict[str, list] = {}
+    for cell in cells:
+        record = records.get(cell.key)
+        if cell.agent != "gru_tuned" or record is None or record_problem(record, store.path(cell)) is not None:
+            continue
+        try:
+            config = dataclasses.asdict(TunedRecurrentConfig(**record.get("tuned_config")))
+        except TypeError:
+            config = None
+        chosen.setdefault(_tuning_name(cell.regime, cell.arm, cell.budget, dict(cell.tuning)), []).append(config)
+    restored = 0
+    for name, configs in chosen.items():
+        if None in configs or any(c != configs[0] for c in configs):
+            continue
+        path = store.cache / f"{name}.json"
+        with store.lock(f"json-{name}"):
+            if not path.is_file():
+                write_json_atomic(path, configs[0])
+                restored += 1
+    return restored
+
+
 def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
     """Per-arm tuning at K = 1 on seed 0's demos, selected on a validation seed; cached as JSON.
 
@@ -53,7 +96,7 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
     model instead of being trained twice.
     """
     key = TaskKey(arm, TUNING_DEPTH, "NoHint")
-    name = f"tuning/gru-{regime}-{arm}-n{n}-{runner.tag(grid)}"
+    name = _tuning_name(regime, arm, n, grid)
 
     def tune() -> dict:
         from policies import tune_recurrent_bc
