@@ -293,7 +293,7 @@ def test_a_fresh_checkout_restores_each_arms_tuning_from_what_its_tuned_cells_re
     """The tuned cells still to run read their arm's choice back instead of searching the grid again.
 
     The restored file equals the one the search wrote; an arm whose records
-    disagree is not restored, so its search runs again.
+    disagree, or hold no valid choice, is not restored, so its search runs again.
     """
     import shutil
 
@@ -312,14 +312,15 @@ def test_a_fresh_checkout_restores_each_arms_tuning_from_what_its_tuned_cells_re
     tuned = [r for r in summary["cells"] if r["cell"]["agent"] == "gru_tuned"]
     odd = next(r for r in tuned if r["cell"]["depth"] == 2)
     odd["tuned_config"]["hidden_size"] += 1
+    bad = next(r for r in tuned if r["cell"]["arm"] != odd["cell"]["arm"] and r["cell"]["depth"] == 2)
+    bad["tuned_config"]["epochs"] = 0  # not a choice: its arm is not restored either, whatever the other says
     split = tmp_path / "split"
     split.mkdir()
     (split / "summary.json").write_text(json.dumps(summary))
     result = _run(split, "--report-only")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "restored the GRU tunings of 1 arm " in result.stdout
-    restored = list((split / "cache" / "tuning").glob("*.json"))
-    assert len(restored) == 1 and odd["cell"]["arm"] not in restored[0].name
+    assert "GRU tunings" not in result.stdout
+    assert not (split / "cache" / "tuning").exists()
 
 
 def test_the_shared_budget_is_the_convergence_studys_choice():

@@ -75,6 +75,8 @@ def restore_tunings(store, cells, records: dict[str, dict]) -> int:
             config = dataclasses.asdict(TunedRecurrentConfig(**record.get("tuned_config")))
         except TypeError:
             config = None
+        if config is not None and not _valid_choice(config):
+            config = None
         chosen.setdefault(_tuning_name(cell.regime, cell.arm, cell.budget, dict(cell.tuning)), []).append(config)
     restored = 0
     for name, configs in chosen.items():
@@ -86,6 +88,19 @@ def restore_tunings(store, cells, records: dict[str, dict]) -> int:
                 write_json_atomic(path, configs[0])
                 restored += 1
     return restored
+
+
+def _valid_choice(config: dict) -> bool:
+    def positive(value, kinds) -> bool:
+        return isinstance(value, kinds) and not isinstance(value, bool) and value > 0
+
+    return (
+        positive(config["hidden_size"], int)
+        and positive(config["epochs"], int)
+        and positive(config["lr"], (int, float))
+        and isinstance(config["val_success"], (int, float))
+        and 0 <= config["val_success"] <= 1
+    )
 
 
 def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
