@@ -277,50 +277,38 @@ def make_cells_for_tiny():
 
 
 def test_finished_cells_restore_from_a_committed_summary(tiny_run, tmp_path):
-    """A fresh checkout holds summary.json but no cell cache: the run resumes from the summary."""
-    import shutil
+    """A fresh checkout holds summary.json but no cell cache: the run resumes from the summary.
 
-    fresh = tmp_path / "fresh"
-    fresh.mkdir()
-    shutil.copy(tiny_run / "summary.json", fresh / "summary.json")
-    result = _run(fresh, "--report-only")
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "restored" in result.stdout
-    assert (fresh / "tables.md").read_text() == (tiny_run / "tables.md").read_text()
-
-
-def test_a_fresh_checkout_restores_each_arms_tuning_from_what_its_tuned_cells_record(tiny_run, tmp_path):
-    """The tuned cells still to run read their arm's choice back instead of searching the grid again.
-
-    The restored file equals the one the search wrote; an arm whose records
-    disagree, or hold no valid choice, is not restored, so its search runs again.
+    Each arm's GRU tuning comes back too, from the choice its tuned cells
+    record, so the tuned cells still to run skip the search: the restored file
+    equals the one the search wrote.
     """
     import shutil
 
     searched = {p.name: json.loads(p.read_text()) for p in (tiny_run / "cache" / "tuning").glob("*.json")}
     assert len(searched) == 2, searched
-
     fresh = tmp_path / "fresh"
     fresh.mkdir()
     shutil.copy(tiny_run / "summary.json", fresh / "summary.json")
     result = _run(fresh, "--report-only")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "restored the GRU tunings of 2 arms " in result.stdout
+    assert "restored" in result.stdout and "restored the GRU tunings of 2 arms " in result.stdout
+    assert (fresh / "tables.md").read_text() == (tiny_run / "tables.md").read_text()
     assert {p.name: json.loads(p.read_text()) for p in (fresh / "cache" / "tuning").glob("*.json")} == searched
 
+
+def test_an_arm_whose_tuned_records_disagree_or_hold_no_choice_searches_again(tiny_run, tmp_path):
     summary = json.loads((tiny_run / "summary.json").read_text())
     tuned = [r for r in summary["cells"] if r["cell"]["agent"] == "gru_tuned"]
     odd = next(r for r in tuned if r["cell"]["depth"] == 2)
     odd["tuned_config"]["hidden_size"] += 1
     bad = next(r for r in tuned if r["cell"]["arm"] != odd["cell"]["arm"] and r["cell"]["depth"] == 2)
     bad["tuned_config"]["epochs"] = 0  # not a choice: its arm is not restored either, whatever the other says
-    split = tmp_path / "split"
-    split.mkdir()
-    (split / "summary.json").write_text(json.dumps(summary))
-    result = _run(split, "--report-only")
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    result = _run(tmp_path, "--report-only")
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "GRU tunings" not in result.stdout
-    assert not (split / "cache" / "tuning").exists()
+    assert "restored" in result.stdout and "GRU tunings" not in result.stdout
+    assert not (tmp_path / "cache" / "tuning").exists()
 
 
 def test_the_shared_budget_is_the_convergence_studys_choice():
