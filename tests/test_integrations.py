@@ -69,7 +69,8 @@ def test_ray_gives_the_local_pools_cells_and_a_killed_worker_loses_no_finished_c
     )
     finished: dict[Path, int] = {}
     killed = None
-    deadline = time.monotonic() + 300
+    # Ray runs its workers at nice 15, so beside other work (a paper run) a cell can take minutes.
+    deadline = time.monotonic() + 600
     while run.poll() is None and killed is None and time.monotonic() < deadline:
         done = list((out / "cells").glob("*.json")) if (out / "cells").is_dir() else []
         busy = _ray_workers_running_a_cell()
@@ -78,9 +79,14 @@ def test_ray_gives_the_local_pools_cells_and_a_killed_worker_loses_no_finished_c
             killed = busy[0].pid
             os.kill(killed, signal.SIGKILL)
         time.sleep(0.05)
+    still_running = run.poll() is None
     stdout, stderr = run.communicate(timeout=600)
     assert run.returncode == 0, stderr[-3000:]
-    assert killed is not None, "the run ended before a worker could be killed mid-cell"
+    assert killed is not None, (
+        "no worker was seen mid-cell after a finished cell within 600 s"
+        if still_running
+        else "the run ended before a worker could be killed mid-cell"
+    )
     assert {p: p.stat().st_mtime_ns for p in finished} == finished, "finished cells were not recomputed"
     assert _cells(out) == _cells(local_run)
     assert not _ray_workers_running_a_cell(), "no Ray worker outlives the run"
