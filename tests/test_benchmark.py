@@ -855,6 +855,27 @@ def test_table2s_report_section_says_the_tuned_cells_are_missing_rather_than_van
     assert "waits" not in findings(both, table2(both)[1]).reading
 
 
+def test_table2s_matched_vs_tuned_note_says_tuning_helped_only_when_the_ci_excludes_zero():
+    from benchmarks.experiments.recurrent import findings, table2
+    from benchmarks.results import Results
+
+    def record(agent, arm, success):
+        cell = {"experiment": "recurrent", "agent": agent, "arm": arm, "depth": 1, "seed": 0, "budget": 100}
+        return {"cell": cell, "success": success}
+
+    def note(tuned):
+        results = Results(
+            [record("gru_matched", arm, 0.5) for arm in "abc"]
+            + [record("gru_tuned", arm, v) for arm, v in zip("abc", tuned, strict=True)]
+        )
+        (line,) = [n for n in findings(results, table2(results)[1]).notes if "matched − tuned" in n]
+        return line
+
+    assert note([0.8, 0.7, 0.9]).endswith("tuning helped.")
+    assert note([0.2, 0.3, 0.1]).endswith("tuning did worse than the shared budget.")
+    assert note([0.8, 0.3, 0.6]).endswith("does not resolve whether tuning helped.")
+
+
 def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
     from benchmarks.experiments.within import OFFSETS_COLLAPSE, OFFSETS_MARGIN, offsets_readings
     from benchmarks.results import Results

@@ -259,9 +259,14 @@ def findings(results: Results, agg: dict) -> Finding | None:
         *results.paired_by_seed(("recurrent", "gru_matched", first), ("recurrent", "gru_tuned", first))
     )
     if matched_vs_tuned is not None:
+        gap = matched_vs_tuned.to_dict()
         notes.append(
-            f"On the tuned GRU's own seeds, matched − tuned at K = {first} is {est(matched_vs_tuned.to_dict(), True)}: "
-            + ("tuning did not help." if matched_vs_tuned.mean >= 0 else "tuning helped.")
+            f"On the tuned GRU's own seeds, matched − tuned at K = {first} is {est(gap, True)}: "
+            + (
+                ("tuning helped." if gap["mean"] < 0 else "tuning did worse than the shared budget.")
+                if excludes_zero(gap)
+                else "its CI includes 0, so this run does not resolve whether tuning helped."
+            )
         )
     chosen = [r["tuned_config"] for r in results.records if "tuned_config" in r]
     if chosen:
