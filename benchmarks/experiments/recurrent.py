@@ -63,7 +63,7 @@ def restore_tunings(store, cells, records: dict[str, dict]) -> int:
     import dataclasses
 
     from benchmarks.cells import record_problem
-    from policies.io import write_json_atomic
+    from benchmarks.runner import CellRunner
     from policies.recurrent import TunedRecurrentConfig
 
     chosen: dict[str, list] = {}
@@ -78,15 +78,12 @@ def restore_tunings(store, cells, records: dict[str, dict]) -> int:
         if config is not None and not _valid_choice(config):
             config = None
         chosen.setdefault(_tuning_name(cell.regime, cell.arm, cell.budget, dict(cell.tuning)), []).append(config)
-    restored = 0
+    runner, restored = CellRunner(store), 0
     for name, configs in chosen.items():
-        if None in configs or any(c != configs[0] for c in configs):
+        if None in configs or any(c != configs[0] for c in configs) or (store.cache / f"{name}.json").is_file():
             continue
-        path = store.cache / f"{name}.json"
-        with store.lock(f"json-{name}"):
-            if not path.is_file():
-                write_json_atomic(path, configs[0])
-                restored += 1
+        runner.cached_json(name, lambda config=configs[0]: config)
+        restored += 1
     return restored
 
 
