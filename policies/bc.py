@@ -32,6 +32,7 @@ from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
 from policies.progress import bar
 from policies.resume import ResumePoint, data_digest, module_digest
+from policies.zoo import silent_logger
 from seqreach_gym.errors import DemoMismatchError, InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
@@ -159,7 +160,9 @@ def _fit_imitation(
         ent_weight=config.ent_weight,
         l2_weight=config.l2_weight,
         device="cpu",
-        custom_logger=imit_logger.configure(format_strs=[]),
+        # imitation's configure() makes an empty imitation-<time> folder in the temporary directory, even with no
+        # output formats: one per training, thousands in a paper run; this logger writes nothing anywhere
+        custom_logger=imit_logger.HierarchicalLogger(silent_logger(), format_strs=[]),
     )
     if n_epochs > 0:  # imitation's loop fails on an empty budget
         with warnings.catch_warnings():  # imitation 1.0.0 logs its loss tensors with float(); harmless

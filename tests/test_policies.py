@@ -384,6 +384,17 @@ def test_both_bc_engines_train_the_same_count_and_reach_similar_loss():
     assert abs(losses[0] - losses[1]) < 0.1 * abs(losses[1]) + 0.05, losses
 
 
+def test_imitations_engine_leaves_nothing_in_the_temporary_directory(tmp_path, monkeypatch):
+    # imitation's logger.configure() makes an empty imitation-<time> folder there on every call, formats or none
+    import tempfile
+
+    name = env_id("panda", 1, "NoHint")
+    data = demos(name, 4)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    train_bc(name, data, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0), engine="imitation")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
 def test_gradient_step_floor_gives_small_datasets_more_epochs():
     from policies.bc import epochs_for
 
