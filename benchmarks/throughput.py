@@ -605,7 +605,10 @@ def _stepped_alone(venv, n_steps: int) -> float:
 def _learn_rate(build, venv, n_steps: int) -> float:
     import warnings
 
+    from policies.zoo import silent_logger
+
     model = build(venv)
+    model.set_logger(silent_logger())  # SB3's own leaves an empty SB3-<time> folder in the temporary directory
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the stock LSTM policy's warning, on purpose here
         start = time.perf_counter()
@@ -654,6 +657,8 @@ def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
     (the policy's forward, SB3's buffer), and the update, each timed around the algorithm's own calls."""
     import torch as th
 
+    from policies.zoo import silent_logger
+
     th.set_num_threads(1)
     key = TaskKey(arm, depth, "NoHint")
     models = _rl_models(key, n_envs)
@@ -665,6 +670,7 @@ def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
         path, build = models[name]
         venv = _venv(key, n_envs, path)
         model = build(venv)
+        model.set_logger(silent_logger())
         spent = dict.fromkeys(("env", "rollout", "train"), 0.0)
 
         def timed(part, call, spent=spent):

@@ -561,10 +561,13 @@ def test_throughput_agents_table_runs_and_reports_each_ratio():
 
 
 @pytest.mark.slow
-def test_throughput_rl_and_scaling_tables_report_every_learner():
+def test_throughput_rl_and_scaling_tables_report_every_learner(tmp_path, monkeypatch):
     """The RL table (the stock LSTM policy alone takes most of a minute) and the two-process table, at small sizes."""
+    import tempfile
+
     from benchmarks.throughput import rl_parts, rl_table, scaling_table
 
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # SB3's own logger makes an SB3-<time> folder there
     table = rl_table("panda", 1, 2048, n_envs=4, repeats=1)
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 8 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
@@ -572,6 +575,7 @@ def test_throughput_rl_and_scaling_tables_report_every_learner():
     parts = rl_parts("panda", 1, 2048)
     rows = [line for line in parts.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 2 and all(float(cell) > 0 for row in rows for cell in row.strip(" |").split("|")[1:]), parts
+    assert not [path.name for path in tmp_path.iterdir() if path.name.startswith("SB3-")]
     table = scaling_table("panda", 1, n_episodes=4, n_steps=2048, repeats=1)
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 3 and all(row.rstrip(" |").endswith("x") for row in rows) and "the limit" in rows[0], table
