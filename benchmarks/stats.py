@@ -100,6 +100,14 @@ def iqm(scores: np.ndarray) -> float:
     return np.mean(np.partition(a, (low, high - 1))[low:high].astype(np.float64, copy=False))
 
 
+def score_distribution(scores: np.ndarray, taus) -> np.ndarray:
+    """rliable's ``score_distributions`` (the fraction of all scores above each tau), one comparison for every tau
+    at once instead of ``np.vectorize``'s Python call per tau; the fraction of 0/1 values is an exact count over
+    the same size, so the result is bit-for-bit rliable's (tested)."""
+    flat = np.asarray(scores).reshape(-1, 1)
+    return np.mean(flat > np.asarray(taus, dtype=np.float64).reshape(1, -1), axis=0)
+
+
 def improvement_probability(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
     """rliable's ``metrics.probability_of_improvement``: P(X_m > Y_m) averaged over tasks m.
 

@@ -10,6 +10,7 @@ from benchmarks.stats import (
     paired_difference,
     probability_of_improvement,
     rliable_aggregates,
+    score_distribution,
     sign_flip_test,
 )
 
@@ -112,6 +113,8 @@ def test_fast_rliable_statistics_are_rliables_bit_for_bit():
         assert iqm(x) == metrics.aggregate_iqm(x)
         assert improvement_probability(x, y) == metrics.probability_of_improvement(x, y)
         assert improvement_probability(x, x) == metrics.probability_of_improvement(x, x) == 0.5
+        taus = np.linspace(0.0, 1.0, 41)
+        assert np.array_equal(score_distribution(x, taus), rly.score_distributions(x, taus))
     scores = {"a": rng.integers(0, 21, size=(6, 4)) / 20, "b": rng.uniform(size=(6, 4))}
     ours = rliable_aggregates(scores, seed=1, reps=300)
     np.random.seed(1)
@@ -122,6 +125,13 @@ def test_fast_rliable_statistics_are_rliables_bit_for_bit():
         k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
         for k in scores
     }
+    taus = np.linspace(0.0, 1.0, 41)  # the figure's performance profiles, CIs included
+    np.random.seed(2)
+    reference = rly.create_performance_profile(scores, taus, reps=200)
+    np.random.seed(2)
+    fast = rly.create_performance_profile(scores, taus, custom_profile_func=score_distribution, reps=200)
+    for mine, theirs in zip(fast, reference, strict=True):
+        assert mine.keys() == theirs.keys() and all(np.array_equal(mine[k], theirs[k]) for k in scores)
 
 
 def test_gate_row_shows_the_controls_own_ci_without_judging_by_it():

@@ -30,7 +30,7 @@ from benchmarks.results import (
     n_arms_text,
     paper_value,
 )
-from benchmarks.stats import probability_of_improvement, rliable_aggregates, sign_flip_test
+from benchmarks.stats import probability_of_improvement, rliable_aggregates, score_distribution, sign_flip_test
 
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
 EXTRA_ROWS = {
@@ -331,7 +331,9 @@ def rliable_figure(results: Results, experiment: str):
         return None
     taus = np.linspace(0.0, 1.0, 41)
     with _seeded_rliable(0):
-        profiles, cis = rly.create_performance_profile(scores, taus, reps=POI_REPS)
+        profiles, cis = rly.create_performance_profile(
+            scores, taus, custom_profile_func=score_distribution, reps=POI_REPS
+        )
     poi = {f"deliberative,{a}": probability_of_improvement(scores["deliberative"], scores[a]) for a in rivals}
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8), gridspec_kw={"width_ratios": [1.4, 1]})
     colors = {a: AGENT_STYLES[a][0] for a in scores}
