@@ -161,7 +161,7 @@ def _fit_imitation(
         l2_weight=config.l2_weight,
         device="cpu",
         # imitation's configure() makes an empty imitation-<time> folder in the temporary directory, even with no
-        # output formats: one per training, thousands in a paper run; this logger writes nothing anywhere
+        # output formats, one per training on this engine; this logger writes nothing anywhere
         custom_logger=imit_logger.HierarchicalLogger(silent_logger(), format_strs=[]),
     )
     if n_epochs > 0:  # imitation's loop fails on an empty budget
