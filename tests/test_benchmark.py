@@ -568,6 +568,7 @@ def test_throughput_rl_and_scaling_tables_report_every_learner(tmp_path, monkeyp
     from benchmarks.throughput import rl_parts, rl_table, scaling_table
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # SB3's own logger makes an SB3-<time> folder there
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)  # else it goes where conftest points SB3, and this checks nothing
     table = rl_table("panda", 1, 2048, n_envs=4, repeats=1)
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 8 and all(float(row.rstrip(" |").rsplit("|", 1)[1]) > 0 for row in rows), table
