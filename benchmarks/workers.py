@@ -36,9 +36,17 @@ def die_with_parent(parent: int) -> None:
 
 
 def init_worker(parent: int) -> None:
-    """A pool initializer: Ctrl-C is the main process's to handle; die with it."""
+    """A pool initializer: Ctrl-C is the main process's to handle; die with it.
+
+    tqdm's bars lock a ``multiprocessing.RLock`` of their own, made in this worker, so it guards nothing beyond it.
+    A worker stopped mid-cell never unregisters it, and the resource tracker then warns of "leaked semaphore
+    objects" when the run stops; a thread lock serves the worker's bars as well and leaves nothing behind.
+    """
+    from tqdm import tqdm
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent)
+    tqdm.set_lock(threading.RLock())
 
 
 def run_claimed(runner, cell, block: bool) -> str:

@@ -140,6 +140,7 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     if how != signal.SIGKILL:
         assert main.returncode == 130
         assert "run the same command again to resume" in stderr and "Traceback" not in stderr
+        assert "leaked semaphore" not in stderr, stderr[-2000:]  # a stopped worker's tqdm lock, once
     if how == signal.SIGTERM:  # stopped by the same handler as SIGINT, whose resume is checked: 40 s saved
         return
     resumed = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
