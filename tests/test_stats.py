@@ -107,13 +107,13 @@ def test_fast_rliable_statistics_are_rliables_bit_for_bit():
     from rliable import metrics
 
     rng = np.random.default_rng(3)
+    taus = np.linspace(0.0, 1.0, 41)  # the figure's grid, for the performance profiles
     for shape_x, shape_y in [((6, 4), (6, 4)), ((5, 3), (7, 3)), ((1, 1), (1, 1)), ((9, 2), (4, 2))]:
         x = rng.integers(0, 21, size=shape_x) / 20  # success rates of 20 episodes: many ties
         y = rng.integers(0, 21, size=shape_y) / 20
         assert iqm(x) == metrics.aggregate_iqm(x)
         assert improvement_probability(x, y) == metrics.probability_of_improvement(x, y)
         assert improvement_probability(x, x) == metrics.probability_of_improvement(x, x) == 0.5
-        taus = np.linspace(0.0, 1.0, 41)
         assert np.array_equal(score_distribution(x, taus), rly.score_distributions(x, taus))
     scores = {"a": rng.integers(0, 21, size=(6, 4)) / 20, "b": rng.uniform(size=(6, 4))}
     ours = rliable_aggregates(scores, seed=1, reps=300)
@@ -125,8 +125,7 @@ def test_fast_rliable_statistics_are_rliables_bit_for_bit():
         k: {"iqm": float(point[k][0]), "low": float(intervals[k][0, 0]), "high": float(intervals[k][1, 0])}
         for k in scores
     }
-    taus = np.linspace(0.0, 1.0, 41)  # the figure's performance profiles, CIs included
-    np.random.seed(2)
+    np.random.seed(2)  # the figure's performance profiles, CIs included
     reference = rly.create_performance_profile(scores, taus, reps=200)
     np.random.seed(2)
     fast = rly.create_performance_profile(scores, taus, custom_profile_func=score_distribution, reps=200)
