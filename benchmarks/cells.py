@@ -23,7 +23,7 @@ from pathlib import Path
 
 import filelock
 
-from policies.io import write_json_atomic
+from policies.io import regular_file_problem, write_json_atomic
 
 # Bumped whenever what a cell means changes (2: per-depth matched skills, the
 # shared budget with its gradient-step floor, regimes), so a folder's old
@@ -187,7 +187,15 @@ class CellStore:
         return target
 
     def _load(self, path: Path) -> dict | None:
-        """The record at ``path`` if it is a valid finished cell; a bad one is set aside."""
+        """The record at ``path`` if it is a valid finished cell; a bad one is set aside.
+
+        Anything but a regular file (a FIFO would block the read, a device never end it) is set aside unread.
+        """
+        if not os.path.lexists(path):
+            return None
+        if (problem := regular_file_problem(path)) is not None:
+            self.set_aside(path, f"it {problem}")
+            return None
         try:
             record = json.loads(path.read_text())
         except FileNotFoundError:

@@ -16,6 +16,7 @@ from collections import defaultdict
 
 from benchmarks.cells import Cell
 from benchmarks.experiments import twin_of
+from benchmarks.results import plural
 
 
 def _class(cell: Cell) -> tuple:
@@ -87,7 +88,9 @@ def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None 
         "|---|---|---|---|---|---|",
     ]
     for name, r in [*rows.items(), ("**total**", total)]:
-        spent = f"{r['spent'] / 3600:.2f}" + (f" ({r['wall_only']} cells: wall time)" if r["wall_only"] else "")
+        spent = f"{r['spent'] / 3600:.2f}" + (
+            f" ({plural(r['wall_only'], 'cell')}: wall time)" if r["wall_only"] else ""
+        )
         lines.append(
             f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | "
             f"{r['unmeasured']} |"

@@ -14,7 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from benchmarks.results import Results, diff, estimate, fmt
+from benchmarks.experiments.base import EVAL_SEED_BASE
+from benchmarks.results import Results, diff, estimate, fmt, plural
 
 PAPER_AGENTS = ("deliberative", "oracle", "reactive")  # the rows a plugin's gaps are paired against
 BUDGETS = (10, 30)
@@ -23,13 +24,44 @@ _PROTOCOL = {"expert": "the demonstrator"}
 
 
 def plugin_rows(records: list[dict]) -> dict[str, dict]:
-    """Each plugin row's identity (``trained``, ``plugin``, ``digest``), by name, from its cells."""
-    rows = {}
+    """Each plugin row's identity (``trained``, ``plugin``, ``digest``, ``view``), by name, from its cells, with
+    ``flags`` (what its records were flagged for, see :mod:`benchmarks.plugins`) and ``unreported`` (its cells that
+    record no training budget)."""
+    rows: dict[str, dict] = {}
     for r in records:
         tuning = r["cell"].get("tuning", {})
         if "plugin" in tuning:
-            rows.setdefault(r["cell"]["agent"], tuning)
+            row = rows.setdefault(r["cell"]["agent"], {**tuning, "flags": [], "unreported": 0})
+            row["flags"] += [f for f in r.get("plugin", {}).get("flags", []) if f not in row["flags"]]
+            row["unreported"] += "train" not in r
     return rows
+
+
+def view_of(agent: str, records: list[dict]) -> str:
+    """The view an agent's row acts in: a paper agent's from its builder, a plugin's from its cells."""
+    from benchmarks.experiments import EXPERIMENTS
+
+    plugins = plugin_rows(records)
+    if agent in plugins:
+        return plugins[agent].get("view") or "bare"
+    for name in ("within", "cross", "budget"):
+        builder = EXPERIMENTS[name].builders.get(agent)
+        if builder is not None:
+            return getattr(builder, "view", None) or "env state"
+    return "n/a"
+
+
+def protocol_text(agent: str, plugins: dict[str, dict]) -> str:
+    """The leaderboard's "trained under the protocol" entry of a row."""
+    if agent not in plugins:
+        return _PROTOCOL.get(agent, "yes")
+    row = plugins[agent]
+    text = "yes (plugin)" if row["trained"] else "no: evaluation only"
+    if row["trained"] and row["unreported"]:
+        text += f"; budget unreported in {plural(row['unreported'], 'cell')}"
+    if row["flags"]:
+        text += "; **flagged**: " + "; ".join(row["flags"])
+    return text
 
 
 def _agents(results: Results, experiments=("within", "cross", "budget")) -> list[str]:
@@ -58,10 +90,15 @@ def leaderboard_markdown(records: list[dict]) -> str:
         "Success rates: the mean over arms (each arm: the mean over seeds) [bootstrap 95% CI over arms], on the "
         "paper protocol's held-out episodes. Generated from the run's summary.json by `benchmarks/leaderboard.py`; "
         "add a row with `python benchmarks/run.py --profile paper --experiments within,cross,budget "
-        "--agent-plugin MODULE:FUNC --agent-name NAME`.",
+        "--agent-plugin MODULE:FUNC --agent-name NAME`. The seeds of a row share most of their test episodes "
+        f"(seed s starts at episode {EVAL_SEED_BASE:,} + s), so its CIs are over arms, not seeds. A row is fairly "
+        "compared with the rows of its own view: NoHint sees what the reactive agent sees, Hint adds the active target "
+        "(the oracle's), AgentPointer is the plan's skill view. A plugin is trusted code; a row is flagged where "
+        "its source names the expert or the held-out seeds, or its code ran the simulator itself "
+        "(`benchmarks/plugins.py`).",
         "",
-        "| agent | " + " | ".join(header) + " | trained under the protocol |",
-        "|---|" + "---|" * (len(header) + 1),
+        "| agent | view | " + " | ".join(header) + " | trained under the protocol |",
+        "|---|---|" + "---|" * (len(header) + 1),
     ]
     for agent in _agents(results):
         within = [fmt(estimate(results.units("within", agent, k).values())) for k in DEPTHS]
@@ -70,11 +107,10 @@ def leaderboard_markdown(records: list[dict]) -> str:
             fmt(estimate(results.units("budget", agent, depth, b).values())) if depth is not None else "n/a"
             for b in BUDGETS
         ]
-        if agent in plugins:
-            trained = "yes (plugin)" if plugins[agent]["trained"] else "no: evaluation only"
-        else:
-            trained = _PROTOCOL.get(agent, "yes")
-        lines.append(f"| {agent} | " + " | ".join([*within, cross, *budget]) + f" | {trained} |")
+        view = view_of(agent, records)
+        lines.append(
+            f"| {agent} | {view} | " + " | ".join([*within, cross, *budget]) + f" | {protocol_text(agent, plugins)} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -102,6 +138,19 @@ def plugin_sections(records: list[dict]) -> list[str]:
             "Δ columns are paired over arms with bootstrap 95% CIs, on the same test episodes.",
             "",
         ]
+        if identity["flags"]:
+            lines += [
+                "**Flagged** (a plugin is trusted code; see `benchmarks/plugins.py`): "
+                + "; ".join(identity["flags"])
+                + ".",
+                "",
+            ]
+        if identity["trained"] and identity["unreported"]:
+            lines += [
+                f"Its agent reports no training budget (`train_stats`) in {plural(identity['unreported'], 'cell')}: "
+                "whether it trained on the shared config is unknown.",
+                "",
+            ]
         for experiment, title in (("within", "within morphology"), ("cross", "cross morphology")):
             depths = [k for k in results.depths(experiment) if results.units(experiment, name, k)]
             if not depths:

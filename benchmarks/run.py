@@ -9,14 +9,13 @@ Each cell is computed once and saved under <out>/cells/; rerunning skips the
 finished ones, so a killed run resumes where it stopped (Ctrl-C stops it
 cleanly; workers never outlive the main process). Two runs on one folder share
 its cells. The report uses exactly the cells of the profile and flags given,
-whatever else the folder holds. Outputs in <out>/: summary.json, tables.md,
-gate.md and each experiment's figures.
+whatever else the folder holds. Outputs in <out>/: REPORT.md (the findings),
+tables.md, gate.md, leaderboard.md, summary.json and each experiment's figures.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import functools
 import os
@@ -59,8 +58,8 @@ def _run_in_worker(cell: Cell, block: bool) -> str:
     return run_claimed(_RUNNER, cell, block)
 
 
-class Interrupted(Exception):
-    pass
+class Interrupted(BaseException):
+    """SIGTERM, as KeyboardInterrupt is SIGINT: a BaseException, so no ``except Exception`` (a plugin's) takes it."""
 
 
 def _raise_interrupted(signum, frame) -> None:
@@ -126,22 +125,31 @@ def run_cells(
         bar.close()
 
 
-def summary_records(out: Path) -> dict[str, dict]:
+def summary_records(out: Path, keep_copy: bool = True) -> dict[str, dict]:
     """The records ``<out>/summary.json`` holds, by cell key (none if it is absent or unreadable).
 
-    An unreadable summary is copied to ``<out>/corrupt/`` first: the report rewrites the file, and it may be the
-    only copy of its records.
+    An unreadable summary is copied to ``<out>/corrupt/`` first (``keep_copy``; a command that writes nothing,
+    such as ``--cost``, only says so): the report rewrites the file, and it may be the only copy of its records.
     """
     import json
 
+    from policies.io import regular_file_problem
+
     path = out / "summary.json"
-    if not path.is_file():
+    if not os.path.lexists(path):
+        return {}
+    if (problem := regular_file_problem(path)) is not None:
+        print(f"warning: {path} is not read: it {problem}", file=sys.stderr)
         return {}
     try:
         cells = json.loads(path.read_text()).get("cells", [])
         return {r["key"]: r for r in cells if isinstance(r, dict) and "key" in r}
     except (OSError, ValueError, AttributeError, TypeError) as exc:
-        _preserve_summary(out, f"it is unreadable ({type(exc).__name__})")
+        why = f"it is unreadable ({type(exc).__name__})"
+        if keep_copy:
+            _preserve_summary(out, why)
+        else:
+            print(f"warning: {path} is not read: {why}", file=sys.stderr)
         return {}
 
 
@@ -157,46 +165,78 @@ def _preserve_summary(out: Path, why: str) -> Path:
     return target
 
 
-def restore_from_summary(store: CellStore, cells: list[Cell], records: dict[str, dict]) -> int:
-    """Write back, from the summary's ``records``, the finished cells of ``cells`` whose files are missing.
+def restore_from_summary(store: CellStore, records: dict[str, dict]) -> int:
+    """Write back every finished cell of the summary's ``records`` whose file is missing; returns how many.
 
     A published run commits its summary (every cell's record) but not its cell
-    cache, so a fresh checkout resumes from it instead of recomputing. Records
-    that are not finished cells are named, and the summary is kept in
-    ``corrupt/`` before anything rewrites it; their cells are computed again.
+    cache, so a fresh checkout resumes from it instead of recomputing. Every
+    record is restored, not only the cells of this run's flags: the report
+    rewrites the summary with this run's cells alone, and the cache is then
+    where the others live on (a report-only run with the full flags writes
+    them back). Records that are not finished cells are named, and the
+    summary is kept in ``corrupt/`` before anything rewrites it.
     """
     from benchmarks.cells import record_problem
 
     restored, bad = 0, []
-    for cell in cells:
-        record = records.get(cell.key)
-        if record is None or store.path(cell).is_file():
+    for key, record in records.items():
+        try:
+            cell = Cell.from_dict(record["cell"])
+        except (KeyError, TypeError, ValueError, AttributeError):
+            bad.append(f"{key}: no cell description that makes a cell")
             continue
-        if (problem := record_problem(record, store.path(cell))) is not None:
-            bad.append(f"{cell.key}: {problem}")
+        path = store.path(cell)
+        if os.path.lexists(path):  # a file of its own (a bad one is set aside when read)
+            continue
+        if (problem := record_problem(record, path)) is not None:
+            bad.append(f"{key}: {problem}")
             continue
         store.write(cell, {k: v for k, v in record.items() if k not in ("cell", "key")})
         restored += 1
     if bad:
         _preserve_summary(
             store.root,
-            f"{len(bad)} of its records are not finished cells and are computed again: "
+            f"{len(bad)} of its records are not finished cells and are not restored: "
             + "; ".join(bad[:5])
             + (f"; and {len(bad) - 5} more" if len(bad) > 5 else ""),
         )
     return restored
 
 
-def _published_plugin_cells(published: dict[str, dict]) -> list[Cell]:
-    """The cells of the plugin rows a summary holds (restored like any cell, so a fresh checkout keeps them)."""
+COMMITTED = Path(__file__).resolve().parents[1] / "results"  # the published profiles' summaries, in a checkout
+
+
+def _committed_baseline(profile: str, out: Path, store: CellStore, baseline: list[Cell]) -> int:
+    """Restore the paper agents' cells a plugin's rows are compared with from the committed
+    ``results/<profile>/summary.json`` when ``out`` is another folder; returns how many."""
+    committed = COMMITTED / profile
+    if not (committed / "summary.json").is_file() or committed.resolve() == out.resolve():
+        return 0
+    records = summary_records(committed, keep_copy=False)
+    wanted = {c.key for c in baseline if not store.is_done(c)}
+    return restore_from_summary(store, {k: r for k, r in records.items() if k in wanted})
+
+
+def _name_holder(plugin, store: CellStore, published: dict[str, dict]) -> str | None:
+    """The source of another plugin whose rows already hold ``plugin``'s name in the folder, or None (a new version
+    of the same plugin replaces its rows)."""
     from benchmarks.plugins import is_plugin_cell
 
-    cells = []
-    for record in published.values():
-        if isinstance(record.get("cell"), dict) and is_plugin_cell(record["cell"]):
-            with contextlib.suppress(TypeError, ValueError):
-                cells.append(Cell.from_dict(record["cell"]))
-    return cells
+    for record in [*published.values(), *store.read_all()]:
+        cell = record.get("cell")
+        if isinstance(cell, dict) and cell.get("agent") == plugin.name and is_plugin_cell(cell):
+            spec = cell["tuning"].get("plugin")
+            if spec != plugin.spec:
+                return spec
+    return None
+
+
+def _cached(store: CellStore, record: dict) -> bool:
+    """Whether the cell of a summary's ``record`` is a finished cell file in ``store``."""
+    try:
+        return store.read(Cell.from_dict(record["cell"])) is not None
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return False
 
 
 def _kept_plugin_records(published: dict[str, dict], have: set[str]) -> list[dict]:
@@ -230,6 +270,7 @@ def _merged(published: dict[str, dict], *groups: list[dict]) -> list[dict]:
 
 
 STORE_FOLDERS = ("cells", "cache", "locks", "corrupt")  # what a CellStore writes under --out
+REPORT_FILES = ("summary.json", "tables.md", "gate.md", "REPORT.md", "leaderboard.md")  # and each figure
 
 
 def _check_out(out: Path) -> str | None:
@@ -247,6 +288,14 @@ def _check_out(out: Path) -> str | None:
                 pass
         except OSError as exc:
             return f"--out: cannot write to {folder} ({exc.strerror or exc})"
+    from benchmarks.experiments import EXPERIMENTS
+    from policies.io import regular_file_problem
+
+    outputs = [*REPORT_FILES, *(name for e in EXPERIMENTS.values() for name in e.figures)]
+    for name in outputs:  # the report replaces each of these files; it cannot replace a folder or a FIFO
+        path = out / name
+        if os.path.lexists(path) and (problem := regular_file_problem(path)) is not None:
+            return f"--out: cannot write the report's {name}: {path} {problem}"
     return None
 
 
@@ -277,6 +326,17 @@ def build_parser() -> argparse.ArgumentParser:
         "protocol; or a ready agent (MODULE:OBJ, a .safetensors checkpoint, ALGO:PATH.zip); see benchmarks/plugins.py",
     )
     parser.add_argument("--agent-name", metavar="NAME", help="the plugin's row name (with --agent-plugin)")
+    parser.add_argument(
+        "--agent-env-id",
+        metavar="ENV_ID",
+        help="the task an SB3 model (ALGO:PATH.zip) was trained on, where its file and folder are not named after it",
+    )
+    parser.add_argument(
+        "--agent-vecnormalize",
+        metavar="PATH",
+        help="an SB3 model's VecNormalize statistics (a pickle: trusted files only), where they are not the RL Zoo's "
+        "<folder>/<env_id>/vecnormalize.pkl",
+    )
     parser.add_argument("--out", type=_out_folder, help="output folder (default: results/<profile>)")
     parser.add_argument("--report-only", action="store_true", help="rebuild tables and figures from saved cells")
     parser.add_argument(
@@ -296,6 +356,7 @@ def _fail(lines: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from benchmarks.experiments import EXPERIMENTS, make_cells
+    from benchmarks.results import plural
     from seqreach_gym.errors import PluginError, SeqReachError
 
     problems = []
@@ -331,9 +392,18 @@ def main(argv: list[str] | None = None) -> int:
         else:
             taken = tuple(sorted({a for e in EXPERIMENTS.values() for a in e.agents}))
             try:
-                plugin = load_plugin(args.agent_plugin, args.agent_name, taken)
+                plugin = load_plugin(
+                    args.agent_plugin,
+                    args.agent_name,
+                    taken,
+                    env_id=args.agent_env_id,
+                    vecnormalize=args.agent_vecnormalize,
+                    unpickle=not args.cost,  # --cost runs nothing, and an SB3 model is a pickle
+                )
             except SeqReachError as exc:
                 problems.append(str(exc))
+    elif args.agent_env_id is not None or args.agent_vecnormalize is not None:
+        problems.append("--agent-env-id and --agent-vecnormalize go with --agent-plugin ALGO:PATH.zip")
     out = args.out or Path("results") / args.profile
     if args.report_only or args.cost:
         if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
@@ -354,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
     store = CellStore(out)
     start = time.perf_counter()
     cells = make_cells(profile)
-    published = summary_records(out)  # read once: the report below rewrites the file
+    published = summary_records(out, keep_copy=not args.cost)  # read once: the report below rewrites it
     baseline: list[Cell] = []
     if plugin is not None:
         # The paper agents' cells are read (the cache, else the committed summary), never computed: only the
@@ -363,6 +433,21 @@ def main(argv: list[str] | None = None) -> int:
 
         baseline = cells
         cells = plugin_cells(plugin, make_cells(dataclasses.replace(profile, agents=())))
+        if not cells:
+            return _fail(
+                [
+                    f"--agent-plugin {args.agent_plugin} serves none of this run's tasks (its view: {plugin.view}"
+                    + (f"; trained on {plugin.task}" if plugin.task is not None else "")
+                    + "); give the arms and depths it acts in"
+                ]
+            )
+        if (holder := _name_holder(plugin, store, published)) is not None:
+            return _fail(
+                [
+                    f"--agent-name {plugin.name!r} is held in {out} by another plugin ({holder}), not {plugin.spec}; "
+                    "choose another name, or another --out"
+                ]
+            )
     if args.cost:
         from benchmarks.cost import cost_table
 
@@ -370,9 +455,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
         print(cost_table(cells, records, workers=args.workers))
         return 0
-    restored = restore_from_summary(store, baseline + cells + _published_plugin_cells(published), published)
+    restored = restore_from_summary(store, published)
     if restored:
-        print(f"restored {restored} finished cells from {out / 'summary.json'} (their cell files were not here)")
+        print(f"restored {plural(restored, 'finished cell')} from {out / 'summary.json'} (their files were not here)")
+    if plugin is not None and (committed := _committed_baseline(args.profile, out, store, baseline)):
+        print(
+            f"restored {plural(committed, 'paper agent cell')} from the committed results/{args.profile}/summary.json"
+        )
     from benchmarks.experiments.recurrent import restore_tunings
 
     if tunings := restore_tunings(store, cells, published):
@@ -387,7 +476,10 @@ def main(argv: list[str] | None = None) -> int:
         previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM,)}
         try:
             counts = run_cells(cells, store, args.workers, args.executor, args.ray_address)
-            print(f"computed {counts['done']} cells here; {counts['skipped']} were finished by another run meanwhile")
+            print(
+                f"computed {plural(counts['done'], 'cell')} here; {counts['skipped']} "
+                f"{'was' if counts['skipped'] == 1 else 'were'} finished by another run meanwhile"
+            )
         except PluginError as exc:  # an outside agent failed in a cell: say which, keep every finished cell
             done = sum(store.is_done(c) for c in cells)
             return _fail([str(exc), f"{done} of {len(cells)} cells are saved in {out / 'cells'} and kept"])
@@ -426,6 +518,9 @@ def main(argv: list[str] | None = None) -> int:
 
     others = len(store.read_all()) - len(records)
     dropped = set(published) - {r["key"] for r in records}
+    uncached = [k for k in sorted(dropped) if not _cached(store, published[k])]
+    if uncached:  # the summary is their only copy: keep it before the report rewrites it
+        _preserve_summary(out, f"{len(uncached)} of the records this report leaves out are in no cell file")
     summary = build_report(records, out)
     print((out / "tables.md").read_text())
     print((out / "gate.md").read_text())
@@ -438,14 +533,12 @@ def main(argv: list[str] | None = None) -> int:
     if dropped:
         print(
             f"note: {out / 'summary.json'} held {len(dropped)} records this run's flags do not cover, and now "
-            f"holds only "
-            "this report's; their cells stay in the cache, and a report-only run with the full run's flags "
-            "(e.g. --profile paper --report-only) writes them all back"
+            f"holds only this report's; {len(dropped) - len(uncached)} of them are cells in {out / 'cells'}"
+            + (f" ({len(uncached)} more only in the copy kept in {out / 'corrupt'})" if uncached else "")
+            + ", and a report-only run with the full run's flags (e.g. --profile paper --report-only) writes them "
+            "all back"
         )
-    print(
-        f"wrote {out}/summary.json, tables.md, gate.md, {', '.join(summary['figures'])} "
-        f"({time.perf_counter() - start:.0f} s)"
-    )
+    print(f"wrote {out}/: {', '.join([*REPORT_FILES, *summary['figures']])} ({time.perf_counter() - start:.0f} s)")
     return 0
 
 

@@ -21,7 +21,7 @@ import torch as th
 from benchmarks.cells import Cell, CellStore
 from benchmarks.experiments import get_experiment, twin_of
 from benchmarks.experiments.base import EVAL_SEED_BASE
-from benchmarks.plugins import build_plugin, is_plugin_cell, plugin_failure
+from benchmarks.plugins import is_plugin_cell, run_plugin_cell
 from policies import (
     AgentConfig,
     collect_demos,
@@ -33,6 +33,7 @@ from policies import (
     train_bc,
     transfer,
 )
+from policies.config import TrainStats
 from policies.demos import view_demos
 from policies.io import write_json_atomic
 from seqreach_gym.errors import CacheFormatError, CheckpointError, DemoFormatError
@@ -205,21 +206,17 @@ class CellRunner:
             self.store.write(cell, record)
             return record
         if is_plugin_cell(cell):  # an outside agent's row (benchmarks.plugins): its errors name it and the cell
-            built = build_plugin(self, cell, config)
-            try:
-                result = _evaluate_built(built, cell)
-            except Exception as exc:
-                raise plugin_failure(cell, exc) from exc
+            built, result = run_plugin_cell(self, cell, config, _evaluate_built)
         else:
             built = experiment.builders[cell.agent](self, cell, config)
             result = _evaluate_built(built, cell)
-        stats = getattr(built.agent, "train_stats", None)
+        stats = _train_stats(getattr(built.agent, "train_stats", None))
         record = {
             "success": result.success_rate,
             "n_episodes": result.n_episodes,
             "episodes": result.to_dict(),
             **_elapsed(start, cpu_start),
-            **({"train": stats.to_dict()} if stats is not None else {}),
+            **({"train": stats} if stats is not None else {}),
             **built.extra,
         }
         self.store.write(cell, record)
@@ -235,6 +232,14 @@ def _evaluate_built(built, cell: Cell):
         seed=EVAL_SEED_BASE + cell.seed,
         env_kwargs={"target_sampling": cell.regime, **built.env_kwargs},
     )
+
+
+def _train_stats(stats) -> dict | None:
+    """What an agent reports of its training, as a record keeps it: a :class:`~policies.config.TrainStats`
+    (anything else, such as a plugin's own object, is not recorded)."""
+    if not isinstance(stats, TrainStats):
+        return None
+    return stats.to_dict()
 
 
 def _elapsed(start: float, cpu_start: float) -> dict:

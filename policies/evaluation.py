@@ -176,7 +176,9 @@ def _run_view_batch(
         success, reached, lengths = np.zeros(n, bool), np.zeros(n, np.int64), np.zeros(n, np.int64)
         state, episode_start = None, np.ones(n, dtype=bool)
         while len(rows):
-            actions, state = agent.predict(observations, state=state, episode_start=episode_start, deterministic=True)
+            actions, state = predicted(
+                agent.predict(observations, state=state, episode_start=episode_start, deterministic=True), len(rows)
+            )
             out = views.step(_batched_actions(actions, len(rows), views.envs[0].action_space.shape), rows)
             lengths[rows] += 1
             observations, done = out.observation, out.done
@@ -207,8 +209,14 @@ def _run_env_list(
         state, episode_start = None, np.ones(n, dtype=bool)
         while len(batch.active):
             active = batch.active
-            actions, state = agent.predict(
-                _stack([observations[i] for i in active]), state=state, episode_start=episode_start, deterministic=True
+            actions, state = predicted(
+                agent.predict(
+                    _stack([observations[i] for i in active]),
+                    state=state,
+                    episode_start=episode_start,
+                    deterministic=True,
+                ),
+                len(active),
             )
             actions = _batched_actions(actions, len(active), envs[0].action_space.shape)
             still = []
@@ -274,6 +282,31 @@ def evaluate(
     shown.close()
     success, reached, lengths = (np.concatenate(column) for column in zip(*parts, strict=True))
     return EvalResult(key, seed, success, reached, lengths)
+
+
+_PREDICT_CONTRACT = (
+    "predict must return (actions, state), SB3's pair: actions of shape (n, *action_shape) for a batch of n "
+    "observations, and state None or a recurrent state in SB3's layout, an array of shape (layers, n, dim) or a "
+    "tuple of such arrays"
+)
+
+
+def predicted(answer, n: int) -> tuple:
+    """``predict``'s ``answer`` for a batch of ``n`` as ``(actions, state)``; :class:`InvalidActionError` names how it
+    breaks SB3's contract otherwise (the state's rows are what evaluation keeps per episode)."""
+    if not isinstance(answer, tuple) or len(answer) != 2:
+        got = type(answer).__name__
+        if hasattr(answer, "shape"):
+            got += f" of shape {tuple(answer.shape)}"
+        elif isinstance(answer, tuple):
+            got += f" of {len(answer)} items"
+        raise InvalidActionError(f"{_PREDICT_CONTRACT}; it returned a {got}")
+    actions, state = answer
+    parts = state if isinstance(state, tuple) else (state,)
+    if state is not None and not all(hasattr(p, "shape") and len(p.shape) >= 2 and p.shape[1] == n for p in parts):
+        shown = [tuple(p.shape) if hasattr(p, "shape") else type(p).__name__ for p in parts]
+        raise InvalidActionError(f"{_PREDICT_CONTRACT} (n = {n}); its state was {shown}")
+    return actions, state
 
 
 def _batched_actions(actions, n: int, shape: tuple[int, ...]) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -33,6 +34,7 @@ class _Expert:
     env_type: type = gym.Env
 
     def __init__(self, env: gym.Env | DummyVecEnv):
+        sys.audit("seqreach.expert", type(self).__name__)  # what benchmarks.plugins audits a plugin for
         self.vectorized = not isinstance(env, gym.Env) and isinstance(getattr(env, "envs", None), list)
         self._source = env
         for unwrapped in self.envs:

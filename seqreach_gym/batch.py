@@ -26,6 +26,7 @@ Example:
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -192,6 +193,7 @@ class SeqReachBatch:
 
     def step(self, actions: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> BatchStep:
         """Advance ``rows`` (default: all, in order) by one control step; ``actions[j]`` drives ``rows[j]``."""
+        sys.audit("seqreach.env.step")
         rows = self.rows(rows)
         m, n, depth = len(rows), self.n_joints, self.depth
         actions = self._validated(actions, rows)

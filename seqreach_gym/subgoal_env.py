@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -211,6 +212,7 @@ class SubgoalEnv(gym.Env):
             raise InvalidArgumentError(
                 f"options must be a dict or None (this env reads none), got {type(options).__name__}"
             )
+        sys.audit("seqreach.env.reset", seed)  # what benchmarks.plugins audits a plugin for; free with no hook
         super().reset(seed=seed)
         self._reset_physics()
         self.targets = self._sample_targets()
@@ -239,6 +241,7 @@ class SubgoalEnv(gym.Env):
         return getattr(self, "arm", type(self).__name__)
 
     def step(self, action):
+        sys.audit("seqreach.env.step")
         if self._episode_over is not False:
             when = "before the first reset()" if self._episode_over is None else "after the episode ended"
             raise ResetNeededError(f"step() called {when}; call reset() to start an episode")

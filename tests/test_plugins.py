@@ -4,6 +4,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -123,13 +124,42 @@ def test_editing_the_plugin_invalidates_its_cells_and_only_its_cells(baseline, p
 
 BAD = {
     "raises": ("    raise RuntimeError('boom')\n", "build raised RuntimeError: boom"),
-    "non_agent": ("    return 42\n", "build returned int, not an agent with SB3's predict"),
+    "non_agent": ("    return 42\n", "build returned int, not an agent (an instance) with SB3's predict"),
     "wrong_shape": (
         "    class Agent:\n"
         "        def predict(self, obs, state=None, episode_start=None, deterministic=False):\n"
         "            return np.zeros((len(obs), 2), dtype=np.float32), state\n"
         "    return Agent()\n",
         "evaluating it raised InvalidActionError",
+    ),
+    # H10: predict's answer is SB3's (actions, state) pair, else the contract is named
+    "bare_array": (
+        "    class Agent:\n"
+        "        def predict(self, obs, state=None, episode_start=None, deterministic=False):\n"
+        "            return np.zeros((len(obs), 7), dtype=np.float32)\n"
+        "    return Agent()\n",
+        "predict must return (actions, state)",
+    ),
+    "returns_none": (
+        "    class Agent:\n"
+        "        def predict(self, obs, state=None, episode_start=None, deterministic=False):\n"
+        "            return None\n"
+        "    return Agent()\n",
+        "it returned a NoneType",
+    ),
+    "list_state": (
+        "    class Agent:\n"
+        "        def predict(self, obs, state=None, episode_start=None, deterministic=False):\n"
+        "            return np.zeros((len(obs), 7), dtype=np.float32), [0, 1]\n"
+        "    return Agent()\n",
+        "its state was ['list']",
+    ),
+    # H9: sys.exit in plugin code is a plugin failure, not the run's exit
+    "sys_exit": ("    raise SystemExit(0)\n", "build called sys.exit(0)"),
+    # H2: a class is not an agent: plugin code never receives the envs evaluation builds
+    "returns_class": (
+        "    from policies.expert import DLSExpert\n    return DLSExpert\n",
+        "build returned the class DLSExpert, not an agent (an instance)",
     ),
     # The env's own progress is stripped from the demonstrations a plugin receives: reaching for it fails.
     "reads_active_index": (
@@ -164,7 +194,7 @@ def test_an_evaluation_only_checkpoint_is_scored_where_it_serves_and_says_so(bas
     path = save(agent, tmp_path / "ready.safetensors")
     result = _run(baseline, "--agent-plugin", str(path), "--agent-name", "ready", grid=[*GRID[:1], "within", *GRID[2:]])
     assert result.returncode == 0, result.stderr[-3000:]
-    assert "computed 1 cells here" in result.stdout, "only panda K = 1 NoHint is a task this agent serves"
+    assert "computed 1 cell here" in result.stdout, "only panda K = 1 NoHint is a task this agent serves"
     mine = [r for r in _summary(baseline) if r["cell"]["agent"] == "ready"]
     assert [(r["cell"]["arm"], r["cell"]["depth"], r["plugin"]["trained"]) for r in mine] == [("panda", 1, False)]
     leaderboard = (baseline / "leaderboard.md").read_text()
@@ -179,10 +209,17 @@ def test_bad_plugin_flags_are_named(baseline, tmp_path):
         (["--agent-plugin", "examples/history_mlp.py:build", "--agent-name", "oracle"], "is a paper agent's name"),
         (["--agent-plugin", "examples/history_mlp.py:build", "--agent-name", "no spaces"], "--agent-name must be"),
         (["--agent-plugin", "xyz:model.zip", "--agent-name", "x"], "the algorithm must be one of"),
+        # H11: a name is matched whole, so a trailing newline cannot slip into the tables
+        (["--agent-plugin", "examples/history_mlp.py:build", "--agent-name", "evil\n"], "--agent-name must be"),
+        # H12: a module without source, and a class that is no factory, are one line each
+        (["--agent-plugin", "math:sqrt", "--agent-name", "x"], "has no Python source file to hash"),
+        (["--agent-plugin", "policies.expert:DLSExpert", "--agent-name", "x"], "must take (key, demos, seed, config)"),
+        (["--agent-env-id", "SeqReach-panda-K1-v0"], "go with --agent-plugin"),
     ]
     for flags, message in cases:
         result = _run(baseline, *flags, grid=[*GRID[:1], "within", *GRID[2:]])
         assert result.returncode == 2 and message in result.stderr, (flags, result.stderr[-1500:])
+        assert "Traceback" not in result.stderr and result.stderr.count("\nerror: ") == 0, result.stderr
 
 
 def test_protocol_demos_drop_the_envs_progress_and_keep_the_rest():
@@ -230,6 +267,7 @@ def test_an_sb3_zip_is_scored_with_its_vecnormalize_statistics_where_the_zoo_sav
 
     from benchmarks.plugins import NormalizedModel, load_plugin
     from seqreach_gym.errors import PluginError
+    from seqreach_gym.keys import TaskKey
 
     env_id = "SeqReach-panda-K1-NoHint-v0"
     venv = VecNormalize(DummyVecEnv([lambda: gym.make(env_id)]))
@@ -248,14 +286,316 @@ def test_an_sb3_zip_is_scored_with_its_vecnormalize_statistics_where_the_zoo_sav
     np.testing.assert_array_equal(plugin.ready.predict(obs, deterministic=True)[0], expected)
     assert plugin.ready.observation_space == model.observation_space  # what decides the tasks it serves
 
-    (folder / env_id / "vecnormalize.pkl").rename(folder / "vecnormalize.pkl")  # beside the model: read too
-    assert load_plugin(spec, "zoo_ppo").digest == plugin.digest
-    (folder / "vecnormalize.pkl").unlink()  # no statistics: the raw model, and another identity
-    bare = load_plugin(spec, "zoo_ppo")
-    assert not isinstance(bare.ready, NormalizedModel) and bare.digest != plugin.digest
+    assert plugin.task == TaskKey.parse(env_id) and plugin.view == "NoHint", "the task its folder is named after"
 
+    # H15: only the Zoo's own <folder>/<env_id>/vecnormalize.pkl, or the path given; no other file is guessed at
+    (folder / env_id / "vecnormalize.pkl").rename(folder / "vecnormalize.pkl")
     for sub in ("a", "b"):
         (folder / sub).mkdir()
         venv.save(folder / sub / "vecnormalize.pkl")
-    with pytest.raises(PluginError, match="2 candidate VecNormalize statistics"):
-        load_plugin(spec, "zoo_ppo")
+    bare = load_plugin(spec, "zoo_ppo")
+    assert not isinstance(bare.ready, NormalizedModel) and bare.digest != plugin.digest
+    given = load_plugin(spec, "zoo_ppo", vecnormalize=str(folder / "vecnormalize.pkl"))
+    assert isinstance(given.ready, NormalizedModel) and given.digest == plugin.digest
+    assert dict(given.identity())["vecnormalize"].endswith("vecnormalize.pkl"), "a worker loads it the same way"
+    with pytest.raises(PluginError, match="--agent-vecnormalize: no file"):
+        load_plugin(spec, "zoo_ppo", vecnormalize=str(folder / "missing.pkl"))
+
+
+def _tiny_ppo(env_id: str, path: Path) -> Path:
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    PPO("MlpPolicy", gym.make(env_id), n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu").save(path)
+    return path
+
+
+def test_h13_h14_an_sb3_model_serves_the_task_it_was_trained_on_not_a_view_of_the_same_shape(tmp_path):
+    """H13/H14: a model trained on AgentPointer (23 numbers, as NoHint K = 2) serves AgentPointer on its arm, never
+    NoHint; a Hint model serves Hint; a model named after no task asks for --agent-env-id."""
+    from benchmarks.cells import Cell
+    from benchmarks.plugins import load_plugin, plugin_cells, serves
+    from seqreach_gym.errors import PluginError
+    from seqreach_gym.keys import TaskKey
+
+    pointer = load_plugin(
+        f"ppo:{_tiny_ppo('SeqReach-panda-K1-AgentPointer-v0', tmp_path / 'SeqReach-panda-K1-AgentPointer-v0.zip')}", "p"
+    )
+    assert pointer.view == "AgentPointer" and pointer.task == TaskKey("panda", 1, "AgentPointer")
+    assert serves(pointer, TaskKey("panda", 2, "AgentPointer")), "one skill view for every K"
+    assert not serves(pointer, TaskKey("panda", 2, "NoHint")) and not serves(
+        pointer, TaskKey("sawyer", 1, "AgentPointer")
+    )
+    hint = load_plugin(f"ppo:{_tiny_ppo('SeqReach-panda-K1-Hint-v0', tmp_path / 'SeqReach-panda-K1-Hint-v0.zip')}", "h")
+    assert hint.view == "Hint" and serves(hint, TaskKey("panda", 1, "Hint"))
+    assert not serves(hint, TaskKey("panda", 2, "Hint")), "a flat view's shape is its depth's"
+    base = Cell("within", "reactive", "panda", 1, 0, 3, 3, None, (("n_epochs", 1),))
+    assert [c.arm for c in plugin_cells(hint, [base, base.__class__(**{**base.__dict__, "arm": "ur10e"})])] == ["panda"]
+    anonymous = tmp_path / "model.zip"
+    (tmp_path / "SeqReach-panda-K1-Hint-v0.zip").rename(anonymous)
+    with pytest.raises(PluginError, match="--agent-env-id"):
+        load_plugin(f"ppo:{anonymous}", "h")
+    assert load_plugin(f"ppo:{anonymous}", "h", env_id="SeqReach-panda-K1-Hint-v0").view == "Hint"
+
+
+def test_h14_a_her_model_from_the_shipped_sac_settings_loads_with_its_env(tmp_path):
+    """H14: SB3 refuses to load a HER model without an env; the plugin gives it its task's."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    from benchmarks.plugins import load_plugin
+
+    env_id = "SeqReach-panda-K1-v0"
+    model = SAC(
+        "MultiInputPolicy",
+        gym.make(env_id, reward_type="sparse"),
+        replay_buffer_class=HerReplayBuffer,
+        learning_starts=10,
+        buffer_size=1000,
+        seed=0,
+        device="cpu",
+    )
+    model.save(tmp_path / f"{env_id}.zip")
+    plugin = load_plugin(f"sac:{tmp_path / f'{env_id}.zip'}", "her")
+    assert plugin.view is None and plugin.task.view is None and callable(plugin.ready.predict)
+
+
+def test_h16_cost_reads_an_sb3_models_identity_without_unpickling_it(baseline, tmp_path):
+    """H16: --cost loads nothing: a file that is no SB3 model at all (so nothing to unpickle) still gets its cost,
+    while scoring it fails, as loading it must."""
+    fake = tmp_path / "SeqReach-panda-K1-NoHint-v0.zip"
+    fake.write_bytes(b"not a zip: loading this would have to fail")
+    grid = [*GRID[:1], "within", *GRID[2:]]
+    cost = _run(baseline, "--agent-plugin", f"ppo:{fake}", "--agent-name", "fake", "--cost", grid=grid)
+    assert cost.returncode == 0, cost.stderr[-2000:]
+    assert "1 cells of the quick profile" in cost.stdout or "cells of the quick profile" in cost.stdout
+    run = _run(baseline, "--agent-plugin", f"ppo:{fake}", "--agent-name", "fake", grid=grid)
+    assert run.returncode == 2 and "--agent-plugin ppo:" in run.stderr and "Traceback" not in run.stderr
+
+
+def _plugin(tmp_path: Path, name: str, body: str) -> Path:
+    path = tmp_path / f"{name}.py"
+    path.write_text(body)
+    return path
+
+
+WITHIN = [*GRID[:1], "within", *GRID[2:]]
+NO_CONFIG = """
+import numpy as np
+
+from seqreach_gym.registration import make
+
+
+class Zero:
+    def __init__(self, n):
+        self.n = n
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return np.zeros((len(obs), self.n), np.float32), state
+
+
+def build(key, demos, seed, config):
+    env = make(key)
+    n = env.action_space.shape[0]
+    env.close()
+    return Zero(n)
+"""
+
+
+def test_h3_a_plugin_that_runs_the_simulator_or_names_the_seeds_is_flagged(baseline, tmp_path):
+    """H3: a plugin is trusted code, but what it reaches for shows: its source naming the held-out seeds, and its
+    code building the expert and resetting envs while the runner calls it, flag its row in the record and the
+    leaderboard."""
+    cheat = _plugin(
+        tmp_path,
+        "cheat",
+        "import importlib\n"
+        "import numpy as np\n"
+        "from seqreach_gym.registration import make\n"
+        "from benchmarks.experiments.base import EVAL_SEED_BASE\n\n\n"
+        "class Agent:\n"
+        "    def __init__(self, n): self.n = n\n"
+        "    def predict(self, obs, state=None, episode_start=None, deterministic=False):\n"
+        "        return np.zeros((len(obs), self.n), np.float32), state\n\n\n"
+        "def build(key, demos, seed, config):\n"
+        "    env = make(key.bare)\n"
+        "    env.reset(seed=EVAL_SEED_BASE + seed)\n"
+        "    getattr(importlib.import_module('policies.' + 'expert'), 'DLS' + 'Expert')(env)\n"
+        "    return Agent(env.action_space.shape[0])\n",
+    )
+    result = _run(baseline, "--agent-plugin", f"{cheat}:build", "--agent-name", "cheat", grid=WITHIN)
+    assert result.returncode == 0, result.stderr[-3000:]
+    mine = [r for r in _summary(baseline) if r["cell"]["agent"] == "cheat"]
+    assert mine and all(
+        set(r["plugin"]["flags"])
+        == {
+            "its source names EVAL_SEED_BASE (the held-out episodes' seeds)",
+            "its code built the expert (DLSExpert)",
+            "its code ran the simulator itself (1 env resets, 0 steps)",
+        }
+        for r in mine
+    ), mine[0]["plugin"]
+    row = next(line for line in (baseline / "leaderboard.md").read_text().splitlines() if line.startswith("| cheat |"))
+    assert "**flagged**" in row and "EVAL_SEED_BASE" in row
+    honest = [r for r in _summary(baseline) if r["cell"]["agent"] == "hist"]
+    assert all("flags" not in r["plugin"] for r in honest), "the example plugin reaches for nothing"
+
+
+def test_h7_a_name_another_plugin_holds_in_the_folder_is_refused(baseline, tmp_path):
+    """H7: a second plugin of another source under a name the folder's rows hold would replace them: refused."""
+    first = _plugin(tmp_path, "one", NO_CONFIG)
+    assert _run(baseline, "--agent-plugin", f"{first}:build", "--agent-name", "twice", grid=WITHIN).returncode == 0
+    other = tmp_path / "two.py"
+    shutil.copy(first, other)
+    clash = _run(baseline, "--agent-plugin", f"{other}:build", "--agent-name", "twice", grid=WITHIN)
+    assert clash.returncode == 2 and "is held in" in clash.stderr and "one.py:build" in clash.stderr
+    assert any(r["cell"]["agent"] == "twice" for r in _summary(baseline)), "the first plugin's rows stay"
+
+
+def test_h43_a_plugin_that_reports_no_training_is_labelled_so(baseline, tmp_path):
+    """H43: a factory that ignores the config and reports no train_stats: its row says its budget is unreported."""
+    path = _plugin(tmp_path, "untrained", NO_CONFIG)
+    result = _run(baseline, "--agent-plugin", f"{path}:build", "--agent-name", "untrained", grid=WITHIN)
+    assert result.returncode == 0, result.stderr[-3000:]
+    row = next(
+        line for line in (baseline / "leaderboard.md").read_text().splitlines() if line.startswith("| untrained")
+    )
+    assert "| NoHint |" in row and "yes (plugin); budget unreported in 4 cells |" in row
+
+
+def test_h40_a_ready_object_states_its_view_or_is_refused(baseline, tmp_path):
+    """H40: a ready object with no view would be scored on the NoHint default; it is asked for its view instead."""
+    path = _plugin(tmp_path, "ready", NO_CONFIG + "\nAGENT = Zero(7)\n")
+    result = _run(baseline, "--agent-plugin", f"{path}:AGENT", "--agent-name", "ready", grid=WITHIN)
+    assert result.returncode == 2 and "a ready agent states the view it acts in" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_h2_a_class_named_as_a_ready_agent_is_a_factory_and_never_gets_an_env(tmp_path):
+    """H2: a class with predict is taken as a factory of its instances (called with key, demos, seed, config);
+    evaluation then scores the instance, never handing plugin code the envs."""
+    from benchmarks.plugins import load_plugin
+
+    path = _plugin(
+        tmp_path,
+        "cls",
+        "class Agent:\n"
+        "    def __init__(self, key, demos, seed, config): self.key = key\n"
+        "    def predict(self, obs, state=None, episode_start=None, deterministic=False): return obs, state\n",
+    )
+    plugin = load_plugin(f"{path}:Agent", "cls")
+    assert plugin.trained and plugin.factory is not None and plugin.ready is None
+
+
+def test_h5_h6_plugin_calls_get_copied_demos_and_seeded_global_streams(tmp_path):
+    """H5: a plugin that changes its demonstrations in place changes nothing the next cell reads. H6: the global
+    random streams are seeded from the cell's seed before every call, so its draws do not depend on what ran before."""
+    import random
+
+    import torch
+
+    from benchmarks.cells import Cell
+    from benchmarks.plugins import AgentPlugin, Audit, _call, protocol_demos
+    from policies import collect_demos
+    from seqreach_gym.keys import TaskKey
+
+    demos = collect_demos(TaskKey("panda", 1, "NoHint"), 2, seed=0)
+    kept = [t.obs.copy() for t in demos]
+    for t in protocol_demos(demos):
+        t.obs[:] = 0
+        t.acts[:] = 0
+    assert all(np.array_equal(t.obs, k) for t, k in zip(demos, kept, strict=True))
+
+    class Drawn:
+        def __init__(self):
+            self.draws = (random.random(), float(np.random.rand()), float(torch.rand(1)))
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=False):
+            return obs, state
+
+    plugin = AgentPlugin("p", "p.py:build", "0" * 64, "NoHint", True)
+    cell = Cell("within", "p", "panda", 1, 3, 2, 2, None, ())
+    first = _call(plugin, cell, "build", Audit(), Drawn).draws
+    random.random(), np.random.rand(5), torch.rand(7)  # what another cell might have drawn meanwhile
+    assert _call(plugin, cell, "build", Audit(), Drawn).draws == first
+
+
+def test_h8_a_plugins_helper_module_imports_and_is_part_of_its_digest(tmp_path):
+    """H8: a plugin importing a module beside it loads (its folder is on sys.path), and editing the helper changes
+    the plugin's digest, so its cells are recomputed."""
+    from benchmarks.plugins import load_plugin
+
+    (tmp_path / "helper_for_plugin.py").write_text("VIEW = 'NoHint'\n")
+    path = _plugin(
+        tmp_path,
+        "uses_helper",
+        "import helper_for_plugin\n\n\ndef build(key, demos, seed, config):\n    return None\n\n\n"
+        "build.view = helper_for_plugin.VIEW\n",
+    )
+    first = load_plugin(f"{path}:build", "h")
+    (tmp_path / "helper_for_plugin.py").write_text("VIEW = 'Hint'\n")
+    second = load_plugin(f"{path}:build", "h")
+    assert second.digest != first.digest and (first.view, second.view) == ("NoHint", "Hint")
+
+
+def test_h9_sigterm_while_a_plugin_builds_is_an_interrupt_not_a_plugin_failure(baseline, tmp_path):
+    """H9: SIGTERM during a plugin's build stops the run as Ctrl-C does (rc 130, "resume"), not as "build raised"."""
+    import os
+    import signal
+
+    path = _plugin(
+        tmp_path,
+        "slow",
+        "import pathlib, time\n\n\ndef build(key, demos, seed, config):\n"
+        f"    pathlib.Path({str(tmp_path / 'building')!r}).touch()\n"
+        "    try:\n        time.sleep(60)\n    except Exception as exc:\n        raise RuntimeError(exc)\n",
+    )
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "run.py"),
+            *WITHIN,
+            "--out",
+            str(baseline),
+            "--agent-plugin",
+            f"{path}:build",
+            "--agent-name",
+            "slow",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    deadline = time.time() + 120
+    while not (tmp_path / "building").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr[-2000:]
+    assert "run the same command again to resume" in stderr and "build raised" not in stderr
+    del os
+
+
+def test_h17_the_leaderboard_shows_each_rows_view():
+    from benchmarks.leaderboard import leaderboard_markdown
+    from benchmarks.report import records_from_summary
+
+    board = leaderboard_markdown(records_from_summary(ROOT / "results" / "paper" / "summary.json"))
+    assert "| agent | view |" in board and "| oracle | Hint |" in board and "| deliberative | AgentPointer |" in board
+
+
+def test_h18_a_plugin_in_its_own_folder_gets_the_committed_baselines(baseline, tmp_path, monkeypatch):
+    """H18: a plugin scored into its own --out reads the paper agents' cells from the committed summary."""
+    from benchmarks import run
+    from benchmarks.cells import Cell, CellStore
+
+    committed = tmp_path / "results"
+    (committed / "quick").mkdir(parents=True)
+    shutil.copy(baseline / "summary.json", committed / "quick" / "summary.json")
+    monkeypatch.setattr(run, "COMMITTED", committed)
+    records = [r for r in _summary(baseline) if "plugin" not in r["cell"]["tuning"]]
+    cells = [Cell.from_dict(r["cell"]) for r in records]
+    store = CellStore(tmp_path / "own")
+    assert run._committed_baseline("quick", tmp_path / "own", store, cells) == len(cells)
+    assert all(store.is_done(c) for c in cells)

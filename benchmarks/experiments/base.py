@@ -144,6 +144,7 @@ def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agen
         agent = DeliberativeAgent(runner.trained_for(cell, key, config))
         return Built(agent, agent.key_for(cell.depth), env_kwargs={} if pointer == "agent" else {"pointer": pointer})
 
+    build.view = view  # what the agent sees, for the leaderboard
     return build
 
 
@@ -154,6 +155,7 @@ def flat(view: str) -> Builder:
         key = TaskKey(cell.arm, cell.depth, view)
         return Built(runner.trained_for(cell, key, config), key)
 
+    build.view = view
     return build
 
 
