@@ -62,6 +62,46 @@ def check_demos(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) -> None
             )
         if not (np.all(np.isfinite(obs)) and np.all(np.isfinite(traj.acts))):
             raise DemoMismatchError(f"demo {i} for {key} holds NaN or inf observations or actions")
+    check_demos_body(key, demos, env)
+
+
+FK_TOLERANCE_M = 1e-4  # float32 observations put an arm's own end effector within microns of its kinematics
+
+
+def check_demos_body(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) -> None:
+    """:class:`DemoMismatchError` unless each demo's first observation is of ``key``'s arm.
+
+    Two arms with as many joints give demos of one shape (panda's and kinova_gen3's, say); what tells them apart is
+    the body: the end effector a first observation states must lie where this arm's kinematics put it at that
+    observation's joints (its other joints at home, as every reset leaves them). Tasks without a SeqReach arm or a
+    view without ``qpos`` and ``ee_pos`` are not checked.
+    """
+    from seqreach_gym.env import SeqReachEnv
+    from wrappers.layout import get_layout
+
+    bare = env.unwrapped
+    if not isinstance(bare, SeqReachEnv):
+        return
+    try:
+        layout = get_layout(env)
+        qpos, ee_pos = layout["qpos"], layout["ee_pos"]
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return
+    import mujoco
+
+    am, data = bare.arm_model, mujoco.MjData(bare.model)
+    for i, traj in enumerate(demos):
+        first = np.asarray(traj.obs[0], dtype=np.float64)
+        data.qpos[:] = am.home_qpos
+        data.qpos[bare._qpos_index] = first[qpos]
+        mujoco.mj_kinematics(bare.model, data)
+        gap = float(np.max(np.abs(data.site_xpos[am.ee_site_id] - first[ee_pos])))
+        if gap > FK_TOLERANCE_M:
+            raise DemoMismatchError(
+                f"demo {i} is not of {key.arm}: its first observation's end effector lies {gap * 1000:.1f} mm from "
+                f"where {key.arm}'s kinematics put it at that observation's joints (demos of another arm with as many "
+                f"joints have the same shape); record demos with collect_demos({str(key)!r}, ...)"
+            )
 
 
 def training_trajectories(view: str, demos: Sequence[Trajectory]) -> list[Trajectory]:

@@ -178,7 +178,7 @@ def collect_indexed_demos(
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise InvalidArgumentError(f"n_episodes must be an int >= 1, got {n_episodes!r}")
     seed = check_seed(seed)
-    key = TaskKey.coerce(key)
+    key, env_kwargs = TaskKey.resolve(key, env_kwargs)
     kept: list[tuple[int, Trajectory]] = []
     attempted = 0
     shown = bar(n_episodes, f"demos {key}", progress, unit="demo")

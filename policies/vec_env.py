@@ -23,10 +23,18 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
+from policies.compute import warn_if_threaded
+from policies.config import check_seed
 from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 from wrappers.batch import ViewBatch, batchable
+
+# Settings the batch reads from its envs at every step (one value for every row), and those fixed when they are made.
+SHARED_BY_ROWS = frozenset({"reward_type", "subgoal_bonus", "max_episode_steps"})
+FIXED_AT_MAKE = frozenset(
+    {"arm", "depth", "success_threshold", "thresholds", "max_joint_delta", "frame_skip", "model", "target_sampling"}
+)
 
 
 class SeqReachVecEnv(VecEnv):
@@ -54,6 +62,7 @@ class SeqReachVecEnv(VecEnv):
     # ------------------------------------------------------------- VecEnv API
     def reset(self):
         self._warn_on_stock_lstm()
+        warn_if_threaded(f"SeqReachVecEnv({self.key}).reset")
         observation, infos = self.views.reset(seeds=self._seeds, options=[o or None for o in self._options])
         self.reset_infos = infos
         self._reset_seeds()
@@ -90,7 +99,21 @@ class SeqReachVecEnv(VecEnv):
         return [getattr(self._attr_owner(attr_name, env), attr_name) for env in self._targets(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        for env in self._targets(indices):
+        """Set ``attr_name`` on the bare envs of ``indices``. The rows step as one task: a setting the batch reads
+        (``reward_type``, ``subgoal_bonus``) is set on every env or on none, and one fixed when the envs are made
+        (``success_threshold``, ...) is refused; each env checks the value it is given."""
+        if attr_name in FIXED_AT_MAKE:
+            raise InvalidArgumentError(
+                f"{attr_name} is fixed when the envs are made; make them with it: "
+                f"make_vec_env({str(self.key)!r}, {self.num_envs}, {attr_name}=...)"
+            )
+        targets = self._targets(indices)
+        if attr_name in SHARED_BY_ROWS and len(targets) != self.num_envs:
+            raise InvalidArgumentError(
+                f"the {self.num_envs} envs of a SeqReachVecEnv step as one task, so {attr_name} is set on all of "
+                f"them (indices=None), not on {len(targets)}"
+            )
+        for env in targets:
             setattr(env, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
@@ -182,7 +205,8 @@ def make_vec_env(
     ``DummyVecEnv`` of ``gym.make`` envs (the mobile-body families).
 
     Args:
-        key: A :class:`TaskKey` or an env id, e.g. ``"SeqReach-panda-K2-Hint-v0"``.
+        key: A :class:`TaskKey` or an env id, e.g. ``"SeqReach-panda-K2-Hint-v0"`` (a depth-free id with
+            ``depth=``, as ``gym.make`` takes it).
         n_envs: How many envs.
         seed: Env ``i`` is reset with ``seed + i`` at the first reset, as SB3's ``make_vec_env`` seeds;
             None leaves them unseeded.
@@ -190,9 +214,11 @@ def make_vec_env(
             as SB3's ``make_vec_env`` does with its per-env ``Monitor``.
         **env_kwargs: The envs' keywords, as for ``seqreach_gym.make``.
     """
-    key = TaskKey.coerce(key)
+    key, env_kwargs = TaskKey.resolve(key, env_kwargs)
     if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise InvalidArgumentError(f"n_envs must be an int >= 1, got {n_envs!r}")
+    if seed is not None:
+        seed = check_seed(seed)  # the check evaluate makes: an int >= 0 (NumPy's too), never a bool or a string
     if batchable(key, env_kwargs):
         venv: VecEnv = SeqReachVecEnv(key, int(n_envs), **env_kwargs)
     else:

@@ -30,11 +30,14 @@ import numpy as np
 import yaml
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from policies.compute import RL_TORCH_THREADS, set_rl_threads
 from policies.vec_env import make_vec_env
 from seqreach_gym.errors import InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import TaskKey
 
-HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams"  # the repository's folder, beside the packages
+# The shipped files, package data of ``policies`` (so a wheel has them); the repository's top-level ``hyperparams``
+# links here, where the RL Zoo's command line looks (its own layout: rl_zoo3/hyperparams, linked from the root).
+HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams"
 UNSUPPORTED_KEYS = (
     "env_wrapper",
     "vec_env_wrapper",
@@ -59,16 +62,47 @@ def algorithms() -> dict[str, type]:
 
 
 def _evaluated(value: Any, name: str) -> Any:
-    """The Zoo writes dicts and classes as Python expressions in strings; plain YAML mappings pass through."""
+    """The Zoo writes dicts and classes as Python expressions in strings (``"dict(net_arch=[64, 64],
+    activation_fn=nn.Tanh)"``); plain YAML mappings pass through.
+
+    The expression is read, never run: literals, lists, tuples and dicts, ``dict(...)`` with keyword arguments,
+    ``HerReplayBuffer`` and the activation and layer classes of ``torch.nn`` (``nn.Tanh``); anything else (a call,
+    an attribute of something else, a name) is a :class:`HyperparamsError` naming the key.
+    """
     if not isinstance(value, str):
         return value
+    import ast
+
     from stable_baselines3 import HerReplayBuffer
     from torch import nn
 
+    def read(node: ast.AST) -> Any:
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, (ast.List, ast.Tuple)):
+            items = [read(e) for e in node.elts]
+            return items if isinstance(node, ast.List) else tuple(items)
+        if isinstance(node, ast.Dict) and None not in node.keys:
+            return {read(k): read(v) for k, v in zip(node.keys, node.values, strict=True)}
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            operand = read(node.operand)
+            if isinstance(operand, (int, float)) and not isinstance(operand, bool):
+                return -operand if isinstance(node.op, ast.USub) else operand
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+            if all(k.arg is not None for k in node.keywords):
+                return {k.arg: read(k.value) for k in node.keywords}
+        if isinstance(node, ast.Name) and node.id == "HerReplayBuffer":
+            return HerReplayBuffer
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+            found = getattr(nn, node.attr, None) if not node.attr.startswith("_") else None
+            if isinstance(found, type) and issubclass(found, nn.Module):
+                return found
+        raise ValueError(f"{ast.unparse(node)!r} is not a literal, dict(...), HerReplayBuffer or an nn class")
+
     try:
-        return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": nn, "HerReplayBuffer": HerReplayBuffer})  # noqa: S307
-    except Exception as exc:  # a Zoo expression we cannot read
-        raise HyperparamsError(f"{name}: cannot read {value!r} ({type(exc).__name__}: {exc})") from None
+        return read(ast.parse(value, mode="eval").body)
+    except (SyntaxError, ValueError) as exc:  # a Zoo expression we do not read
+        raise HyperparamsError(f"{name}: cannot read {value!r} ({exc})") from None
 
 
 def _schedule(value: Any) -> Any:
@@ -142,7 +176,7 @@ def read_entry(algo: str, key: TaskKey | str, path: str | os.PathLike | None = N
     path = Path(path) if path is not None else HYPERPARAMS / f"{algo}.yml"
     try:
         entries = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise HyperparamsError(f"{path}: not a readable hyperparameter file ({type(exc).__name__}: {exc})") from None
     if not isinstance(entries, dict):
         raise HyperparamsError(
@@ -151,16 +185,23 @@ def read_entry(algo: str, key: TaskKey | str, path: str | os.PathLike | None = N
     name = key.env_id() if key.env_id() in entries else "default"
     if name not in entries:
         raise HyperparamsError(f"{path} has no entry for {key.env_id()} and no 'default' entry")
+    if not isinstance(entries[name], dict):
+        raise HyperparamsError(
+            f"{path} [{name}]: an entry maps the Zoo's keys to values; got {type(entries[name]).__name__} "
+            f"{entries[name]!r}"
+        )
     hyperparams = dict(entries[name])
+    if not isinstance(hyperparams.get("env_kwargs") or {}, dict):
+        raise HyperparamsError(
+            f"{path} [{name}]: env_kwargs maps the env's keywords to values, got {hyperparams['env_kwargs']!r}"
+        )
     refused = [k for k in UNSUPPORTED_KEYS if k in hyperparams]
     if refused:
         raise HyperparamsError(f"{path} [{name}]: keys {refused} are the Zoo's, not read by make_learner")
     if "n_timesteps" not in hyperparams or "policy" not in hyperparams:
         raise HyperparamsError(f"{path} [{name}]: an entry needs 'policy' and 'n_timesteps', as the Zoo's do")
-    try:  # the shipped files by their path in the repository, the same on every machine
-        shown = path.resolve().relative_to(HYPERPARAMS.parent)
-    except ValueError:
-        shown = path
+    # the shipped files by their name in the repository's hyperparams/, the same on every machine and install
+    shown = f"hyperparams/{path.name}" if path.resolve().parent == HYPERPARAMS else path
     return ZooEntry(algo, key, f"{shown} [{name}]", hyperparams)
 
 
@@ -225,12 +266,17 @@ def make_learner(
     seed: int,
     path: str | os.PathLike | None = None,
     env_kwargs: dict | None = None,
+    torch_threads: int | None = RL_TORCH_THREADS,
     **overrides,
 ) -> Learner:
     """The Zoo's learner for ``key`` from ``hyperparams/<algo>.yml``, on the batched envs, seeded with ``seed``.
 
-    ``env_kwargs`` are added to the entry's (e.g. ``target_sampling``); ``overrides`` replace entry keys.
+    ``env_kwargs`` are added to the entry's (e.g. ``target_sampling``); ``overrides`` replace entry keys. Train it
+    with ``learner.model.learn(n)`` (``learner.entry.n_timesteps`` is the file's budget), score it with
+    ``evaluate(learner, key, ...)``. torch runs ``torch_threads`` threads for the process (:mod:`policies.compute`:
+    one, the fast setting for env-bound RL; None leaves it).
     """
+    set_rl_threads(torch_threads)
     entry = read_entry(algo, key, path)
     if overrides:
         entry = ZooEntry(
@@ -245,16 +291,31 @@ def make_learner(
     normalize = entry.normalize_kwargs()
     if normalize is not None:
         venv = VecNormalize(venv, **normalize)
-    policy = entry.hyperparams["policy"]
-    if isinstance(policy, str) and "." in policy:  # a class by its dotted path, as the Zoo allows
-        import importlib
-
-        module, _, name = policy.rpartition(".")
-        policy = getattr(importlib.import_module(module), name)
+    policy = _policy(entry)
     model = algorithms()[algo](policy, venv, seed=int(seed), device="cpu", verbose=0, **entry.algorithm_kwargs())
     if "tensorboard_log" not in entry.algorithm_kwargs():
         model.set_logger(silent_logger())
     return Learner(entry, model, venv)
+
+
+def _policy(entry: ZooEntry) -> Any:
+    """The entry's ``policy``: SB3's name for one (``"MlpPolicy"``), or a class by its dotted path, as the Zoo
+    allows (that module is imported: a hyperparameter file naming one is code you run)."""
+    policy = entry.hyperparams["policy"]
+    if not isinstance(policy, str) or "." not in policy:
+        return policy
+    import importlib
+
+    module, _, name = policy.rpartition(".")
+    try:
+        found = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise HyperparamsError(
+            f"{entry.source}: policy {policy!r} cannot be imported ({type(exc).__name__}: {exc})"
+        ) from None
+    if not isinstance(found, type):
+        raise HyperparamsError(f"{entry.source}: policy {policy!r} is a {type(found).__name__}, not a policy class")
+    return found
 
 
 def silent_logger():

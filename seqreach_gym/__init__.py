@@ -12,6 +12,19 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+try:
+    # gymnasium-robotics 1.2.x prints a notice that its Adroit envs' rewards changed, each time its module runs (twice
+    # in a process that imports gymnasium). SeqReach never uses those envs, and Gymnasium's plugin hook imports this
+    # package in every process that imports gymnasium, before or beside gymnasium-robotics' own: that notice alone is
+    # dropped here (any other notice stays).
+    from farama_notifications import notifications as _notifications
+
+    for _version, _text in list(_notifications.get("gymnasium_robotics", {}).items()):
+        if "Adroit" in _text:
+            del _notifications["gymnasium_robotics"][_version]
+except ImportError:  # pragma: no cover - gymnasium always brings it
+    pass
+
 from seqreach_gym.arms import ARMS, SOURCE_ARMS, ArmSpec, get_arm
 from seqreach_gym.errors import (
     InvalidActionError,

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import sys
+import weakref
+
 import gymnasium as gym
+
+from seqreach_gym.errors import InvalidArgumentError
 
 
 class SettableSpec:
@@ -33,3 +38,33 @@ class DepthTimeLimit(SettableSpec, gym.wrappers.TimeLimit):
     but not lengthen it. For another budget use a depth-specific id, whose limit is
     Gymnasium's own: ``seqreach_gym.make(TaskKey(arm, K, view), max_episode_steps=N)``.
     """
+
+
+_CHECKED: weakref.WeakSet = weakref.WeakSet()
+
+
+def check_caller_time_limit(depth: int = 8) -> None:
+    """Refuse a ``TimeLimit`` wrapping this env whose ``max_episode_steps`` is not an int >= 1.
+
+    ``gym.make(id, max_episode_steps=N)`` wraps the env in ``TimeLimit(env, N)``
+    after making it, and Gymnasium 0.29's ``TimeLimit`` takes anything (0 or -3: every
+    episode one step long; ``"7"``: a TypeError at the first step), while 1.x asserts a
+    positive int. The env never sees the wrapper, only its call: so the reset looks up
+    its callers (a few frames: TimeLimit, OrderEnforcing, the env checker) for one and
+    checks it once.
+    """
+    frame = sys._getframe(2)
+    for _ in range(depth):
+        if frame is None:
+            return
+        owner = frame.f_locals.get("self")
+        if isinstance(owner, gym.wrappers.TimeLimit):
+            if owner not in _CHECKED:
+                steps = owner._max_episode_steps
+                if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+                    raise InvalidArgumentError(
+                        f"max_episode_steps must be an int >= 1 (control steps before truncation), got {steps!r}"
+                    )
+                _CHECKED.add(owner)
+            return
+        frame = frame.f_back

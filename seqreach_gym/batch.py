@@ -106,6 +106,12 @@ class SeqReachBatch:
             raise InvalidArgumentError(
                 f"a SeqReachBatch needs one or more SeqReachEnv, got {[type(e).__name__ for e in envs]}"
             )
+        if len({id(env) for env in envs}) != len(envs):
+            repeated = sorted({i for i, env in enumerate(envs) if any(env is other for other in envs[:i])})
+            raise InvalidArgumentError(
+                f"a SeqReachBatch needs one env per row; rows {repeated} repeat an earlier row's env (one MjData "
+                "would be stepped twice a step)"
+            )
         first = envs[0]
         fields = (
             "arm",
@@ -129,9 +135,7 @@ class SeqReachBatch:
         self.model, self.frame_skip = first.model, first.frame_skip
         self.max_joint_delta = first.max_joint_delta
         self.success_threshold = float(first.success_threshold)
-        self.subgoal_bonus, self.reward_type = first.subgoal_bonus, first.reward_type
         self._goal_env = isinstance(first, SeqReachGoalEnv)  # adds the end effector before each step to its info
-        self.max_episode_steps = first.max_episode_steps
         self.action_shape = first.action_space.shape
         am = first.arm_model
         self.n_joints = am.n_joints
@@ -161,6 +165,20 @@ class SeqReachBatch:
         self._human = {
             i for i, env in enumerate(envs) if env.render_mode == "human"
         }  # redrawn after each step, as env.step does
+
+    # The task settings a user may change on the envs (set_attr): read from them, never copied, so the batch's steps
+    # and the envs' own compute_reward agree.
+    @property
+    def reward_type(self) -> str:
+        return self.envs[0].reward_type
+
+    @property
+    def subgoal_bonus(self) -> float:
+        return self.envs[0].subgoal_bonus
+
+    @property
+    def max_episode_steps(self) -> int:
+        return self.envs[0].max_episode_steps
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -278,7 +296,10 @@ class SeqReachBatch:
         """``rows`` as an index array (None: every row), each in range and given once."""
         if rows is None or rows is self._all:
             return self._all
-        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        given = np.asarray(rows)
+        if given.size and (given.dtype.kind not in "iu"):
+            raise InvalidArgumentError(f"rows must be ints (row indices), got {given.dtype}: {given.tolist()}")
+        rows = given.astype(np.int64).reshape(-1)
         if len(rows) and (
             rows.min() < 0 or rows.max() >= self.n or len(rows) > 1 and np.count_nonzero(np.bincount(rows)) != len(rows)
         ):

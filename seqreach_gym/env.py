@@ -257,6 +257,30 @@ class SeqReachEnv(SubgoalEnv):
         }
 
 
+def _infos(info, shape: tuple) -> list[dict]:
+    """``info`` (one dict, or SB3's array of them, of any shape) as a flat list of one dict per goal."""
+    if isinstance(info, dict):
+        infos = [info]
+    else:
+        infos = list(np.asarray(info, dtype=object).reshape(-1)) if np.ndim(info) else [info]
+    if not all(isinstance(i, dict) for i in infos):
+        kinds = sorted({type(i).__name__ for i in infos if not isinstance(i, dict)})
+        raise InvalidArgumentError(f"info must be a dict or an array of dicts (one per goal), got {', '.join(kinds)}")
+    if len(infos) != max(1, int(np.prod(shape))):
+        raise InvalidArgumentError(f"{len(infos)} infos for {int(np.prod(shape))} goals; give one info per goal")
+    return infos
+
+
+def _info_column(infos: list[dict], name: str, shape: tuple) -> np.ndarray:
+    """Each info's ``name`` as floats of the goals' shape; missing: an :class:`InvalidArgumentError` (never a guess)."""
+    if any(name not in i for i in infos):
+        raise InvalidArgumentError(
+            f"these infos lack {name!r}, which the reward of a SeqReach goal env reads; SB3's HerReplayBuffer keeps "
+            "the step's infos only with replay_buffer_kwargs={'copy_info_dict': True}"
+        )
+    return np.array([i[name] for i in infos], dtype=np.float64).reshape(shape)
+
+
 class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
     """:class:`SeqReachEnv` with gymnasium-robotics' goal-env API, so SB3's HER can relabel goals.
 
@@ -278,10 +302,10 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
 
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
         distance = goal_distance(achieved_goal, desired_goal)
-        infos = [info] if isinstance(info, dict) else list(info)
+        infos = _infos(info, np.shape(distance))
 
         def column(name):
-            return np.array([i.get(name, 0) for i in infos], dtype=np.float64).reshape(np.shape(distance))
+            return _info_column(infos, name, np.shape(distance))
 
         if self.reward_type == "dense":
             if any("previous_achieved_goal" not in i for i in infos):
@@ -303,10 +327,16 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
             reward = -distance + self.subgoal_bonus * column("subgoals_reached")
         return reward if np.ndim(reward) else float(reward)
 
-    def compute_terminated(self, achieved_goal, desired_goal, info) -> bool:
-        """Whether reaching ``desired_goal`` would end the episode: only on the last subgoal."""
-        last = self.subgoals_reached >= self.depth - 1
-        return bool(last and goal_distance(achieved_goal, desired_goal) < self.success_threshold)
+    def compute_terminated(self, achieved_goal, desired_goal, info) -> bool | np.ndarray:
+        """Whether reaching ``desired_goal`` ends the episode: only on the last subgoal, read from ``info``'s counts
+        (the subgoals reached before the step), never from the env's live state; batched as ``compute_reward``."""
+        distance = goal_distance(achieved_goal, desired_goal)
+        infos = _infos(info, np.shape(distance))
+        before = _info_column(infos, "subgoals_reached", np.shape(distance)) - _info_column(
+            infos, "subgoal_reached", np.shape(distance)
+        )
+        terminated = (distance < self.success_threshold) & (before >= self.depth - 1)
+        return terminated if np.ndim(terminated) else bool(terminated)
 
     def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:
         return self.truncates_itself and self.elapsed_steps >= self.max_episode_steps

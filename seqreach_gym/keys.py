@@ -21,7 +21,13 @@ import numpy as np
 
 from seqreach_gym.arms import ARMS
 from seqreach_gym.bases import BASES
-from seqreach_gym.errors import InvalidDepthError, UnknownArmError, UnknownEnvIdError, UnknownWrapperError
+from seqreach_gym.errors import (
+    InvalidDepthError,
+    RegisteredDepthError,
+    UnknownArmError,
+    UnknownEnvIdError,
+    UnknownWrapperError,
+)
 
 TASK = "SeqReach"
 REGISTERED_DEPTHS: tuple[int, ...] = (1, 2, 3, 4)
@@ -165,6 +171,29 @@ class TaskKey:
                 f"Goto-<base>-K<depth>[-<view>]-v0 and WalkReach-<body>[-<view>]-v0"
             )
         return cls(match["arm"], int(depth), match["view"], match["task"])
+
+    @classmethod
+    def resolve(cls, key: TaskKey | str, kwargs: dict) -> tuple[TaskKey, dict]:
+        """``(key, kwargs)`` as ``gym.make(key, **kwargs)`` reads them: a depth-free id (``SeqReach-panda-v0``)
+        takes its depth from ``depth=``; a depth-specific key with another ``depth=`` is a
+        :class:`RegisteredDepthError` (the same one is dropped). ``kwargs`` is not changed."""
+        kwargs = dict(kwargs)
+        depth = kwargs.pop("depth", None)
+        if isinstance(key, str) and (match := _ID_PATTERN.match(key)) and match["depth"] is None:
+            family = TASKS.get(match["task"])
+            if family is not None and family.fixed_depth is None:
+                if depth is None:
+                    raise InvalidDepthError(depth, MAX_DEPTH)
+                return cls(match["arm"], depth, match["view"], match["task"]), kwargs
+        key = cls.coerce(key)
+        if depth is not None and (isinstance(depth, bool) or depth != key.depth):
+            view = "" if key.view is None else f"-{key.view}"
+            raise RegisteredDepthError(
+                f"{key} is the depth-{key.depth} task, got depth={depth!r}; for another depth use its "
+                f"depth-free id {key.task}-{key.arm}{view}-v0 with depth=, or TaskKey({key.arm!r}, {depth!r}, "
+                f"{key.view!r})"
+            )
+        return key, kwargs
 
     @classmethod
     def coerce(cls, key: TaskKey | str) -> TaskKey:

@@ -89,6 +89,14 @@ KNOBS: tuple[Knob, ...] = (
         "Adam's multi-tensor update in every BC trainer; bit-identical weights on CPU, fewer dispatches.",
     ),
     Knob(
+        "RL_TORCH_THREADS",
+        "constant",
+        "policies.compute:RL_TORCH_THREADS",
+        "1",
+        "torch threads the RL constructors (make_learner, recurrent_ppo, to_ppo, to_recurrent_ppo) set for the "
+        "process; their torch_threads=None keeps the process's own.",
+    ),
+    Knob(
         "MAX_SIDE_BY_SIDE",
         "constant",
         "policies.evaluation:MAX_SIDE_BY_SIDE",

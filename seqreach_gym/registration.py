@@ -115,10 +115,12 @@ def register_envs() -> None:
 
 
 def make(key: TaskKey | str, **kwargs):
-    """``gym.make`` of ``key`` (a :class:`TaskKey` or an env id), registering its id first if needed."""
+    """``gym.make`` of ``key`` (a :class:`TaskKey` or an env id, a depth-free one with ``depth=``), registering its
+    id first if needed."""
     import gymnasium as gym
 
-    return gym.make(register_key(TaskKey.coerce(key)), **kwargs)
+    key, kwargs = TaskKey.resolve(key, kwargs)
+    return gym.make(register_key(key), **kwargs)
 
 
 __all__ = [

@@ -21,6 +21,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from seqreach_gym._spec import check_caller_time_limit
 from seqreach_gym.distance import point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, RenderUnavailableError, ResetNeededError
 
@@ -114,7 +115,7 @@ class SubgoalEnv(gym.Env):
       to reproduce results recorded with it, not for learning.
     """
 
-    reward_type = "dense"
+    _reward_type, _subgoal_bonus = "dense", 1.0  # until a family's __init__ sets them
     # Whether the env truncates its own episodes after ``max_episode_steps``. An env built directly (the batches,
     # the DLS expert's rollouts) does; one built by ``gym.make`` does not: the ``TimeLimit`` Gymnasium adds does it,
     # so ``gym.make(id, max_episode_steps=N)`` truncates after N steps (see ``seqreach_gym.seqreach``).
@@ -206,6 +207,25 @@ class SubgoalEnv(gym.Env):
             "distance": distance,
         }
 
+    # -------------------------------------------------------------- settings
+    @property
+    def reward_type(self) -> str:
+        """One of :data:`REWARD_TYPES`; settable (``set_attr`` included), and checked when set."""
+        return self._reward_type
+
+    @reward_type.setter
+    def reward_type(self, value: str) -> None:
+        self._reward_type = check_reward_type(value)
+
+    @property
+    def subgoal_bonus(self) -> float:
+        """The reward for reaching a subgoal; settable, a finite number."""
+        return self._subgoal_bonus
+
+    @subgoal_bonus.setter
+    def subgoal_bonus(self, value: float) -> None:
+        self._subgoal_bonus = checked_float("subgoal_bonus", value)
+
     # ------------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if options is not None and not isinstance(options, dict):
@@ -213,6 +233,7 @@ class SubgoalEnv(gym.Env):
                 f"options must be a dict or None (this env reads none), got {type(options).__name__}"
             )
         sys.audit("seqreach.env.reset", seed)  # what benchmarks.plugins audits a plugin for; free with no hook
+        check_caller_time_limit()
         super().reset(seed=seed)
         self._reset_physics()
         self.targets = self._sample_targets()
