@@ -94,8 +94,9 @@ def cell_key(cell: dict) -> str:
 CELL_FIELDS = tuple(f.name for f in fields(Cell))
 
 
-def record_problem(record: object, path: Path) -> str | None:
-    """Why ``record`` (a parsed cell file at ``path``) is not a finished cell, or None if it is one."""
+def record_problem(record: object, path: Path | None) -> str | None:
+    """Why ``record`` (a parsed cell file at ``path``, or a summary's record: None) is not a finished cell, or None if
+    it is one."""
     if not isinstance(record, dict):
         return f"a JSON {type(record).__name__}, not an object"
     cell = record.get("cell")
@@ -105,7 +106,7 @@ def record_problem(record: object, path: Path) -> str | None:
         key = cell_key(cell)
     except (TypeError, KeyError, ValueError):
         return "a cell description that cannot be keyed"
-    if record.get("key") != key or path.stem != key:
+    if record.get("key") != key or (path is not None and path.stem != key):
         return f"its key does not match its cell (expected {key})"
     success, n = record.get("success"), record.get("n_episodes")
     if (

@@ -18,6 +18,8 @@ from benchmarks.cells import Cell
 from benchmarks.experiments import twin_of
 from benchmarks.results import plural
 
+_FIELDS = ("cells", "done", "spent", "wall_only", "left", "estimate", "stood_in", "unmeasured")
+
 
 def _class(cell: Cell) -> tuple:
     return cell.experiment, cell.agent, cell.depth, cell.budget
@@ -28,9 +30,15 @@ def spent_seconds(record: dict) -> float:
     return record.get("cpu_seconds", record.get("seconds", 0.0))
 
 
-def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
+def cost_rows(cells: list[Cell], records: dict[str, dict], stand_ins: dict[str, dict] | None = None) -> dict[str, dict]:
     """Per experiment (in run order): cells, done, CPU seconds spent, of them wall-only, left, estimated
-    CPU seconds left and cells left with no measured class."""
+    CPU seconds left, of them estimated from a stand-in, and cells left with no measured class.
+
+    ``stand_ins`` maps a cell's key to the finished record of the cell that stands in for it where its own class
+    has no finished cell (a trained plugin's cell: the paper agent's cell it mirrors, trained on the same demos
+    under the same budget).
+    """
+    stand_ins = stand_ins or {}
     keys = {c.key for c in cells}
     samples = defaultdict(list)
     for cell in cells:
@@ -39,9 +47,7 @@ def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
             samples[_class(cell)].append(record.get("cpu_seconds", record["seconds"]))
     rows: dict[str, dict] = {}
     for cell in cells:
-        row = rows.setdefault(
-            cell.experiment, dict.fromkeys(("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured"), 0)
-        )
+        row = rows.setdefault(cell.experiment, dict.fromkeys(_FIELDS, 0))
         row["cells"] += 1
         record = records.get(cell.key)
         if record is not None:
@@ -55,6 +61,9 @@ def cost_rows(cells: list[Cell], records: dict[str, dict]) -> dict[str, dict]:
             continue  # the twin's record will be reused
         if samples[_class(cell)]:
             row["estimate"] += statistics.median(samples[_class(cell)])
+        elif (stand_in := stand_ins.get(cell.key)) is not None and "seconds" in stand_in:
+            row["estimate"] += spent_seconds(stand_in)
+            row["stood_in"] += 1
         else:
             row["unmeasured"] += 1
     return rows
@@ -75,13 +84,13 @@ def cpu_share(records: dict[str, dict]) -> float | None:
     return statistics.median(shares) if shares else None
 
 
-def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None = None) -> str:
-    """The per-experiment cost table in Markdown, with a total row (and, given ``workers``, the wall time left)."""
-    rows = cost_rows(cells, records)
-    total = {
-        k: sum(r[k] for r in rows.values())
-        for k in ("cells", "done", "spent", "wall_only", "left", "estimate", "unmeasured")
-    }
+def cost_table(
+    cells: list[Cell], records: dict[str, dict], workers: int | None = None, stand_ins: dict[str, dict] | None = None
+) -> str:
+    """The per-experiment cost table in Markdown, with a total row (and, given ``workers``, the wall time left);
+    ``stand_ins`` as in :func:`cost_rows`."""
+    rows = cost_rows(cells, records, stand_ins)
+    total = {k: sum(r[k] for r in rows.values()) for k in _FIELDS}
     lines = [
         "| experiment | cells done | CPU-h spent | cells left | CPU-h left (estimated) | left, no finished "
         "cell of their class |",
@@ -91,22 +100,35 @@ def cost_table(cells: list[Cell], records: dict[str, dict], workers: int | None 
         spent = f"{r['spent'] / 3600:.2f}" + (
             f" ({plural(r['wall_only'], 'cell')}: wall time)" if r["wall_only"] else ""
         )
-        lines.append(
-            f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {r['estimate'] / 3600:.2f} | "
-            f"{r['unmeasured']} |"
-        )
+        left = f"{r['estimate'] / 3600:.2f}" + (f" + {r['unmeasured']} not estimated" if r["unmeasured"] else "")
+        lines.append(f"| {name} | {r['done']} / {r['cells']} | {spent} | {r['left']} | {left} | {r['unmeasured']} |")
     lines += [
         "",
         "Spent: each finished cell's worker CPU seconds (wall seconds for records older than that field). "
         "Left: the median of finished cells of the same experiment, agent, depth and budget; twins of finished "
         "or scheduled cells cost nothing; cells of a class with no finished cell are not estimated.",
     ]
-    share = cpu_share(records)
+    if total["stood_in"]:
+        lines += [
+            "",
+            f"{plural(total['stood_in'], 'cell')} of a plugin {'is' if total['stood_in'] == 1 else 'are'} estimated "
+            "from the paper agent's cell each mirrors (the same demos and budget): a plugin that trains longer, "
+            "or shorter, costs accordingly more or less.",
+        ]
+    if total["unmeasured"]:
+        lines += [
+            "",
+            f"{plural(total['unmeasured'], 'cell')} left {'has' if total['unmeasured'] == 1 else 'have'} no "
+            "estimate: no cell of their class has finished, so the CPU-h left above leaves them out. Run one "
+            "cell of a class (one arm, seed and depth) and ask again.",
+        ]
+    share = cpu_share(records) or cpu_share(stand_ins or {})
     if workers and share and total["estimate"]:
         hours = total["estimate"] / 3600 / (workers * share)
         lines += [
             "",
-            f"Wall time left at {workers} workers: about {hours:.1f} h, at the {share:.2f} CPU per wall second "
-            "a worker got in a typical finished cell (the median; a machine shared with other work gives less).",
+            f"Wall time left at {workers} workers: {'at least' if total['unmeasured'] else 'about'} {hours:.1f} h, "
+            f"at the {share:.2f} CPU per wall second a worker got in a typical finished cell (the median; a machine "
+            "shared with other work gives less).",
         ]
     return "\n".join(lines)

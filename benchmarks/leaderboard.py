@@ -12,6 +12,7 @@ rollouts, each a mean over arms (each arm: mean over seeds) with its bootstrap
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from benchmarks.experiments.base import EVAL_SEED_BASE
@@ -186,10 +187,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--summary", type=Path, default=Path("results/paper/summary.json"))
     parser.add_argument("--out", type=Path, default=Path("results/leaderboard.md"))
     args = parser.parse_args(argv)
-    from benchmarks.report import records_from_summary
+    from benchmarks.report import SummaryError, records_from_summary
     from policies.io import write_text_atomic
 
-    write_text_atomic(args.out, leaderboard_markdown(records_from_summary(args.summary)))
+    try:
+        records = records_from_summary(args.summary)
+    except SummaryError as exc:
+        print(f"error: --summary: {exc}", file=sys.stderr)
+        return 2
+    write_text_atomic(args.out, leaderboard_markdown(records))
     print(f"wrote {args.out}")
     return 0
 

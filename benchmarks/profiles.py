@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from policies.config import AgentConfig
+from policies.config import MAX_WIDTH, AgentConfig
 from seqreach_gym.arms import ARMS, SOURCE_ARMS
 from seqreach_gym.errors import InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import MAX_DEPTH, TARGET_SAMPLINGS
@@ -196,12 +197,12 @@ class Profile:
         check(self.config.min_gradient_steps >= 0, f"--min-steps: must be >= 0, got {self.config.min_gradient_steps}")
         grid = dict(self.tuned_grid)
         check(
-            all(h >= 1 for h in grid["hidden_sizes"])
-            and all(lr > 0 for lr in grid["lrs"])
+            all(1 <= h <= MAX_WIDTH for h in grid["hidden_sizes"])
+            and all(math.isfinite(lr) and 0 < lr <= 1 for lr in grid["lrs"])
             and grid["epochs"] >= 1
             and grid["val_episodes"] >= 1,
-            f"--tune-grid: hidden sizes, epochs and validation episodes must be >= 1 and learning rates > 0, "
-            f"got {grid}",
+            f"--tune-grid: hidden sizes must be in 1..{MAX_WIDTH}, learning rates finite in (0, 1], epochs and "
+            f"validation episodes >= 1; got {grid}",
         )
         check(
             "recurrent" not in self.experiments or set(self.tuned_seeds) <= set(self.seeds),

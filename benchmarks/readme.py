@@ -8,7 +8,6 @@ checks that the two agree, so the README never holds a number typed by hand.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -57,8 +56,21 @@ def rendered(readme: str, aggregates: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if the README's table is out of date")
+    parser.add_argument("--summary", type=Path, default=SUMMARY, help="the summary to read (default: %(default)s)")
     args = parser.parse_args(argv)
-    aggregates = json.loads(SUMMARY.read_text())["aggregates"]
+    from benchmarks.report import SummaryError, read_summary
+
+    try:
+        aggregates = read_summary(args.summary).get("aggregates")
+    except SummaryError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not isinstance(aggregates, dict):
+        print(
+            f"error: {args.summary} holds no 'aggregates' object (the tables' figures); rebuild it with run.py",
+            file=sys.stderr,
+        )
+        return 2
     text = README.read_text()
     new = rendered(text, aggregates)
     if args.check:

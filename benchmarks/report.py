@@ -16,6 +16,7 @@ from benchmarks.narrative import Finding, report_markdown
 from benchmarks.results import Results, fmt, fmt_p, plural
 from benchmarks.stats import MIN_GATE_UNITS
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
+from seqreach_gym.errors import SeqReachError
 
 GATE_HEADER = [
     "# Acceptance gate",
@@ -163,11 +164,40 @@ def summary_record(record: dict) -> dict:
     return out
 
 
-def records_from_summary(path: Path) -> list[dict]:
-    """The cell records a ``summary.json`` holds, to rebuild its tables without the cell cache."""
+class SummaryError(SeqReachError, ValueError):
+    """A ``summary.json`` that cannot be read as a run's summary; the message names the file and the problem."""
+
+
+def read_summary(path: Path) -> dict:
+    """A run's ``summary.json`` as a dict whose ``cells`` are finished cells' records (the same check a cell file
+    gets); :class:`SummaryError` names what is wrong (missing, a folder, not JSON, a record that is no cell)."""
     import json
 
-    return json.loads(Path(path).read_text())["cells"]
+    from benchmarks.cells import record_problem
+    from policies.io import regular_file_problem
+
+    path = Path(path)
+    if (problem := regular_file_problem(path)) is not None:
+        raise SummaryError(f"{path} {problem}")
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SummaryError(f"{path} is not readable JSON ({type(exc).__name__}: {exc}); truncated?") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("cells"), list):
+        got = (
+            f"a JSON {type(summary).__name__}" if not isinstance(summary, dict) else "an object without a 'cells' list"
+        )
+        raise SummaryError(f"{path} holds {got}; a summary is an object with a 'cells' list of cell records")
+    for i, record in enumerate(summary["cells"]):
+        if (problem := record_problem(record, None)) is not None:
+            raise SummaryError(f"{path}: record {i} is not a finished cell: {problem}")
+    return summary
+
+
+def records_from_summary(path: Path) -> list[dict]:
+    """The cell records a ``summary.json`` holds, to rebuild its tables without the cell cache (checked as
+    :func:`read_summary` checks them)."""
+    return read_summary(path)["cells"]
 
 
 def save_figure(fig, path: Path) -> None:

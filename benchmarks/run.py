@@ -9,8 +9,12 @@ Each cell is computed once and saved under <out>/cells/; rerunning skips the
 finished ones, so a killed run resumes where it stopped (Ctrl-C stops it
 cleanly; workers never outlive the main process). Two runs on one folder share
 its cells. The report uses exactly the cells of the profile and flags given,
-whatever else the folder holds. Outputs in <out>/: REPORT.md (the findings),
-tables.md, gate.md, leaderboard.md, summary.json and each experiment's figures.
+whatever else the folder holds; the summary's other records stay in the folder's
+cell cache, and the full flags write them back. A plugin run (--agent-plugin)
+adds its rows to everything the folder's summary holds, and reports all of it.
+Outputs in <out>/: REPORT.md (the findings), tables.md, gate.md, leaderboard.md,
+summary.json and each experiment's figures. The quick default takes about two
+to four minutes on two cores; --cost estimates any other run first.
 """
 
 from __future__ import annotations
@@ -217,6 +221,24 @@ def _committed_baseline(profile: str, out: Path, store: CellStore, baseline: lis
     return restore_from_summary(store, {k: r for k, r in records.items() if k in wanted})
 
 
+def _stand_ins(plugin, baseline: list[Cell], store: CellStore, published: dict[str, dict], profile: str) -> dict:
+    """For ``--cost`` of a trained plugin: each of its cells' key -> the finished record of the paper agent's cell it
+    mirrors (the cache, the folder's summary, else the committed one), which trained on the same demos and budget."""
+    from benchmarks.plugins import LAYOUT
+
+    if not plugin.trained:
+        return {}
+    committed = COMMITTED / profile
+    records = summary_records(committed, keep_copy=False) if (committed / "summary.json").is_file() else {}
+    found = {}
+    for cell in baseline:
+        if LAYOUT.get(cell.experiment) == cell.agent:
+            record = store.read(cell) or published.get(cell.key) or records.get(cell.key)
+            if record is not None:
+                found[plugin.cell_for(cell).key] = record
+    return found
+
+
 def _name_holder(plugin, store: CellStore, published: dict[str, dict]) -> str | None:
     """The source of another plugin whose rows already hold ``plugin``'s name in the folder, or None (a new version
     of the same plugin replaces its rows)."""
@@ -282,9 +304,13 @@ def _check_out(out: Path) -> str | None:
             return f"--out: cannot write to {out} ({folder} is a file, not a folder)"
         if folder != out and not folder.exists():
             continue
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-check-"):
+        probe = folder
+        while not probe.exists() and probe.parent != probe:  # a folder to be made: its nearest existing parent
+            probe = probe.parent
+        try:  # nothing is made here: a run refused for another flag leaves no empty folder behind
+            if not probe.is_dir():
+                return f"--out: cannot make {folder} ({probe} is a file, not a folder)"
+            with tempfile.NamedTemporaryFile(dir=probe, prefix=".write-check-"):
                 pass
         except OSError as exc:
             return f"--out: cannot write to {folder} ({exc.strerror or exc})"
@@ -405,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.agent_env_id is not None or args.agent_vecnormalize is not None:
         problems.append("--agent-env-id and --agent-vecnormalize go with --agent-plugin ALGO:PATH.zip")
     out = args.out or Path("results") / args.profile
-    if args.report_only or args.cost:
+    if args.report_only or (args.cost and plugin is None):  # a plugin's cost reads the committed paper cells
         if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
             flag = "--cost" if args.cost else "--report-only"
             problems.append(f"{flag}: {out} holds no cells and no summary.json; run without {flag} first")
@@ -453,7 +479,8 @@ def main(argv: list[str] | None = None) -> int:
 
         records = {c.key: r for c in cells if (r := store.read(c) or published.get(c.key)) is not None}
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
-        print(cost_table(cells, records, workers=args.workers))
+        stand_ins = _stand_ins(plugin, baseline, store, published, args.profile) if plugin is not None else None
+        print(cost_table(cells, records, workers=args.workers, stand_ins=stand_ins))
         return 0
     restored = restore_from_summary(store, published)
     if restored:
@@ -522,8 +549,8 @@ def main(argv: list[str] | None = None) -> int:
     if uncached:  # the summary is their only copy: keep it before the report rewrites it
         _preserve_summary(out, f"{len(uncached)} of the records this report leaves out are in no cell file")
     summary = build_report(records, out)
-    print((out / "tables.md").read_text())
-    print((out / "gate.md").read_text())
+    for row in summary["gate"]:  # the verdicts; the findings and tables are in the files
+        print(f"gate: {row['claim']}: {row['verdict']}")
     if own < len(cells):
         print(f"note: {own} of this run's {len(cells)} cells are done; the tables cover those")
     if others:

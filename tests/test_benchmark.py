@@ -663,7 +663,8 @@ def test_cost_turns_the_cpu_left_into_wall_time_at_the_workers_measured_share():
         == 0.75
     )
     table = cost_table(cells, records, workers=2)
-    assert "Wall time left at 2 workers: about 0.7 h, at the 0.75 CPU per wall second" in table  # 1 CPU-h / (2 x 0.75)
+    # 1 CPU-h / (2 x 0.75), and at least: the other classes have no finished cell
+    assert "Wall time left at 2 workers: at least 0.7 h, at the 0.75 CPU per wall second" in table
     assert "Wall time left" not in cost_table(cells, records) and cpu_share({}) is None
 
 

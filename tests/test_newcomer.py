@@ -64,6 +64,11 @@ def test_quick_profile_writes_the_gate_row_and_every_figure(tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
     _check_quick_outputs(tmp_path / "q")
     assert "AdroitHand" not in result.stderr  # gymnasium-robotics' notice, printed in every process, is dropped
+    # H44: no tables on stdout (they are in the files), and the last line names every file the run wrote
+    assert not [line for line in result.stdout.splitlines() if line.startswith("|")]
+    last = result.stdout.strip().splitlines()[-1]
+    for name in ("summary.json", "tables.md", "gate.md", "REPORT.md", "leaderboard.md"):
+        assert name in last, last
 
 
 @pytest.mark.slow

@@ -152,3 +152,134 @@ def test_h35_cost_counts_in_the_singular():
     cells = [c for c in make_cells(PROFILES["quick"]) if c.experiment == "within"][:2]
     table = cost_table(cells, {cells[0].key: {"seconds": 3.0}})
     assert "(1 cell: wall time)" in table and "1 cells" not in table
+
+
+def _a_record() -> dict:
+    return json.loads((ROOT / "results" / "paper" / "summary.json").read_text())["cells"][0]
+
+
+def _bad_summaries(tmp_path: Path) -> dict[str, Path]:
+    """H29/H30: a missing file, a folder, truncated JSON, a list, a record without a cell, bad success values."""
+    cases = {"missing": tmp_path / "none.json", "folder": tmp_path / "folder"}
+    cases["folder"].mkdir()
+    texts = {
+        "truncated": '{"cells": [{"key": ',
+        "list": "[]",
+        "no cell": json.dumps({"cells": [{"key": "x", "success": 0.5}]}),
+        **{
+            f"success {value!r}": json.dumps({"cells": [{**_a_record(), "success": value}]})
+            for value in (float("nan"), 7.0, "0.5")
+        },
+    }
+    for name, text in texts.items():
+        cases[name] = tmp_path / f"{len(cases)}.json"
+        cases[name].write_text(text)
+    return cases
+
+
+def test_h29_h30_the_leaderboard_on_a_bad_summary_is_one_line(tmp_path, capsys):
+    """H29/H30: the leaderboard reads a summary as the report does: each bad one is one line, rc 2, nothing written."""
+    from benchmarks.leaderboard import main
+
+    out = tmp_path / "lb.md"
+    for name, path in _bad_summaries(tmp_path).items():
+        assert main(["--summary", str(path), "--out", str(out)]) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: --summary:") and "\n" not in err and str(path) in err, (name, err)
+        if name.startswith("success"):
+            assert "success must be a number in [0, 1]" in err
+    assert not out.exists()
+    assert main(["--summary", str(ROOT / "results" / "paper" / "summary.json"), "--out", str(out)]) == 0
+    assert out.read_text() == (ROOT / "results" / "leaderboard.md").read_text()
+
+
+def test_h31_the_readme_check_on_a_bad_summary_is_one_line(tmp_path, capsys):
+    """H31: ``readme --check`` on a missing, truncated or aggregate-less summary: one line, rc 2."""
+    from benchmarks.readme import main
+
+    cases = _bad_summaries(tmp_path)
+    cases["no aggregates"] = tmp_path / "agg.json"
+    cases["no aggregates"].write_text(json.dumps({"cells": []}))
+    for name in ("missing", "truncated", "list", "no aggregates"):
+        assert main(["--check", "--summary", str(cases[name])]) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error:") and "\n" not in err and str(cases[name]) in err, (name, err)
+    assert main(["--check"]) == 0  # the committed README agrees with the committed summary
+
+
+@pytest.mark.parametrize(
+    "grid, problem",
+    [
+        ("100000000:1e-3:1:1", "hidden sizes must be in 1.."),
+        ("8:inf:1:1", "learning rates finite in (0, 1]"),
+        ("8:1e300:1:1", "learning rates finite in (0, 1]"),
+    ],
+)
+def test_h33_a_tune_grid_out_of_bounds_is_refused_before_any_work(tmp_path, grid, problem):
+    """H33: an absurd width or a non-finite or huge learning rate is refused at the flags, not after the demos."""
+    out = tmp_path / "grid"
+    result = _run(out, "--tune-grid", grid, timeout=60)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert "--tune-grid" in result.stderr and problem in result.stderr
+    assert not out.exists()
+
+
+def test_h42_a_plugins_paper_cost_is_estimated_from_the_cells_it_mirrors(tmp_path):
+    """H42: ``--cost`` of a plugin on the paper profile estimated nothing ("0.00 CPU-h left" for 252 cells): each
+    cell now stands in as the paper agent's cell it mirrors, it says so, and it writes nothing."""
+    out = tmp_path / "plugin"
+    grid = ["--profile", "paper", "--experiments", "within,cross,budget"]
+    plugin = ["--agent-plugin", "examples/history_mlp.py:build", "--agent-name", "history_mlp"]
+    result = _run(out, *plugin, "--cost", "--workers", "2", grid=grid, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    total = next(line for line in result.stdout.splitlines() if line.startswith("| **total**"))
+    cells = total.split("|")
+    assert cells[2].strip() == "0 / 252" and float(cells[5]) > 1.0 and cells[6].strip() == "0", total
+    assert "252 cells of a plugin are estimated from the paper agent's cell each mirrors" in result.stdout
+    assert "Wall time left at 2 workers: about" in result.stdout
+    assert not out.exists()
+
+
+def test_h42_unestimated_cells_are_named_beside_the_estimate():
+    """H42: a class with no finished cell adds "+ N not estimated" to the estimate, and the wall time is a floor."""
+    from benchmarks.cost import cost_table
+    from benchmarks.experiments import make_cells
+    from benchmarks.profiles import PROFILES
+
+    cells = [c for c in make_cells(PROFILES["quick"]) if c.experiment == "within"]
+    table = cost_table(cells, {cells[0].key: {"seconds": 3.0, "cpu_seconds": 3.0}}, workers=1)
+    unestimated = sum(1 for c in cells[1:] if (c.agent, c.depth) != (cells[0].agent, cells[0].depth))
+    assert f"+ {unestimated} not estimated" in table and f"{unestimated} cells left have no estimate" in table
+    assert "Wall time left at 1 workers: at least" in table
+
+
+def test_h36_h41_h42_the_readme_says_what_a_newcomer_needs():
+    """H36: a script's own wrappers.py hides the view ids (said where users start); H41: the RL call in full;
+    H42: durations of both commands and PyTorch's CPU index."""
+    readme = " ".join((ROOT / "README.md").read_text().split())  # line breaks are the editor's
+    assert "`wrappers.py` beside your script" in readme and "no view id" in readme
+    assert 'make_learner("ppo", "SeqReach-panda-K2-Hint-v0", seed=0)' in readme
+    assert "learner.model.learn(learner.entry.n_timesteps)" in readme
+    assert "--index-url https://download.pytorch.org/whl/cpu" in readme
+    setup = readme[readme.index("## Set-up") : readme.index("## First five minutes")]
+    assert "{{" not in setup and "about four minutes" in setup and "the slow ones, about 25" in setup
+    architecture = (ROOT / "docs" / "architecture.md").read_text()
+    assert "Its view ids do not" in architecture
+
+
+def test_h37_ci_runs_the_slow_tests_too():
+    """H37: ``.ci/run`` runs the default tests and then the slow ones (pyproject's default deselects them)."""
+    steps = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert "python -m pytest -q" in steps and "python -m pytest -q -m slow" in steps
+    assert "every test" not in (ROOT / "pyproject.toml").read_text()
+
+
+def test_h44_a_users_script_prints_no_adroit_notice(tmp_path):
+    """H44: gymnasium-robotics' Adroit notice is dropped in a user's process too, whatever it imports first."""
+    code = (
+        "import gymnasium_robotics, gymnasium as gym, seqreach_gym\n"
+        "gym.make('SeqReach-panda-K1-NoHint-v0').reset(seed=0)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "Adroit" not in result.stderr + result.stdout
