@@ -97,11 +97,18 @@ def _evaluated(value: Any, name: str) -> Any:
             found = getattr(nn, node.attr, None) if not node.attr.startswith("_") else None
             if isinstance(found, type) and issubclass(found, nn.Module):
                 return found
-        raise ValueError(f"{ast.unparse(node)!r} is not a literal, dict(...), HerReplayBuffer or an nn class")
+        raise HyperparamsError(
+            f"{name}: cannot read {value!r} ({ast.unparse(node)!r} is not a literal, dict(...), HerReplayBuffer "
+            "or an nn class)"
+        )
 
     try:
-        return read(ast.parse(value, mode="eval").body)
-    except (SyntaxError, ValueError) as exc:  # a Zoo expression we do not read
+        tree = ast.parse(value, mode="eval").body
+    except SyntaxError as exc:  # not a Python expression at all
+        raise HyperparamsError(f"{name}: cannot read {value!r} ({exc})") from None
+    try:
+        return read(tree)
+    except (TypeError, ValueError) as exc:  # an unhashable dict key, say
         raise HyperparamsError(f"{name}: cannot read {value!r} ({exc})") from None
 
 

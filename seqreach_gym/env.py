@@ -321,20 +321,24 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
             )
             reward = (goal_distance(previous, desired_goal) - distance) + self.subgoal_bonus * column("subgoal_reached")
         elif self.reward_type == "sparse":
-            before = column("subgoals_reached") - column("subgoal_reached")
+            before = self._subgoals_before(infos, np.shape(distance))
             reward = np.where((distance < self.success_threshold) & (before == self.depth - 1), 0.0, -1.0)
         else:
             reward = -distance + self.subgoal_bonus * column("subgoals_reached")
         return reward if np.ndim(reward) else float(reward)
 
+    def _subgoals_before(self, infos: list[dict], shape: tuple) -> np.ndarray:
+        """The subgoals reached before each step, from its info's counts; at K = 1 always 0 (reaching the one target
+        ends the episode), so there the infos need not hold them (HER without ``copy_info_dict``)."""
+        if self.depth == 1:
+            return np.zeros(shape)
+        return _info_column(infos, "subgoals_reached", shape) - _info_column(infos, "subgoal_reached", shape)
+
     def compute_terminated(self, achieved_goal, desired_goal, info) -> bool | np.ndarray:
         """Whether reaching ``desired_goal`` ends the episode: only on the last subgoal, read from ``info``'s counts
         (the subgoals reached before the step), never from the env's live state; batched as ``compute_reward``."""
         distance = goal_distance(achieved_goal, desired_goal)
-        infos = _infos(info, np.shape(distance))
-        before = _info_column(infos, "subgoals_reached", np.shape(distance)) - _info_column(
-            infos, "subgoal_reached", np.shape(distance)
-        )
+        before = self._subgoals_before(_infos(info, np.shape(distance)), np.shape(distance))
         terminated = (distance < self.success_threshold) & (before >= self.depth - 1)
         return terminated if np.ndim(terminated) else bool(terminated)
 
