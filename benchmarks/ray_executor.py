@@ -27,12 +27,11 @@ def _run_cell(root: str, cell, block: bool) -> str:
     """A Ray task: compute ``cell`` unless it is done or (``block`` False) another run holds it."""
     global _RUNNER
     if _RUNNER is None or str(_RUNNER.store.root) != root:
-        import torch
-
         from benchmarks.cells import CellStore
         from benchmarks.runner import CellRunner
+        from policies.compute import pin_math
 
-        torch.set_num_threads(1)
+        pin_math()  # the driver's math path, passed in $SEQREACH_MATH and its variables; checked
         _RUNNER = CellRunner(CellStore(Path(root)))
     from benchmarks.workers import run_claimed
 
@@ -59,14 +58,14 @@ def address_problem(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str | N
         return f"--ray-address: no Ray cluster answers at {address} ({why} within {timeout:g} s)"
 
 
-def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:
-    """Compute every unfinished cell as a Ray task; ``advance(outcome)`` is called as each ends."""
-    try:
-        import ray
-    except ImportError:
-        raise SystemExit('error: --executor ray needs Ray: pip install -e ".[ray]"') from None
+def ray_options(workers: int, address: str | None) -> dict:
+    """``ray.init`` keywords for a run: its tasks get the run's environment (the checkout on their path, the
+    models, headless rendering, the math path's variables and the commit), a local cluster ``workers`` CPUs."""
+    from benchmarks.provenance import COMMIT_ENV
+    from policies.compute import MATH_ENV, MATH_VARIABLES
+
     env_vars = {"PYTHONPATH": os.pathsep.join([str(ROOT), *sys.path[1:]]), "SEQREACH_PROGRESS": "0"}
-    for name in ("MENAGERIE_ROOT", "MUJOCO_GL"):
+    for name in ("MENAGERIE_ROOT", "MUJOCO_GL", *MATH_VARIABLES, MATH_ENV, COMMIT_ENV):
         if os.environ.get(name):
             env_vars[name] = os.environ[name]
     options = {
@@ -75,10 +74,16 @@ def run_cells_ray(cells: list, store, workers: int, address: str | None, advance
         "log_to_driver": False,
         "ignore_reinit_error": True,
     }
-    if address:
-        ray.init(address=address, **options)
-    else:
-        ray.init(num_cpus=workers, **options)
+    return {"address": address, **options} if address else {"num_cpus": workers, **options}
+
+
+def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:
+    """Compute every unfinished cell as a Ray task; ``advance(outcome)`` is called as each ends."""
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit('error: --executor ray needs Ray: pip install -e ".[ray]"') from None
+    ray.init(**ray_options(workers, address))
     task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(_run_cell)
     try:
         from benchmarks.workers import schedule

@@ -13,6 +13,7 @@ from benchmarks.cost import spent_seconds
 from benchmarks.experiments import EXPERIMENTS
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from benchmarks.narrative import Finding, report_markdown
+from benchmarks.provenance import provenance_spans, spans_sentence
 from benchmarks.results import Results, fmt, fmt_p, plural
 from benchmarks.stats import MIN_GATE_UNITS
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
@@ -80,6 +81,8 @@ def run_preamble(records: list[dict], gates) -> list[str]:
         f"{len(arms)} bodies, training seeds {', '.join(map(str, seeds))}, "
         f"{', '.join(map(str, sorted({c['n_episodes'] for c in cells})))} held-out episodes a cell; "
         f"{cpu_h:.1f} CPU-hours inside the cells.",
+        "",
+        "**Provenance:** " + spans_sentence(provenance_spans(records)),
         "",
     ]
     if gates:
@@ -258,6 +261,7 @@ def build_report(records: list[dict], out: Path) -> dict:
         "aggregates": aggregates,
         "gate": [g.to_dict() for g in gates],
         "figures": written,
+        "provenance": provenance_spans(records),
     }
     write_json_atomic(out / "summary.json", summary)
     return summary

@@ -48,12 +48,11 @@ def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
     if parent is not None:  # importing benchmarks already tied it to the run; this adds Ctrl-C
         init_worker(parent)  # ignored here: the main process handles it and stops the workers
-    import torch
-
     from benchmarks.runner import CellRunner
+    from policies.compute import pin_math
 
     os.environ["SEQREACH_PROGRESS"] = "0"  # one bar, the main process's, over cells
-    torch.set_num_threads(1)
+    pin_math()  # the run's math path (inherited in $SEQREACH_MATH), checked; one torch thread
     _RUNNER = CellRunner(CellStore(Path(root)))
 
 
@@ -157,14 +156,24 @@ def summary_records(out: Path, keep_copy: bool = True) -> dict[str, dict]:
         return {}
 
 
+_PRESERVED: dict[tuple, Path] = {}  # (summary path, mtime, size) -> its copy: one copy of one version per run
+
+
 def _preserve_summary(out: Path, why: str) -> Path:
-    """Copy ``<out>/summary.json`` into ``<out>/corrupt/`` (the report will rewrite it) and say so."""
+    """Copy ``<out>/summary.json`` into ``<out>/corrupt/`` (the report will rewrite it) and say so; a version this
+    process already kept is not copied twice."""
     import shutil
 
+    stat = (out / "summary.json").stat()
+    version = (str((out / "summary.json").resolve()), stat.st_mtime_ns, stat.st_size)
+    if (kept := _PRESERVED.get(version)) is not None and kept.is_file():
+        print(f"warning: {out / 'summary.json'} is kept as {kept} already: {why}", file=sys.stderr)
+        return kept
     folder = out / "corrupt"
     folder.mkdir(parents=True, exist_ok=True)
     target = folder / f"summary.json.{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     shutil.copy2(out / "summary.json", target)
+    _PRESERVED[version] = target
     print(f"warning: {out / 'summary.json'} kept as {target}: {why}", file=sys.stderr)
     return target
 
@@ -381,9 +390,18 @@ def _fail(lines: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from policies.compute import export_math
+    from seqreach_gym.errors import PluginError, SeqReachError
+
+    try:  # first: this process's torch, its workers and Ray tasks compute on the run's math path
+        export_math()
+    except SeqReachError as exc:
+        return _fail([str(exc)])
+    from benchmarks.provenance import export_commit
+
+    export_commit()  # each cell records the commit the run started at
     from benchmarks.experiments import EXPERIMENTS, make_cells
     from benchmarks.results import plural
-    from seqreach_gym.errors import PluginError, SeqReachError
 
     problems = []
     try:
@@ -481,6 +499,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
         stand_ins = _stand_ins(plugin, baseline, store, published, args.profile) if plugin is not None else None
         print(cost_table(cells, records, workers=args.workers, stand_ins=stand_ins))
+        if records:
+            from benchmarks.provenance import provenance_spans, spans_sentence
+
+            print(
+                f"\nProvenance of the {plural(len(records), 'finished cell')}: "
+                + spans_sentence(provenance_spans(records.values()))
+            )
         return 0
     restored = restore_from_summary(store, published)
     if restored:

@@ -22,6 +22,7 @@ from benchmarks.cells import Cell, CellStore
 from benchmarks.experiments import get_experiment, twin_of
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from benchmarks.plugins import is_plugin_cell, run_plugin_cell
+from benchmarks.provenance import math_tag, provenance
 from policies import (
     AgentConfig,
     collect_demos,
@@ -124,7 +125,7 @@ class CellRunner:
     def cached_agent(self, name: str, build: Callable, key: TaskKey | None = None):
         """The agent cached as ``name``, built and saved first if absent. With ``key``, a cached agent for
         another task (a file copied over this one's) is set aside and rebuilt like an unreadable one."""
-        path = self.store.cache / "models" / f"{name}.safetensors"
+        path = self.store.cache / "models" / math_tag() / f"{name}.safetensors"  # never another math path's
 
         def read(p):
             agent = load(p) if key is None else load(p, arm=key.arm)
@@ -137,7 +138,7 @@ class CellRunner:
     def resume_path(self, name: str, suffix: str = ".pt"):
         """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under
         its lock)."""
-        return self.store.cache / "resume" / f"{name}{suffix}"
+        return self.store.cache / "resume" / math_tag() / f"{name}{suffix}"
 
     def cached_training(self, name: str, train: Callable, key: TaskKey | None = None):
         """:meth:`cached_agent` for a training: ``train(resume_path)`` builds it, resuming from that point if killed."""
@@ -186,6 +187,7 @@ class CellRunner:
     def run(self, cell: Cell) -> dict:
         """Compute ``cell`` (training what is not cached) and store its result."""
         th.set_num_threads(1)  # results must not depend on how many workers share the machine
+        origin = provenance()  # before the clock: a process's first call runs the math canary
         start, cpu_start = time.perf_counter(), time.process_time()
         config = AgentConfig.from_dict(dict(cell.config))
         experiment = get_experiment(cell.experiment)
@@ -202,6 +204,7 @@ class CellRunner:
                 **experiment.compute(self, cell, config),
                 "n_episodes": cell.n_episodes,
                 **_elapsed(start, cpu_start),
+                "provenance": origin,
             }
             self.store.write(cell, record)
             return record
@@ -218,6 +221,7 @@ class CellRunner:
             **_elapsed(start, cpu_start),
             **({"train": stats} if stats is not None else {}),
             **built.extra,
+            "provenance": origin,
         }
         self.store.write(cell, record)
         return record

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import time
 from pathlib import Path
 
@@ -436,6 +437,68 @@ def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
     return "\n".join(rows)
 
 
+def math_rates(arm: str, depth: int, n_demos: int, n_epochs: int, repeats: int = 2) -> dict:
+    """In this process, on the math path ``$SEQREACH_MATH`` names: BC (lean engine, Hint) and GRU sequence-BC samples/s,
+    each the best of ``repeats``, and the path's canary."""
+    from policies import AgentConfig, collect_demos, train_bc, train_recurrent_bc
+    from policies.compute import pin_math
+
+    state = pin_math()
+    from policies.demos import view_demos
+
+    key = TaskKey(arm, depth, "Hint")
+    bare = collect_demos(key.bare, n_demos, seed=0)
+    demos, nohint = view_demos(bare, key), view_demos(bare, key.with_view("NoHint"))
+    config = AgentConfig(n_epochs=n_epochs, min_gradient_steps=0)
+    train_bc(key, demos, seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))  # the first backward is slow
+    bc = gru = 0.0
+    steps = sum(len(t) for t in demos)
+    for _ in range(repeats):
+        start = time.perf_counter()
+        stats = train_bc(key, demos, seed=0, config=config).train_stats
+        bc = max(bc, stats.n_gradient_steps * min(config.batch_size, stats.n_samples) / (time.perf_counter() - start))
+        start = time.perf_counter()
+        train_recurrent_bc(key.with_view("NoHint"), nohint, hidden_size=256, epochs=3, seed=0)
+        gru = max(gru, 3 * sum(len(t) for t in nohint) / (time.perf_counter() - start))
+    return {"path": state["path"], "canary": state["canary"][:12], "bc": bc, "gru": gru, "steps": steps}
+
+
+def math_cost_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
+    """What the math pin costs: BC and GRU samples/s in fresh processes on each math path, alternated twice."""
+    import json
+    import subprocess
+    import sys
+
+    paths = {"avx2 (the pin)": {"SEQREACH_MATH": "avx2"}, "native (MKL's default)": {"SEQREACH_MATH": "native"}}
+    paths["native, MKL_CBWR=COMPATIBLE"] = {"SEQREACH_MATH": "native", "MKL_CBWR": "COMPATIBLE"}
+    best: dict[str, dict] = {}
+    call = f"math_rates({arm!r}, {depth}, {n_demos}, {n_epochs})"
+    code = f"import json; from benchmarks.throughput import math_rates; print(json.dumps({call}))"
+    for _ in range(2):
+        for name, extra in paths.items():
+            env = {
+                k: v
+                for k, v in os.environ.items()
+                if k not in ("MKL_CBWR", "ATEN_CPU_CAPABILITY", "ONEDNN_MAX_CPU_ISA")
+            }
+            env.update({"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", **extra})
+            done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            rates = json.loads(done.stdout.strip().splitlines()[-1])
+            kept = best.setdefault(name, rates)
+            kept["bc"], kept["gru"] = max(kept["bc"], rates["bc"]), max(kept["gru"], rates["gru"])
+    pin = best["avx2 (the pin)"]
+    rows = [
+        "| math path | canary | BC samples/s (lean) | vs the pin | GRU samples/s | vs the pin |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in best.items():
+        rows.append(
+            f"| {name} | `{r['canary']}` | {r['bc']:,.0f} | {r['bc'] / pin['bc']:.2f} | {r['gru']:,.0f} | "
+            f"{r['gru'] / pin['gru']:.2f} |"
+        )
+    return "\n".join(rows)
+
+
 def resume_table(arm: str, depth: int, n_demos: int, n_epochs: int, n_saves: int = 20) -> str:
     """What resume points cost: one save of a trained skill's point against one epoch of its training.
 
@@ -797,8 +860,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--arms", default=",".join(SOURCE_ARMS))
     parser.add_argument("--depth", type=int, default=3)
     parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--only", choices=("env", "agents", "rl", "scaling"), help="run one group of tables")
+    parser.add_argument("--only", choices=("env", "agents", "rl", "scaling", "math"), help="run one group of tables")
     args = parser.parse_args(argv)
+    if args.only in (None, "math"):
+        arm = args.arms.split(",")[0]
+        print(f"The math pin's cost ({arm}, K={args.depth}, Hint, 30 demos, 30 epochs; GRU: NoHint, 3 epochs):")
+        print(math_cost_table(arm, args.depth, n_demos=30, n_epochs=30))
+        if args.only == "math":
+            return
+    from policies.compute import pin_math
+
+    pin_math()  # every other table runs on the benchmark's math path
     if args.only in (None, "env"):
         print(f"Control steps per second, K={args.depth}, {args.steps} steps, best of 5:")
         print(throughput_table(args.arms.split(","), args.depth, args.steps))

@@ -25,6 +25,8 @@ _LAZY = {
     "save_demos": "policies.demos",
     "split_at_pointer_advances": "policies.demos",
     "view_demos": "policies.demos",
+    "math_state": "policies.compute",
+    "pin_math": "policies.compute",
     "EvalResult": "policies.evaluation",
     "evaluate": "policies.evaluation",
     "SeqReachVecEnv": "policies.vec_env",

@@ -27,6 +27,7 @@ from imitation.data.types import Trajectory
 from imitation.util import logger as imit_logger
 
 from policies.agents import BCAgent
+from policies.compute import ensure_math
 from policies.config import AgentConfig, TrainStats, check_config, check_seed
 from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
@@ -289,8 +290,10 @@ def train_bc(
     Flat views (Hint = oracle-flat, NoHint = reactive) train on whole rollouts;
     plan-driven views (AgentPointer, Token, Latent) train the deliberative
     agent's depth-1 reach skill on the rollouts' per-subgoal segments.
-    ``resume``: a resume file, as for :func:`fit_bc`.
+    ``resume``: a resume file, as for :func:`fit_bc`. With ``$SEQREACH_MATH`` set, the process's math path is
+    pinned first (:func:`policies.pin_math`).
     """
+    ensure_math()
     config, seed = check_config(config), check_seed(seed)
     key = TaskKey.coerce(key)
     if key.view is None:

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from policies.agents import check_agent_serves
+from policies.compute import ensure_math
 from policies.config import check_seed
 from policies.progress import bar
 from seqreach_gym.errors import (
@@ -253,8 +254,10 @@ def evaluate(
     agents get their state back each step (rows of finished episodes dropped)
     and ``episode_start`` at resets. At most :data:`MAX_SIDE_BY_SIDE` episodes
     run at once; further ones run in later batches with their own seeds.
-    ``env_kwargs`` go to every env (e.g. ``{"target_sampling": "workspace"}``).
+    ``env_kwargs`` go to every env (e.g. ``{"target_sampling": "workspace"}``). With ``$SEQREACH_MATH`` set, the
+    process's math path is pinned first (:func:`policies.pin_math`).
     """
+    ensure_math()
     key = TaskKey.coerce(key)
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
         raise InvalidArgumentError(f"n_episodes must be an int >= 1, got {n_episodes!r}")

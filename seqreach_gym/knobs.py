@@ -89,6 +89,22 @@ KNOBS: tuple[Knob, ...] = (
         "Adam's multi-tensor update in every BC trainer; bit-identical weights on CPU, fewer dispatches.",
     ),
     Knob(
+        "SEQREACH_MATH",
+        "environment",
+        "policies.compute:math_path",
+        "avx2 in benchmark processes and tests; unset elsewhere",
+        "`avx2` pins torch's math path (MKL_CBWR=AVX2, ATEN_CPU_CAPABILITY=avx2, ONEDNN_MAX_CPU_ISA=AVX2, one "
+        "thread) so that any AVX2 host trains the same bits; `native` leaves the libraries' own choice. In a user's "
+        "script, train_bc and evaluate pin it when set; run.py, its workers and Ray tasks always compute on it.",
+    ),
+    Knob(
+        "SEQREACH_COMMIT",
+        "environment",
+        "benchmarks.provenance:commit",
+        "unset (the checkout's HEAD, +dirty if tracked files differ)",
+        "the commit each cell records as its provenance; run.py sets it for its workers and Ray tasks.",
+    ),
+    Knob(
         "RL_TORCH_THREADS",
         "constant",
         "policies.compute:RL_TORCH_THREADS",

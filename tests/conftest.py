@@ -10,23 +10,20 @@ if "MENAGERIE_ROOT" not in os.environ and _SHARED_MENAGERIE.is_dir():
     os.environ["MENAGERIE_ROOT"] = str(_SHARED_MENAGERIE)
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-# pytest-xdist runs one worker per core (-n auto), and torch's default of one thread per core in each of them
-# oversubscribes the cores: their OpenMP threads spin against each other (the README's PPO line took 22 s instead of
-# 3.5 s on a busy 2-core machine). Each worker gets its share of the cores, and the subprocesses the tests start
-# inherit it. Only a worker sets it: the controller loads this file first, and its environment is the workers' (had
-# it set the variable, the workers would take its whole-machine value for a user's). A user's own setting wins.
-if "PYTEST_XDIST_WORKER_COUNT" in os.environ:
-    _CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    os.environ.setdefault("OMP_NUM_THREADS", str(max(1, _CORES // int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))))
+# The tests compute on the benchmark's math path (policies.compute): its variables are set here, before any test's
+# torch computes, and reach every subprocess a test starts; the session fixture then checks that the pin holds. It
+# also runs torch on one thread per process, so pytest-xdist's workers do not oversubscribe the cores. A user's own
+# SEQREACH_MATH (native, say) wins.
+from policies.compute import export_math  # noqa: E402 (no torch: policies loads lazily)
+
+export_math()
 
 
 @pytest.fixture(autouse=True, scope="session")
-def _torch_threads_per_worker():
-    """OMP_NUM_THREADS only reaches a torch imported after it was set; set the share on this process's torch too."""
-    if "OMP_NUM_THREADS" in os.environ:
-        import torch
+def _math_pinned():
+    from policies.compute import pin_math
 
-        torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+    pin_math()
     yield
 
 

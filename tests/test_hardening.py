@@ -185,13 +185,13 @@ def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tm
         start_new_session=True,
     )
     deadline = time.time() + 240
-    while time.time() < deadline and run.poll() is None and not list((killed / "cache" / "resume").glob("*.pt")):
+    while time.time() < deadline and run.poll() is None and not list((killed / "cache" / "resume").rglob("*.pt")):
         time.sleep(0.05)
     assert run.poll() is None, "the training ended before a resume point was seen"
     time.sleep(0.5)
     os.killpg(run.pid, signal.SIGKILL)
     run.wait(timeout=30)
-    points = list((killed / "cache" / "resume").glob("*.pt"))
+    points = list((killed / "cache" / "resume").rglob("*.pt"))
     assert len(points) == 1 and not list((killed / "cells").glob("*.json")), "killed inside the training"
     from policies.resume import load_point
 
@@ -201,7 +201,7 @@ def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tm
         [*command, "--out", str(tmp_path / "through")], cwd=ROOT, capture_output=True, text=True, timeout=300
     )
     assert resumed.returncode == 0 and through.returncode == 0, resumed.stderr[-2000:] + through.stderr[-2000:]
-    assert not list((killed / "cache" / "resume").glob("*.pt"))
+    assert not list((killed / "cache" / "resume").rglob("*.pt"))
     records = [json.loads(next((out / "cells").glob("*.json")).read_text()) for out in (killed, tmp_path / "through")]
     assert records[0]["episodes"] == records[1]["episodes"] and records[0]["train"] == records[1]["train"]
 
@@ -223,7 +223,7 @@ def test_corrupt_cell_and_cache_files_are_set_aside_and_rebuilt(small_run, tmp_p
     good = json.loads(cells[0].read_text())
     cells[0].write_text('{"cell": {"truncated')
     cells[1].write_text(json.dumps({**json.loads(cells[1].read_text()), "success": 7.0}))
-    model = sorted((out / "cache" / "models").glob("*.safetensors"))[0]
+    model = sorted((out / "cache" / "models").rglob("*.safetensors"))[0]
     model.write_bytes(model.read_bytes()[:300])
     for cell in cells:  # every cell needs its model again
         if "reactive" in cell.name or "oracle" in cell.name or "deliberative" in cell.name:
@@ -1067,7 +1067,7 @@ def test_d5_demos_of_another_arm_under_a_tasks_cache_name_are_set_aside_and_rebu
     save_demos(collect_demos(kinova, 2, seed=0), panda, key=kinova)
     for done in (
         *(out / "cells").glob("*K1*.json"),
-        *(out / "cache" / "models").glob("*K1*"),
+        *(out / "cache" / "models").rglob("*K1*"),
     ):  # so demos are read again
         done.unlink()
     result = _run(out, *SMALL, "--workers", "1")
@@ -1082,8 +1082,8 @@ def test_d6_a_model_of_another_view_under_a_models_cache_name_is_set_aside_and_r
     (out / "summary.json").unlink()
     before = _cells_of(out)
     models = out / "cache" / "models"
-    nohint = next(models.glob("bc-near_home-NoHint-panda-K1-*.safetensors"))
-    pointer = next(models.glob("bc-near_home-AgentPointer-panda-K1-*.safetensors"))
+    nohint = next(models.rglob("bc-near_home-NoHint-panda-K1-*.safetensors"))  # under the math path's folder
+    pointer = next(models.rglob("bc-near_home-AgentPointer-panda-K1-*.safetensors"))
     shutil.copy(nohint, pointer)
     for cell in (out / "cells").glob("*deliberative*K1*.json"):
         cell.unlink()
