@@ -118,6 +118,10 @@ def run_closing(records: list[dict]) -> list[str]:
         + ", ".join(f"{name} {s / 3600:.2f}" for name, s in sorted(spent.items(), key=lambda kv: -kv[1]))
         + "."
     )
+    from benchmarks.math_noise import noise_line
+
+    if (noise := noise_line()) is not None:  # measured once, committed: what an unpinned host should expect
+        lines.append(noise)
     lines += [f"- {budget_line(records)}", ""]
     return lines
 

@@ -15,26 +15,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-F = [
-    "--experiments",
-    "within",
-    "--arms",
-    "panda",
-    "--depths",
-    "1",
-    "--seeds",
-    "0",
-    "--episodes",
-    "2",
-    "--demos",
-    "2",
-    "--epochs",
-    "1",
-    "--min-steps",
-    "0",
-    "--workers",
-    "1",
-]
+# issue 47's slice: one arm, K = 1, seed 0, two episodes and demos, one epoch, one worker
+F = "--experiments within --arms panda --depths 1 --seeds 0 --episodes 2 --demos 2 --epochs 1 --min-steps 0".split()
+F += ["--workers", "1"]
 
 
 def _run(out: Path, *args: str, grid=F, timeout: int = 300, **kwargs) -> subprocess.CompletedProcess:
