@@ -140,8 +140,9 @@ def noise_markdown(result: dict) -> str:
         "",
         "Written by `python -m benchmarks.math_noise` from the `summary.json` of each folder beside this file (and the "
         "committed `results/paper`): the paper profile's within slice at seed 0, "
-        f"{result['cells']} cells over {result['arms']} arms, recomputed once per math path on one host. Only the "
-        "arithmetic differs between the columns: the demos, seeds and held-out episodes are the same.",
+        f"{result['cells']} cells over {result['arms']} arms, recomputed once per math path on one host (each folder's "
+        "`REPORT.md` names it); `committed` is the paper profile's own cells, computed before provenance on other "
+        "hosts. Only the arithmetic differs between the columns: the demos, seeds and held-out episodes are the same.",
         "",
         "## Per cell",
         "",
