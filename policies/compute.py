@@ -116,10 +116,12 @@ def pin_math(path: str | None = None) -> dict:
     """Set this process's math path (:func:`math_path`) before torch first computes, and check that it holds.
 
     ``"avx2"`` sets :data:`MATH_PINS`' variables and one torch thread, then compares :func:`canary` with
-    :data:`PINNED_CANARY`: a mismatch after torch was already imported means it computed before the pin
-    (:class:`MathPinError`); one in a process the pin started means this host's libraries compute other bits
-    (a warning, and the state records it). ``"native"`` sets one torch thread only. Returns :func:`math_state`.
-    Calling it again with the same path is cheap; another path in a process already pinned is an error.
+    :data:`PINNED_CANARY`. A mismatch where the variables were already set when the process started (a benchmark
+    worker, a shell that exported them), or where torch was not yet imported, means this host's libraries compute
+    other bits: a warning, and the state records it. One where torch was imported before the variables were set may
+    be torch having computed first: a :class:`MathPinError` that says how to tell the two apart. ``"native"`` sets
+    one torch thread only. Returns :func:`math_state`. Calling it again with the same path is cheap; another path in
+    a process already pinned is an error.
     """
     global _pinned
     path = math_path(path)
@@ -132,6 +134,9 @@ def pin_math(path: str | None = None) -> dict:
             "the avx2 math pin needs a CPU with AVX2 and FMA, and this one lacks them; run with "
             f"{MATH_ENV}=native (its numbers will not match the committed ones bit for bit)"
         )
+    # Set before this call (inherited from run.py, or the user's shell): then MKL and ATen started on the pin, and a
+    # canary that differs means this host's libraries compute other bits, not that the pin came too late.
+    preset = all(os.environ.get(name) == value for name, value in MATH_PINS[path].items())
     torch_was_loaded = "torch" in sys.modules
     export_math(path)
     import torch
@@ -147,14 +152,14 @@ def pin_math(path: str | None = None) -> dict:
             f"{MATH_ENV}=avx2"
         )
     if path == "avx2" and not state["canary_matches"]:
-        why = (
-            f"torch computed before the pin was set (its cpu capability is {state['cpu_capability']}), so MKL and "
-            "ATen kept their own paths; call policies.pin_math() before anything else, or start the process with "
-            f"{MATH_ENV}=avx2 and the variables {MATH_PINS['avx2']}"
-        )
-        if torch_was_loaded:
+        if torch_was_loaded and not preset:
             _pinned = None
-            raise MathPinError(f"the avx2 math pin does not hold: {why}")
+            raise MathPinError(
+                "the avx2 math pin does not hold: either torch computed before the pin was set, so MKL kept its "
+                "own path (call policies.pin_math() before anything else), or this host's libraries compute other "
+                f"bits under the pin. Start the process with the variables set ({MATH_PINS['avx2']}): if the pin "
+                "still differs then, it is the host, and the run goes on with a warning"
+            )
         warnings.warn(
             "the avx2 math pin is set, but this host's libraries compute other bits than the reference host's "
             f"(canary {state['canary'][:12]}, expected {PINNED_CANARY[:12]}; torch {torch.__version__}): its trained "

@@ -205,3 +205,22 @@ def test_a_cell_records_its_provenance_and_its_models_are_cached_per_math_path(t
     assert summary["provenance"]["mixed"] is False and summary["provenance"]["unrecorded"] == 0
     assert list((out / "cache" / "models").iterdir()) == [out / "cache" / "models" / math_tag()]
     assert "**Provenance:** every cell was computed on one CPU" in (out / "REPORT.md").read_text()
+
+
+def test_a_host_whose_pinned_math_differs_is_warned_not_stopped():
+    """Where the variables were set before the process started (a benchmark worker), a canary that differs is the
+    host's libraries: a warning and the state say so, the run goes on. (Another host is simulated by another
+    expected canary.)"""
+    code = (
+        "import warnings, torch\n"
+        "import policies.compute as c\n"
+        "c.PINNED_CANARY = '0' * 64\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('always')\n"
+        "    state = c.pin_math()\n"
+        "print(state['canary_matches'], any('other bits than the reference' in str(w.message) for w in caught))\n"
+    )
+    pinned = {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2", "ONEDNN_MAX_CPU_ISA": "AVX2"}
+    result = _python(code, SEQREACH_MATH="avx2", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", **pinned)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.split() == ["False", "True"]
