@@ -2,12 +2,13 @@
 
 The same slice of the paper profile (within, K = 1..4, six arms, seed 0, the
 three paper agents) is run once per math path into ``results/math-paths/<path>``
-(``SEQREACH_MATH=avx2``, ``native``, ``native`` with ``MKL_CBWR=COMPATIBLE``);
-the committed ``results/paper`` cells (computed before provenance, on other
-hosts) are a fourth column. This reads their summaries and writes
-``results/math-paths/noise.md`` and ``noise.json``: per-cell spread, how far
-Table 1's means and gaps move, and how many seeds the K = 1 gap needs to be
-read at the gate's ±0.05.
+(``SEQREACH_MATH=avx2``, ``native``, ``native`` with ``MKL_CBWR=COMPATIBLE``; a
+path may cover only some depths); the committed ``results/paper`` cells
+(computed before provenance, on other hosts) are a further column. This reads
+their summaries and writes ``results/math-paths/noise.md`` and ``noise.json``:
+per-cell spread, how far Table 1's means and gaps move, how many seeds a gap
+needs for the math noise alone to fit the gate's ±0.05, and the depth-1 control
+over the pinned K = 1 cells of more seeds (``results/math-paths/avx2-k1-seeds``).
 
     python -m benchmarks.math_noise
 """
@@ -287,23 +288,35 @@ def noise_line(path: Path = FOLDER / "noise.json") -> str | None:
     if not path.is_file():
         return None
     result = json.loads(path.read_text())
-    pin = next(iter(result["pairs"]))  # the pin against the next column
-    pairs = result["pairs"].values()
+    columns, pairs = result["columns"], result["pairs"]
+    host = {name: p for name, p in pairs.items() if COMMITTED[0] not in name.split(" / ")}
     first = min(result["cell_sd"], key=int)
     moved = max(
-        _move({n: result["means"][n][agent] for n in result["columns"]}, d)
-        for agent in AGENTS
-        for d in result["cell_sd"]
+        _move({n: result["means"][n][agent] for n in columns}, d) for agent in AGENTS for d in result["cell_sd"]
     )
+    parts = []
+    if (against := pairs.get(f"{columns[0]} / {COMMITTED[0]}")) is not None:
+        parts.append(
+            f"recomputed on {columns[0]}, the within slice at seed 0 matches {against['identical_cells']} of the "
+            f"{against['cells']} committed cells (median |Δ| {against['median_abs_delta']:.3f}, at most "
+            f"{against['max_abs_delta']:.3f})"
+        )
+    if host:
+        medians = sorted(p["median_abs_delta"] for p in host.values())
+        parts.append(
+            f"between {plural_paths(len(host))} of one host a cell moves by a median {medians[0]:.3f} to "
+            f"{medians[-1]:.3f} (at most {max(p['max_abs_delta'] for p in host.values()):.3f})"
+        )
     return (
-        f"- Math-path noise (`results/math-paths/noise.md`): the within slice at seed 0 ({result['cells']} cells) "
-        f"computed as {len(result['columns'])} columns ({', '.join(result['columns'])}) moves a trained cell by a "
-        f"median |Δ| of {statistics.median(p['median_abs_delta'] for p in pairs):.3f} (at most "
-        f"{max(p['max_abs_delta'] for p in pairs):.3f}; {result['pairs'][pin]['identical_cells']} of "
-        f"{result['pairs'][pin]['cells']} cells identical for {pin}) and Table 1's means by up to {moved:.3f}; "
-        f"from that noise alone a K = {first} gap needs {result['seeds_for_margin'][first]} seeds to be read at "
-        f"±{result['margin']:.2f}, against the profile's 3."
+        "- Math-path noise (`results/math-paths/noise.md`): "
+        + "; ".join(parts)
+        + f"; Table 1's means move by up to {moved:.3f}, and from that noise alone a K = {first} gap needs "
+        f"{result['seeds_for_margin'][first]} seeds to be read at ±{result['margin']:.2f}, against the profile's 3."
     )
+
+
+def plural_paths(n_pairs: int) -> str:
+    return "the two math paths" if n_pairs == 1 else f"{n_pairs} pairs of math paths"
 
 
 if __name__ == "__main__":
