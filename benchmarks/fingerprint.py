@@ -26,7 +26,9 @@ N_DEMOS, N_EPOCHS, N_EPISODES, EVAL_SEED = 4, 4, 3, 1_000_000
 
 
 def weights_sha256(module) -> str:
-    """SHA-256 over ``module.state_dict()`` in sorted order: each name's bytes, then its tensor's bytes."""
+    """SHA-256 over ``module.state_dict()`` in sorted order: each name's bytes, then its tensor's bytes (the definition
+    ``../shared/reference/fingerprint.py`` uses, so the hashes compare; ``policies.checkpoints.tensor_digest`` also
+    hashes dtypes and shapes)."""
     digest = hashlib.sha256()
     for name, tensor in sorted(module.state_dict().items()):
         digest.update(name.encode())

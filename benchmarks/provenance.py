@@ -23,16 +23,11 @@ MATH_FLAGS = ("avx", "avx2", "fma", "f16c", "avx512f", "avx512_vnni", "avx512_bf
 
 
 def cpu() -> dict:
-    """The CPU as Linux reports it: model name, vendor, family / model / stepping, and :data:`MATH_FLAGS` it has."""
-    fields: dict[str, str] = {}
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if not line.strip():
-                    break  # the first processor's block is enough
-                name, _, value = line.partition(":")
-                fields[name.strip()] = value.strip()
-    except OSError:
+    """The CPU as Linux reports it: model name, vendor, family and model, and :data:`MATH_FLAGS` it has."""
+    from policies.compute import cpu_fields
+
+    fields = cpu_fields()
+    if not fields:
         return {"model": platform.processor() or platform.machine(), "flags": None}
     flags = set(fields.get("flags", "").split())
     return {

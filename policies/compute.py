@@ -90,17 +90,26 @@ def canary() -> str:
     return digest.hexdigest()
 
 
-def cpu_has_avx2() -> bool | None:
-    """Whether the CPU reports AVX2 and FMA (Linux's /proc/cpuinfo; None where it cannot be read)."""
+def cpu_fields() -> dict[str, str]:
+    """The first processor's fields in Linux's /proc/cpuinfo (``flags``, ``model name``, ...); empty where it cannot be
+    read."""
+    fields: dict[str, str] = {}
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
-                if line.startswith("flags"):
-                    flags = set(line.split(":", 1)[1].split())
-                    return {"avx2", "fma"} <= flags
+                if not line.strip():
+                    break  # the first processor's block is enough
+                name, _, value = line.partition(":")
+                fields[name.strip()] = value.strip()
     except OSError:
-        return None
-    return None
+        return {}
+    return fields
+
+
+def cpu_has_avx2() -> bool | None:
+    """Whether the CPU reports AVX2 and FMA (None where /proc/cpuinfo cannot be read)."""
+    flags = cpu_fields().get("flags")
+    return None if flags is None else {"avx2", "fma"} <= set(flags.split())
 
 
 def export_math(path: str | None = None) -> dict[str, str]:
