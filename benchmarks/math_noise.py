@@ -22,6 +22,8 @@ import math
 import statistics
 from pathlib import Path
 
+from seqreach_gym.errors import InvalidArgumentError
+
 ROOT = Path(__file__).resolve().parents[1]
 FOLDER = ROOT / "results" / "math-paths"
 PATHS = {  # column -> folder holding its summary.json
@@ -57,7 +59,7 @@ def noise(columns: dict[str, dict[str, dict]]) -> dict:
     reference = columns[names[0]]
     keys = sorted(reference)
     if not keys or not any(set(keys) & set(c) for c in list(columns.values())[1:]):
-        raise ValueError("the math paths' summaries share no cell")
+        raise InvalidArgumentError("the math paths' summaries share no cell")
     depths = sorted({_depth_of(reference[k]) for k in keys})
     arms = sorted({reference[k]["cell"]["arm"] for k in keys})
     pairs = {}
