@@ -84,6 +84,12 @@ class Cell:
         return cell_key(self.to_dict())
 
 
+def config_tag(config) -> str:
+    """A short hash of a config (an ``AgentConfig`` or its dict, a tuning grid), for cache names."""
+    data = config if isinstance(config, dict) else config.to_dict()
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]
+
+
 def cell_key(cell: dict) -> str:
     """The file name of a cell, from its dict form: readable fields plus a hash of the whole config."""
     digest = hashlib.sha256(json.dumps(cell, sort_keys=True).encode()).hexdigest()[:16]

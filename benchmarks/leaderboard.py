@@ -17,6 +17,7 @@ from pathlib import Path
 
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from benchmarks.results import Results, diff, estimate, fmt, plural
+from benchmarks.summary import SummaryError, records_from_summary
 
 PAPER_AGENTS = ("deliberative", "oracle", "reactive")  # the rows a plugin's gaps are paired against
 BUDGETS = (10, 30)
@@ -187,7 +188,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--summary", type=Path, default=Path("results/paper/summary.json"))
     parser.add_argument("--out", type=Path, default=Path("results/leaderboard.md"))
     args = parser.parse_args(argv)
-    from benchmarks.report import SummaryError, records_from_summary
     from policies.io import write_text_atomic
 
     try:

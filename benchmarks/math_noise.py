@@ -22,6 +22,8 @@ import math
 import statistics
 from pathlib import Path
 
+from benchmarks.stats import CONTROL_MARGIN
+from benchmarks.summary import records_from_summary
 from seqreach_gym.errors import InvalidArgumentError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,13 +36,10 @@ PATHS = {  # column -> folder holding its summary.json
 COMMITTED = ("committed", ROOT / "results" / "paper")
 SEEDS_FOLDER = FOLDER / "avx2-k1-seeds"  # the pinned within K = 1 cells over more seeds
 AGENTS = ("deliberative", "oracle", "reactive")
-MARGIN = 0.05  # the gate's depth-1 control margin
 Z95 = 1.959963984540054
 
 
 def _records(folder: Path) -> dict[str, dict]:
-    from benchmarks.report import records_from_summary
-
     return {r["key"]: r for r in records_from_summary(folder / "summary.json")}
 
 
@@ -104,9 +103,9 @@ def noise(columns: dict[str, dict[str, dict]]) -> dict:
         cell_sd[d] = math.sqrt(statistics.fmean(spreads)) if spreads else None
         n_columns[d] = sum(all(k in columns[n] for k in keys if _depth_of(reference[k]) == d) for n in names)
     # A gap (deliberative - reactive) averaged over arms and S seeds has SD sqrt(2) sd / sqrt(arms x S) from the math
-    # path alone: its 95% half-width is within MARGIN once S >= (Z95 sqrt(2) sd / MARGIN)^2 / arms.
+    # path alone: its 95% half-width is within CONTROL_MARGIN once S >= (Z95 sqrt(2) sd / CONTROL_MARGIN)^2 / arms.
     seeds = {
-        d: None if sd is None else max(1, math.ceil((Z95 * math.sqrt(2) * sd / MARGIN) ** 2 / len(arms)))
+        d: None if sd is None else max(1, math.ceil((Z95 * math.sqrt(2) * sd / CONTROL_MARGIN) ** 2 / len(arms)))
         for d, sd in cell_sd.items()
     }
     return {
@@ -119,7 +118,7 @@ def noise(columns: dict[str, dict[str, dict]]) -> dict:
         "cell_sd": cell_sd,
         "columns_at_depth": n_columns,
         "seeds_for_margin": seeds,
-        "margin": MARGIN,
+        "margin": CONTROL_MARGIN,
     }
 
 
@@ -242,8 +241,8 @@ def _depth1_markdown(result: dict) -> list[str]:
         )
     lines += [
         "",
-        f"The gate's depth-1 control holds when |deliberative − reactive| ≤ {MARGIN:.2f}; CIs are bootstrap 95% over "
-        "the arms, each arm a mean over its seeds.",
+        f"The gate's depth-1 control holds when |deliberative − reactive| ≤ {CONTROL_MARGIN:.2f}; "
+        "CIs are bootstrap 95% over the arms, each arm a mean over its seeds.",
         "",
     ]
     return lines

@@ -14,6 +14,7 @@ from pathlib import Path
 from benchmarks.experiments.cross import PAPER as CROSS_PAPER
 from benchmarks.experiments.within import AGENTS, PAPER_DEPTHS
 from benchmarks.experiments.within import PAPER as WITHIN_PAPER
+from benchmarks.summary import SummaryError, read_summary
 from policies.io import write_text_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -58,7 +59,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="exit 1 if the README's table is out of date")
     parser.add_argument("--summary", type=Path, default=SUMMARY, help="the summary to read (default: %(default)s)")
     args = parser.parse_args(argv)
-    from benchmarks.report import SummaryError, read_summary
 
     try:
         aggregates = read_summary(args.summary).get("aggregates")

@@ -12,12 +12,14 @@ from pathlib import Path
 from benchmarks.cost import spent_seconds
 from benchmarks.experiments import EXPERIMENTS
 from benchmarks.experiments.base import EVAL_SEED_BASE
+from benchmarks.leaderboard import leaderboard_markdown, plugin_sections
+from benchmarks.math_noise import noise_line
 from benchmarks.narrative import Finding, report_markdown
 from benchmarks.provenance import provenance_spans, spans_sentence
 from benchmarks.results import Results, fmt, fmt_p, plural
-from benchmarks.stats import MIN_GATE_UNITS
+from benchmarks.stats import CONTROL_MARGIN, MIN_GATE_UNITS
+from benchmarks.summary import SummaryError, read_summary, records_from_summary, summary_record  # noqa: F401 (public here too)
 from policies.io import atomic_path, write_json_atomic, write_text_atomic
-from seqreach_gym.errors import SeqReachError
 
 GATE_HEADER = [
     "# Acceptance gate",
@@ -26,7 +28,8 @@ GATE_HEADER = [
     f"over independent arms (at least {MIN_GATE_UNITS}), and its pre-registered control holds.",
     "",
     "The controls are our pre-registration, fixed before any run (the paper reports a depth-1 control gap",
-    "but states no margin): the cross row's depth-1 gap must lie within ±0.05, and the coding row's V2 must",
+    f"but states no margin): the cross row's depth-1 gap must lie within ±{CONTROL_MARGIN}, "
+    "and the coding row's V2 must",
     "clear the cross reactive floor with a CI excluding zero. Each control's own paired bootstrap CI is shown",
     "beside its value (the verdict reads the value, as pre-registered): a CI wider than the margin means the",
     "control cannot tell a gap of that size from noise.",
@@ -118,8 +121,6 @@ def run_closing(records: list[dict]) -> list[str]:
         + ", ".join(f"{name} {s / 3600:.2f}" for name, s in sorted(spent.items(), key=lambda kv: -kv[1]))
         + "."
     )
-    from benchmarks.math_noise import noise_line
-
     if (noise := noise_line()) is not None:  # measured once, committed: what an unpinned host should expect
         lines.append(noise)
     lines += [f"- {budget_line(records)}", ""]
@@ -157,54 +158,6 @@ def gate_markdown(rows, readings: list[str] = ()) -> str:
             *[f"- {line}" for line in readings],
         ]
     return "\n".join(lines) + "\n"
-
-
-SUMMARY_DROPS = ("episodes",)  # per-episode arrays stay in the cell files, but for what tables read
-
-
-def summary_record(record: dict) -> dict:
-    """A cell's record as summary.json keeps it: everything the tables read (so they rebuild from it)."""
-    out = {k: v for k, v in record.items() if k not in SUMMARY_DROPS}
-    episodes = record.get("episodes")
-    if episodes is not None:
-        out["episodes"] = {k: episodes[k] for k in ("lengths", "subgoals_reached")}
-    return out
-
-
-class SummaryError(SeqReachError, ValueError):
-    """A ``summary.json`` that cannot be read as a run's summary; the message names the file and the problem."""
-
-
-def read_summary(path: Path) -> dict:
-    """A run's ``summary.json`` as a dict whose ``cells`` are finished cells' records (the same check a cell file
-    gets); :class:`SummaryError` names what is wrong (missing, a folder, not JSON, a record that is no cell)."""
-    import json
-
-    from benchmarks.cells import record_problem
-    from policies.io import regular_file_problem
-
-    path = Path(path)
-    if (problem := regular_file_problem(path)) is not None:
-        raise SummaryError(f"{path} {problem}")
-    try:
-        summary = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise SummaryError(f"{path} is not readable JSON ({type(exc).__name__}: {exc}); truncated?") from None
-    if not isinstance(summary, dict) or not isinstance(summary.get("cells"), list):
-        got = (
-            f"a JSON {type(summary).__name__}" if not isinstance(summary, dict) else "an object without a 'cells' list"
-        )
-        raise SummaryError(f"{path} holds {got}; a summary is an object with a 'cells' list of cell records")
-    for i, record in enumerate(summary["cells"]):
-        if (problem := record_problem(record, None)) is not None:
-            raise SummaryError(f"{path}: record {i} is not a finished cell: {problem}")
-    return summary
-
-
-def records_from_summary(path: Path) -> list[dict]:
-    """The cell records a ``summary.json`` holds, to rebuild its tables without the cell cache (checked as
-    :func:`read_summary` checks them)."""
-    return read_summary(path)["cells"]
 
 
 def save_figure(fig, path: Path) -> None:
@@ -246,8 +199,6 @@ def build_report(records: list[dict], out: Path) -> dict:
         written += drawn
         if experiment.findings is not None and (found := experiment.findings(results, aggregates[experiment.name])):
             findings.append((experiment.title, found, drawn))
-    from benchmarks.leaderboard import leaderboard_markdown, plugin_sections
-
     sections += plugin_sections(records)
     sections += [
         "Cells are means over arms (each arm: mean over seeds) with percentile-bootstrap 95% CIs over arms; "

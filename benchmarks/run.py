@@ -515,8 +515,9 @@ def main(argv: list[str] | None = None) -> int:
             f"restored {plural(committed, 'paper agent cell')} from the committed results/{args.profile}/summary.json"
         )
     from benchmarks.experiments.recurrent import restore_tunings
+    from benchmarks.runner import CellRunner
 
-    if tunings := restore_tunings(store, cells, published):
+    if tunings := restore_tunings(CellRunner(store), cells, published):
         arms = f"{tunings} arm{'s' * (tunings != 1)}"
         print(f"restored the GRU tunings of {arms} from what their finished tuned cells record")
     if not args.report_only:

@@ -9,7 +9,6 @@ samplings never share an artifact.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections import OrderedDict
@@ -18,7 +17,7 @@ from typing import Any
 
 import torch as th
 
-from benchmarks.cells import Cell, CellStore
+from benchmarks.cells import Cell, CellStore, config_tag
 from benchmarks.experiments import get_experiment, twin_of
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from benchmarks.plugins import is_plugin_cell, run_plugin_cell
@@ -52,11 +51,7 @@ class CellRunner:
         self.store = store
         self._memo: OrderedDict[tuple, list] = OrderedDict()
 
-    @staticmethod
-    def tag(config: AgentConfig | dict) -> str:
-        """A short hash of a config, for cache names."""
-        data = config if isinstance(config, dict) else config.to_dict()
-        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]
+    tag = staticmethod(config_tag)  # a short hash of a config, for cache names
 
     # ------------------------------------------------------------ caches
     def _cached(self, path, lock_name: str, build: Callable[[], None], read: Callable, unreadable: tuple):

@@ -21,6 +21,10 @@ CONFIDENCE = 0.95
 # A bootstrap over one or two arms has no spread to speak of (over one, every resample is that arm, so
 # any positive gap "excludes zero"): the gate judges a claim only on at least this many independent arms.
 MIN_GATE_UNITS = 3
+# Our pre-registration, fixed before any run (the paper gives no margin): the cross row's depth-1 gap (deliberative
+# minus reactive) within this is "no gap", so the control holds. The NoHintOffsets readings and the math-noise
+# analysis measure against the same margin.
+CONTROL_MARGIN = 0.05
 
 
 @dataclass(frozen=True)

@@ -213,17 +213,19 @@ def _replayed_rate(arm: str, depth: int, episodes) -> float:
 
 @contextlib.contextmanager
 def _per_env_path():
-    """Evaluation and demo collection on ``gym.make`` envs stepped one by one (the path before the batch),
-    for comparison."""
-    import policies.demos
+    """Evaluation and demo collection on ``gym.make`` envs stepped one by one (:class:`wrappers.batch.EnvRows`, how
+    the families without a batched step run), for comparison."""
     import policies.evaluation
+    import wrappers.batch
 
-    saved = policies.evaluation.batchable, policies.demos.batchable
-    policies.evaluation.batchable = policies.demos.batchable = lambda *_: False
+    saved = wrappers.batch.batchable
+    wrappers.batch.batchable = lambda *_: False
+    policies.evaluation.ENV_POOL._free.clear()  # no batch built before is reused
     try:
         yield
     finally:
-        policies.evaluation.batchable, policies.demos.batchable = saved
+        wrappers.batch.batchable = saved
+        policies.evaluation.ENV_POOL._free.clear()
 
 
 def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: int = 3, config=None) -> str:

@@ -82,8 +82,46 @@ def _mismatches(trained: TaskKey, key: TaskKey, *, any_depth: bool) -> list[str]
     return problems
 
 
+def as_batch(observation: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``(batch, was_single)``: a single observation gets a leading batch axis."""
+    observation = np.asarray(observation, dtype=np.float32)
+    return (observation[None], True) if observation.ndim == 1 else (observation, False)
+
+
+class BatchPredictor:
+    """SB3's ``predict``, written once for the agents that act on flat observations.
+
+    ``predict(observation, state=None, episode_start=None, deterministic=False)`` takes one observation or a batch
+    (SB3's signature and default: the Gaussian policies sample unless asked for the mean; evaluation asks); a
+    subclass implements :meth:`predict_batch` for a ``(m, d)`` float32 batch, with ``episode_start`` as ``(m,)``
+    bools, and a single observation's action comes back without the batch axis.
+    """
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
+        obs, single = as_batch(observation)
+        starts = (
+            np.zeros(len(obs), dtype=bool)
+            if episode_start is None
+            else np.asarray(episode_start, dtype=bool).reshape(len(obs))
+        )
+        actions, state = self.predict_batch(obs, state, starts, deterministic)
+        return (actions[0] if single else actions), state
+
+    def predict_batch(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray, deterministic: bool
+    ) -> tuple[np.ndarray, Any]:
+        """The actions (``(m, *action_shape)``) and next state for a batch."""
+        raise NotImplementedError
+
+
 @dataclass
-class BCAgent:
+class BCAgent(BatchPredictor):
     """A feed-forward behavior-cloned policy and the view it was trained on.
 
     ``kind`` is ``"skill"`` for a plan-driven view (a depth-1 reach skill that
@@ -128,22 +166,14 @@ class BCAgent:
                 f"{type(self).__name__} ({self.kind}) cannot act in {key}: " + "; ".join(problems)
             )
 
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, Any]:
+    def predict_batch(self, obs, state, episode_start, deterministic):
         if not deterministic:
-            return self.policy.predict(observation, state, episode_start, deterministic)
+            return self.policy.predict(obs, state, episode_start, deterministic)
         # The mean action, clipped to the action space as SB3's predict does, without its per-call overhead.
-        obs, single = as_batch(observation)
         with th.inference_mode():
             policy = self.policy
             mean = policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(th.as_tensor(obs))))
-        actions = np.clip(mean.numpy(), policy.action_space.low, policy.action_space.high)
-        return (actions[0] if single else actions), state
+        return np.clip(mean.numpy(), policy.action_space.low, policy.action_space.high), state
 
     def to_checkpoint(self) -> tuple[dict, nn.Module]:
         meta = {"kind": self.kind, "env_id": self.key.env_id(), "config": self.config.to_dict()}
@@ -230,9 +260,3 @@ def check_agent_serves(agent, key: TaskKey) -> None:
     check = getattr(agent, "check_serves", None)
     if check is not None:
         check(key)
-
-
-def as_batch(observation: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``(batch, was_single)``: a single observation gets a leading batch axis."""
-    observation = np.asarray(observation, dtype=np.float32)
-    return (observation[None], True) if observation.ndim == 1 else (observation, False)

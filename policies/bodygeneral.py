@@ -26,7 +26,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -34,7 +34,7 @@ import torch as th
 from imitation.data.types import Trajectory
 from torch import nn
 
-from policies.agents import as_batch
+from policies.agents import BatchPredictor
 from policies.config import AgentConfig, TrainStats
 from policies.progress import bar
 from seqreach_gym.errors import AgentEnvMismatchError
@@ -225,7 +225,7 @@ class GraphReachSkill:
 
 
 @dataclass
-class BodyGeneralAgent:
+class BodyGeneralAgent(BatchPredictor):
     """A body-general skill bound to one arm's plan-driven view: the deliberative agent of the zero-shot test.
 
     The plan (kept by the view's wrapper) sequences the subgoals; the skill
@@ -270,14 +270,8 @@ class BodyGeneralAgent:
                 f"this binding of the skill serves {self.key.arm}'s {self.key.view} view, not {key}"
             )
 
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        obs, single = as_batch(observation)
+    def predict_batch(self, obs, state, episode_start, deterministic):
+        """The skill's actions (deterministic either way: the analytic and graph skills have no noise)."""
         n = self.n_joints
         q, qvel, error = (
             obs[:, :n].astype(np.float64),
@@ -288,8 +282,7 @@ class BodyGeneralAgent:
             actions = self.skill.act_batch(self.key.arm, q, qvel, error)
         else:
             actions = np.stack([self.skill.act(self.key.arm, q[i], qvel[i], error[i]) for i in range(len(obs))])
-        actions = np.clip(actions, -1.0, 1.0).astype(np.float32)
-        return (actions[0] if single else actions), state
+        return np.clip(actions, -1.0, 1.0).astype(np.float32), state
 
 
 def graph_dataset(arm: str, segments: Sequence[Trajectory]) -> tuple[np.ndarray, np.ndarray]:
@@ -362,7 +355,7 @@ def train_graph_skill(
     return GraphReachSkill(network, tuple(arms), TrainStats(n_traj, n_samples, n_epochs, n_epochs * per_epoch))
 
 
-class AnalyticBaseController:
+class AnalyticBaseController(BatchPredictor):
     """The base counterpart of the analytic skill: heads for the plan view's active target.
 
     It reads a ``Goto`` plan view (``AgentPointer``: pose, velocity, floor point,
@@ -376,20 +369,14 @@ class AnalyticBaseController:
     def __init__(self, max_speed: float = 0.5, max_turn_rate: float = 1.0):
         self.max_speed, self.max_turn_rate = max_speed, max_turn_rate
 
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
+    def predict_batch(self, obs, state, episode_start, deterministic):
+        """The controller's commands (it has no noise: ``deterministic`` changes nothing)."""
         from policies.expert import goto_command
 
-        obs, single = as_batch(observation)
         actions = np.stack(
             [
                 goto_command(float(o[0]), float(o[1]), float(o[2]), o[9:12], self.max_speed, self.max_turn_rate)
                 for o in obs
             ]
         )
-        return (actions[0] if single else actions), state
+        return actions, state

@@ -2,8 +2,10 @@
 
 One ``.safetensors`` file per agent: the state dict as tensors and, in the
 file's metadata header, what the agent is (kind, view it acts in, shape) and a
-SHA-256 of the tensor data. The kind picks the class from :data:`AGENT_KINDS`,
-which rebuilds the agent from that metadata
+SHA-256 of the tensor data. The kind picks the class from :data:`AGENT_KINDS`
+(a registry of ``module:Class`` entry points, as Gymnasium registers envs, so this
+module imports no agent class and every agent module may import it), which
+rebuilds the agent from that metadata
 (:meth:`~policies.agents.Agent.from_checkpoint`); loading never executes code
 from the file, and spaces are rebuilt from the task key.
 
@@ -17,6 +19,7 @@ naming the file and the problem.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import os
 from pathlib import Path
@@ -25,11 +28,8 @@ import torch as th
 from safetensors import SafetensorError, safe_open
 from safetensors.torch import load_file, save_file
 
-from policies.agents import BCAgent, DeliberativeAgent
-from policies.bodygeneral import GraphReachSkill
-from policies.config import MAX_LAYERS, MAX_WIDTH
+from policies.config import MAX_LAYERS, MAX_WIDTH, RECURRENT_CELL_NAMES
 from policies.io import atomic_path, regular_file_problem
-from policies.recurrent import RECURRENT_CELLS, RecurrentAgent
 from seqreach_gym.arms import ARMS
 from seqreach_gym.errors import CheckpointError, InvalidTypeError, SeqReachError
 from seqreach_gym.keys import TaskKey
@@ -39,13 +39,19 @@ from wrappers.table import get_wrapper_spec
 FORMAT = "seqreach-agent"
 FORMAT_VERSION = 2  # 2: the checksum covers the header as well as the tensors (1: the tensors alone, still read)
 READ_VERSIONS = (1, 2)
-AGENT_KINDS: dict[str, type] = {
-    "flat": BCAgent,
-    "skill": BCAgent,
-    "deliberative": DeliberativeAgent,
-    "recurrent": RecurrentAgent,
-    "graph_skill": GraphReachSkill,
+AGENT_KINDS: dict[str, str] = {
+    "flat": "policies.agents:BCAgent",
+    "skill": "policies.agents:BCAgent",
+    "deliberative": "policies.agents:DeliberativeAgent",
+    "recurrent": "policies.recurrent:RecurrentAgent",
+    "graph_skill": "policies.bodygeneral:GraphReachSkill",
 }
+
+
+def agent_class(kind: str) -> type:
+    """The class :data:`AGENT_KINDS` registers for ``kind``, imported on first use."""
+    module, _, name = AGENT_KINDS[kind].partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def tensor_digest(tensors: dict[str, th.Tensor]) -> str:
@@ -107,8 +113,10 @@ def check_header(meta: object) -> TaskKey:
             raise CheckpointError(f"hidden must be an int in 1..{MAX_WIDTH} and rounds in 1..{MAX_LAYERS}")
         return key
     if kind == "recurrent":
-        if meta.get("cell") not in RECURRENT_CELLS:
-            raise CheckpointError(f"recurrent cell {meta.get('cell')!r}; known cells: {', '.join(RECURRENT_CELLS)}")
+        if meta.get("cell") not in RECURRENT_CELL_NAMES:
+            raise CheckpointError(
+                f"recurrent cell {meta.get('cell')!r}; known cells: {', '.join(RECURRENT_CELL_NAMES)}"
+            )
         if not _int_in(meta.get("hidden_size"), 1, MAX_WIDTH):
             raise CheckpointError(f"hidden_size must be an int in 1..{MAX_WIDTH}, got {meta.get('hidden_size')!r}")
         return key
@@ -156,7 +164,7 @@ def _build(meta: dict, env, device: str):
     """The agent the header describes, untrained, on ``device``; torch's global RNG is left as it was."""
     try:
         with th.random.fork_rng(devices=[]), th.device(device):
-            agent = AGENT_KINDS[meta["kind"]].from_checkpoint(meta, env)
+            agent = agent_class(meta["kind"]).from_checkpoint(meta, env)
     except (TypeError, ValueError, KeyError) as exc:
         raise CheckpointError(f"the header's {meta['kind']} agent cannot be built: {exc}") from exc
     return agent, agent.to_checkpoint()[1]

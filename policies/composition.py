@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from policies.agents import BCAgent, as_batch
+from policies.agents import BatchPredictor, BCAgent
 from policies.config import TrainStats
 from seqreach_gym.errors import AgentEnvMismatchError
 from seqreach_gym.keys import TaskKey
@@ -16,7 +16,7 @@ BASE_FEATURES = 6  # the BaseFrame view's length
 
 
 @dataclass
-class ComposedAgent:
+class ComposedAgent(BatchPredictor):
     """``goto`` with a locomotion skill, then ``reach`` with a manipulation skill; no composite demonstrations.
 
     It acts in the ``Composed`` view of ``WalkReach``, whose last entry is the
@@ -48,14 +48,7 @@ class ComposedAgent:
         if TaskKey.coerce(key) != self.key:
             raise AgentEnvMismatchError(f"this composed agent acts in {self.key}, not {key}")
 
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        obs, single = as_batch(observation)
+    def predict_batch(self, obs, state, episode_start, deterministic):
         n_arm = self.manipulation.policy.action_space.shape[0]
         actions = np.zeros((len(obs), 3 + n_arm), dtype=np.float32)
         phase = obs[:, -1] >= 0.5
@@ -63,4 +56,4 @@ class ComposedAgent:
             actions[~phase, :3], _ = self.locomotion.predict(obs[~phase, :BASE_FEATURES], deterministic=deterministic)
         if phase.any():
             actions[phase, 3:], _ = self.manipulation.predict(obs[phase, BASE_FEATURES:-1], deterministic=deterministic)
-        return (actions[0] if single else actions), state
+        return actions, state

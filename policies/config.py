@@ -10,6 +10,7 @@ from seqreach_gym.errors import InvalidArgumentError
 
 MAX_WIDTH = 8192  # the widest layer a config (and so a checkpoint) may declare
 MAX_LAYERS = 16  # trunk and critic layers together
+RECURRENT_CELL_NAMES = ("gru", "lstm")  # the sequence policies' cells (policies.recurrent.RECURRENT_CELLS)
 DEFAULT_EVERY_S = 60.0  # seconds between resume saves; SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 
 

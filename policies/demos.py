@@ -25,8 +25,7 @@ from seqreach_gym.errors import (
     SeqReachError,
 )
 from seqreach_gym.keys import TaskKey
-from seqreach_gym.registration import make
-from wrappers.batch import ViewBatch, batchable
+from wrappers.batch import make_batch
 
 DEMO_FORMAT_VERSION = 1
 MAX_ATTEMPTS_PER_DEMO = 100  # an expert below 1% success cannot give demonstrations
@@ -55,13 +54,15 @@ def expert_episodes(
 
     Episode ``j`` is reset with :func:`episode_seed` ``(seed, j)``, so each
     episode is the same whatever the batch size or which other episodes run.
-    A task the batched path steps (:func:`wrappers.batch.batchable`) runs as one
-    :class:`~wrappers.batch.ViewBatch`, any other as ``gym.make`` envs; both
-    give the same episodes.
+    The episodes run as one batch (:func:`wrappers.batch.make_batch`): a
+    :class:`~wrappers.batch.ViewBatch` where the task allows, else its ``gym.make``
+    envs stepped one by one behind the same interface; one loop serves both.
     """
-    if batchable(key, env_kwargs):
-        return _batched_expert_episodes(key, seed, indices, batch, env_kwargs)
-    return _per_env_expert_episodes(key, seed, indices, batch, env_kwargs)
+    views = make_batch(key, min(batch, len(indices)), **env_kwargs)
+    try:
+        return _expert_episodes(views, key, seed, indices)
+    finally:
+        views.close()
 
 
 def _trajectory_of(episode: dict, terminated: bool) -> Trajectory:
@@ -77,77 +78,35 @@ def _row(observation, j: int):
     return {k: v[j] for k, v in observation.items()} if isinstance(observation, dict) else observation[j]
 
 
-def _batched_expert_episodes(
-    key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict
-) -> list[tuple[Trajectory, bool]]:
+def _expert_episodes(views, key: TaskKey, seed: int, indices: range) -> list[tuple[Trajectory, bool]]:
     from policies.evaluation import EpisodeBatch
 
-    views = ViewBatch(key, min(batch, len(indices)), **env_kwargs)
     pending = list(indices)
     results: dict[int, tuple[Trajectory, bool]] = {}
     running: dict[int, dict] = {}  # row -> the episode it is playing
     active = EpisodeBatch(views.envs)
     expert = EXPERTS[key.task](active)
-    try:
-        while pending or running:
-            free = [row for row in range(views.n) if row not in running][: len(pending)]
-            if free:
-                starting = [pending.pop(0) for _ in free]
-                observation, _ = views.reset(free, seeds=[episode_seed(seed, j) for j in starting])
-                for k, (row, j) in enumerate(zip(free, starting, strict=True)):
-                    running[row] = {"index": j, "obs": [_row(observation, k)], "acts": [], "infos": []}
-            rows = np.array(sorted(running))
-            active.active = rows
-            actions, _ = expert.predict(None)
-            out = views.step(actions, rows)
-            kept = {k: out.info[k].tolist() for k in KEPT_INFO_KEYS if k in out.info}
-            done, success = out.done.tolist(), out.info["is_success"].tolist()
-            for j, row in enumerate(rows.tolist()):
-                episode = running[row]
-                episode["obs"].append(_row(out.observation, j))
-                episode["acts"].append(actions[j])
-                episode["infos"].append({k: column[j] for k, column in kept.items()})
-                if done[j]:
-                    results[episode["index"]] = (_trajectory_of(episode, out.terminated[j]), bool(success[j]))
-                    del running[row]
-    finally:
-        views.close()
-    return [results[j] for j in indices]
-
-
-def _per_env_expert_episodes(
-    key: TaskKey, seed: int, indices: range, batch: int, env_kwargs: dict
-) -> list[tuple[Trajectory, bool]]:
-    from policies.evaluation import EpisodeBatch
-
-    envs = [make(key, **env_kwargs) for _ in range(min(batch, len(indices)))]
-    pending = list(indices)
-    results: dict[int, tuple[Trajectory, bool]] = {}
-    running: dict[int, dict] = {}  # env slot -> the episode it is playing
-    active = EpisodeBatch(envs)
-    expert = EXPERTS[key.task](active)
-    try:
-        while pending or running:
-            for slot in range(len(envs)):
-                if slot not in running and pending:
-                    j = pending.pop(0)
-                    observation, _ = envs[slot].reset(seed=episode_seed(seed, j))
-                    running[slot] = {"index": j, "obs": [observation], "acts": [], "infos": []}
-            slots = sorted(running)
-            active.active = np.asarray(slots)
-            actions, _ = expert.predict(None)
-            for slot, action in zip(slots, actions, strict=True):
-                episode = running[slot]
-                observation, _, terminated, truncated, info = envs[slot].step(action)
-                episode["obs"].append(observation)
-                episode["acts"].append(action)
-                episode["infos"].append({k: int(info[k]) for k in KEPT_INFO_KEYS if k in info})
-                if terminated or truncated:
-                    results[episode["index"]] = (_trajectory_of(episode, terminated), bool(info["is_success"]))
-                    del running[slot]
-    finally:
-        for env in envs:
-            env.close()
+    while pending or running:
+        free = [row for row in range(views.n) if row not in running][: len(pending)]
+        if free:
+            starting = [pending.pop(0) for _ in free]
+            observation, _ = views.reset(free, seeds=[episode_seed(seed, j) for j in starting])
+            for k, (row, j) in enumerate(zip(free, starting, strict=True)):
+                running[row] = {"index": j, "obs": [_row(observation, k)], "acts": [], "infos": []}
+        rows = np.array(sorted(running))
+        active.active = rows
+        actions, _ = expert.predict(None)
+        out = views.step(actions, rows)
+        kept = {k: out.info[k].tolist() for k in KEPT_INFO_KEYS if k in out.info}
+        done, success = out.done.tolist(), out.info["is_success"].tolist()
+        for j, row in enumerate(rows.tolist()):
+            episode = running[row]
+            episode["obs"].append(_row(out.observation, j))
+            episode["acts"].append(actions[j])
+            episode["infos"].append({k: column[j] for k, column in kept.items()})
+            if done[j]:
+                results[episode["index"]] = (_trajectory_of(episode, out.terminated[j]), bool(success[j]))
+                del running[row]
     return [results[j] for j in indices]
 
 
@@ -416,36 +375,7 @@ def load_demos(path: str | os.PathLike) -> tuple[list[Trajectory], TaskKey]:
     return trajectories, key
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m policies.demos export --env-id ID --n N --dataset-id NS/NAME-v0 [--seed S]``: a Minari dataset."""
-    import argparse
+if __name__ == "__main__":  # ``python -m policies.demos export ...``: the Minari export's command (policies.minari_io)
+    from policies.minari_io import main
 
-    parser = argparse.ArgumentParser(prog="python -m policies.demos", description="Export expert demonstrations.")
-    commands = parser.add_subparsers(dest="command", required=True)
-    export = commands.add_parser("export", help="write demos as a Minari dataset (needs the minari extra)")
-    export.add_argument("--env-id", required=True, help="a SeqReach id, e.g. SeqReach-panda-K3-NoHint-v0")
-    export.add_argument("--n", type=int, default=100, help="successful episodes to keep")
-    export.add_argument("--seed", type=int, default=0, help="the demonstration stream's seed")
-    export.add_argument(
-        "--dataset-id", required=True, help="e.g. seqreach/panda-K3-NoHint-v0 (written where MINARI_DATASETS_PATH says)"
-    )
-    args = parser.parse_args(argv)
-    try:
-        from policies.minari_io import export_minari
-
-        dataset = export_minari(args.env_id, args.n, seed=args.seed, dataset_id=args.dataset_id)
-    except ImportError as exc:
-        print(
-            f'error: exporting needs Minari with its create and hdf5 extras: pip install -e ".[minari]" ({exc})',
-            file=sys.stderr,
-        )
-        return 2
-    except SeqReachError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(f"wrote {args.dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps")
-    return 0
-
-
-if __name__ == "__main__":
     sys.exit(main())

@@ -4,9 +4,10 @@ Only episodes still running are stepped and fed to the policy: a finished
 episode costs nothing while the longest one goes on (a vector env would keep
 stepping and auto-resetting it). Episode ``i`` is always reset with seed
 ``seed + i``, so outcomes do not depend on how many run side by side. The
-episodes of a SeqReach task advance as one :class:`~wrappers.batch.ViewBatch`
-(one Python call per step for all of them); other families step their
-``gym.make`` envs one by one. Both give the same episodes (tested).
+episodes run as one batch (:func:`wrappers.batch.make_batch`): a SeqReach task as a
+:class:`~wrappers.batch.ViewBatch` (one Python call per step for all of them),
+other families as their ``gym.make`` envs stepped one by one behind the same
+interface, so there is one evaluation loop.
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ from seqreach_gym.errors import (
     InvalidTypeError,
 )
 from seqreach_gym.keys import TaskKey
-from seqreach_gym.registration import make
-from wrappers.batch import ViewBatch, batchable
+from wrappers.batch import EnvRows, ViewBatch, make_batch
 
 MAX_SIDE_BY_SIDE = 64  # episodes stepped together (each holds a built env); more run in further batches
 POOLED_TASKS = 3  # the envs of this many recent (key, kwargs) stay built for the next evaluation
@@ -37,42 +37,35 @@ POOLED_TASKS = 3  # the envs of this many recent (key, kwargs) stay built for th
 class EnvPool:
     """Built envs kept for reuse: building one costs milliseconds (two ``MjData`` arenas, Gymnasium's
     space reprs), and a seeded ``reset`` restores an env's whole state, so a reused env plays exactly
-    the episode a fresh one would. A task the batched path steps is kept as one :class:`ViewBatch`
-    (the largest taken so far), any other as ``gym.make`` envs."""
+    the episode a fresh one would. Each task is kept as one batch (:func:`wrappers.batch.make_batch`, the largest
+    taken so far)."""
 
-    def __init__(self, tasks: int = POOLED_TASKS):
-        self.tasks = tasks
+    def __init__(self, tasks: int | None = None):
+        self._tasks = tasks
         self._free: dict[tuple, list] = {}
 
-    def _slot(self, key: TaskKey, env_kwargs: dict, kind: str) -> list:
-        slot = (kind, key, tuple(sorted(env_kwargs.items())))
+    @property
+    def tasks(self) -> int:
+        """How many tasks stay built: the pool's own count, else :data:`POOLED_TASKS` as it is now."""
+        return POOLED_TASKS if self._tasks is None else self._tasks
+
+    def take_batch(self, key: TaskKey, env_kwargs: dict, n: int) -> ViewBatch | EnvRows:
+        """A batch of ``key`` with at least ``n`` rows (its first ``n`` are the ones to use)."""
+        slot = (key, tuple(sorted(env_kwargs.items())))
         free = self._free.pop(slot, [])
         self._free[slot] = free  # most recently used last
         while len(self._free) > self.tasks:
             for held in self._free.pop(next(iter(self._free))):
                 held.close()
-        return free
-
-    def take(self, key: TaskKey, env_kwargs: dict, n: int) -> list[gym.Env]:
-        free = self._slot(key, env_kwargs, "envs")
-        taken, free[:] = free[:n], free[n:]
-        return taken + [make(key, **env_kwargs) for _ in range(n - len(taken))]
-
-    def give_back(self, key: TaskKey, env_kwargs: dict, envs: list[gym.Env]) -> None:
-        self._free.setdefault(("envs", key, tuple(sorted(env_kwargs.items()))), []).extend(envs)
-
-    def take_batch(self, key: TaskKey, env_kwargs: dict, n: int) -> ViewBatch:
-        """A :class:`ViewBatch` of ``key`` with at least ``n`` rows (its first ``n`` are the ones to use)."""
-        free = self._slot(key, env_kwargs, "batch")
         if free and free[0].n >= n:
             return free.pop()
         for held in free:
             held.close()
         free.clear()
-        return ViewBatch(key, n, **env_kwargs)
+        return make_batch(key, n, **env_kwargs)
 
-    def give_back_batch(self, key: TaskKey, env_kwargs: dict, batch: ViewBatch) -> None:
-        self._free.setdefault(("batch", key, tuple(sorted(env_kwargs.items()))), []).append(batch)
+    def give_back_batch(self, key: TaskKey, env_kwargs: dict, batch: ViewBatch | EnvRows) -> None:
+        self._free.setdefault((key, tuple(sorted(env_kwargs.items()))), []).append(batch)
 
 
 ENV_POOL = EnvPool()
@@ -133,12 +126,6 @@ class EpisodeBatch:
         return [self.all_envs[i] for i in self.active]
 
 
-def _stack(observations: list):
-    if isinstance(observations[0], dict):
-        return {k: np.stack([o[k] for o in observations]) for k in observations[0]}
-    return np.stack(observations)
-
-
 def _rows(state, rows: np.ndarray):
     """The batch rows of a recurrent state: SB3's layout, ``(layers, n_envs, dim)`` arrays or tuples of them."""
     if state is None:
@@ -157,15 +144,8 @@ def _take_rows(observation, rows: np.ndarray):
 def _run_batch(
     agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown
 ) -> tuple[np.ndarray, ...]:
-    """The episodes of ``seeds`` side by side: as one :class:`ViewBatch` where the task allows, else per env."""
-    if batchable(key, env_kwargs):
-        return _run_view_batch(agent, key, seeds, build, env_kwargs, shown)
-    return _run_env_list(agent, key, seeds, build, env_kwargs, shown)
-
-
-def _run_view_batch(
-    agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown
-) -> tuple[np.ndarray, ...]:
+    """The episodes of ``seeds`` side by side, as one batch of the task (:func:`wrappers.batch.make_batch`): only
+    running episodes are stepped and shown to the agent."""
     n = len(seeds)
     views = ENV_POOL.take_batch(key, env_kwargs, n)
     batch = EpisodeBatch(views.envs[:n])
@@ -180,7 +160,7 @@ def _run_view_batch(
             actions, state = predicted(
                 agent.predict(observations, state=state, episode_start=episode_start, deterministic=True), len(rows)
             )
-            out = views.step(_batched_actions(actions, len(rows), views.envs[0].action_space.shape), rows)
+            out = views.step(_batched_actions(actions, len(rows), views.action_space.shape), rows)
             lengths[rows] += 1
             observations, done = out.observation, out.done
             if done.any():
@@ -194,48 +174,6 @@ def _run_view_batch(
         return success, reached, lengths
     finally:
         ENV_POOL.give_back_batch(key, env_kwargs, views)
-
-
-def _run_env_list(
-    agent, key: TaskKey, seeds: range, build: Callable | None, env_kwargs: dict, shown
-) -> tuple[np.ndarray, ...]:
-    envs = ENV_POOL.take(key, env_kwargs, len(seeds))
-    batch = EpisodeBatch(envs)
-    try:
-        if build is not None:
-            agent = _build_from_batch(build, batch)
-        observations = [env.reset(seed=s)[0] for env, s in zip(envs, seeds, strict=True)]
-        n = len(envs)
-        success, reached, lengths = np.zeros(n, bool), np.zeros(n, np.int64), np.zeros(n, np.int64)
-        state, episode_start = None, np.ones(n, dtype=bool)
-        while len(batch.active):
-            active = batch.active
-            actions, state = predicted(
-                agent.predict(
-                    _stack([observations[i] for i in active]),
-                    state=state,
-                    episode_start=episode_start,
-                    deterministic=True,
-                ),
-                len(active),
-            )
-            actions = _batched_actions(actions, len(active), envs[0].action_space.shape)
-            still = []
-            for j, i in enumerate(active):
-                observations[i], _, terminated, truncated, info = envs[i].step(actions[j])
-                lengths[i] += 1
-                if terminated or truncated:
-                    success[i], reached[i] = bool(info["is_success"]), int(info["subgoals_reached"])
-                    shown.update()
-                else:
-                    still.append(j)
-            still = np.asarray(still, dtype=np.int64)
-            batch.active = active[still]
-            state = _rows(state, still)
-            episode_start = np.zeros(len(still), dtype=bool)
-        return success, reached, lengths
-    finally:
-        ENV_POOL.give_back(key, env_kwargs, envs)
 
 
 def evaluate(

@@ -68,8 +68,10 @@ class _Expert:
         observation: np.ndarray | dict[str, np.ndarray],
         state: Any = None,
         episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+        deterministic: bool = False,
     ) -> tuple[np.ndarray, Any]:
+        """The expert's actions for its envs' current states (read from the envs: ``observation`` and
+        ``deterministic`` change nothing; SB3's default kept)."""
         if self.vectorized:
             return np.stack([self.compute_action(env) for env in self.envs]), state
         return self.compute_action(self.envs[0]), state

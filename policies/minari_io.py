@@ -14,11 +14,13 @@ for :func:`policies.train_bc`. Writing needs ``pip install -e ".[minari]"``
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from imitation.data.types import DictObs, Trajectory
 
 from policies.demos import KEPT_INFO_KEYS, collect_indexed_demos, episode_seed
-from seqreach_gym.errors import InvalidArgumentError
+from seqreach_gym.errors import InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
 
@@ -116,3 +118,36 @@ def load_minari(dataset_id: str) -> list[Trajectory]:
             Trajectory(obs=obs, acts=np.asarray(episode.actions), infos=rows, terminal=bool(episode.terminations[-1]))
         )
     return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m policies.demos export --env-id ID --n N --dataset-id NS/NAME-v0 [--seed S]``: a Minari dataset."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m policies.demos", description="Export expert demonstrations.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    export = commands.add_parser("export", help="write demos as a Minari dataset (needs the minari extra)")
+    export.add_argument("--env-id", required=True, help="a SeqReach id, e.g. SeqReach-panda-K3-NoHint-v0")
+    export.add_argument("--n", type=int, default=100, help="successful episodes to keep")
+    export.add_argument("--seed", type=int, default=0, help="the demonstration stream's seed")
+    export.add_argument(
+        "--dataset-id", required=True, help="e.g. seqreach/panda-K3-NoHint-v0 (written where MINARI_DATASETS_PATH says)"
+    )
+    args = parser.parse_args(argv)
+    try:
+        dataset = export_minari(args.env_id, args.n, seed=args.seed, dataset_id=args.dataset_id)
+    except ImportError as exc:
+        print(
+            f'error: exporting needs Minari with its create and hdf5 extras: pip install -e ".[minari]" ({exc})',
+            file=sys.stderr,
+        )
+        return 2
+    except SeqReachError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

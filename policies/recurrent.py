@@ -28,8 +28,9 @@ from imitation.data.types import Trajectory
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from torch import nn
 
-from policies.agents import as_batch
+from policies.agents import BatchPredictor
 from policies.bc import adam, check_demos
+from policies.checkpoints import load, save
 from policies.config import AgentConfig, TrainStats, check_seed
 from policies.evaluation import evaluate
 from policies.gru_unroll import gru_unroll
@@ -228,7 +229,7 @@ class UnknownCellError(SeqReachError, ValueError):
 
 
 @dataclass
-class RecurrentAgent:
+class RecurrentAgent(BatchPredictor):
     """A recurrent reactive agent on a NoHint view; ``predict`` carries its memory in ``state``."""
 
     module: SequencePolicy
@@ -246,21 +247,8 @@ class RecurrentAgent:
         if key != self.key:
             raise AgentEnvMismatchError(f"recurrent agent for {self.key} cannot act in {key}")
 
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, Any]:
-        obs, single = as_batch(observation)
-        starts = (
-            np.zeros(len(obs), dtype=bool)
-            if episode_start is None
-            else np.asarray(episode_start, dtype=bool).reshape(len(obs))
-        )
-        actions, state = self.module.step(obs, state, starts, deterministic)
-        return (actions[0] if single else actions), state
+    def predict_batch(self, obs, state, episode_start, deterministic):
+        return self.module.step(obs, state, episode_start, deterministic)
 
     def to_checkpoint(self) -> tuple[dict, nn.Module]:
         meta = {"kind": self.kind, "env_id": self.key.env_id(), "cell": self.cell, "hidden_size": self.hidden_size}
@@ -501,8 +489,6 @@ class _SearchRecord:
 
     def restore(self, best: dict) -> set[tuple[int, float]]:
         """Fill ``best`` from the record and return the finished configurations (none for another search's record)."""
-        from policies.checkpoints import load
-
         try:
             record = json.loads((self.folder / "search.json").read_text())
             if record["fingerprint"] != self.fingerprint:
@@ -517,8 +503,6 @@ class _SearchRecord:
             return set()
 
     def save(self, done: set, best: dict) -> None:
-        from policies.checkpoints import save
-
         entry = None
         if "agent" in best:
             hidden_size, lr, n_epochs = best["config"]

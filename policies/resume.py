@@ -28,6 +28,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from policies.checkpoints import tensor_digest
 from policies.config import DEFAULT_EVERY_S, resume_interval
 from policies.io import atomic_path
 
@@ -124,6 +125,4 @@ def data_digest(*arrays: np.ndarray) -> str:
 
 def module_digest(module: nn.Module) -> str:
     """A module's state as checkpoints hash it (a resume fingerprint's starting point: a transfer's trunk, say)."""
-    from policies.checkpoints import tensor_digest  # checkpoints imports the trainers that import this module
-
     return tensor_digest(module.state_dict())

@@ -233,7 +233,7 @@ class Learner:
         observation: np.ndarray | dict[str, np.ndarray],
         state: Any = None,
         episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+        deterministic: bool = False,
     ) -> tuple[np.ndarray, Any]:
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)

@@ -1,18 +1,19 @@
-"""Many episodes of one SeqReach task advanced together: one Python call per control step for all of them.
+"""The SeqReach step, batch-first: one Python call per control step for any number of episodes.
 
 :class:`SeqReachBatch` holds N :class:`~seqreach_gym.env.SeqReachEnv` of one arm
-and depth and steps any subset of them at once. Each env keeps its own
-``MjData`` and its own ``np_random``: a reset is the env's own ``reset``, so a
-seeded row starts exactly the episode a ``gym.make`` env would. A step does,
-as arrays over the rows, what :meth:`SubgoalEnv.step <seqreach_gym.subgoal_env.SubgoalEnv.step>`
-does for one env (the same floating-point operations in the same order, so the
-episodes are the same bit for bit, which the tests hold); only the actuator
-command and the physics calls stay a loop over the rows' ``MjData``. The
-subgoal bookkeeping is written back to each env after every step, so anything
-that reads an env (the DLS expert, ``render``) sees its current state.
+and depth and steps any subset of them at once. It is the only implementation
+of the step: a ``gym.make`` env's own ``step`` is this batch's step of that env
+alone (a batch of one, as ManiSkill3's envs are batch-first), and the
+evaluation, demo-collection and RL loops step many envs through one batch.
+The rules it applies (the pointer, its advance, the reward) are
+:mod:`seqreach_gym.rules`.
 
-It is an implementation detail of the evaluation, demo-collection and RL loops:
-the ``gym.make`` envs do not use it and do not change.
+Each env keeps its own ``MjData``, its own ``np_random`` and its own episode
+state (targets, subgoals reached, steps, whether the episode is over): a reset
+is the env's own ``reset``, a step reads the rows' state from their envs and
+writes it back, so an env may be stepped alone or in any batch, and anything
+that reads an env (the DLS expert, ``render``) sees its current state. Only
+the actuator command and the physics calls are a loop over the rows' ``MjData``.
 
 Example:
     >>> batch = SeqReachBatch([SeqReachEnv("panda", 2) for _ in range(4)])
@@ -34,12 +35,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from seqreach_gym.distance import goal_distance
-from seqreach_gym.env import SeqReachEnv, SeqReachGoalEnv
+from seqreach_gym import rules
+from seqreach_gym.distance import point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, ResetNeededError
+from seqreach_gym.subgoal_env import SubgoalEnv
 
-# The per-env info's Python types, so that info_dicts() equals what env.step returns, key by key
-# (which reward terms a step has depends on the env's reward_type; array entries stay arrays).
+# The per-env info's Python types, so that a row's info equals what a per-env step returned before the step was
+# batch-first, key by key (which reward terms a step has depends on the env's reward_type; array entries stay arrays).
 _INFO_TYPES = {
     "is_success": bool,
     "subgoals_reached": int,
@@ -52,8 +54,17 @@ _INFO_TYPES = {
     "subgoal_reached": bool,
 }
 
-# Episode state of a row (the env's ``_episode_over``: None before the first reset, then whether it ended).
-_NEVER_RESET, _RUNNING, _OVER = -1, 0, 1
+# The task settings every row must share (read off the envs; the reward settings are read at each step).
+_TASK_FIELDS = (
+    "arm",
+    "depth",
+    "success_threshold",
+    "max_joint_delta",
+    "frame_skip",
+    "subgoal_bonus",
+    "reward_type",
+    "max_episode_steps",
+)
 
 
 @dataclass(frozen=True)
@@ -80,29 +91,46 @@ class BatchStep:
 
     def info_dicts(self) -> list[dict[str, Any]]:
         """One info dict per row, equal (keys, values and Python types) to what ``env.step`` returns."""
-        columns = {
-            k: list(v.copy()) if v.ndim > 1 else [_INFO_TYPES.get(k, _identity)(x) for x in v.tolist()]
-            for k, v in self.info.items()
+        return [self.row_info(j) for j in range(len(self.reward))]
+
+    def row_info(self, j: int) -> dict[str, Any]:
+        """Row ``j``'s info as ``env.step`` returns it: Python scalars, and arrays as copies."""
+        return {
+            k: v[j].copy() if v.ndim > 1 else _INFO_TYPES.get(k, _identity)(v[j].item()) for k, v in self.info.items()
         }
-        return [dict(zip(columns, values, strict=True)) for values in zip(*columns.values(), strict=True)]
+
+    def row(self, j: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Row ``j`` as Gymnasium's ``step`` returns one env's step: ``(obs, reward, terminated, truncated, info)``."""
+        return (
+            {k: v[j] for k, v in self.observation.items()},
+            float(self.reward[j]),
+            bool(self.terminated[j]),
+            bool(self.truncated[j]),
+            self.row_info(j),
+        )
 
 
 def _identity(value):
     return value
 
 
+def _is_seqreach_env(env) -> bool:
+    """A :class:`~seqreach_gym.env.SeqReachEnv` (or subclass): a subgoal env on a Menagerie arm, read by its
+    hooks rather than its class, so that the env module can step itself through this one."""
+    return isinstance(env, SubgoalEnv) and hasattr(env, "arm_model") and hasattr(env, "_qpos_index")
+
+
 class SeqReachBatch:
     """N SeqReach envs of one arm and depth, stepped together (see the module docstring).
 
     Args:
-        envs: Bare :class:`SeqReachEnv` (or subclasses, e.g. the goal env) of one arm,
-            depth and set of task parameters; they are reset and stepped through this
-            batch from now on.
+        envs: Bare :class:`~seqreach_gym.env.SeqReachEnv` (or subclasses, e.g. the goal env) of one arm, depth
+            and set of task parameters.
     """
 
-    def __init__(self, envs: Sequence[SeqReachEnv]):
+    def __init__(self, envs: Sequence):
         envs = list(envs)
-        if not envs or not all(isinstance(env, SeqReachEnv) for env in envs):
+        if not envs or not all(_is_seqreach_env(env) for env in envs):
             raise InvalidArgumentError(
                 f"a SeqReachBatch needs one or more SeqReachEnv, got {[type(e).__name__ for e in envs]}"
             )
@@ -113,18 +141,8 @@ class SeqReachBatch:
                 "would be stepped twice a step)"
             )
         first = envs[0]
-        fields = (
-            "arm",
-            "depth",
-            "success_threshold",
-            "max_joint_delta",
-            "frame_skip",
-            "subgoal_bonus",
-            "reward_type",
-            "max_episode_steps",
-        )
         for env in envs[1:]:
-            differing = [f for f in fields if getattr(env, f) != getattr(first, f)]
+            differing = [f for f in _TASK_FIELDS if getattr(env, f) != getattr(first, f)]
             if differing or env.model is not first.model:
                 raise InvalidArgumentError(
                     f"the envs of a SeqReachBatch must share one task; they differ in {differing or ['model']}"
@@ -135,36 +153,15 @@ class SeqReachBatch:
         self.model, self.frame_skip = first.model, first.frame_skip
         self.max_joint_delta = first.max_joint_delta
         self.success_threshold = float(first.success_threshold)
-        self._goal_env = isinstance(first, SeqReachGoalEnv)  # adds the end effector before each step to its info
+        self._goal_env = first.reports_previous_achieved  # the goal env adds the end effector before each step
         self.action_shape = first.action_space.shape
         am = first.arm_model
         self.n_joints = am.n_joints
         self._ctrl_low, self._ctrl_high, self._ctrl_clipped = am.ctrl_low, am.ctrl_high, first._ctrl_clipped
         self._qpos_index, self._qvel_index, self._ctrl_index = first._qpos_index, first._qvel_index, first._ctrl_index
         self._ee_site = am.ee_site_id
-        # Where every index is a slice, each row's qpos, qvel, ctrl and end effector are views into its
-        # MjData (valid for the data's lifetime), so a step copies rows instead of indexing again.
-        self._views = None
-        if all(isinstance(i, slice) for i in (self._qpos_index, self._qvel_index, self._ctrl_index)):
-            self._views = [
-                (
-                    env.data,
-                    env.data.ctrl[self._ctrl_index],
-                    env.data.qpos[self._qpos_index],
-                    env.data.qvel[self._qvel_index],
-                    env.data.site_xpos[self._ee_site],
-                )
-                for env in envs
-            ]
+        self._sliced = all(isinstance(i, slice) for i in (self._qpos_index, self._qvel_index, self._ctrl_index))
         self._all = np.arange(self.n)
-        self.targets = np.zeros((self.n, self.depth, 3))
-        self.active = np.zeros(self.n, np.int64)
-        self.reached = np.zeros(self.n, np.int64)
-        self.elapsed = np.zeros(self.n, np.int64)
-        self.state = np.full(self.n, _NEVER_RESET, np.int8)
-        self._human = {
-            i for i, env in enumerate(envs) if env.render_mode == "human"
-        }  # redrawn after each step, as env.step does
 
     # The task settings a user may change on the envs (set_attr): read from them, never copied, so the batch's steps
     # and the envs' own compute_reward agree.
@@ -196,11 +193,7 @@ class SeqReachBatch:
             raise InvalidArgumentError(f"reset got {len(rows)} rows, {len(seeds)} seeds and {len(options)} options")
         observations, infos = [], []
         for i, seed, option in zip(rows.tolist(), seeds, options, strict=True):
-            env = self.envs[i]
-            observation, info = env.reset(seed=seed, options=option)
-            self.targets[i] = env.targets
-            self.active[i] = self.reached[i] = self.elapsed[i] = 0
-            self.state[i] = _RUNNING
+            observation, info = self.envs[i].reset(seed=seed, options=option)
             observations.append(observation)
             infos.append(info)
         if not observations:
@@ -211,86 +204,110 @@ class SeqReachBatch:
 
     def step(self, actions: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> BatchStep:
         """Advance ``rows`` (default: all, in order) by one control step; ``actions[j]`` drives ``rows[j]``."""
-        sys.audit("seqreach.env.step")
         rows = self.rows(rows)
-        m, n, depth = len(rows), self.n_joints, self.depth
+        envs = [self.envs[i] for i in rows.tolist()]
         actions = self._validated(actions, rows)
-        if (self.state[rows] != _RUNNING).any():
-            self._raise_not_running(rows)
-        row_list = rows.tolist()
-        observation = np.empty((m, 2 * n + 3))
-        if self._views is not None:
-            before = self._step_views(row_list, actions, observation)
-        else:
-            before = self._step_indexed(row_list, actions, observation)
-        ee = observation[:, 2 * n :]
+        for j, env in enumerate(envs):
+            if env._episode_over is not False:
+                when = "before the first reset()" if env._episode_over is None else "after the episode ended"
+                raise ResetNeededError(
+                    f"step() called on row {int(rows[j])} {when}; reset that row to start an episode"
+                )
+        return self.step_checked(envs, actions)
 
-        elapsed = self.elapsed[rows] + 1
-        targets = self.targets[rows]
-        index = self._all[:m]
-        active = self.active[rows]
-        distance = goal_distance(ee, targets[index, active])
-        reached_now = distance < self.success_threshold
-        reached = self.reached[rows]
-        if reached_now.any():  # as env.step: the pointer moves on and the distance is to the new active target
-            reached = reached + reached_now
-            active = np.where(reached_now, np.minimum(reached, depth - 1), active)
-            distance = np.where(reached_now, goal_distance(ee, targets[index, active]), distance)
-            self.reached[rows], self.active[rows] = reached, active
-        terminated = reached == depth
-        truncated = ~terminated & (elapsed >= self.max_episode_steps)
-        done = terminated | truncated
-        reward, terms = self._reward(before, ee, targets[index, active], distance, reached_now, reached, terminated)
-        self.elapsed[rows] = elapsed
-        if done.any():
-            self.state[rows[done]] = _OVER
-        for env, a, r, e, over in zip(
-            [self.envs[i] for i in row_list],
-            active.tolist(),
-            reached.tolist(),
-            elapsed.tolist(),
-            done.tolist(),
-            strict=True,
-        ):
-            env.active_index, env.subgoals_reached, env.elapsed_steps, env._episode_over = a, r, e, over
-        for i in self._human.intersection(row_list):
-            self.envs[i].render()
+    def step_checked(self, envs: list, actions: np.ndarray) -> BatchStep:
+        """The step of ``envs`` (rows of this batch whose episodes run) under ``actions`` already checked: ``(m,
+        *action_shape)``, finite, in [-1, 1]. What :meth:`step` does after its checks."""
+        observation, before, rows = self._rows_step(envs, actions)
+        m, n, depth = len(envs), self.n_joints, self.depth
+        active, reached, distance, reached_now, terminated, truncated, reward, terms, desired = zip(*rows, strict=True)
+        terminated = np.array(terminated, dtype=bool)
+        active = np.array(active, dtype=np.int64)
+        reached = np.array(reached, dtype=np.int64)
         return BatchStep(
             observation={
                 "observation": observation,
-                "achieved_goal": ee.copy(),
-                "desired_goal": targets[index, active],
-                "targets": targets.reshape(m, 3 * depth),
+                "achieved_goal": observation[:, 2 * n :].copy(),
+                "desired_goal": np.array(desired, dtype=np.float64).reshape(m, 3),
+                "targets": np.array([env.targets for env in envs], dtype=np.float64).reshape(m, 3 * depth),
                 "active_index": active[:, None].copy(),
             },
-            reward=reward,
+            reward=np.array(reward, dtype=np.float64),
             terminated=terminated,
-            truncated=truncated,
+            truncated=np.array(truncated, dtype=bool),
             info={
                 "is_success": terminated.copy(),
-                "subgoals_reached": reached.copy(),
-                "active_index": active.copy(),
-                "distance": distance,
-                **terms,
-                "subgoal_reached": reached_now,
+                "subgoals_reached": reached,
+                "active_index": active,
+                "distance": np.array(distance, dtype=np.float64),
+                **{name: np.array([t[name] for t in terms], dtype=np.float64) for name in terms[0]},
+                "subgoal_reached": np.array(reached_now, dtype=bool),
                 **({"previous_achieved_goal": before} if self._goal_env else {}),
             },
         )
 
-    def _reward(
-        self, before, ee, active_targets, distance, reached_now, reached, terminated
-    ) -> tuple[np.ndarray, dict]:
-        """:meth:`SubgoalEnv._reward <seqreach_gym.subgoal_env.SubgoalEnv._reward>` of every row (the same
-        operations)."""
-        if self.reward_type == "dense":
-            progress = goal_distance(before, active_targets) - distance
-            subgoal = self.subgoal_bonus * reached_now.astype(np.float64)
-            return progress + subgoal, {"reward_progress": progress, "reward_subgoal": subgoal}
-        if self.reward_type == "sparse":
-            sparse = np.where(terminated, 0.0, -1.0)
-            return sparse, {"reward_sparse": sparse}
-        reward_distance, reward_subgoal = -distance, self.subgoal_bonus * reached.astype(np.float64)
-        return reward_distance + reward_subgoal, {"reward_distance": reward_distance, "reward_subgoal": reward_subgoal}
+    def step_one(self, env, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """One env's step (a row of this batch) under an ``action`` already checked, as Gymnasium's ``step`` returns
+        it; the same step as :meth:`step_checked`'s, without stacking one row into arrays."""
+        observation, before, rows = self._rows_step([env], action[None])
+        active, reached, distance, reached_now, terminated, truncated, reward, terms, desired = rows[0]
+        n = self.n_joints
+        info = {
+            "is_success": terminated,
+            "subgoals_reached": reached,
+            "active_index": active,
+            "distance": distance,
+            **terms,
+            "subgoal_reached": reached_now,
+            **({"previous_achieved_goal": before[0].copy()} if self._goal_env else {}),
+        }
+        obs = {
+            "observation": observation[0],
+            "achieved_goal": observation[0, 2 * n :].copy(),
+            "desired_goal": desired.copy(),
+            "targets": env.targets.flatten(),
+            "active_index": np.array([active], dtype=np.int64),
+        }
+        return obs, float(reward), terminated, truncated, info
+
+    def _rows_step(self, envs: list, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[tuple]]:
+        """The one implementation of the step: the physics of every row (:meth:`_physics`), then each row's pointer,
+        reward and episode end under :mod:`seqreach_gym.rules`, written back to its env (Python scalars: a row's
+        rules cost less so than as arrays of one, and give the same bits, :mod:`seqreach_gym.distance`).
+
+        Returns the new proprioception ``(m, 2n + 3)``, the end effectors before the step ``(m, 3)``, and per row
+        ``(active, reached, distance, reached_now, terminated, truncated, reward, terms, desired_goal)``."""
+        sys.audit("seqreach.env.step")  # what benchmarks.plugins audits a plugin for; free with no hook
+        observation = np.empty((len(envs), 2 * self.n_joints + 3))
+        before = self._physics(envs, actions, observation)
+        depth, threshold, limit = self.depth, self.success_threshold, self.max_episode_steps
+        reward_type, bonus, start = self.reward_type, self.subgoal_bonus, 2 * self.n_joints
+        rows = []
+        for env, row, previous in zip(envs, observation, before, strict=True):
+            ee, targets = row[start:], env.targets
+            distance = point_distance(ee, targets[rules.active_index(env.subgoals_reached, depth)])
+            reached_now, reached = rules.advance(env.subgoals_reached, distance, threshold, depth)
+            active = rules.active_index(reached, depth)
+            if reached_now:  # the pointer moved on: the distance is to the new active target
+                distance = point_distance(ee, targets[active])
+            elapsed = env.elapsed_steps + 1
+            terminated = reached == depth
+            truncated = env.truncates_itself and not terminated and elapsed >= limit
+            reward, terms = rules.reward_terms(
+                reward_type,
+                bonus,
+                distance=distance,
+                distance_before=point_distance(previous, targets[active]),
+                reached_now=reached_now,
+                reached=reached,
+                terminated=terminated,
+            )
+            env.active_index, env.subgoals_reached, env.elapsed_steps = active, reached, elapsed
+            env._episode_over = terminated or truncated
+            if env.render_mode == "human":
+                env.render()
+            rows.append((active, reached, distance, reached_now, terminated, truncated, reward, terms, targets[active]))
+        return observation, before, rows
 
     def rows(self, rows: Sequence[int] | np.ndarray | None) -> np.ndarray:
         """``rows`` as an index array (None: every row), each in range and given once."""
@@ -307,41 +324,63 @@ class SeqReachBatch:
         return rows
 
     # -------------------------------------------------------------- helpers
-    def _commands(self, qpos: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """The actuator commands ``env._apply_action`` sends, for every row at once (the same operations)."""
-        command = qpos + actions * self.max_joint_delta
-        if self._ctrl_clipped:  # np.clip's values, for finite commands, without its per-call cost
+    def _physics(self, envs: list, actions: np.ndarray, observation: np.ndarray) -> np.ndarray:
+        """Command and step every row's arm, writing its new proprioception into ``observation``; the end effectors
+        before the step.
+
+        The command is ``qpos + action * max_joint_delta``, clipped to the control range; after the ``frame_skip``
+        substeps, forward kinematics gives the positions of the new state (not of the last substep)."""
+        views = [self._views(env) for env in envs]
+        if len(views) == 1:  # an env's own step: its arrays as they are, not stacked (the same operations)
+            before = views[0][4].copy()
+            self._drive(views[0], self._clipped(views[0][2] + actions[0] * self.max_joint_delta), observation[0])
+            return before[None]
+        before = np.array([v[4] for v in views]).reshape(len(views), 3)
+        commands = self._clipped(np.array([v[2] for v in views]) + actions * self.max_joint_delta)
+        for view, command, row in zip(views, commands, observation, strict=True):
+            self._drive(view, command, row)
+        return before
+
+    def _clipped(self, command: np.ndarray) -> np.ndarray:
+        """``command`` clipped to the control range in place: np.clip's values, for finite commands, without its
+        per-call cost."""
+        if self._ctrl_clipped:
             np.minimum(np.maximum(command, self._ctrl_low, out=command), self._ctrl_high, out=command)
         return command
 
-    def _step_views(self, row_list: list[int], actions: np.ndarray, observation: np.ndarray) -> np.ndarray:
-        """Step the rows, writing their new proprioception into ``observation``; the end effectors before the step."""
-        n, views = self.n_joints, self._views
-        handles = [views[i] for i in row_list]
-        before = np.array([h[4] for h in handles]).reshape(len(row_list), 3)
-        command = self._commands(np.array([h[2] for h in handles]).reshape(len(row_list), n), actions)
-        model, nstep, step, kinematics = self.model, self.frame_skip, mujoco.mj_step, mujoco.mj_kinematics
-        for row, c, (data, ctrl, qpos, qvel, ee) in zip(observation, command, handles, strict=True):
-            ctrl[:] = c
-            step(model, data, nstep=nstep)
-            kinematics(model, data)  # positions of the new state, not of the last substep (as the env does)
-            row[:n] = qpos
-            row[n : 2 * n] = qvel
-            row[2 * n :] = ee
-        return before
+    def _drive(self, view: tuple, command: np.ndarray, row: np.ndarray) -> None:
+        """One row's physics: the command to its actuators, ``frame_skip`` substeps, kinematics, its proprioception
+        into ``row``."""
+        data, ctrl, qpos, qvel, ee = view
+        if ctrl is None:  # joints or actuators not contiguous in the model: indexed, not viewed
+            data.ctrl[self._ctrl_index] = command
+        else:
+            ctrl[:] = command
+        mujoco.mj_step(self.model, data, nstep=self.frame_skip)
+        mujoco.mj_kinematics(self.model, data)
+        if qvel is None:
+            qpos, qvel, ee = data.qpos[self._qpos_index], data.qvel[self._qvel_index], data.site_xpos[self._ee_site]
+        n = self.n_joints
+        row[:n] = qpos
+        row[n : 2 * n] = qvel
+        row[2 * n :] = ee
 
-    def _step_indexed(self, row_list: list[int], actions: np.ndarray, observation: np.ndarray) -> np.ndarray:
-        n, datas = self.n_joints, [self.envs[i].data for i in row_list]
-        before = np.array([d.site_xpos[self._ee_site] for d in datas]).reshape(len(row_list), 3)
-        command = self._commands(np.array([d.qpos[self._qpos_index] for d in datas]).reshape(len(row_list), n), actions)
-        for row, c, data in zip(observation, command, datas, strict=True):
-            data.ctrl[self._ctrl_index] = c
-            mujoco.mj_step(self.model, data, nstep=self.frame_skip)
-            mujoco.mj_kinematics(self.model, data)
-            row[:n] = data.qpos[self._qpos_index]
-            row[n : 2 * n] = data.qvel[self._qvel_index]
-            row[2 * n :] = data.site_xpos[self._ee_site]
-        return before
+    def _views(self, env) -> tuple:
+        """``(data, ctrl, qpos, qvel, ee)`` of an env: views into its ``MjData`` (valid for the data's life, so kept on
+        the env while its data is the same), the indexed ones None where an index is not a slice."""
+        data = env.data
+        if not self._sliced:  # indexing copies: read afresh each step
+            return data, None, data.qpos[self._qpos_index], None, data.site_xpos[self._ee_site]
+        views = env.__dict__.get("_step_views")
+        if views is None or views[0] is not data:
+            views = env._step_views = (
+                data,
+                data.ctrl[self._ctrl_index],
+                data.qpos[self._qpos_index],
+                data.qvel[self._qvel_index],
+                data.site_xpos[self._ee_site],
+            )
+        return views
 
     def _validated(self, actions, rows: np.ndarray) -> np.ndarray:
         """The rows' actions as ``env.step`` checks them: a real dtype, one action per row, finite; clipped
@@ -361,12 +400,6 @@ class SeqReachBatch:
             bad = rows[~np.all(np.isfinite(array.reshape(len(rows), -1)), axis=1)]
             raise InvalidActionError(f"action must be finite; rows {bad.tolist()} are not")
         return np.clip(array, -1.0, 1.0) if low < -1.0 or high > 1.0 else array
-
-    def _raise_not_running(self, rows: np.ndarray) -> None:
-        states = self.state[rows]
-        j = int(np.flatnonzero(states != _RUNNING)[0])
-        when = "before the first reset()" if states[j] == _NEVER_RESET else "after the episode ended"
-        raise ResetNeededError(f"step() called on row {int(rows[j])} {when}; reset that row to start an episode")
 
 
 __all__ = ["BatchStep", "SeqReachBatch"]

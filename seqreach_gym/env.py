@@ -9,7 +9,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium_robotics.core import GoalEnv
 
+from seqreach_gym import rules
 from seqreach_gym.arms import ARMS
+from seqreach_gym.batch import SeqReachBatch
 from seqreach_gym.distance import goal_distance
 from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import validate_depth
@@ -105,7 +107,8 @@ class SeqReachEnv(SubgoalEnv):
 
     ## Arguments
     ``arm`` (a name of :data:`seqreach_gym.arms.ARMS`), ``depth`` (K >= 1),
-    ``success_threshold`` (m, default 0.05), ``max_joint_delta`` (rad, 0.05),
+    ``success_threshold`` (m; None, the default, is :data:`DEFAULT_SUCCESS_THRESHOLD`, 0.05),
+    ``max_joint_delta`` (rad, 0.05),
     ``control_dt`` (s, 0.04), ``min_separation`` (m, 0.1), ``subgoal_bonus``
     (1.0), ``reward_type`` (``"dense"``, ``"sparse"`` or ``"cumulative"``; see Rewards),
     ``reset_noise_scale`` (rad, 0.02), ``target_sampling`` (``"near_home"``,
@@ -114,12 +117,14 @@ class SeqReachEnv(SubgoalEnv):
     ``"human"``; frames are :data:`seqreach_gym.models.RENDER_SIZE`).
     """
 
+    reports_previous_achieved = False  # whether a step's info carries the end effector before it (the goal env's)
+
     def __init__(
         self,
         arm: str = "panda",
         depth: int = 1,
         *,
-        success_threshold: float = DEFAULT_SUCCESS_THRESHOLD,
+        success_threshold: float | None = None,
         max_joint_delta: float = 0.05,
         control_dt: float = 0.04,
         min_separation: float = 0.1,
@@ -135,6 +140,8 @@ class SeqReachEnv(SubgoalEnv):
     ):
         self.depth = validate_depth(depth)
         self.reward_type = check_reward_type(reward_type)
+        if success_threshold is None:  # read here, not bound at import: the knob's value when the env is made
+            success_threshold = DEFAULT_SUCCESS_THRESHOLD
         self.success_threshold = checked_float("success_threshold", success_threshold, positive=True)
         # A joint moves at most MAX_JOINT_DELTA rad a control step (beyond it the position servos go unstable and
         # observations leave their space), and a control step lasts up to MAX_CONTROL_DT s.
@@ -185,6 +192,7 @@ class SeqReachEnv(SubgoalEnv):
         )
 
         self.targets = np.zeros((self.depth, 3))
+        self._batch: SeqReachBatch | None = None  # the batch of one this env steps through, built at the first step
         self._init_episode_state()
 
     def _proprioception_space(self) -> spaces.Box:
@@ -233,14 +241,20 @@ class SeqReachEnv(SubgoalEnv):
     def _sample_targets(self) -> np.ndarray:
         return self.sampler.sample(self.np_random, self.depth, self.ee_pos)
 
-    def _apply_action(self, action: np.ndarray) -> None:
-        am, model, data = self.arm_model, self.model, self.data
-        command = data.qpos[self._qpos_index] + action * self.max_joint_delta
-        if self._ctrl_clipped:
-            command = np.clip(command, am.ctrl_low, am.ctrl_high)
-        data.ctrl[self._ctrl_index] = command
-        mujoco.mj_step(model, data, nstep=self.frame_skip)
-        mujoco.mj_kinematics(model, data)  # positions of the new state, not of the last substep
+    # ------------------------------------------------------------------ step
+    def step(self, action):
+        """One control step: this env's row of a :class:`~seqreach_gym.batch.SeqReachBatch` of itself, the one
+        implementation of the step (the actuator command, the physics, the pointer, the reward)."""
+        action = self._checked_action(action)
+        batch = self._batch
+        if batch is None or batch.envs[0].data is not self.data or batch.model is not self.model:
+            batch = self._batch = SeqReachBatch([self])
+        return batch.step_one(self, action)
+
+    def __getstate__(self) -> dict:
+        # The batch of one holds this env, and the step's views into its MjData would come back as detached copies:
+        # both are rebuilt at the next step (a copy gets its own).
+        return {**super().__getstate__(), "_batch": None, "_step_views": None}
 
     # ------------------------------------------------------------- rendering
     def _default_camera(self) -> dict[str, Any]:
@@ -295,10 +309,7 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
     :class:`SeqReachEnv`: their flat views are not goal envs.
     """
 
-    def step(self, action):
-        observation, reward, terminated, truncated, info = super().step(action)
-        info["previous_achieved_goal"] = self._previous_achieved.copy()
-        return observation, reward, terminated, truncated, info
+    reports_previous_achieved = True  # info["previous_achieved_goal"], which compute_reward's progress term reads
 
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
         distance = goal_distance(achieved_goal, desired_goal)
@@ -319,12 +330,13 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
             previous = np.array([i["previous_achieved_goal"] for i in infos], dtype=np.float64).reshape(
                 np.shape(achieved_goal)
             )
-            reward = (goal_distance(previous, desired_goal) - distance) + self.subgoal_bonus * column("subgoal_reached")
+            terms = {"distance_before": goal_distance(previous, desired_goal), "reached_now": column("subgoal_reached")}
         elif self.reward_type == "sparse":
             before = self._subgoals_before(infos, np.shape(distance))
-            reward = np.where((distance < self.success_threshold) & (before == self.depth - 1), 0.0, -1.0)
+            terms = {"terminated": rules.within(distance, self.success_threshold) & (before == self.depth - 1)}
         else:
-            reward = -distance + self.subgoal_bonus * column("subgoals_reached")
+            terms = {"reached": column("subgoals_reached")}
+        reward, _ = rules.reward_terms(self.reward_type, self.subgoal_bonus, distance=distance, **terms)
         return reward if np.ndim(reward) else float(reward)
 
     def _subgoals_before(self, infos: list[dict], shape: tuple) -> np.ndarray:
@@ -339,7 +351,7 @@ class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
         (the subgoals reached before the step), never from the env's live state; batched as ``compute_reward``."""
         distance = goal_distance(achieved_goal, desired_goal)
         before = self._subgoals_before(_infos(info, np.shape(distance)), np.shape(distance))
-        terminated = (distance < self.success_threshold) & (before >= self.depth - 1)
+        terminated = rules.within(distance, self.success_threshold) & (before >= self.depth - 1)
         return terminated if np.ndim(terminated) else bool(terminated)
 
     def compute_truncated(self, achieved_goal, desired_goal, info) -> bool:

@@ -46,6 +46,9 @@ COMPOSITE_VIEWS: tuple[str, ...] = ("Composed", "Monolith")
 VIEW_NAMES: tuple[str, ...] = (*ARM_VIEWS, *BASE_VIEWS, *COMPOSITE_VIEWS)
 
 
+STEPS_PER_SUBGOAL = 90  # SeqReach's time budget per subgoal: a depth-K episode has 90 K control steps
+
+
 @dataclass(frozen=True)
 class TaskFamily:
     """One task family.
@@ -62,7 +65,7 @@ class TaskFamily:
     bodies: tuple[str, ...]
     views: tuple[str, ...]
     fixed_depth: int | None = None
-    steps_per_subgoal: tuple[int, ...] = (90,)
+    steps_per_subgoal: tuple[int, ...] = (STEPS_PER_SUBGOAL,)
 
     def max_episode_steps(self, depth: int) -> int:
         per = self.steps_per_subgoal

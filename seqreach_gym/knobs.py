@@ -157,7 +157,7 @@ KNOBS: tuple[Knob, ...] = (
     Knob(
         "STEPS_PER_SUBGOAL",
         "constant",
-        "seqreach_gym.registration:STEPS_PER_SUBGOAL",
+        "seqreach_gym.keys:STEPS_PER_SUBGOAL",
         "90",
         "SeqReach's time budget per subgoal: a depth-K id's TimeLimit is 90 K steps.",
     ),

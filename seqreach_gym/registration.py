@@ -20,12 +20,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from seqreach_gym.keys import REGISTERED_DEPTHS, TASK, TASKS, TaskKey, env_id
+from seqreach_gym.keys import REGISTERED_DEPTHS, STEPS_PER_SUBGOAL, TASK, TASKS, TaskKey, env_id
 
 # The module name is the group ``gym.pprint_registry()`` lists the ids under.
 TASK_ENTRY_POINT = "seqreach_gym.seqreach:make_task_env"
 VIEW_ENTRY_POINT = "wrappers.seqreach:make_view_env"
-STEPS_PER_SUBGOAL = 90
 
 
 def max_episode_steps(depth: int, task: str = TASK) -> int:

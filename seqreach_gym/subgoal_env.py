@@ -21,6 +21,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from seqreach_gym import rules
 from seqreach_gym._spec import check_caller_time_limit
 from seqreach_gym.distance import point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, RenderUnavailableError, ResetNeededError
@@ -261,12 +262,18 @@ class SubgoalEnv(gym.Env):
     def _body_name(self) -> str:
         return getattr(self, "arm", type(self).__name__)
 
-    def step(self, action):
-        sys.audit("seqreach.env.step")
+    def _checked_action(self, action: Any) -> np.ndarray:
+        """``action`` checked for a step: the episode must be running, the action valid (then clipped)."""
         if self._episode_over is not False:
             when = "before the first reset()" if self._episode_over is None else "after the episode ended"
             raise ResetNeededError(f"step() called {when}; call reset() to start an episode")
-        action = self._validated_action(action)
+        return self._validated_action(action)
+
+    def step(self, action):
+        """One control step of a family whose step is per env (the mobile bodies; SeqReach arms step batch-first,
+        :class:`~seqreach_gym.batch.SeqReachBatch`), under the same rules (:mod:`seqreach_gym.rules`)."""
+        sys.audit("seqreach.env.step")
+        action = self._checked_action(action)
         k = self.active_index
         following = min(k + 1, self.depth - 1)
         before = self._achieved(k).copy()  # the points that must reach the active subgoal and the next, before the step
@@ -275,39 +282,31 @@ class SubgoalEnv(gym.Env):
         self.elapsed_steps += 1
 
         distance = point_distance(self._achieved(k), self.active_target)
-        reached = distance < self.thresholds[k]
+        reached, completed = rules.advance(self.subgoals_reached, distance, float(self.thresholds[k]), self.depth)
+        reached, self.subgoals_reached = bool(reached), int(completed)
         if reached:
-            self.subgoals_reached += 1
-            self.active_index = min(self.subgoals_reached, self.depth - 1)
+            self.active_index = int(rules.active_index(self.subgoals_reached, self.depth))
             distance = point_distance(self._achieved(self.active_index), self.active_target)
-        self._previous_achieved = before_following if reached else before  # for the subgoal active after the step
+        previous = before_following if reached else before  # the point before the step that the active subgoal needs
         terminated = self.subgoals_reached == self.depth
         truncated = self.truncates_itself and not terminated and self.elapsed_steps >= self.max_episode_steps
         self._episode_over = terminated or truncated
-        reward, terms = self._reward(bool(reached), distance, terminated)
+        reward, terms = rules.reward_terms(
+            self.reward_type,
+            self.subgoal_bonus,
+            distance=distance,
+            distance_before=point_distance(previous, self.active_target),
+            reached_now=reached,
+            reached=self.subgoals_reached,
+            terminated=terminated,
+        )
 
         info = self._get_info(distance)
-        info.update(terms)
+        info.update({name: float(term) for name, term in terms.items()})
         info["subgoal_reached"] = bool(reached)
         if self.render_mode == "human":
             self.render()
-        return self._get_obs(), reward, bool(terminated), bool(truncated), info
-
-    def _reward(self, reached: bool, distance: float, terminated: bool) -> tuple[float, dict[str, float]]:
-        """The step's reward under ``reward_type`` and its terms (see the class docstring); ``distance`` is the
-        achieved point's distance to the subgoal active after the step."""
-        if self.reward_type == "dense":
-            progress = point_distance(self._previous_achieved, self.active_target) - distance
-            subgoal = self.subgoal_bonus * reached
-            return float(progress + subgoal), {"reward_progress": progress, "reward_subgoal": subgoal}
-        if self.reward_type == "sparse":
-            sparse = 0.0 if terminated else -1.0
-            return sparse, {"reward_sparse": sparse}
-        reward_distance, reward_subgoal = -distance, self.subgoal_bonus * self.subgoals_reached
-        return float(reward_distance + reward_subgoal), {
-            "reward_distance": reward_distance,
-            "reward_subgoal": reward_subgoal,
-        }
+        return self._get_obs(), float(reward), bool(terminated), bool(truncated), info
 
     # ------------------------------------------------------------- rendering
     def render(self):

@@ -5,6 +5,7 @@ import pytest
 
 import policies.demos as demos_module
 import policies.evaluation as evaluation
+import wrappers.batch
 from policies import AgentConfig, DeliberativeAgent, DLSExpert, evaluate, train_bc
 from policies.demos import view_demos
 from policies.evaluation import EpisodeBatch
@@ -103,7 +104,8 @@ def test_batched_episodes_follow_the_view_and_env_arguments(key, kwargs):
 
 
 def test_evaluation_and_demos_give_the_per_env_paths_results(monkeypatch):
-    """evaluate() and the demo stream take the batched path, with the per-env path's outcomes and trajectories."""
+    """evaluate() and the demo stream on a ViewBatch give what their one loop gives on the same task's gym.make envs
+    stepped one by one (EnvRows, each env a batch of one under its TimeLimit): outcomes and trajectories."""
     key = TaskKey("panda", 1, "AgentPointer")
     bare = demos_module.collect_demos(key.bare, 6, seed=0)
     agent = DeliberativeAgent(
@@ -117,8 +119,11 @@ def test_evaluation_and_demos_give_the_per_env_paths_results(monkeypatch):
     for who, where, env_kwargs in cases:
         batched = evaluate(who, where, n_episodes=9, seed=500, env_kwargs=env_kwargs)
         with monkeypatch.context() as patch:
-            patch.setattr(evaluation, "batchable", lambda *_: False)
+            patch.setattr(wrappers.batch, "batchable", lambda *_: False)
+            assert isinstance(wrappers.batch.make_batch(where, 1, **env_kwargs), wrappers.batch.EnvRows)
+            evaluation.ENV_POOL._free.clear()
             per_env = evaluate(who, where, n_episodes=9, seed=500, env_kwargs=env_kwargs)
+            evaluation.ENV_POOL._free.clear()
         for field in ("success", "subgoals_reached", "lengths"):
             np.testing.assert_array_equal(getattr(batched, field), getattr(per_env, field))
     for where, env_kwargs in (
@@ -126,7 +131,9 @@ def test_evaluation_and_demos_give_the_per_env_paths_results(monkeypatch):
         (TaskKey("kinova_gen3", 2, "Hint"), {"target_sampling": "workspace"}),
     ):
         batched = demos_module.expert_episodes(where, 4, range(7), batch=3, **env_kwargs)
-        per_env = demos_module._per_env_expert_episodes(where, 4, range(7), 3, env_kwargs)
+        with monkeypatch.context() as patch:
+            patch.setattr(wrappers.batch, "batchable", lambda *_: False)
+            per_env = demos_module.expert_episodes(where, 4, range(7), batch=3, **env_kwargs)
         for (a, success_a), (b, success_b) in zip(batched, per_env, strict=True):
             assert success_a == success_b and a.terminal == b.terminal and list(a.infos) == list(b.infos)
             np.testing.assert_array_equal(a.acts, b.acts)
@@ -169,9 +176,9 @@ def test_bad_steps_are_typed_errors_naming_the_problem():
     batch.step(zeros * 0 + 5.0, rows=None)  # out-of-range actions are clipped, as env.step clips them
     env = batch.envs[0]
     for _ in range(env.max_episode_steps - 1):
-        if batch.state[0]:
+        if env._episode_over:
             break
         batch.step(zeros[:1], rows=[0])
-    assert env._episode_over and env.elapsed_steps == batch.elapsed[0]
+    assert env._episode_over and env.elapsed_steps == env.max_episode_steps
     with pytest.raises(ResetNeededError, match="row 0 after the episode ended"):
         batch.step(zeros[:1], rows=[0])

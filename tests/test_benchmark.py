@@ -105,6 +105,7 @@ def test_skill_and_flat_cells_record_identical_supervision_at_depth_1(tiny_run):
         assert by_agent["deliberative"] == by_agent["oracle"] == by_agent["reactive"], arm_seed
 
 
+@pytest.mark.slow
 def test_report_only_rebuilds_identical_tables(tiny_run):
     before = {name: (tiny_run / name).read_bytes() for name in ("tables.md", "gate.md", "summary.json")}
     result = _run(tiny_run, "--report-only")
@@ -113,6 +114,7 @@ def test_report_only_rebuilds_identical_tables(tiny_run):
         assert (tiny_run / name).read_bytes() == content, name
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_without_recomputing(tiny_run, tmp_path):
     store = CellStore(tiny_run)
     records = sorted(store.cells.glob("*.json"))
@@ -276,6 +278,7 @@ def make_cells_for_tiny():
     return make_cells(profile_from_args(PROFILES["quick"], args, tuple(EXPERIMENTS)))
 
 
+@pytest.mark.slow
 def test_finished_cells_restore_from_a_committed_summary(tiny_run, tmp_path):
     """A fresh checkout holds summary.json but no cell cache: the run resumes from the summary.
 
@@ -297,6 +300,7 @@ def test_finished_cells_restore_from_a_committed_summary(tiny_run, tmp_path):
     assert {p.name: json.loads(p.read_text()) for p in (fresh / "cache" / "tuning").glob("*.json")} == searched
 
 
+@pytest.mark.slow
 def test_an_arm_whose_tuned_records_disagree_or_hold_no_choice_searches_again(tiny_run, tmp_path):
     summary = json.loads((tiny_run / "summary.json").read_text())
     tuned = [r for r in summary["cells"] if r["cell"]["agent"] == "gru_tuned"]
@@ -389,6 +393,7 @@ def test_report_sentences_follow_the_data(tiny_run, tmp_path):
     assert after != before and "0.988" in after and "The reactive collapse does not reproduce" in after
 
 
+@pytest.mark.slow
 def test_the_workspace_demo_sweep_runs_end_to_end_and_reads_its_rule(tmp_path):
     """The ceiling experiment's tiny grid (1, 3 and 10 times 2 demos) trains, scores against the expert, and
     its table gives the pre-registered reading."""
@@ -485,6 +490,7 @@ def test_runner_reads_each_demo_file_once_per_view_and_sees_a_rebuilt_file(tmp_p
     assert reads == [path]
 
 
+@pytest.mark.slow
 def test_twin_cells_reuse_their_finished_within_twin_and_equal_computing_it(tmp_path):
     """Budget cells at depth 3, the pointer check's agent side and the expert reading V1 are within
     cells under another name: reused when done, identical either way."""
@@ -599,6 +605,7 @@ def test_throughput_resume_table_times_one_save_against_one_epoch():
     assert epoch.endswith(" s") and save.endswith(" ms") and size.endswith(" MB") and float(share) > 0, table
 
 
+@pytest.mark.slow
 def test_a_subset_report_says_which_records_it_dropped_from_the_summary(tiny_run, tmp_path):
     import shutil
 
@@ -883,10 +890,11 @@ def test_table2s_matched_vs_tuned_note_says_tuning_helped_only_when_the_ci_exclu
 
 
 def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
-    from benchmarks.experiments.within import OFFSETS_COLLAPSE, OFFSETS_MARGIN, offsets_readings
+    from benchmarks.experiments.within import OFFSETS_COLLAPSE, offsets_readings
     from benchmarks.results import Results
+    from benchmarks.stats import CONTROL_MARGIN
 
-    assert (OFFSETS_MARGIN, OFFSETS_COLLAPSE) == (0.05, 0.10)  # the pre-registration: changing it is a new row
+    assert (CONTROL_MARGIN, OFFSETS_COLLAPSE) == (0.05, 0.10)  # the pre-registration: changing it is a new row
 
     def record(agent, arm, depth, success):
         cell = {"experiment": "cross", "agent": agent, "arm": arm, "depth": depth, "seed": 0, "budget": 100}

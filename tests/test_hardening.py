@@ -97,7 +97,14 @@ def _children(pid: int) -> set[int]:
 
 
 # 1. Workers die with their parent; Ctrl-C and SIGTERM stop a run cleanly with how to resume.
-@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize(
+    "how",
+    [  # SIGTERM by default; the two others (a minute each) in the slow run
+        pytest.param(signal.SIGKILL, marks=pytest.mark.slow),
+        signal.SIGTERM,
+        pytest.param(signal.SIGINT, marks=pytest.mark.slow),
+    ],
+)
 def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     out = tmp_path / "run"
     args = [
@@ -148,6 +155,7 @@ def test_killed_main_process_leaves_no_worker_and_resumes(tmp_path, how):
     assert len(list((out / "cells").glob("*.json"))) == _n_cells(args)
 
 
+@pytest.mark.slow
 def test_a_run_killed_mid_training_resumes_that_training_with_the_same_result(tmp_path):
     """SIGKILL inside a cell's BC training: the rerun goes on from the resume point and gives the
     uninterrupted run's record (the same episodes), leaving no resume file behind."""
@@ -215,6 +223,7 @@ def small_run(tmp_path_factory):
 
 
 # 2. A corrupt cell file or cached artifact is moved aside (by path) and recomputed.
+@pytest.mark.slow
 def test_corrupt_cell_and_cache_files_are_set_aside_and_rebuilt(small_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(small_run, out)
@@ -240,6 +249,7 @@ def test_corrupt_cell_and_cache_files_are_set_aside_and_rebuilt(small_run, tmp_p
 
 
 # 3. The report uses exactly the profile's cells and says when the folder holds others.
+@pytest.mark.slow
 def test_report_does_not_mix_configurations(small_run, tmp_path):
     out = tmp_path / "mixed"
     shutil.copytree(small_run, out)
@@ -296,6 +306,7 @@ def test_bad_output_folders_and_empty_report_only(tmp_path):
 
 
 # 5. Two runs on one folder share the work: every cell is computed once.
+@pytest.mark.slow
 def test_concurrent_runs_share_cells(tmp_path):
     out = tmp_path / "shared"
     args = [
@@ -573,9 +584,9 @@ def test_evaluate_checks_the_agent_before_building_envs(monkeypatch):
     name = env_id("panda", 1, "NoHint")
     agent = train_bc(name, collect_demos(name, 2, seed=0), seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))
     built = []
-    real_take = evaluation_module.ENV_POOL.take
+    real_take = evaluation_module.ENV_POOL.take_batch
     monkeypatch.setattr(
-        evaluation_module.ENV_POOL, "take", lambda key, kwargs, n: built.append(key) or real_take(key, kwargs, n)
+        evaluation_module.ENV_POOL, "take_batch", lambda key, kwargs, n: built.append(key) or real_take(key, kwargs, n)
     )
     with pytest.raises(AgentEnvMismatchError):
         evaluate(agent, env_id("panda", 2, "NoHint"), n_episodes=500, seed=0)
@@ -855,7 +866,7 @@ def test_d12_a_read_only_cells_folder_is_a_one_line_error(tmp_path):
 @pytest.mark.parametrize(
     "dataset_id, n, message",
     [
-        ("seqreach/exists-v0", "1", "already exists locally"),
+        pytest.param("seqreach/exists-v0", "1", "already exists locally", marks=pytest.mark.slow),  # writes one first
         ("../../x", "1", "is not a Minari id of the form"),
         ("plainname", "1", "is not a Minari id of the form"),
         ("seqreach/fresh-v0", "0", "n_episodes (--n) must be an int >= 1, got 0"),
@@ -1057,6 +1068,7 @@ def _cells_of(out: Path) -> dict[str, float]:
     return {p.name: json.loads(p.read_text())["success"] for p in sorted((out / "cells").glob("*.json"))}
 
 
+@pytest.mark.slow
 def test_d5_demos_of_another_arm_under_a_tasks_cache_name_are_set_aside_and_rebuilt(small_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(small_run, out)
@@ -1076,6 +1088,7 @@ def test_d5_demos_of_another_arm_under_a_tasks_cache_name_are_set_aside_and_rebu
     assert _cells_of(out) == before  # rebuilt from panda's own stream
 
 
+@pytest.mark.slow
 def test_d6_a_model_of_another_view_under_a_models_cache_name_is_set_aside_and_rebuilt(small_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(small_run, out)
@@ -1118,6 +1131,7 @@ def test_d3_an_unreadable_summary_is_kept_before_the_report_rewrites_it(small_ru
     assert [p.read_text() for p in (out / "corrupt").glob("summary.json.*")] == ['{"cells": [ truncated']
 
 
+@pytest.mark.slow
 def test_d4_cells_whose_report_fields_are_malformed_are_set_aside_and_recomputed(small_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(small_run, out)

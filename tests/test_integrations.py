@@ -56,6 +56,7 @@ def _ray_workers_running_a_cell():
     return [p for p in psutil.process_iter(["cmdline"]) if (p.info["cmdline"] or [""])[0].startswith("ray::_run_cell")]
 
 
+@pytest.mark.slow
 def test_ray_gives_the_local_pools_cells_and_a_killed_worker_loses_no_finished_cell(local_run, tmp_path):
     """A real local Ray cluster: cell-for-cell the local pool's results, though one worker is killed mid-run."""
     pytest.importorskip("ray")
@@ -115,6 +116,7 @@ def test_minari_round_trip_gives_the_same_demos_and_the_same_weights(tmp_path, m
         assert (tensor == weights[1][name]).all(), name
 
 
+@pytest.mark.slow
 def test_the_export_command_says_which_extra_it_needs_or_writes_the_dataset(tmp_path):
     env = {**os.environ, "MINARI_DATASETS_PATH": str(tmp_path)}
     command = [

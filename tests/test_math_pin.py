@@ -57,6 +57,7 @@ def test_the_pin_gives_the_second_hosts_weights():
     assert json.loads(result.stdout)["weights_sha256"] == expected
 
 
+@pytest.mark.slow
 def test_the_canary_tells_the_math_paths_apart():
     """The pin's canary in a fresh process: the pinned value; MKL's default and COMPATIBLE paths give others
     (so the check of a pin can fail), and a native run says it is unpinned but on one thread."""
@@ -87,6 +88,7 @@ def test_a_pin_after_torch_computed_is_an_error_and_before_it_holds():
     assert "call policies.pin_math() before anything else" in late.stderr
 
 
+@pytest.mark.slow
 def test_train_bc_honours_the_switch_in_a_users_script():
     """SEQREACH_MATH=avx2 in the environment pins a user's process at its first train_bc; unset, nothing is pinned."""
     code = (
@@ -183,6 +185,7 @@ def test_provenance_spans_and_the_reports_first_lines_say_when_they_are_mixed():
     assert preamble[2].startswith("**Provenance:** **mixed**: the 2 recorded cells span 2 CPUs")
 
 
+@pytest.mark.slow
 def test_a_cell_records_its_provenance_and_its_models_are_cached_per_math_path(tmp_path):
     """A computed cell's record names the CPU, versions, math path and commit; its models sit under the path's tag."""
     from benchmarks.provenance import math_tag

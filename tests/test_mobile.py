@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from sweep import sweep
 
 from policies import evaluate
 from policies.expert import EXPERTS
@@ -27,7 +28,7 @@ MOBILE_IDS = [
 ]
 
 
-@pytest.mark.parametrize("name", MOBILE_IDS)
+@pytest.mark.parametrize("name", sweep(MOBILE_IDS))
 def test_mobile_ids_pass_both_env_checkers(name):
     key = TaskKey.parse(name)
     with warnings.catch_warnings():
@@ -143,6 +144,7 @@ def test_composed_agent_takes_no_composite_demonstration():
     assert built.extra["composite_demos"] == 0
 
 
+@pytest.mark.slow
 def test_tiny_composition_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "comp"
     result = subprocess.run(

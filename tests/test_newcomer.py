@@ -45,6 +45,7 @@ def _check_quick_outputs(out: Path) -> None:
     assert "0.631" in tables and "Training budget:" in tables
 
 
+@pytest.mark.slow
 def test_quick_profile_writes_the_gate_row_and_every_figure(tmp_path):
     """The quick profile's shape, at a fraction of its size (the full one is a slow test)."""
     result = _run(
@@ -83,6 +84,7 @@ def _readme_snippets() -> list[str]:
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_readme_snippets())))
 def test_readme_python_snippets_run(index, tmp_path):
     """The README's examples run in the default test run (a newcomer's first five minutes)."""

@@ -69,6 +69,7 @@ def plugin_file(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_a_plugin_row_joins_the_tables_and_leaderboard_and_no_baseline_cell_is_recomputed(
     baseline, plugin_file, tmp_path
 ):
@@ -107,6 +108,7 @@ def test_a_plugin_row_joins_the_tables_and_leaderboard_and_no_baseline_cell_is_r
     assert f"note: {n_left} of this run's {n_baseline} cells are done" in partial.stdout
 
 
+@pytest.mark.slow
 def test_editing_the_plugin_invalidates_its_cells_and_only_its_cells(baseline, plugin_file):
     first = _run(baseline, "--agent-plugin", f"{plugin_file}:build", "--agent-name", "hist")
     assert first.returncode == 0 and "computed 0 cells here" in first.stdout, "an unchanged plugin is not recomputed"
@@ -185,6 +187,7 @@ def test_a_failing_plugin_gets_a_typed_error_naming_it_and_the_cell_and_finished
     assert (baseline / "summary.json").read_text() == summary_before
 
 
+@pytest.mark.slow
 def test_an_evaluation_only_checkpoint_is_scored_where_it_serves_and_says_so(baseline, tmp_path):
     from policies import AgentConfig, collect_demos, save, train_bc
     from seqreach_gym.keys import TaskKey
@@ -202,6 +205,7 @@ def test_an_evaluation_only_checkpoint_is_scored_where_it_serves_and_says_so(bas
     assert len(rows) == 1 and rows[0].endswith("| no: evaluation only |")
 
 
+@pytest.mark.slow
 def test_bad_plugin_flags_are_named(baseline, tmp_path):
     cases = [
         (["--agent-plugin", "examples/history_mlp.py:build"], "--agent-plugin and --agent-name go together"),
@@ -360,6 +364,7 @@ def test_h14_a_her_model_from_the_shipped_sac_settings_loads_with_its_env(tmp_pa
     assert plugin.view is None and plugin.task.view is None and callable(plugin.ready.predict)
 
 
+@pytest.mark.slow
 def test_h16_cost_reads_an_sb3_models_identity_without_unpickling_it(baseline, tmp_path):
     """H16: --cost loads nothing: a file that is no SB3 model at all (so nothing to unpickle) still gets its cost,
     while scoring it fails, as loading it must."""
@@ -402,6 +407,7 @@ def build(key, demos, seed, config):
 """
 
 
+@pytest.mark.slow
 def test_h3_a_plugin_that_runs_the_simulator_or_names_the_seeds_is_flagged(baseline, tmp_path):
     """H3: a plugin is trusted code, but what it reaches for shows: its source naming the held-out seeds, and its
     code building the expert and resetting envs while the runner calls it, flag its row in the record and the
@@ -441,6 +447,7 @@ def test_h3_a_plugin_that_runs_the_simulator_or_names_the_seeds_is_flagged(basel
     assert all("flags" not in r["plugin"] for r in honest), "the example plugin reaches for nothing"
 
 
+@pytest.mark.slow
 def test_h7_a_name_another_plugin_holds_in_the_folder_is_refused(baseline, tmp_path):
     """H7: a second plugin of another source under a name the folder's rows hold would replace them: refused."""
     first = _plugin(tmp_path, "one", NO_CONFIG)
@@ -452,6 +459,7 @@ def test_h7_a_name_another_plugin_holds_in_the_folder_is_refused(baseline, tmp_p
     assert any(r["cell"]["agent"] == "twice" for r in _summary(baseline)), "the first plugin's rows stay"
 
 
+@pytest.mark.slow
 def test_h43_a_plugin_that_reports_no_training_is_labelled_so(baseline, tmp_path):
     """H43: a factory that ignores the config and reports no train_stats: its row says its budget is unreported."""
     path = _plugin(tmp_path, "untrained", NO_CONFIG)

@@ -597,3 +597,14 @@ def test_a_bad_resume_interval_is_a_typed_error_naming_the_variable(tmp_path, mo
             ResumePoint(tmp_path / "p.pt", {})
     monkeypatch.setenv("SEQREACH_RESUME_EVERY_S", "2.5")
     assert ResumePoint(tmp_path / "p.pt", {}).every_s == 2.5
+
+
+def test_the_checkpoint_registry_names_classes_that_exist_and_the_recurrent_cells_it_checks():
+    """The registry is entry points (no agent import in checkpoints); each resolves, and the cell names checked in a
+    header are the sequence policies' own."""
+    from policies.checkpoints import AGENT_KINDS, agent_class
+    from policies.config import RECURRENT_CELL_NAMES
+    from policies.recurrent import RECURRENT_CELLS
+
+    assert all(callable(getattr(agent_class(kind), "from_checkpoint", None)) for kind in AGENT_KINDS)
+    assert tuple(RECURRENT_CELLS) == RECURRENT_CELL_NAMES

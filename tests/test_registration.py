@@ -9,6 +9,7 @@ import gymnasium as gym
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from sweep import sweep
 
 import seqreach_gym
 from seqreach_gym import ARMS, MAX_DEPTH, REGISTERED_DEPTHS, VIEW_NAMES, TaskKey, base_env_ids, env_id, generic_env_ids
@@ -38,7 +39,7 @@ def test_register_again_is_silent():
         seqreach_gym.register_envs()
 
 
-@pytest.mark.parametrize("name", base_env_ids())
+@pytest.mark.parametrize("name", sweep(base_env_ids()))
 def test_env_checkers_pass(name):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -163,3 +164,112 @@ def test_imports_run_one_way(layer):
         str(path.relative_to(ROOT)): sorted(_imported_layers(path) & above) for path in (ROOT / layer).rglob("*.py")
     }
     assert {p: up for p, up in offenders.items() if up} == {}
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node Python may run on import or call: all but ``if TYPE_CHECKING:`` bodies (typing only) and ``if
+    __name__ == "__main__":`` bodies (a script's entry, which runs as another module, ``__main__``)."""
+
+    def skipped(node: ast.AST) -> bool:
+        test = node.test if isinstance(node, ast.If) else None
+        return (
+            isinstance(test, ast.Name)
+            and test.id == "TYPE_CHECKING"
+            or isinstance(test, ast.Attribute)
+            and test.attr == "TYPE_CHECKING"
+            or isinstance(test, ast.Compare)
+            and isinstance(test.left, ast.Name)
+            and test.left.id == "__name__"
+        )
+
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            stack.extend(child.orelse if skipped(child) else [child])
+
+
+def _module_graph(package: str) -> dict[str, dict[str, int]]:
+    """``module -> {module of the same package it imports: line}``, imports in functions included. ``from pkg import
+    name`` is the submodule ``pkg.name`` where there is one, else what the package's lazy table (``_LAZY``) loads the
+    name from, else the package itself."""
+    files = {}
+    for path in (ROOT / package).rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    lazy = {}
+    for module, path in files.items():
+        if path.name == "__init__.py":
+            for node in ast.parse(path.read_text()).body:
+                if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", None) == "_LAZY":
+                    lazy[module] = ast.literal_eval(node.value)
+    graph = {module: {} for module in files}
+    for module, path in files.items():
+        for node in _runtime_nodes(ast.parse(path.read_text())):
+            found = []
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    name = alias.name
+                    while name and name not in files:
+                        name = name.rpartition(".")[0]
+                    found += [name] if name else []
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in files:
+                for alias in node.names:
+                    sub = f"{node.module}.{alias.name}"
+                    found.append(sub if sub in files else lazy.get(node.module, {}).get(alias.name, node.module))
+            for target in found:
+                if target != module and target in files:
+                    graph[module].setdefault(target, node.lineno)
+    return graph
+
+
+def _circles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm)."""
+    index, low, stack, on_stack, circles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while not component or component[-1] != v:
+                component.append(stack.pop())
+                on_stack.discard(component[-1])
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return circles
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_no_import_circles_inside_a_package(layer):
+    """Within each package, no module imports (even in a function) one that imports it back, directly or not."""
+    graph = _module_graph(layer)
+    circles = _circles(graph)
+    shown = {
+        " <-> ".join(c): [f"{a} -> {b} (line {graph[a][b]})" for a in c for b in graph[a] if b in c] for c in circles
+    }
+    assert shown == {}
+
+
+def test_the_circle_check_finds_a_circle(tmp_path, monkeypatch):
+    """The check itself: two modules importing each other, one in a function, are a circle."""
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "a.py").write_text("from pkg.b import g\n\ndef f():\n    return g()\n")
+    (package / "b.py").write_text("def g():\n    from pkg import a\n    return a\n")
+    (package / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from pkg import a\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert _circles(_module_graph("pkg")) == [["pkg.a", "pkg.b"]]

@@ -21,6 +21,7 @@ from seqreach_gym.errors import InvalidArgumentError
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_tiny_rl_gap_grid_runs_end_to_end(tmp_path):
     out = tmp_path / "rl_gap"
     command = [

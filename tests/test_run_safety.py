@@ -43,6 +43,7 @@ def _records(out: Path) -> dict[str, dict]:
     return {r["key"]: r for r in json.loads((out / "summary.json").read_text())["cells"]}
 
 
+@pytest.mark.slow
 def test_h1_a_narrower_report_never_leaves_the_summary_its_only_copy(base, tmp_path):
     """H1: a report-only run on a slice of a folder holding only a summary keeps every record: all are restored as
     cells first, and the full flags write the whole summary back."""
@@ -60,6 +61,7 @@ def test_h1_a_narrower_report_never_leaves_the_summary_its_only_copy(base, tmp_p
     assert _records(fresh) == before
 
 
+@pytest.mark.slow
 def test_h4_a_fifo_in_the_cells_folder_is_set_aside_not_read(base, tmp_path):
     """H4: a FIFO among the cells, or at a cell's own path, would block every read of it: it is set aside unread."""
     out = tmp_path / "fifo"
@@ -78,6 +80,7 @@ def test_h4_a_fifo_in_the_cells_folder_is_set_aside_not_read(base, tmp_path):
     assert own.is_file() and "computed 0 cells" not in rerun.stdout
 
 
+@pytest.mark.slow
 def test_h4_sigterm_while_a_cell_runs_beside_a_fifo_stops_with_the_resume_message(base, tmp_path):
     """H4: the interrupt handler counts the saved cells; a FIFO among them no longer hangs it."""
     out = tmp_path / "term"

@@ -114,6 +114,7 @@ def test_frame_design_2_frames_both_markers_and_leaves_the_shared_model_as_it_wa
     assert colour_heuristic(canvas) is None  # no marker in view: no answer
 
 
+@pytest.mark.slow
 def test_probe_folds_are_fixed_by_seed():
     rng = np.random.default_rng(0)
     x, y = rng.normal(size=(40, 12)), np.array([0, 1] * 20)
@@ -178,6 +179,7 @@ def test_the_vlm_adapter_speaks_the_openai_chat_protocol_and_parses_strictly():
     assert parse_answer(" YES. ") is True and parse_answer("No") is False and parse_answer("yes, it is") is None
 
 
+@pytest.mark.slow
 def test_tiny_runs_of_the_three_records_write_their_tables(tmp_path):
     out = tmp_path / "layer"
     result = subprocess.run(

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from sweep import sweep
 
 from policies.demos import collect_demos
 from policies.expert import DLSExpert
@@ -26,7 +27,7 @@ def test_wrapped_ids_are_arms_times_depths_times_wrappers():
     assert set(WRAPPERS) == set(ARM_VIEWS) | {"BaseFrame", "Composed", "Monolith"}
 
 
-@pytest.mark.parametrize("name", wrapped_env_ids())
+@pytest.mark.parametrize("name", sweep(wrapped_env_ids()))
 def test_wrapped_env_checkers_pass(name):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -134,8 +135,9 @@ def test_plan_pointer_ignores_the_envs_progress_state(view):
     bare = tampered.unwrapped
     rng = np.random.default_rng(0)
     for _ in range(40):
-        bare.active_index = 2  # the env now claims the last subgoal is active (desired_goal follows it)
-        bare.subgoals_reached = 0
+        # The env now claims two subgoals reached, so the last is active (its step derives the active index from the
+        # count, and desired_goal follows it).
+        bare.subgoals_reached, bare.active_index = 2, 2
         action = rng.uniform(-1, 1, 7).astype(np.float32)
         obs_a, _, _, _, info_a = honest.step(action)
         obs_b, _, _, _, info_b = tampered.step(action)

@@ -89,6 +89,7 @@ def test_a_per_morphology_agent_on_an_unseen_arm_is_the_zero_line():
         agent.check_serves(TaskKey("xarm7", 1, "AgentPointer"))
 
 
+@pytest.mark.slow
 def test_tiny_zeroshot_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "zs"
     result = subprocess.run(

@@ -44,6 +44,7 @@ def test_bad_files_and_names_are_typed_errors(tmp_path):
         read_entry("ppo", "SeqReach-panda-K1-v0", wrapped)
 
 
+@pytest.mark.slow
 def test_shipped_learners_build_as_the_zoo_would_and_train():
     ppo = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0)
     assert isinstance(ppo.venv, VecNormalize) and ppo.venv.num_envs == 16 and ppo.model.n_steps == 128

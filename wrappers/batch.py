@@ -25,6 +25,7 @@ import numpy as np
 from seqreach_gym.batch import BatchStep, SeqReachBatch
 from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TASK, TaskKey
+from seqreach_gym.registration import make
 from wrappers.plan import PlanBatch
 from wrappers.table import bare_env_class, get_wrapper_spec, split_view_kwargs
 
@@ -117,4 +118,77 @@ class ViewBatch:
             env.close()
 
 
-__all__ = ["GYM_MAKE_KEYWORDS", "ViewBatch", "batchable"]
+class EnvRows:
+    """``n`` ``gym.make`` envs of ``key`` behind :class:`ViewBatch`'s interface, each stepped by its own ``step``.
+
+    It is how a task :func:`batchable` refuses (the mobile families, whose step is per env, or ``gym.make``
+    keywords such as ``max_episode_steps``) goes through the evaluation and demo-collection loops, which have one
+    path: what they are given answers ``reset(rows, seeds=...)`` and ``step(actions, rows)`` with a
+    :class:`~seqreach_gym.batch.BatchStep`, whichever class it is.
+
+    Attributes:
+        envs: The ``gym.make`` envs, one per row.
+    """
+
+    def __init__(self, key: TaskKey, n: int, **kwargs):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise InvalidArgumentError(f"n must be an int >= 1, got {n!r}")
+        self.key = TaskKey.coerce(key)
+        self.envs = [make(self.key, **kwargs) for _ in range(int(n))]
+        self.observation_space = self.envs[0].observation_space
+        self.action_space = self.envs[0].action_space
+        self.n = int(n)
+        self._all = np.arange(self.n)
+
+    def rows(self, rows: Sequence[int] | np.ndarray | None) -> np.ndarray:
+        return self._all if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
+
+    def reset(
+        self,
+        rows: Sequence[int] | np.ndarray | None = None,
+        *,
+        seeds: Sequence[int | None] | None = None,
+        options: Sequence[dict | None] | None = None,
+    ) -> tuple[Any, list[dict[str, Any]]]:
+        rows = self.rows(rows).tolist()
+        seeds = [None] * len(rows) if seeds is None else list(seeds)
+        options = [None] * len(rows) if options is None else list(options)
+        if not len(seeds) == len(options) == len(rows):
+            raise InvalidArgumentError(f"reset got {len(rows)} rows, {len(seeds)} seeds and {len(options)} options")
+        outcomes = [self.envs[i].reset(seed=s, options=o) for i, s, o in zip(rows, seeds, options, strict=True)]
+        return _stacked([o for o, _ in outcomes]), [info for _, info in outcomes]
+
+    def step(self, actions: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> BatchStep:
+        rows = self.rows(rows).tolist()
+        if len(actions) != len(rows):
+            raise InvalidArgumentError(f"step got {len(actions)} actions for {len(rows)} rows")
+        steps = [self.envs[i].step(a) for i, a in zip(rows, actions, strict=True)]
+        infos = [info for *_, info in steps]
+        shared = [k for k in infos[0] if all(k in info for info in infos)] if infos else []
+        return BatchStep(
+            observation=_stacked([s[0] for s in steps]),
+            reward=np.array([s[1] for s in steps], dtype=np.float64),
+            terminated=np.array([s[2] for s in steps], dtype=bool),
+            truncated=np.array([s[3] for s in steps], dtype=bool),
+            info={k: np.array([info[k] for info in infos]) for k in shared},
+        )
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+def _stacked(observations: list):
+    if isinstance(observations[0], dict):
+        return {k: np.stack([o[k] for o in observations]) for k in observations[0]}
+    return np.stack(observations)
+
+
+def make_batch(key: TaskKey | str, n: int, **kwargs) -> ViewBatch | EnvRows:
+    """``n`` envs of ``key`` behind one batch interface: a :class:`ViewBatch` where :func:`batchable` holds (one
+    Python call per step for all rows), else :class:`EnvRows` (its ``gym.make`` envs stepped one by one)."""
+    key = TaskKey.coerce(key)
+    return ViewBatch(key, n, **kwargs) if batchable(key, kwargs) else EnvRows(key, n, **kwargs)
+
+
+__all__ = ["GYM_MAKE_KEYWORDS", "EnvRows", "ViewBatch", "batchable", "make_batch"]

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from seqreach_gym import rules
 from seqreach_gym.distance import goal_distance, point_distance
 from seqreach_gym.errors import PlanMismatchError
 
@@ -24,7 +25,7 @@ class ReachSubgoal:
     threshold: float
 
     def is_satisfied(self, ee_pos: np.ndarray) -> bool:
-        return point_distance(np.asarray(ee_pos, dtype=np.float64), self.target) < self.threshold
+        return bool(rules.within(point_distance(np.asarray(ee_pos, dtype=np.float64), self.target), self.threshold))
 
 
 @dataclass
@@ -66,18 +67,22 @@ class ReachPlan:
     @property
     def active_index(self) -> int:
         """The active subgoal; stays on the last one once the plan is done, as the env does."""
-        return min(self.completed, self.depth - 1)
+        return int(rules.active_index(self.completed, self.depth))
 
     @property
     def active_target(self) -> np.ndarray:
         return self.subgoals[self.active_index].target
 
     def update(self, ee_pos: np.ndarray) -> bool:
-        """Advance past the active subgoal if ``ee_pos`` satisfies it; returns whether it did."""
-        if self.done or not self.subgoals[self.completed].is_satisfied(ee_pos):
+        """Advance past the active subgoal if ``ee_pos`` satisfies it (the env's rule, :func:`rules.advance
+        <seqreach_gym.rules.advance>`); returns whether it did."""
+        if self.done:
             return False
-        self.completed += 1
-        return True
+        subgoal = self.subgoals[self.completed]
+        distance = point_distance(np.asarray(ee_pos, dtype=np.float64), subgoal.target)
+        advanced, completed = rules.advance(self.completed, distance, subgoal.threshold, self.depth)
+        self.completed = int(completed)
+        return bool(advanced)
 
 
 class PlanBatch:
@@ -105,7 +110,7 @@ class PlanBatch:
         self.completed[rows] = 0
 
     def active_index(self, rows: np.ndarray) -> np.ndarray:
-        return np.minimum(self.completed[rows], self.depth - 1)
+        return rules.active_index(self.completed[rows], self.depth)
 
     def active_target(self, rows: np.ndarray) -> np.ndarray:
         return self.targets[rows, self.active_index(rows)]
@@ -113,7 +118,6 @@ class PlanBatch:
     def update(self, rows: np.ndarray, ee_pos: np.ndarray) -> np.ndarray:
         """:meth:`ReachPlan.update` of each row with its ``ee_pos`` (``(m, 3)``); which rows advanced."""
         completed = self.completed[rows]
-        distance = goal_distance(ee_pos, self.targets[rows, np.minimum(completed, self.depth - 1)])
-        advanced = (completed < self.depth) & (distance < self.threshold)
-        self.completed[rows] = completed + advanced
+        distance = goal_distance(ee_pos, self.targets[rows, rules.active_index(completed, self.depth)])
+        advanced, self.completed[rows] = rules.advance(completed, distance, self.threshold, self.depth)
         return advanced

@@ -90,7 +90,9 @@ def _chosen_agents(experiment: Experiment, profile: Profile):
 
 
 def schedule_key(profile: Profile):
-    """Run order: experiments the gate needs first, recurrent tuning last; arms innermost.
+    """Run order: experiments by their ``run_order`` (the quick evaluation-only and analysis records first, then
+    within, the gate's cross and coding, the sweeps, the RL records, and the costly recurrent tuning last); within
+    one, agents by where each first appears in that order; then seed, depth and budget; arms innermost.
 
     Neighbouring cells then belong to different arms, so two workers rarely
     wait on the same shared artifact (a skill serving every depth, or one

@@ -67,14 +67,16 @@ class Experiment:
         name: The ``--experiments`` name and the cells' ``experiment`` field.
         title: Its section heading in ``tables.md``.
         builders: Agent name (a cell's ``agent``) to how that agent is built for a cell;
-            the order is the table's and the schedule's.
+            the order is the table's (the schedule orders agents by where each name first appears over the
+            experiments in run order, :func:`benchmarks.experiments.schedule_key`).
         cells: Every cell a profile needs of this experiment.
         table: ``(markdown, aggregates)`` from the results.
         note: Text printed under the heading.
         figures: File name to a function drawing it (None: nothing to draw in this run).
         gate: The gate rows this experiment certifies.
         paper: The paper's values its table and figures show beside ours.
-        run_order: Lower runs earlier (the gate's experiments first, the costly recurrent tuning last).
+        run_order: Lower runs earlier (the quick evaluation-only and analysis records first, the costly recurrent
+            tuning last).
         compute: For an analysis rather than an agent evaluation (diagnosis, grounding,
             feasibility): computes a cell's whole record (with ``success``: its
             headline score, and what it rests on under names of its own).

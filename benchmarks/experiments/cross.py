@@ -11,11 +11,8 @@ import numpy as np
 from benchmarks.experiments.base import Experiment, agent_sweep
 from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, findings, offsets_readings, rliable_figure, sections
 from benchmarks.results import Results, depth_figure, diff
-from benchmarks.stats import acceptance_gate
+from benchmarks.stats import CONTROL_MARGIN, acceptance_gate
 
-# Our pre-registration, fixed before any run (the paper gives no margin): a depth-1 gap
-# within this is "no gap", so the control holds.
-CONTROL_MARGIN = 0.05
 BUILDERS = {**AGENTS, **{name: EXTRA_ROWS[name][1] for name in ("deliberative_k4", "nohint_offsets")}}
 
 PAPER = {

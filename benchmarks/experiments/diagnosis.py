@@ -65,7 +65,7 @@ class PyBulletDLSFromView:
 
         self.env, self._dls_step = env, dls_step
 
-    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
         q, error = obs[:7].astype(np.float64), obs[-3:].astype(np.float64)
         return self._dls_step(self.env.jacobian(q), error, q, self.env.home), state
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from benchmarks.cells import config_tag
 from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
 from benchmarks.narrative import Finding, depths_text, est, excludes_zero, mean, series
 from benchmarks.results import Results, diff, estimate, fmt, paper_value
@@ -46,12 +47,10 @@ def _tuned_name(regime: str, arm: str, depth: int, n: int, seed: int, chosen: di
 
 
 def _tuning_name(regime: str, arm: str, n: int, grid: dict) -> str:
-    from benchmarks.runner import CellRunner
-
-    return f"tuning/gru-{regime}-{arm}-n{n}-{CellRunner.tag(grid)}"
+    return f"tuning/gru-{regime}-{arm}-n{n}-{config_tag(grid)}"
 
 
-def restore_tunings(store, cells, records: dict[str, dict]) -> int:
+def restore_tunings(runner, cells, records: dict[str, dict]) -> int:
     """Write back each arm's tuning from the ``tuned_config`` its finished tuned cells record, where absent.
 
     A fresh checkout restores the committed cells but has no cache, so the
@@ -63,9 +62,9 @@ def restore_tunings(store, cells, records: dict[str, dict]) -> int:
     import dataclasses
 
     from benchmarks.cells import record_problem
-    from benchmarks.runner import CellRunner
     from policies.recurrent import TunedRecurrentConfig
 
+    store = runner.store
     chosen: dict[str, list] = {}
     for cell in cells:
         record = records.get(cell.key)
@@ -78,7 +77,7 @@ def restore_tunings(store, cells, records: dict[str, dict]) -> int:
         if config is not None and not _valid_choice(config):
             config = None
         chosen.setdefault(_tuning_name(cell.regime, cell.arm, cell.budget, dict(cell.tuning)), []).append(config)
-    runner, restored = CellRunner(store), 0
+    restored = 0
     for name, configs in chosen.items():
         if None in configs or any(c != configs[0] for c in configs) or (store.cache / f"{name}.json").is_file():
             continue

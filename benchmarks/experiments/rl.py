@@ -44,7 +44,7 @@ class SB3Agent:
     def __init__(self, model, key: TaskKey):
         self.model, self.key = model, key
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
 
 

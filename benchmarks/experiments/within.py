@@ -17,6 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, agent_sweep, deliberative, expert, flat
+from benchmarks.experiments.recurrent import PAPER as RECURRENT_PAPER
 from benchmarks.narrative import Finding, compare, depths_text, est, excludes_zero, mean, series
 from benchmarks.results import (
     AGENT_STYLES,
@@ -30,7 +31,13 @@ from benchmarks.results import (
     n_arms_text,
     paper_value,
 )
-from benchmarks.stats import probability_of_improvement, rliable_aggregates, score_distribution, sign_flip_test
+from benchmarks.stats import (
+    CONTROL_MARGIN,
+    probability_of_improvement,
+    rliable_aggregates,
+    score_distribution,
+    sign_flip_test,
+)
 
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
 EXTRA_ROWS = {
@@ -491,7 +498,7 @@ def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) ->
             f"At K = 1 the deliberative view adds only the offset to the reactive one, and opens "
             f"{est(views['deliberative-reactive'], True)} over it (paper {paper['delib-reactive'][0]})"
             + (
-                f": this is the gate's depth-1 control, whose pre-registered margin is ±{OFFSETS_MARGIN}."
+                f": this is the gate's depth-1 control, whose pre-registered margin is ±{CONTROL_MARGIN}."
                 if experiment == "cross"
                 else "; the gate's depth-1 control reads the same gap after transfer (the cross block)."
             )
@@ -535,7 +542,6 @@ def findings(results: Results, agg: Mapping, experiment: str, paper: Mapping) ->
 # What the failed depth-1 control measures (issue 32), fixed before the nohint_offsets cells ran: NoHintOffsets
 # holds the skill's K = 1 features and no progress state, so if the control's gap is the offset's feature form,
 # (i) its K = 1 gap to the deliberative agent lies within the control's margin and (ii) it still collapses at K >= 2.
-OFFSETS_MARGIN = 0.05  # the registered control's margin (cross.CONTROL_MARGIN)
 OFFSETS_COLLAPSE = 0.10  # "collapses": pooled K = 2..4 success at most this
 
 
@@ -549,11 +555,11 @@ def offsets_readings(results: Results, experiment: str) -> list[str]:
     if gap is None:
         lines.append("(i) needs K = 1 cells of both nohint_offsets and deliberative.")
     else:
-        held = "holds" if abs(gap.mean) <= OFFSETS_MARGIN else "fails"
+        held = "holds" if abs(gap.mean) <= CONTROL_MARGIN else "fails"
         lines.append(
             f"(i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over "
             f"{n_arms_text(gap.n_units)}; "
-            f"prediction |gap| ≤ {OFFSETS_MARGIN}: **{held}**."
+            f"prediction |gap| ≤ {CONTROL_MARGIN}: **{held}**."
         )
     pooled = results.pooled(experiment, "nohint_offsets")
     if not pooled:
@@ -571,7 +577,7 @@ def offsets_readings(results: Results, experiment: str) -> list[str]:
 def fig1a(results: Results):
     """Success against depth within morphology, with the tuned GRU overlaid (the paper's Fig. 1a)."""
     series = [("within", a, PAPER[a]) for a in AGENTS] + [("within", "expert", None)]
-    series += [("recurrent", "gru_tuned", (0.606, 0.006, 0.000, 0.000))]
+    series += [("recurrent", "gru_tuned", RECURRENT_PAPER["gru_tuned"])]
     series += [("within", name, None) for name in results.plugin_agents("within")]
     return depth_figure(results, "within", series, "Fig. 1a: within morphology")
 
