@@ -182,3 +182,23 @@ def test_bad_steps_are_typed_errors_naming_the_problem():
     assert env._episode_over and env.elapsed_steps == env.max_episode_steps
     with pytest.raises(ResetNeededError, match="row 0 after the episode ended"):
         batch.step(zeros[:1], rows=[0])
+
+
+def test_a_copied_or_unpickled_env_steps_its_own_data_after_stepping():
+    """An env's step keeps views into its MjData (and a batch of itself); a copy must step its own data, never the
+    original's through views that came along, and give the same step."""
+    import copy
+    import pickle
+
+    env = SeqReachEnv("panda", 2)
+    env.reset(seed=3)
+    action = np.full(7, 0.3, np.float32)
+    env.step(action)
+    copies = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    before = env.data.qpos.copy()
+    stepped = [c.step(action)[0] for c in copies]
+    np.testing.assert_array_equal(env.data.qpos, before)
+    own = env.step(action)[0]
+    for obs in stepped:
+        for name in own:
+            np.testing.assert_array_equal(obs[name], own[name])
