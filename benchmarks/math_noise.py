@@ -303,10 +303,12 @@ def noise_line(path: Path = FOLDER / "noise.json") -> str | None:
             f"{against['max_abs_delta']:.3f})"
         )
     if host:
-        medians = sorted(p["median_abs_delta"] for p in host.values())
+        medians = [p["median_abs_delta"] for p in host.values()]
+        low, high = f"{min(medians):.3f}", f"{max(medians):.3f}"
+        median = low if low == high else f"{low} to {high}"
         parts.append(
-            f"between {plural_paths(len(host))} of one host a cell moves by a median {medians[0]:.3f} to "
-            f"{medians[-1]:.3f} (at most {max(p['max_abs_delta'] for p in host.values()):.3f})"
+            f"between {plural_paths(len(host))} of one host a cell moves by a median {median} "
+            f"(at most {max(p['max_abs_delta'] for p in host.values()):.3f})"
         )
     return (
         "- Math-path noise (`results/math-paths/noise.md`): "
