@@ -87,7 +87,7 @@ def _readme_snippets() -> list[str]:
 @pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_readme_snippets())))
 def test_readme_python_snippets_run(index, tmp_path):
-    """The README's examples run in the default test run (a newcomer's first five minutes)."""
+    """The README's examples run (a newcomer's first five minutes; in the slow run, which CI runs: each trains)."""
     code = _readme_snippets()[index]
     result = subprocess.run(
         [sys.executable, "-c", code],
