@@ -248,7 +248,7 @@ def test_h36_h41_h42_the_readme_says_what_a_newcomer_needs():
     assert "learner.model.learn(learner.entry.n_timesteps)" in readme
     assert "--index-url https://download.pytorch.org/whl/cpu" in readme
     setup = readme[readme.index("## Set-up") : readme.index("## First five minutes")]
-    assert "{{" not in setup and "about four minutes" in setup and "the slow ones, about 30" in setup
+    assert "{{" not in setup and "about four minutes" in setup and "the slow ones, about 25" in setup
     architecture = (ROOT / "docs" / "architecture.md").read_text()
     assert "Its view ids do not" in architecture
 
