@@ -99,16 +99,6 @@ class BatchStep:
             k: v[j].copy() if v.ndim > 1 else _INFO_TYPES.get(k, _identity)(v[j].item()) for k, v in self.info.items()
         }
 
-    def row(self, j: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Row ``j`` as Gymnasium's ``step`` returns one env's step: ``(obs, reward, terminated, truncated, info)``."""
-        return (
-            {k: v[j] for k, v in self.observation.items()},
-            float(self.reward[j]),
-            bool(self.terminated[j]),
-            bool(self.truncated[j]),
-            self.row_info(j),
-        )
-
 
 def _identity(value):
     return value
