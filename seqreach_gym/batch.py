@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from seqreach_gym import rules
-from seqreach_gym.distance import point_distance
+from seqreach_gym.distance import goal_distance, point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, ResetNeededError
 from seqreach_gym.subgoal_env import SubgoalEnv
 
@@ -108,6 +108,39 @@ def _is_seqreach_env(env) -> bool:
     """A :class:`~seqreach_gym.env.SeqReachEnv` (or subclass): a subgoal env on a Menagerie arm, read by its
     hooks rather than its class, so that the env module can step itself through this one."""
     return isinstance(env, SubgoalEnv) and hasattr(env, "arm_model") and hasattr(env, "_qpos_index")
+
+
+class _One:
+    """The rows' form for one env's step: its scalars as Python numbers, its targets as its ``(depth, 3)`` array."""
+
+    distance = staticmethod(point_distance)
+
+    @staticmethod
+    def take(targets: np.ndarray, index: int) -> np.ndarray:
+        return targets[index]
+
+    @staticmethod
+    def moved_on(moved: bool, distance: float, ee: np.ndarray, desired: np.ndarray) -> float:
+        return point_distance(ee, desired) if moved else distance
+
+
+_ONE = _One()
+
+
+class _Rows:
+    """The rows' form for ``m`` envs together: arrays with a leading ``(m,)`` axis; targets ``(m, depth, 3)``."""
+
+    distance = staticmethod(goal_distance)
+
+    def __init__(self, m: int):
+        self._index = np.arange(m)
+
+    def take(self, targets: np.ndarray, index: np.ndarray) -> np.ndarray:
+        return targets[self._index, index]
+
+    @staticmethod
+    def moved_on(moved: np.ndarray, distance: np.ndarray, ee: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        return np.where(moved, goal_distance(ee, desired), distance) if moved.any() else distance
 
 
 class SeqReachBatch:
@@ -208,40 +241,57 @@ class SeqReachBatch:
     def step_checked(self, envs: list, actions: np.ndarray) -> BatchStep:
         """The step of ``envs`` (rows of this batch whose episodes run) under ``actions`` already checked: ``(m,
         *action_shape)``, finite, in [-1, 1]. What :meth:`step` does after its checks."""
-        observation, before, rows = self._rows_step(envs, actions)
         m, n, depth = len(envs), self.n_joints, self.depth
-        active, reached, distance, reached_now, terminated, truncated, reward, terms, desired = zip(*rows, strict=True)
-        terminated = np.array(terminated, dtype=bool)
-        active = np.array(active, dtype=np.int64)
-        reached = np.array(reached, dtype=np.int64)
+        observation, before = self._start(envs, actions)
+        rows = _Rows(m)
+        completed = np.fromiter((env.subgoals_reached for env in envs), np.int64, m)
+        elapsed = np.fromiter((env.elapsed_steps for env in envs), np.int64, m)
+        truncates = np.fromiter((env.truncates_itself for env in envs), bool, m)
+        targets = np.array([env.targets for env in envs], dtype=np.float64).reshape(m, depth, 3)
+        active, reached, distance, reached_now, terminated, truncated, elapsed, reward, terms, desired = self._rules(
+            rows, observation[:, 2 * n :], before, targets, completed, elapsed, truncates
+        )
+        for env, a, r, e, over in zip(
+            envs, active.tolist(), reached.tolist(), elapsed.tolist(), (terminated | truncated).tolist(), strict=True
+        ):
+            self._finish(env, a, r, e, over)
         return BatchStep(
             observation={
                 "observation": observation,
                 "achieved_goal": observation[:, 2 * n :].copy(),
-                "desired_goal": np.array(desired, dtype=np.float64).reshape(m, 3),
-                "targets": np.array([env.targets for env in envs], dtype=np.float64).reshape(m, 3 * depth),
+                "desired_goal": desired,
+                "targets": targets.reshape(m, 3 * depth),
                 "active_index": active[:, None].copy(),
             },
-            reward=np.array(reward, dtype=np.float64),
+            reward=reward,
             terminated=terminated,
-            truncated=np.array(truncated, dtype=bool),
+            truncated=truncated,
             info={
                 "is_success": terminated.copy(),
                 "subgoals_reached": reached,
-                "active_index": active,
-                "distance": np.array(distance, dtype=np.float64),
-                **{name: np.array([t[name] for t in terms], dtype=np.float64) for name in terms[0]},
-                "subgoal_reached": np.array(reached_now, dtype=bool),
+                "active_index": active.copy(),
+                "distance": distance,
+                **terms,
+                "subgoal_reached": reached_now,
                 **({"previous_achieved_goal": before} if self._goal_env else {}),
             },
         )
 
     def step_one(self, env, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """One env's step (a row of this batch) under an ``action`` already checked, as Gymnasium's ``step`` returns
-        it; the same step as :meth:`step_checked`'s, without stacking one row into arrays."""
-        observation, before, rows = self._rows_step([env], action[None])
-        active, reached, distance, reached_now, terminated, truncated, reward, terms, desired = rows[0]
+        it: :meth:`step_checked`'s step of one row, its rules on Python scalars rather than arrays of one."""
         n = self.n_joints
+        observation, before = self._start([env], action[None])
+        active, reached, distance, reached_now, terminated, truncated, elapsed, reward, terms, desired = self._rules(
+            _ONE,
+            observation[0, 2 * n :],
+            before[0],
+            env.targets,
+            env.subgoals_reached,
+            env.elapsed_steps,
+            env.truncates_itself,
+        )
+        self._finish(env, active, reached, elapsed, terminated or truncated)
         info = {
             "is_success": terminated,
             "subgoals_reached": reached,
@@ -260,44 +310,50 @@ class SeqReachBatch:
         }
         return obs, float(reward), terminated, truncated, info
 
-    def _rows_step(self, envs: list, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[tuple]]:
-        """The one implementation of the step: the physics of every row (:meth:`_physics`), then each row's pointer,
-        reward and episode end under :mod:`seqreach_gym.rules`, written back to its env (Python scalars: a row's
-        rules cost less so than as arrays of one, and give the same bits, :mod:`seqreach_gym.distance`).
-
-        Returns the new proprioception ``(m, 2n + 3)``, the end effectors before the step ``(m, 3)``, and per row
-        ``(active, reached, distance, reached_now, terminated, truncated, reward, terms, desired_goal)``."""
+    def _start(self, envs: list, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The physics of every row (:meth:`_physics`): the new proprioception ``(m, 2n + 3)`` and the end effectors
+        before the step ``(m, 3)``."""
         sys.audit("seqreach.env.step")  # what benchmarks.plugins audits a plugin for; free with no hook
         observation = np.empty((len(envs), 2 * self.n_joints + 3))
-        before = self._physics(envs, actions, observation)
-        depth, threshold, limit = self.depth, self.success_threshold, self.max_episode_steps
-        reward_type, bonus, start = self.reward_type, self.subgoal_bonus, 2 * self.n_joints
-        rows = []
-        for env, row, previous in zip(envs, observation, before, strict=True):
-            ee, targets = row[start:], env.targets
-            distance = point_distance(ee, targets[rules.active_index(env.subgoals_reached, depth)])
-            reached_now, reached = rules.advance(env.subgoals_reached, distance, threshold, depth)
-            active = rules.active_index(reached, depth)
-            if reached_now:  # the pointer moved on: the distance is to the new active target
-                distance = point_distance(ee, targets[active])
-            elapsed = env.elapsed_steps + 1
-            terminated = reached == depth
-            truncated = env.truncates_itself and not terminated and elapsed >= limit
-            reward, terms = rules.reward_terms(
-                reward_type,
-                bonus,
-                distance=distance,
-                distance_before=point_distance(previous, targets[active]),
-                reached_now=reached_now,
-                reached=reached,
-                terminated=terminated,
-            )
-            env.active_index, env.subgoals_reached, env.elapsed_steps = active, reached, elapsed
-            env._episode_over = terminated or truncated
-            if env.render_mode == "human":
-                env.render()
-            rows.append((active, reached, distance, reached_now, terminated, truncated, reward, terms, targets[active]))
-        return observation, before, rows
+        return observation, self._physics(envs, actions, observation)
+
+    def _rules(self, kernel, ee, before, targets, completed, elapsed, truncates) -> tuple:
+        """The one implementation of the step's rules (:mod:`seqreach_gym.rules`): the pointer, its advance, the
+        episode's end and the reward, given the end effectors after (``ee``) and ``before`` the step, each row's
+        ``targets``, subgoals ``completed`` and ``elapsed`` steps before it, and whether it ``truncates`` itself.
+
+        ``kernel`` is the form of the rows: :data:`_ONE` (one row's Python scalars, the cheaper form for one) or
+        :class:`_Rows` (arrays with a leading ``(m,)`` axis); both do the same IEEE double operations in the same
+        order (:mod:`seqreach_gym.distance`), so a row's bits do not depend on its batch.
+
+        Returns ``(active, reached, distance, reached_now, terminated, truncated, elapsed, reward, terms,
+        desired_goal)`` after the step."""
+        depth = self.depth
+        distance = kernel.distance(ee, kernel.take(targets, rules.active_index(completed, depth)))
+        reached_now, reached = rules.advance(completed, distance, self.success_threshold, depth)
+        active = rules.active_index(reached, depth)
+        desired = kernel.take(targets, active)
+        distance = kernel.moved_on(reached_now, distance, ee, desired)  # the distance to the new active target
+        elapsed = elapsed + 1
+        terminated = reached == depth
+        truncated = truncates & (reached != depth) & (elapsed >= self.max_episode_steps)
+        reward, terms = rules.reward_terms(
+            self.reward_type,
+            self.subgoal_bonus,
+            distance=distance,
+            distance_before=kernel.distance(before, desired),
+            reached_now=reached_now,
+            reached=reached,
+            terminated=terminated,
+        )
+        return active, reached, distance, reached_now, terminated, truncated, elapsed, reward, terms, desired
+
+    @staticmethod
+    def _finish(env, active: int, reached: int, elapsed: int, over: bool) -> None:
+        """Write a row's episode state back to its env (the source of truth between steps); redraw a human view."""
+        env.active_index, env.subgoals_reached, env.elapsed_steps, env._episode_over = active, reached, elapsed, over
+        if env.render_mode == "human":
+            env.render()
 
     def rows(self, rows: Sequence[int] | np.ndarray | None) -> np.ndarray:
         """``rows`` as an index array (None: every row), each in range and given once."""
