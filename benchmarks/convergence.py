@@ -47,8 +47,10 @@ import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics'
 import numpy as np
 
 from benchmarks.workers import run_saved
-from policies.io import write_json_atomic, write_text_atomic
+from policies.io import atomic_path, write_json_atomic, write_text_atomic
 from seqreach_gym.arms import SOURCE_ARMS
+from seqreach_gym.keys import TaskKey
+from seqreach_gym.registration import make
 
 MAX_EPOCHS = 300
 EVERY = 10
@@ -62,14 +64,12 @@ RUNS = tuple((arm, depth, view) for arm in SOURCE_ARMS for depth in DEPTHS for v
 
 def validation_curve(arm: str, depth: int, view: str, max_epochs: int = MAX_EPOCHS, every: int = EVERY) -> dict:
     """Train one run and record its validation loss every ``every`` epochs."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies import AgentConfig, collect_demos, train_recurrent_bc
-    from policies.bc import bc_loss, fit_bc, training_trajectories
-    from policies.network import build_policy
-    from policies.recurrent import pad_sequences
-    from seqreach_gym.keys import TaskKey
-    from seqreach_gym.registration import make
+    from policies import AgentConfig, collect_demos, train_recurrent_bc  # lazy: loads torch
+    from policies.bc import bc_loss, fit_bc, training_trajectories  # lazy: loads torch
+    from policies.network import build_policy  # lazy: loads torch
+    from policies.recurrent import pad_sequences  # lazy: loads torch
 
     th.set_num_threads(1)
     config = AgentConfig(n_epochs=max_epochs, min_gradient_steps=0)
@@ -159,12 +159,10 @@ def choose_budget(runs: list[dict]) -> dict:
 
 
 def _figure(runs: list[dict], path: Path) -> None:
-    import matplotlib
+    import matplotlib  # lazy: loads matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from policies.io import atomic_path
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     views = (*BC_VIEWS, "GRU")
     fig, axes = plt.subplots(2, len(views), figsize=(3 * len(views), 6.4), squeeze=False)

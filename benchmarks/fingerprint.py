@@ -15,6 +15,9 @@ import hashlib
 import json
 from pathlib import Path
 
+from benchmarks.provenance import provenance
+from policies.io import write_text_atomic
+
 # (name, env id, agent) over views, depths, arms and both engines; each trains in a few seconds
 CASES = (
     ("skill-panda-K1", "SeqReach-panda-K1-AgentPointer-v0", "bc"),
@@ -38,7 +41,7 @@ def weights_sha256(module) -> str:
 
 def fingerprint(name: str, env_id: str, agent: str) -> dict:
     """Train case ``name`` on this process's math path and score it: weights, demos and episodes."""
-    from policies import AgentConfig, collect_demos, evaluate, train_bc, train_recurrent_bc
+    from policies import AgentConfig, collect_demos, evaluate, train_bc, train_recurrent_bc  # lazy: loads torch
 
     demos = collect_demos(env_id, N_DEMOS, seed=0)
     if agent == "gru":
@@ -65,16 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", type=Path, help="write the fingerprints (with this host's provenance) here")
     args = parser.parse_args(argv)
-    from benchmarks.provenance import provenance
-    from policies.compute import pin_math
+    from policies.compute import pin_math  # lazy: loads gymnasium-robotics
 
     pin_math()
     cases = [fingerprint(*case) for case in CASES]
     out = {"provenance": provenance(), "cases": cases}
     text = json.dumps(out, indent=1, sort_keys=True) + "\n"
     if args.write is not None:
-        from policies.io import write_text_atomic
-
         write_text_atomic(args.write, text)
         print(f"wrote {args.write}")
     else:

@@ -59,7 +59,7 @@ def expert_offsets(arms: tuple[str, ...], *, depth: int, episodes: int, seed: in
 
 def code_information(codebook: LatentCodebook, fit: np.ndarray, held_out: np.ndarray) -> dict:
     """What the code carries about the offset, measured on held-out offsets."""
-    from sklearn.linear_model import LinearRegression
+    from sklearn.linear_model import LinearRegression  # lazy: loads scikit-learn
 
     codes_fit = np.stack([codebook.encode(o) for o in fit]).astype(np.float64)
     codes = np.stack([codebook.encode(o) for o in held_out]).astype(np.float64)

@@ -15,9 +15,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from benchmarks.experiments import EXPERIMENTS
 from benchmarks.experiments.base import EVAL_SEED_BASE
 from benchmarks.results import Results, diff, estimate, fmt, plural
 from benchmarks.summary import SummaryError, records_from_summary
+from policies.io import write_text_atomic
 
 PAPER_AGENTS = ("deliberative", "oracle", "reactive")  # the rows a plugin's gaps are paired against
 BUDGETS = (10, 30)
@@ -41,7 +43,6 @@ def plugin_rows(records: list[dict]) -> dict[str, dict]:
 
 def view_of(agent: str, records: list[dict]) -> str:
     """The view an agent's row acts in: a paper agent's from its builder, a plugin's from its cells."""
-    from benchmarks.experiments import EXPERIMENTS
 
     plugins = plugin_rows(records)
     if agent in plugins:
@@ -188,7 +189,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--summary", type=Path, default=Path("results/paper/summary.json"))
     parser.add_argument("--out", type=Path, default=Path("results/leaderboard.md"))
     args = parser.parse_args(argv)
-    from policies.io import write_text_atomic
 
     try:
         records = records_from_summary(args.summary)

@@ -22,8 +22,9 @@ import math
 import statistics
 from pathlib import Path
 
-from benchmarks.stats import CONTROL_MARGIN
+from benchmarks.stats import CONTROL_MARGIN, bootstrap_mean_ci, paired_difference
 from benchmarks.summary import records_from_summary
+from policies.io import write_json_atomic, write_text_atomic
 from seqreach_gym.errors import InvalidArgumentError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -197,7 +198,6 @@ def depth1_over_seeds(records: dict[str, dict], committed: dict[str, dict] | Non
     """The within K = 1 cells of ``records`` over every seed they hold (the pinned run's extra seeds): each agent's
     mean over arms (each arm: mean over seeds) and the deliberative - reactive gap paired over arms, with bootstrap
     95% CIs; beside them the same over ``committed``'s seeds. None if ``records`` hold three seeds or fewer."""
-    from benchmarks.stats import bootstrap_mean_ci, paired_difference
 
     def table(source: dict[str, dict]) -> dict:
         at = [r for r in source.values() if r["cell"]["experiment"] == "within" and r["cell"]["depth"] == 1]
@@ -264,7 +264,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-committed", action="store_true", help="leave the committed results/paper out")
     args = parser.parse_args(argv)
-    from policies.io import write_json_atomic, write_text_atomic
 
     columns = {name: _records(folder) for name, folder in PATHS.items() if (folder / "summary.json").is_file()}
     if not args.no_committed:

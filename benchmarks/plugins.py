@@ -72,6 +72,7 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
+import pickle
 import random
 import re
 import sys
@@ -84,6 +85,7 @@ import numpy as np
 from benchmarks.cells import Cell
 from seqreach_gym.errors import PluginError, SeqReachError
 from seqreach_gym.keys import ARM_VIEWS, TaskKey
+from seqreach_gym.registration import make
 
 # The experiments a plugin's row joins, and the paper agent whose cells its cells mirror in each.
 LAYOUT = {"within": "reactive", "cross": "reactive", "budget": "oracle"}
@@ -389,7 +391,7 @@ def load_plugin(
     if (env_id is not None or vecnormalize is not None) and not spec.endswith(".zip"):
         raise PluginError("--agent-env-id and --agent-vecnormalize describe an SB3 model (ALGO:PATH.zip) only")
     if spec.endswith(".safetensors"):
-        from policies import load
+        from policies import load  # lazy: loads torch
 
         path = Path(spec)
         if not path.is_file():
@@ -431,7 +433,7 @@ def load_plugin(
 
 
 def _load_sb3(spec, name, algo, path: Path, env_id, vecnormalize, unpickle: bool) -> AgentPlugin:
-    from policies.zoo import algorithms
+    from policies.zoo import algorithms  # lazy: loads torch
 
     algos = algorithms()
     if algo not in algos:
@@ -465,7 +467,6 @@ def _load_model(algo: type, path: Path, key: TaskKey, spec: str) -> Any:
         except AssertionError as exc:
             if "HerReplayBuffer" not in str(exc):
                 raise
-            from seqreach_gym.registration import make
 
             return algo.load(path, env=make(key), device="cpu")
     except Exception as exc:
@@ -477,9 +478,8 @@ def _load_normalizer(path: Path, spec: str) -> Any:
 
     A pickle runs the code it holds: only statistics the user trusts reach here (the module docstring).
     """
-    import pickle
 
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecNormalize  # lazy: loads torch
 
     try:
         with path.open("rb") as f:
@@ -543,7 +543,7 @@ def plugin_of(cell: Cell) -> AgentPlugin:
 def protocol_demos(demos: list) -> list:
     """The demonstrations as a plugin receives them: copies (a plugin that changes them changes nothing else), with
     the env's own progress removed from every info."""
-    from imitation.data.types import DictObs
+    from imitation.data.types import DictObs  # lazy: loads torch
 
     out = []
     for traj in demos:
@@ -579,13 +579,12 @@ def serves(plugin: AgentPlugin, key: TaskKey) -> bool:
 
 
 def _SB3_TYPES() -> tuple[type, ...]:  # noqa: N802 (a lazy constant: SB3 loads only where a model is scored)
-    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.base_class import BaseAlgorithm  # lazy: loads torch
 
     return (BaseAlgorithm, NormalizedModel)
 
 
 def _observation_shape(key: TaskKey):
-    from seqreach_gym.registration import make
 
     env = make(key)
     try:
@@ -656,7 +655,7 @@ def _install_hook() -> None:
 
 def seed_global_streams(seed: int) -> None:
     """Python's, NumPy's and torch's global random streams from ``seed``, before plugin code runs."""
-    import torch
+    import torch  # lazy: loads torch
 
     random.seed(seed)
     np.random.seed(seed % 2**32)
@@ -707,7 +706,7 @@ class GuardedAgent:
 def build_plugin(runner, cell: Cell, config) -> tuple[Any, Audit]:
     """A plugin cell's agent, built under the protocol (:data:`benchmarks.experiments.base.Built`), and the audit
     that watches its calls; evaluation goes through :class:`GuardedAgent`."""
-    from benchmarks.experiments.base import Built
+    from benchmarks.experiments.base import Built  # lazy: loads the experiment records
 
     plugin = plugin_of(cell)
     key = TaskKey(cell.arm, cell.depth, plugin.view)

@@ -24,7 +24,7 @@ MATH_FLAGS = ("avx", "avx2", "fma", "f16c", "avx512f", "avx512_vnni", "avx512_bf
 
 def cpu() -> dict:
     """The CPU as Linux reports it: model name, vendor, family and model, and :data:`MATH_FLAGS` it has."""
-    from policies.compute import cpu_fields
+    from policies.compute import cpu_fields  # lazy: loads gymnasium-robotics
 
     fields = cpu_fields()
     if not fields:
@@ -41,11 +41,11 @@ def cpu() -> dict:
 
 def versions() -> dict:
     """The versions of what computes a cell: Python, torch (and its MKL), numpy, mujoco, SB3, imitation."""
-    import imitation
-    import mujoco
-    import numpy
-    import stable_baselines3
-    import torch
+    import imitation  # lazy: loads imitation
+    import mujoco  # lazy: loads MuJoCo
+    import numpy  # lazy: loads NumPy
+    import stable_baselines3  # lazy: loads torch
+    import torch  # lazy: loads torch
 
     mkl = None
     for line in torch.__config__.show().splitlines():
@@ -95,7 +95,7 @@ def export_commit() -> str | None:
 def provenance() -> dict:
     """This process's provenance (computed once): ``cpu``, ``versions``, ``math`` (the math path, its variables and
     canary: :func:`policies.compute.math_state`) and ``commit``."""
-    from policies.compute import math_state
+    from policies.compute import math_state  # lazy: loads gymnasium-robotics
 
     math = math_state()
     return {
@@ -150,7 +150,7 @@ def provenance_spans(records) -> dict:
 
 def spans_sentence(spans: dict) -> str:
     """One sentence on what a set of cells spans, for the report's first lines and ``--cost``."""
-    from benchmarks.results import plural
+    from benchmarks.results import plural  # lazy: loads gymnasium-robotics
 
     recorded = sum(spans["cpus"].values())
     total = spans["unrecorded"] + recorded

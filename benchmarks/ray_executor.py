@@ -16,8 +16,13 @@ filesystem) and have the project installed. Ray is optional:
 from __future__ import annotations
 
 import os
+import socket
 import sys
 from pathlib import Path
+
+from benchmarks.cells import CellStore
+from benchmarks.provenance import COMMIT_ENV
+from benchmarks.workers import run_claimed, schedule
 
 ROOT = Path(__file__).resolve().parents[1]
 _RUNNER = None
@@ -27,13 +32,11 @@ def _run_cell(root: str, cell, block: bool) -> str:
     """A Ray task: compute ``cell`` unless it is done or (``block`` False) another run holds it."""
     global _RUNNER
     if _RUNNER is None or str(_RUNNER.store.root) != root:
-        from benchmarks.cells import CellStore
-        from benchmarks.runner import CellRunner
-        from policies.compute import pin_math
+        from benchmarks.runner import CellRunner  # lazy: loads torch
+        from policies.compute import pin_math  # lazy: loads gymnasium-robotics
 
         pin_math()  # the driver's math path, passed in $SEQREACH_MATH and its variables; checked
         _RUNNER = CellRunner(CellStore(Path(root)))
-    from benchmarks.workers import run_claimed
 
     return run_claimed(_RUNNER, cell, block)
 
@@ -44,7 +47,6 @@ CONNECT_TIMEOUT_S = 5.0
 def address_problem(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str | None:
     """Why nothing answers at a ``--ray-address`` of the form ``[ray://]host:port``, or None (Ray's own names, such as
     ``auto``, are left to Ray). Ray itself retries an unreachable address for minutes; this asks once, briefly."""
-    import socket
 
     target = address.removeprefix("ray://")
     host, sep, port = target.rpartition(":")
@@ -61,8 +63,7 @@ def address_problem(address: str, timeout: float = CONNECT_TIMEOUT_S) -> str | N
 def ray_options(workers: int, address: str | None) -> dict:
     """``ray.init`` keywords for a run: its tasks get the run's environment (the checkout on their path, the
     models, headless rendering, the math path's variables and the commit), a local cluster ``workers`` CPUs."""
-    from benchmarks.provenance import COMMIT_ENV
-    from policies.compute import MATH_ENV, MATH_VARIABLES
+    from policies.compute import MATH_ENV, MATH_VARIABLES  # lazy: loads gymnasium-robotics
 
     env_vars = {"PYTHONPATH": os.pathsep.join([str(ROOT), *sys.path[1:]]), "SEQREACH_PROGRESS": "0"}
     for name in ("MENAGERIE_ROOT", "MUJOCO_GL", *MATH_VARIABLES, MATH_ENV, COMMIT_ENV):
@@ -80,13 +81,12 @@ def ray_options(workers: int, address: str | None) -> dict:
 def run_cells_ray(cells: list, store, workers: int, address: str | None, advance) -> None:
     """Compute every unfinished cell as a Ray task; ``advance(outcome)`` is called as each ends."""
     try:
-        import ray
+        import ray  # lazy: loads Ray (an extra)
     except ImportError:
         raise SystemExit('error: --executor ray needs Ray: pip install -e ".[ray]"') from None
     ray.init(**ray_options(workers, address))
     task = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(_run_cell)
     try:
-        from benchmarks.workers import schedule
 
         def finished(refs):
             done, _ = ray.wait(refs, num_returns=1)

@@ -18,9 +18,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def expert_frames(env_id: str, seed: int) -> list:
     """Frames at the start, at each subgoal reached, and at the end of one expert episode."""
-    import gymnasium as gym
+    import gymnasium as gym  # lazy: loads gymnasium-robotics
 
-    from policies.expert import EXPERTS
+    from policies.expert import EXPERTS  # lazy: loads torch
 
     env = gym.make(env_id, render_mode="rgb_array")
     expert = EXPERTS[env.unwrapped.spec.id.split("-")[0]](env)
@@ -41,7 +41,7 @@ def expert_frames(env_id: str, seed: int) -> list:
 def grounding_sheet(path: Path, seed: int = 0, per_class: int = 3) -> None:
     """The grounding experiment's frames to look at: clear near cases on top, clear far cases below, each at full
     size (camera 0, what the probes see) and at 16x16, from the frames the experiment stages."""
-    from policies.grounding import downsample, render_frame, stage_frames
+    from policies.grounding import downsample, render_frame, stage_frames  # lazy: loads MuJoCo's renderer
 
     staged = stage_frames(seed)
     chosen = [f for f in staged if f.near and f.clear][:per_class] + [f for f in staged if not f.near and f.clear][
@@ -55,10 +55,10 @@ def grounding_sheet(path: Path, seed: int = 0, per_class: int = 3) -> None:
 
 
 def save_strip(frames: list, path: Path, titles: list[str], rows: int = 1) -> None:
-    import matplotlib
+    import matplotlib  # lazy: loads matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     columns = -(-len(frames) // rows)
     fig, axes = plt.subplots(rows, columns, figsize=(4 * columns, 3.4 * rows), squeeze=False)

@@ -161,7 +161,7 @@ def gate_markdown(rows, readings: list[str] = ()) -> str:
 
 
 def save_figure(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format=path.suffix.lstrip("."))
@@ -170,7 +170,7 @@ def save_figure(fig, path: Path) -> None:
 
 def build_report(records: list[dict], out: Path) -> dict:
     """Write ``tables.md``, ``gate.md``, ``REPORT.md``, ``leaderboard.md``, ``summary.json`` and the figures."""
-    import matplotlib
+    import matplotlib  # lazy: loads matplotlib
 
     matplotlib.use("Agg")
     out.mkdir(parents=True, exist_ok=True)

@@ -200,7 +200,7 @@ def depth_figure(
     results: Results, experiment: str, series: Sequence[tuple[str, str, Sequence[float] | None]], title: str
 ):
     """A finished success-by-depth figure of ``series`` (see :func:`depth_sweep`), or None when no series has cells."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     if not depth_sweep(ax, results, series, title):
@@ -214,7 +214,7 @@ def depth_figure(
 def finish_figure(fig, ax, results: Results, experiment: str, caption: str = "", outside: bool = False) -> None:
     """Legend (ours solid, the paper's hollow and dotted) and a caption saying what the bands are (and ``caption``);
     ``outside`` puts the legend right of the axes, clear of every series."""
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: loads matplotlib
 
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Line2D([], [], linestyle=":", marker="o", markerfacecolor="none", color="black"))

@@ -43,6 +43,7 @@ import numpy as np
 from benchmarks.experiments.rl import RL_VAL_SEED
 from benchmarks.workers import run_saved
 from policies.io import write_json_atomic, write_text_atomic
+from seqreach_gym.keys import TaskKey
 
 ARM, TRAIN_SEED = "panda", 0
 VALIDATION_SEED, N_VALIDATION = RL_VAL_SEED, 30
@@ -72,11 +73,10 @@ CANDIDATES = {
 
 def run_candidate(name: str) -> dict:
     """Train one candidate and score it on the validation episodes at each checkpoint."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies import evaluate
-    from policies.zoo import learn_with_checkpoints, make_learner
-    from seqreach_gym.keys import TaskKey
+    from policies import evaluate  # lazy: loads torch
+    from policies.zoo import learn_with_checkpoints, make_learner  # lazy: loads torch
 
     th.set_num_threads(1)
     group, algo, view, depth, overrides, env_kwargs = CANDIDATES[name]

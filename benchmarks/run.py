@@ -37,9 +37,20 @@ import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics'
 
 # Only what parsing the command line needs is imported here, so --help answers at once;
 # the experiments (torch, SB3, MuJoCo) load after the arguments are read.
-from benchmarks.cells import Cell, CellStore
+import json
+import shutil
+
+from benchmarks.cells import Cell, CellStore, record_problem
+from benchmarks.plugins import LAYOUT, is_plugin_cell, load_plugin, plugin_cells
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args
+from benchmarks.provenance import export_commit, provenance_spans, spans_sentence
+from benchmarks.ray_executor import address_problem, run_cells_ray
+from benchmarks.results import plural
 from benchmarks.workers import init_worker, run_claimed, schedule
+from policies.compute import export_math, pin_math
+from policies.config import resume_interval
+from policies.io import regular_file_problem, sweep_stale_temporaries
+from seqreach_gym.errors import PluginError, SeqReachError
 
 _RUNNER = None
 
@@ -48,8 +59,7 @@ def _init_worker(root: str, parent: int | None = None) -> None:
     global _RUNNER
     if parent is not None:  # importing benchmarks already tied it to the run; this adds Ctrl-C
         init_worker(parent)  # ignored here: the main process handles it and stops the workers
-    from benchmarks.runner import CellRunner
-    from policies.compute import pin_math
+    from benchmarks.runner import CellRunner  # lazy: loads torch
 
     os.environ["SEQREACH_PROGRESS"] = "0"  # one bar, the main process's, over cells
     pin_math()  # the run's math path (inherited in $SEQREACH_MATH), checked; one torch thread
@@ -78,7 +88,7 @@ def run_cells(
     so concurrent runs on one folder share the work. Returns how many cells
     this run computed (``done``) and found finished by another (``skipped``).
     """
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: loads tqdm
 
     todo = [c for c in cells if not store.is_done(c)]
     bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells", unit="cell", dynamic_ncols=True)
@@ -92,8 +102,6 @@ def run_cells(
 
     try:
         if executor == "ray":
-            from benchmarks.ray_executor import run_cells_ray
-
             run_cells_ray(cells, store, workers, ray_address, advance)
             return counts
         if workers <= 1:
@@ -134,9 +142,6 @@ def summary_records(out: Path, keep_copy: bool = True) -> dict[str, dict]:
     An unreadable summary is copied to ``<out>/corrupt/`` first (``keep_copy``; a command that writes nothing,
     such as ``--cost``, only says so): the report rewrites the file, and it may be the only copy of its records.
     """
-    import json
-
-    from policies.io import regular_file_problem
 
     path = out / "summary.json"
     if not os.path.lexists(path):
@@ -162,7 +167,6 @@ _PRESERVED: dict[tuple, Path] = {}  # (summary path, mtime, size) -> its copy: o
 def _preserve_summary(out: Path, why: str) -> Path:
     """Copy ``<out>/summary.json`` into ``<out>/corrupt/`` (the report will rewrite it) and say so; a version this
     process already kept is not copied twice."""
-    import shutil
 
     stat = (out / "summary.json").stat()
     version = (str((out / "summary.json").resolve()), stat.st_mtime_ns, stat.st_size)
@@ -189,7 +193,6 @@ def restore_from_summary(store: CellStore, records: dict[str, dict]) -> int:
     them back). Records that are not finished cells are named, and the
     summary is kept in ``corrupt/`` before anything rewrites it.
     """
-    from benchmarks.cells import record_problem
 
     restored, bad = 0, []
     for key, record in records.items():
@@ -233,7 +236,6 @@ def _committed_baseline(profile: str, out: Path, store: CellStore, baseline: lis
 def _stand_ins(plugin, baseline: list[Cell], store: CellStore, published: dict[str, dict], profile: str) -> dict:
     """For ``--cost`` of a trained plugin: each of its cells' key -> the finished record of the paper agent's cell it
     mirrors (the cache, the folder's summary, else the committed one), which trained on the same demos and budget."""
-    from benchmarks.plugins import LAYOUT
 
     if not plugin.trained:
         return {}
@@ -251,7 +253,6 @@ def _stand_ins(plugin, baseline: list[Cell], store: CellStore, published: dict[s
 def _name_holder(plugin, store: CellStore, published: dict[str, dict]) -> str | None:
     """The source of another plugin whose rows already hold ``plugin``'s name in the folder, or None (a new version
     of the same plugin replaces its rows)."""
-    from benchmarks.plugins import is_plugin_cell
 
     for record in [*published.values(), *store.read_all()]:
         cell = record.get("cell")
@@ -272,7 +273,6 @@ def _cached(store: CellStore, record: dict) -> bool:
 
 def _kept_plugin_records(published: dict[str, dict], have: set[str]) -> list[dict]:
     """The summary's plugin rows: a run of the paper's agents keeps them (they are rows of the same protocol)."""
-    from benchmarks.plugins import is_plugin_cell
 
     return [
         r
@@ -284,7 +284,6 @@ def _kept_plugin_records(published: dict[str, dict], have: set[str]) -> list[dic
 def _merged(published: dict[str, dict], *groups: list[dict]) -> list[dict]:
     """One record per cell key, later groups winning; a plugin's rows of an older version of its source give way to
     the newest group's version of that plugin."""
-    from benchmarks.plugins import is_plugin_cell
 
     def version(record: dict) -> tuple[str, str] | None:
         cell = record["cell"]
@@ -323,8 +322,7 @@ def _check_out(out: Path) -> str | None:
                 pass
         except OSError as exc:
             return f"--out: cannot write to {folder} ({exc.strerror or exc})"
-    from benchmarks.experiments import EXPERIMENTS
-    from policies.io import regular_file_problem
+    from benchmarks.experiments import EXPERIMENTS  # lazy: loads the experiment records
 
     outputs = [*REPORT_FILES, *(name for e in EXPERIMENTS.values() for name in e.figures)]
     for name in outputs:  # the report replaces each of these files; it cannot replace a folder or a FIFO
@@ -390,18 +388,14 @@ def _fail(lines: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from policies.compute import export_math
-    from seqreach_gym.errors import PluginError, SeqReachError
 
     try:  # first: this process's torch, its workers and Ray tasks compute on the run's math path
         export_math()
     except SeqReachError as exc:
         return _fail([str(exc)])
-    from benchmarks.provenance import export_commit
 
     export_commit()  # each cell records the commit the run started at
-    from benchmarks.experiments import EXPERIMENTS, make_cells
-    from benchmarks.results import plural
+    from benchmarks.experiments import EXPERIMENTS, make_cells  # lazy: loads the experiment records
 
     problems = []
     try:
@@ -415,11 +409,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.ray_address and args.executor != "ray":
         problems.append(f"--ray-address: only read with --executor ray (this run uses --executor {args.executor})")
     elif args.ray_address and not (args.report_only or args.cost):
-        from benchmarks.ray_executor import address_problem
-
         if (problem := address_problem(args.ray_address)) is not None:
             problems.append(problem)
-    from policies.config import resume_interval  # no torch: --help and bad flags stay fast
 
     try:  # read by every training's resume points, so a bad value fails here rather than in a worker
         resume_interval()
@@ -429,8 +420,6 @@ def main(argv: list[str] | None = None) -> int:
     if (args.agent_plugin is None) != (args.agent_name is None):
         problems.append("--agent-plugin and --agent-name go together: the plugin and its row's name")
     elif args.agent_plugin is not None and not problems:
-        from benchmarks.plugins import LAYOUT, load_plugin
-
         if not set(profile.experiments) & set(LAYOUT):
             problems.append(f"--agent-plugin: a plugin's row joins {', '.join(LAYOUT)}; choose one with --experiments")
         else:
@@ -461,8 +450,6 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(problems)
 
     if not args.cost:  # what a killed run or report was writing (a figure, a cell, a cached model)
-        from policies.io import sweep_stale_temporaries
-
         for stale in sweep_stale_temporaries(out):
             print(f"removed {stale}, left by a writer that was killed", file=sys.stderr)
     store = CellStore(out)
@@ -473,7 +460,6 @@ def main(argv: list[str] | None = None) -> int:
     if plugin is not None:
         # The paper agents' cells are read (the cache, else the committed summary), never computed: only the
         # plugin's cells run, each mirroring a paper agent's cell of the same arms, seeds and episodes.
-        from benchmarks.plugins import plugin_cells
 
         baseline = cells
         cells = plugin_cells(plugin, make_cells(dataclasses.replace(profile, agents=())))
@@ -493,15 +479,13 @@ def main(argv: list[str] | None = None) -> int:
                 ]
             )
     if args.cost:
-        from benchmarks.cost import cost_table
+        from benchmarks.cost import cost_table  # lazy: loads the experiment records
 
         records = {c.key: r for c in cells if (r := store.read(c) or published.get(c.key)) is not None}
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
         stand_ins = _stand_ins(plugin, baseline, store, published, args.profile) if plugin is not None else None
         print(cost_table(cells, records, workers=args.workers, stand_ins=stand_ins))
         if records:
-            from benchmarks.provenance import provenance_spans, spans_sentence
-
             print(
                 f"\nProvenance of the {plural(len(records), 'finished cell')}: "
                 + spans_sentence(provenance_spans(records.values()))
@@ -514,8 +498,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"restored {plural(committed, 'paper agent cell')} from the committed results/{args.profile}/summary.json"
         )
-    from benchmarks.experiments.recurrent import restore_tunings
-    from benchmarks.runner import CellRunner
+    from benchmarks.experiments.recurrent import restore_tunings  # lazy: loads the experiment records
+    from benchmarks.runner import CellRunner  # lazy: loads torch
 
     if tunings := restore_tunings(CellRunner(store), cells, published):
         arms = f"{tunings} arm{'s' * (tunings != 1)}"
@@ -567,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
                 "give the flags of the run to report (e.g. --profile paper)"
             ]
         )
-    from benchmarks.report import build_report
+    from benchmarks.report import build_report  # lazy: loads the experiment records
 
     others = len(store.read_all()) - len(records)
     dropped = set(published) - {r["key"] for r in records}

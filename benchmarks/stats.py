@@ -134,7 +134,7 @@ def improvement_probability(scores_x: np.ndarray, scores_y: np.ndarray) -> float
 
 def rliable_aggregates(scores: Mapping[str, np.ndarray], *, seed: int = 0, reps: int = 2000) -> dict:
     """rliable's IQM (stratified bootstrap CI) per agent; ``scores[agent]`` is (n_runs, n_tasks)."""
-    from rliable import library as rly
+    from rliable import library as rly  # lazy: loads matplotlib
 
     with _seeded_rliable(seed):
         point, intervals = rly.get_interval_estimates(
@@ -151,7 +151,7 @@ def rliable_aggregates(scores: Mapping[str, np.ndarray], *, seed: int = 0, reps:
 
 def probability_of_improvement(x: np.ndarray, y: np.ndarray, *, seed: int = 0, reps: int = 2000) -> dict:
     """rliable's P(X > Y) with a stratified-bootstrap CI; arrays are (n_runs, n_tasks)."""
-    from rliable import library as rly
+    from rliable import library as rly  # lazy: loads matplotlib
 
     pair = {"x,y": (np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))}
     with _seeded_rliable(seed):

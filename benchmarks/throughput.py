@@ -45,13 +45,26 @@ import benchmarks  # noqa: F401 (importing the package drops gymnasium-robotics'
 
 # isort: split
 
+import functools
+import json
+import subprocess
+import sys
+import tempfile
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
 import gymnasium as gym
 import mujoco
 import numpy as np
 
+import wrappers.batch
+from policies.compute import pin_math
 from seqreach_gym import SOURCE_ARMS, SeqReachEnv, TaskKey, env_id
 from seqreach_gym.keys import ARM_VIEWS
+from seqreach_gym.registration import make
 from wrappers import PlanObservation, make_wrapped_env
+from wrappers.batch import ViewBatch
 
 
 def _random_actions(env: gym.Env, n_steps: int, seed: int = 0) -> np.ndarray:
@@ -174,7 +187,6 @@ def _episode_commands(
     agent, key: TaskKey, n_episodes: int, seed: int
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Each episode's start state and the ``ctrl`` the env sent at every step: ``(qpos, qvel, commands)``."""
-    from seqreach_gym.registration import make
 
     env = make(key)
     episodes = []
@@ -215,8 +227,7 @@ def _replayed_rate(arm: str, depth: int, episodes) -> float:
 def _per_env_path():
     """Evaluation and demo collection on ``gym.make`` envs stepped one by one (:class:`wrappers.batch.EnvRows`, how
     the families without a batched step run), for comparison."""
-    import policies.evaluation
-    import wrappers.batch
+    import policies.evaluation  # lazy: loads torch
 
     saved = wrappers.batch.batchable
     wrappers.batch.batchable = lambda *_: False
@@ -234,15 +245,15 @@ def agents_table(arm: str, depth: int, n_demos: int, n_episodes: int, repeats: i
     The three are timed in turn ``repeats`` times and each keeps its best rate, so a
     slow spell of a shared host does not land on one side of a ratio only.
     """
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies import AgentConfig, DeliberativeAgent, collect_demos, evaluate, train_bc
+    from policies import AgentConfig, DeliberativeAgent, collect_demos, evaluate, train_bc  # lazy: loads torch
 
     th.set_num_threads(1)  # as every benchmark worker runs (benchmarks/runner.py)
     key = TaskKey(arm, depth, "AgentPointer")
     bare = collect_demos(key.bare, n_demos, seed=0)  # also compiles the arm's model, as a worker's first cell does
     demo_steps = sum(len(t) for t in bare)
-    from policies.demos import view_demos
+    from policies.demos import view_demos  # lazy: loads torch
 
     agent = DeliberativeAgent(train_bc(key, view_demos(bare, key), seed=0, config=config or AgentConfig(n_epochs=30)))
     evaluate(agent, key, n_episodes=n_episodes, seed=20_000)  # builds the env pool, as a worker's first cell does
@@ -296,8 +307,7 @@ def evaluation_parts(agent, key: TaskKey, n_episodes: int, seed: int, repeats: i
     ``batched step, the rest`` is what the batch adds around it (actuator commands, kinematics, the
     subgoal and plan arrays, the view). The fastest of ``repeats`` loops is kept.
     """
-    from policies.evaluation import _rows, _take_rows
-    from wrappers.batch import ViewBatch
+    from policies.evaluation import _rows, _take_rows  # lazy: loads torch
 
     views = ViewBatch(key, n_episodes)
     real_step, clock, best, parts = mujoco.mj_step, time.perf_counter, None, {}
@@ -358,7 +368,7 @@ def evaluation_parts_table(parts: dict[str, float], n_episodes: int) -> str:
 
 def _lean_limit(obs, acts, config, n_epochs: int) -> float:
     """Samples/s of a plain torch loop: the actor's widths, Gaussian log-likelihood and entropy, Adam."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
     n_obs, n_act = obs.shape[1], acts.shape[1]
     widths = [n_obs, config.encoder_dim, *config.trunk_sizes]
@@ -387,9 +397,9 @@ def _lean_limit(obs, acts, config, n_epochs: int) -> float:
 
 def _bc_rates(arm: str, depth: int, n_demos: int, n_epochs: int, threads: int, barrier=None) -> dict[str, float]:
     """Samples/s of each engine; with ``barrier``, every process starts each phase together (so they overlap)."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies import AgentConfig, collect_demos, train_bc
+    from policies import AgentConfig, collect_demos, train_bc  # lazy: loads torch
 
     th.set_num_threads(threads)
     key = TaskKey(arm, depth, "Hint")
@@ -420,8 +430,6 @@ def _bc_in_process(args) -> dict[str, float]:
 
 def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
     """BC samples/s of both engines against the lean limit: one thread, two threads, two processes."""
-    from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import get_context
 
     one = _bc_rates(arm, depth, n_demos, n_epochs, 1)
     two = _bc_rates(arm, depth, n_demos, n_epochs, 2)
@@ -442,11 +450,10 @@ def bc_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
 def math_rates(arm: str, depth: int, n_demos: int, n_epochs: int, repeats: int = 2) -> dict:
     """In this process, on the math path ``$SEQREACH_MATH`` names: BC (lean engine, Hint) and GRU sequence-BC samples/s,
     each the best of ``repeats``, and the path's canary."""
-    from policies import AgentConfig, collect_demos, train_bc, train_recurrent_bc
-    from policies.compute import pin_math
+    from policies import AgentConfig, collect_demos, train_bc, train_recurrent_bc  # lazy: loads torch
 
     state = pin_math()
-    from policies.demos import view_demos
+    from policies.demos import view_demos  # lazy: loads torch
 
     key = TaskKey(arm, depth, "Hint")
     bare = collect_demos(key.bare, n_demos, seed=0)
@@ -467,9 +474,6 @@ def math_rates(arm: str, depth: int, n_demos: int, n_epochs: int, repeats: int =
 
 def math_cost_table(arm: str, depth: int, n_demos: int, n_epochs: int) -> str:
     """What the math pin costs: BC and GRU samples/s in fresh processes on each math path, alternated twice."""
-    import json
-    import subprocess
-    import sys
 
     paths = {"avx2 (the pin)": {"SEQREACH_MATH": "avx2"}, "native (MKL's default)": {"SEQREACH_MATH": "native"}}
     paths["native, MKL_CBWR=COMPATIBLE"] = {"SEQREACH_MATH": "native", "MKL_CBWR": "COMPATIBLE"}
@@ -507,13 +511,12 @@ def resume_table(arm: str, depth: int, n_demos: int, n_epochs: int, n_saves: int
     The runner saves at most once a minute (:data:`policies.resume.DEFAULT_EVERY_S`),
     so one save's time over a minute is the share of training time they take.
     """
-    import tempfile
 
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies import AgentConfig, collect_demos, train_bc
-    from policies.bc import adam, bc_loss
-    from policies.resume import DEFAULT_EVERY_S, ResumePoint
+    from policies import AgentConfig, collect_demos, train_bc  # lazy: loads torch
+    from policies.bc import adam, bc_loss  # lazy: loads torch
+    from policies.resume import DEFAULT_EVERY_S, ResumePoint  # lazy: loads torch
 
     key = TaskKey(arm, depth, "AgentPointer")
     demos = collect_demos(key, n_demos, seed=0)
@@ -546,7 +549,7 @@ def resume_table(arm: str, depth: int, n_demos: int, n_epochs: int, n_saves: int
 def _gru_loss_rates(module, batches, loss_names: tuple[str, ...], repeats: int = 3) -> list[float]:
     """Real steps/s of loss, backward and Adam over ``batches`` for each of ``module``'s losses, timed in turn
     ``repeats`` times (best of each)."""
-    from policies.bc import adam
+    from policies.bc import adam  # lazy: loads torch
 
     optimizer, real = adam(module.parameters(), 1e-3), sum(float(m.sum()) for *_, m in batches)
     best = [0.0] * len(loss_names)
@@ -564,10 +567,10 @@ def _gru_loss_rates(module, batches, loss_names: tuple[str, ...], repeats: int =
 
 def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
     """Sequence-BC samples/s of the matched GRU (hidden 256, 8 episodes a batch) against ``nn.GRU``'s autograd pass."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies import collect_demos, train_recurrent_bc
-    from policies.recurrent import pad_sequences
+    from policies import collect_demos, train_recurrent_bc  # lazy: loads torch
+    from policies.recurrent import pad_sequences  # lazy: loads torch
 
     th.set_num_threads(1)
     rows = [
@@ -595,15 +598,14 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
 
 def _rl_models(key: TaskKey, n_envs: int) -> dict:
     """The learners of the RL table, each a ``venv -> model`` builder, and the envs each steps on."""
-    import functools
 
-    from sb3_contrib import RecurrentPPO
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.policies import ActorCriticPolicy
+    from sb3_contrib import RecurrentPPO  # lazy: loads torch
+    from stable_baselines3 import PPO  # lazy: loads torch
+    from stable_baselines3.common.policies import ActorCriticPolicy  # lazy: loads torch
 
-    from policies import AgentConfig, recurrent_ppo
-    from policies.network import SeqReachPolicy, policy_kwargs
-    from policies.recurrent import LSTMSequencePolicy, lstm_pass, lstm_policy_kwargs
+    from policies import AgentConfig, recurrent_ppo  # lazy: loads torch
+    from policies.network import SeqReachPolicy, policy_kwargs  # lazy: loads torch
+    from policies.recurrent import LSTMSequencePolicy, lstm_pass, lstm_policy_kwargs  # lazy: loads torch
 
     class PolicyBefore(
         SeqReachPolicy
@@ -646,10 +648,9 @@ def _rl_models(key: TaskKey, n_envs: int) -> dict:
 
 
 def _venv(key: TaskKey, n_envs: int, path: str):
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv  # lazy: loads torch
 
-    from policies.vec_env import SeqReachVecEnv
-    from seqreach_gym.registration import make
+    from policies.vec_env import SeqReachVecEnv  # lazy: loads torch
 
     return SeqReachVecEnv(key, n_envs) if path == "batched" else DummyVecEnv([lambda: make(key) for _ in range(n_envs)])
 
@@ -668,9 +669,8 @@ def _stepped_alone(venv, n_steps: int) -> float:
 
 
 def _learn_rate(build, venv, n_steps: int) -> float:
-    import warnings
 
-    from policies.zoo import silent_logger
+    from policies.zoo import silent_logger  # lazy: loads torch
 
     model = build(venv)
     model.set_logger(silent_logger())  # SB3's own leaves an empty SB3-<time> folder in the temporary directory
@@ -687,7 +687,7 @@ def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int =
     Every learner and both limits are timed in turn ``repeats`` times, each keeping its best;
     the stock ``MlpLstmPolicy``, at a tenth of the others' speed, is timed once.
     """
-    import torch as th
+    import torch as th  # lazy: loads torch
 
     th.set_num_threads(1)
     key = TaskKey(arm, depth, "NoHint")
@@ -720,9 +720,9 @@ def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int =
 def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
     """Where an env step of PPO's and RecurrentPPO's ``learn`` goes: the envs' step, the rest of the rollout
     (the policy's forward, SB3's buffer), and the update, each timed around the algorithm's own calls."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies.zoo import silent_logger
+    from policies.zoo import silent_logger  # lazy: loads torch
 
     th.set_num_threads(1)
     key = TaskKey(arm, depth, "NoHint")
@@ -760,7 +760,7 @@ def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
 def _scaling_worker(job: tuple) -> float:
     """One process's rate of ``job`` (``("evaluation", checkpoint, key, n)`` or ``("ppo", key, n_steps)``),
     timed after every process has warmed up, all starting together at the barrier."""
-    import torch as th
+    import torch as th  # lazy: loads torch
 
     th.set_num_threads(1)
     kind, barrier = job[0], job[-1]
@@ -770,7 +770,7 @@ def _scaling_worker(job: tuple) -> float:
         barrier.wait()
         return raw_rate_many(key.arm, key.depth, n_datas, n_control_steps)
     if kind == "evaluation":
-        from policies import evaluate, load
+        from policies import evaluate, load  # lazy: loads torch
 
         _, checkpoint, key, n_episodes, _ = job
         agent = load(checkpoint)
@@ -798,12 +798,9 @@ def scaling_table(arm: str, depth: int, n_episodes: int = 60, n_steps: int = 819
     """Evaluation and PPO throughput of 2 worker processes side by side against 1 process alone, beside bare
     ``mj_step`` of as many datas in the same two settings (the machine's own limit on scaling); each setting
     keeps its best of ``repeats``, the jobs timed in turn."""
-    import tempfile
-    from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import get_context
 
-    from policies import AgentConfig, DeliberativeAgent, collect_demos, save, train_bc
-    from policies.demos import view_demos
+    from policies import AgentConfig, DeliberativeAgent, collect_demos, save, train_bc  # lazy: loads torch
+    from policies.demos import view_demos  # lazy: loads torch
 
     skill = TaskKey(arm, 1, "AgentPointer")
     agent = DeliberativeAgent(
@@ -870,7 +867,6 @@ def main(argv: list[str] | None = None) -> None:
         print(math_cost_table(arm, args.depth, n_demos=30, n_epochs=30))
         if args.only == "math":
             return
-    from policies.compute import pin_math
 
     pin_math()  # every other table runs on the benchmark's math path
     if args.only in (None, "env"):

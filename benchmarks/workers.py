@@ -7,6 +7,11 @@ import os
 import signal
 import threading
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+from policies.io import write_json_atomic
 
 _PR_SET_PDEATHSIG = 1
 _TIED_TO: set[int] = set()  # the parents this process already dies with (one watchdog each)
@@ -42,7 +47,7 @@ def init_worker(parent: int) -> None:
     A worker stopped mid-cell never unregisters it, and the resource tracker then warns of "leaked semaphore
     objects" when the run stops; a thread lock serves the worker's bars as well and leaves nothing behind.
     """
-    from tqdm import tqdm
+    from tqdm import tqdm  # lazy: loads tqdm
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent)
@@ -89,11 +94,6 @@ def run_saved(jobs: dict, compute, runs_dir, workers: int, announce=None) -> Non
     """``compute(*args)`` for each ``name: args`` of ``jobs`` whose ``<runs_dir>/<name>.json`` is missing, in spawned
     workers that die with this process; each result is saved as it ends (a killed study loses no finished run),
     then ``announce(result)`` is called. The study scripts' (convergence, RL search) one resumable loop."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
-    from pathlib import Path
-
-    from policies.io import write_json_atomic
 
     runs_dir = Path(runs_dir)
     runs_dir.mkdir(parents=True, exist_ok=True)

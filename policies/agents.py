@@ -22,6 +22,7 @@ from torch import nn
 
 from policies.config import AgentConfig, TrainStats
 from policies.network import SeqReachPolicy, build_policy
+from seqreach_gym.arms import get_arm
 from seqreach_gym.errors import AgentEnvMismatchError, MorphologyMismatchError
 from seqreach_gym.keys import TaskKey
 from wrappers.table import PLAN_VIEWS, get_wrapper_spec
@@ -59,7 +60,6 @@ def check_same_morphology(trained: TaskKey, key: TaskKey) -> None:
     """The zero line: a per-morphology policy cannot enter another arm; :class:`MorphologyMismatchError` says why."""
     if key.arm == trained.arm:
         return
-    from seqreach_gym.arms import get_arm
 
     ours, theirs = get_arm(trained.arm).n_joints, get_arm(key.arm).n_joints
     why = (

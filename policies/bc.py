@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import torch as th
 from imitation.algorithms import bc
@@ -34,9 +35,11 @@ from policies.network import SeqReachPolicy, build_policy
 from policies.progress import bar
 from policies.resume import ResumePoint, data_digest, module_digest
 from policies.zoo import silent_logger
+from seqreach_gym.env import SeqReachEnv
 from seqreach_gym.errors import DemoMismatchError, InvalidArgumentError
 from seqreach_gym.keys import TaskKey
 from seqreach_gym.registration import make
+from wrappers.layout import get_layout
 from wrappers.table import get_wrapper_spec
 
 
@@ -77,8 +80,6 @@ def check_demos_body(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) ->
     observation's joints (its other joints at home, as every reset leaves them). Tasks without a SeqReach arm or a
     view without ``qpos`` and ``ee_pos`` are not checked.
     """
-    from seqreach_gym.env import SeqReachEnv
-    from wrappers.layout import get_layout
 
     bare = env.unwrapped
     if not isinstance(bare, SeqReachEnv):
@@ -88,7 +89,6 @@ def check_demos_body(key: TaskKey, demos: Sequence[Trajectory], env: gym.Env) ->
         qpos, ee_pos = layout["qpos"], layout["ee_pos"]
     except (AttributeError, KeyError, TypeError, ValueError):
         return
-    import mujoco
 
     am, data = bare.arm_model, mujoco.MjData(bare.model)
     for i, traj in enumerate(demos):

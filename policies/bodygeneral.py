@@ -36,6 +36,8 @@ from torch import nn
 
 from policies.agents import BatchPredictor
 from policies.config import AgentConfig, TrainStats
+from policies.demos import split_at_pointer_advances
+from policies.expert import goto_command
 from policies.progress import bar
 from seqreach_gym.errors import AgentEnvMismatchError
 from seqreach_gym.keys import TaskKey
@@ -316,8 +318,7 @@ def train_graph_skill(
     that is that many passes divided by the number of arms over the pooled
     data), Adam at ``config.learning_rate``, batch ``config.batch_size``.
     """
-    from policies.bc import epochs_for
-    from policies.demos import split_at_pointer_advances
+    from policies.bc import epochs_for  # lazy: loads imitation
 
     config = config or AgentConfig()
     th.manual_seed(seed)
@@ -371,7 +372,6 @@ class AnalyticBaseController(BatchPredictor):
 
     def predict_batch(self, obs, state, episode_start, deterministic):
         """The controller's commands (it has no noise: ``deterministic`` changes nothing)."""
-        from policies.expert import goto_command
 
         actions = np.stack(
             [

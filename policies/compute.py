@@ -78,7 +78,7 @@ def math_path(path: str | None = None) -> str:
 
 def canary() -> str:
     """SHA-256 of a few small float32 matrix products whose last bits differ between MKL's code paths."""
-    import torch
+    import torch  # lazy: loads torch
 
     generator = torch.Generator().manual_seed(0)
     digest = hashlib.sha256()
@@ -148,7 +148,7 @@ def pin_math(path: str | None = None) -> dict:
     preset = all(os.environ.get(name) == value for name, value in MATH_PINS[path].items())
     torch_was_loaded = "torch" in sys.modules
     export_math(path)
-    import torch
+    import torch  # lazy: loads torch
 
     torch.set_num_threads(1)
     _pinned = path
@@ -186,7 +186,7 @@ def ensure_math() -> None:
 
 def math_state() -> dict:
     """What this process's torch computes on: the path, the variables as set, threads, capability and canary."""
-    import torch
+    import torch  # lazy: loads torch
 
     digest = canary()
     return {
@@ -205,7 +205,7 @@ def set_rl_threads(threads: int | None = RL_TORCH_THREADS) -> None:
         return
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise InvalidArgumentError(f"torch_threads must be an int >= 1 or None (leave torch as it is), got {threads!r}")
-    import torch
+    import torch  # lazy: loads torch
 
     torch.set_num_threads(threads)
 
@@ -213,11 +213,10 @@ def set_rl_threads(threads: int | None = RL_TORCH_THREADS) -> None:
 def warn_if_threaded(where: str) -> None:
     """Warn once a process when torch runs more than one thread where env-bound RL starts (``where``)."""
     global _warned
-    import sys
 
     if _warned or "torch" not in sys.modules:
         return
-    import torch
+    import torch  # lazy: loads torch
 
     if torch.get_num_threads() > 1:
         _warned = True

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from dataclasses import asdict, dataclass
 
@@ -91,7 +92,6 @@ class AgentConfig:
 
 
 def _check_int(name: str, value: object, low: int, high: int | None) -> None:
-    import numbers
 
     ok = (
         isinstance(value, numbers.Integral)

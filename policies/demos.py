@@ -14,6 +14,7 @@ import numpy as np
 from imitation.data.types import DictObs, Trajectory
 
 from policies.config import check_seed
+from policies.evaluation import EpisodeBatch
 from policies.expert import EXPERTS
 from policies.io import atomic_path, regular_file_problem
 from policies.progress import bar
@@ -26,6 +27,7 @@ from seqreach_gym.errors import (
 )
 from seqreach_gym.keys import TaskKey
 from wrappers.batch import make_batch
+from wrappers.table import get_wrapper_spec, make_wrapped_env
 
 DEMO_FORMAT_VERSION = 1
 MAX_ATTEMPTS_PER_DEMO = 100  # an expert below 1% success cannot give demonstrations
@@ -79,7 +81,6 @@ def _row(observation, j: int):
 
 
 def _expert_episodes(views, key: TaskKey, seed: int, indices: range) -> list[tuple[Trajectory, bool]]:
-    from policies.evaluation import EpisodeBatch
 
     pending = list(indices)
     results: dict[int, tuple[Trajectory, bool]] = {}
@@ -166,7 +167,6 @@ def view_demos(trajectories: Sequence[Trajectory], key: TaskKey | str, **wrapper
     the views are functions of the bare observations (the plan views' pointer
     included), so the physics need not be simulated once per view.
     """
-    from wrappers.table import get_wrapper_spec, make_wrapped_env
 
     key = TaskKey.coerce(key)
     spec = get_wrapper_spec(key.view)

@@ -62,9 +62,9 @@ class StagedFrame:
 
 def stage_frames(seed: int = 0, n: int = N_FRAMES) -> list[StagedFrame]:
     """``n`` scenes, half near and half far, a quarter of each within 3 cm of the threshold (not clear)."""
-    import mujoco
+    import mujoco  # lazy: loads MuJoCo
 
-    from seqreach_gym.models import load_arm_model
+    from seqreach_gym.models import load_arm_model  # lazy: loads gymnasium-robotics
 
     am = load_arm_model("panda")
     data = mujoco.MjData(am.model)
@@ -109,7 +109,7 @@ def stage_frames(seed: int = 0, n: int = N_FRAMES) -> list[StagedFrame]:
 
 def render_frame(frame: StagedFrame, camera: int = 0) -> np.ndarray:
     """The scene of ``frame`` from camera ``camera`` (480x480 RGB; see the module docstring for the design)."""
-    import mujoco
+    import mujoco  # lazy: loads MuJoCo
 
     env, viewer = _renderer()
     am = env.arm_model
@@ -149,7 +149,7 @@ def _renderer():
     """One rendering env per process, its viewer built by a first render."""
     global _RENDERER
     if _RENDERER is None:
-        from seqreach_gym.env import SeqReachEnv
+        from seqreach_gym.env import SeqReachEnv  # lazy: loads gymnasium-robotics
 
         class FrameEnv(SeqReachEnv):
             """The panda, drawing the staged frame's markers instead of the task's targets."""
@@ -171,7 +171,7 @@ def frame_hash(image: np.ndarray) -> str:
 
 
 def png_bytes(image: np.ndarray) -> bytes:
-    from PIL import Image
+    from PIL import Image  # lazy: loads Pillow
 
     buffer = io.BytesIO()
     Image.fromarray(image).save(buffer, format="PNG")
@@ -206,11 +206,11 @@ def colour_heuristic(image: np.ndarray) -> bool | None:
 
 def probe_scores(x: np.ndarray, y: np.ndarray, *, seed: int = 0, folds: int = 5) -> dict[str, dict]:
     """Logistic-regression and random-forest pixel probes, stratified k-fold cross-validated (folds fixed by seed)."""
-    from sklearn.ensemble import RandomForestClassifier
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.model_selection import StratifiedKFold, cross_val_predict
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
+    from sklearn.ensemble import RandomForestClassifier  # lazy: loads scikit-learn
+    from sklearn.linear_model import LogisticRegression  # lazy: loads scikit-learn
+    from sklearn.model_selection import StratifiedKFold, cross_val_predict  # lazy: loads scikit-learn
+    from sklearn.pipeline import make_pipeline  # lazy: loads scikit-learn
+    from sklearn.preprocessing import StandardScaler  # lazy: loads scikit-learn
 
     split = StratifiedKFold(n_splits=folds, shuffle=True, random_state=seed)
     out = {}

@@ -5,8 +5,11 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import socket
+import stat
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,7 +19,6 @@ def regular_file_problem(path: str | os.PathLike) -> str | None:
 
     Stats without opening, so a FIFO (which would block) or ``/dev/zero`` (endless) is refused at once.
     """
-    import stat
 
     try:
         mode = os.stat(path).st_mode
@@ -69,7 +71,6 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 def _host() -> str:
     """This host's name as a temporary's name carries it (with the writer's pid), so a sweep can tell a dead
     writer's."""
-    import re
 
     return re.sub(r"[^A-Za-z0-9]", "_", socket.gethostname()) or "host"
 
@@ -84,8 +85,6 @@ def sweep_stale_temporaries(root: str | os.PathLike) -> list[Path]:
     temporary of another host, or one named before writers were) when it is older than a day; a live
     writer's is never touched.
     """
-    import re
-    import time
 
     pattern = re.compile(r"^\..+\.(?P<host>[^.]+)-(?P<pid>\d+)\.[^.]+\.tmp$")
     host, removed = _host(), []

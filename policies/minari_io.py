@@ -14,6 +14,7 @@ for :func:`policies.train_bc`. Writing needs ``pip install -e ".[minari]"``
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 import numpy as np
@@ -26,7 +27,7 @@ from seqreach_gym.registration import make
 
 
 def _kept_infos_callback():
-    from minari import StepDataCallback
+    from minari import StepDataCallback  # lazy: loads Minari (an extra)
 
     class KeptInfos(StepDataCallback):
         """Only the small per-step infos the demos keep (the pointer and the env's active index)."""
@@ -43,8 +44,8 @@ def _kept_infos_callback():
 def check_export(dataset_id: str, n_episodes: int) -> None:
     """:class:`InvalidArgumentError` unless ``dataset_id`` is a well-formed Minari id of no local dataset yet and
     ``n_episodes`` an int >= 1."""
-    import minari
-    from minari.dataset.minari_dataset import parse_dataset_id
+    import minari  # lazy: loads Minari (an extra)
+    from minari.dataset.minari_dataset import parse_dataset_id  # lazy: loads Minari (an extra)
 
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise InvalidArgumentError(f"n_episodes (--n) must be an int >= 1, got {n_episodes!r}")
@@ -78,7 +79,7 @@ def export_minari(
 
     The id and the count are checked before any episode is collected.
     """
-    from minari import DataCollector
+    from minari import DataCollector  # lazy: loads Minari (an extra)
 
     key = TaskKey.coerce(key)
     check_export(dataset_id, n_episodes)
@@ -104,7 +105,7 @@ def export_minari(
 
 def load_minari(dataset_id: str) -> list[Trajectory]:
     """The episodes of a Minari dataset as imitation ``Trajectory`` objects (per-step infos kept)."""
-    import minari
+    import minari  # lazy: loads Minari (an extra)
 
     out = []
     for episode in minari.load_dataset(dataset_id).iterate_episodes():
@@ -122,7 +123,6 @@ def load_minari(dataset_id: str) -> list[Trajectory]:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m policies.demos export --env-id ID --n N --dataset-id NS/NAME-v0 [--seed S]``: a Minari dataset."""
-    import argparse
 
     parser = argparse.ArgumentParser(prog="python -m policies.demos", description="Export expert demonstrations.")
     commands = parser.add_subparsers(dest="command", required=True)

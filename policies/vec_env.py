@@ -163,8 +163,8 @@ class SeqReachVecEnv(VecEnv):
         """
         if self._warned_recurrent or "sb3_contrib" not in sys.modules:
             return
-        from sb3_contrib import RecurrentPPO
-        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+        from sb3_contrib import RecurrentPPO  # lazy: loads sb3-contrib
+        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy  # lazy: loads sb3-contrib
 
         frame = sys._getframe(1)
         for _ in range(12):

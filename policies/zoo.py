@@ -21,6 +21,8 @@ Example:
 
 from __future__ import annotations
 
+import ast
+import importlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +30,11 @@ from typing import Any
 
 import numpy as np
 import yaml
+from stable_baselines3 import PPO, SAC, TD3, HerReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from torch import nn
 
 from policies.compute import RL_TORCH_THREADS, set_rl_threads
 from policies.vec_env import make_vec_env
@@ -55,8 +61,7 @@ class HyperparamsError(SeqReachError, ValueError):
 
 def algorithms() -> dict[str, type]:
     """The Zoo's algorithm names this suite runs, and their classes."""
-    from sb3_contrib import TQC, RecurrentPPO
-    from stable_baselines3 import PPO, SAC, TD3
+    from sb3_contrib import TQC, RecurrentPPO  # lazy: loads sb3-contrib
 
     return {"ppo": PPO, "ppo_lstm": RecurrentPPO, "sac": SAC, "td3": TD3, "tqc": TQC}
 
@@ -71,10 +76,6 @@ def _evaluated(value: Any, name: str) -> Any:
     """
     if not isinstance(value, str):
         return value
-    import ast
-
-    from stable_baselines3 import HerReplayBuffer
-    from torch import nn
 
     def read(node: ast.AST) -> Any:
         if isinstance(node, ast.Constant):
@@ -249,7 +250,6 @@ def learn_with_checkpoints(learner: Learner, total_timesteps: int, checkpoints, 
     learner's random streams or its envs (``evaluate`` builds its own), so a run with checkpoints learns
     exactly what one without them learns.
     """
-    from stable_baselines3.common.callbacks import BaseCallback
 
     points = sorted(int(c) for c in checkpoints)
     if any(c < 1 for c in points) or any(c > total_timesteps for c in points):
@@ -311,7 +311,6 @@ def _policy(entry: ZooEntry) -> Any:
     policy = entry.hyperparams["policy"]
     if not isinstance(policy, str) or "." not in policy:
         return policy
-    import importlib
 
     module, _, name = policy.rpartition(".")
     try:
@@ -328,7 +327,6 @@ def _policy(entry: ZooEntry) -> Any:
 def silent_logger():
     """An SB3 logger that writes nothing anywhere: with ``verbose=0`` and no TensorBoard, SB3's own makes an empty
     ``SB3-<time>`` folder in the temporary directory on every ``learn``, and a sweep leaves hundreds behind."""
-    from stable_baselines3.common.logger import Logger
 
     return Logger(folder=None, output_formats=[])
 

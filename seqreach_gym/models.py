@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from seqreach_gym.arms import ArmSpec, get_arm
+from seqreach_gym.bases import get_base
 from seqreach_gym.errors import ModelCompileError, ModelNotFoundError
 
 EE_SITE_NAME = "seqreach_ee"
@@ -74,7 +75,7 @@ def _not_found(spec: ArmSpec, exc: Exception) -> ModelNotFoundError:
 
 
 def _load_menagerie_spec(spec: ArmSpec) -> mujoco.MjSpec:
-    import mujoco_menagerie
+    import mujoco_menagerie  # lazy: loads the Menagerie package
 
     try:
         robot = mujoco_menagerie.get(spec.menagerie)
@@ -91,7 +92,7 @@ def _load_menagerie_spec(spec: ArmSpec) -> mujoco.MjSpec:
 
 def _entry_file(robot, spec: ArmSpec):
     """The entry's XML path where it exists as a file (without downloading anything), else None."""
-    import mujoco_menagerie
+    import mujoco_menagerie  # lazy: loads the Menagerie package
 
     if not os.environ.get("MENAGERIE_ROOT"):
         return None
@@ -249,7 +250,6 @@ class BaseModel:
 @functools.cache
 def load_base_model(name: str) -> BaseModel:
     """The compiled model of base ``name`` (see :mod:`seqreach_gym.bases`), built once per process."""
-    from seqreach_gym.bases import get_base
 
     spec = get_base(name)
     mj_spec = _load_menagerie_spec(spec)

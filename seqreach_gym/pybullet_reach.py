@@ -48,8 +48,8 @@ class PyBulletReachEnv(SubgoalEnv):
         reset_noise_scale: float = 0.02,
         render_mode: str | None = None,
     ):
-        import pybullet
-        import pybullet_data
+        import pybullet  # lazy: loads PyBullet (an extra)
+        import pybullet_data  # lazy: PyBullet is an extra
 
         if arm != "panda":
             raise InvalidArgumentError(f"PyBulletReachEnv has the Panda only, got arm={arm!r}")

@@ -82,6 +82,7 @@ def _entry_kwargs(key: TaskKey) -> tuple[str, dict[str, Any]]:
 
 def register_key(key: TaskKey) -> str:
     """Register ``key``'s depth-specific id if it is not yet (any K in 1..MAX_DEPTH); returns the id."""
+    # lazy: importing gymnasium runs this module's register_envs (its plugin hook): a circle at the top
     from gymnasium.envs.registration import register, registry
 
     name = key.env_id()
@@ -98,6 +99,7 @@ def register_key(key: TaskKey) -> str:
 
 def register_envs() -> None:
     """Registers every id once; safe to call again (Gymnasium's plugin hook and ``import`` both do)."""
+    # lazy: importing gymnasium runs this module's register_envs (its plugin hook): a circle at the top
     from gymnasium.envs.registration import register, registry
 
     for key in registered_keys():
@@ -116,6 +118,7 @@ def register_envs() -> None:
 def make(key: TaskKey | str, **kwargs):
     """``gym.make`` of ``key`` (a :class:`TaskKey` or an env id, a depth-free one with ``depth=``), registering its
     id first if needed."""
+    # lazy: importing gymnasium runs this module's register_envs (its plugin hook): a circle at the top
     import gymnasium as gym
 
     key, kwargs = TaskKey.resolve(key, kwargs)

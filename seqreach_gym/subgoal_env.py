@@ -313,7 +313,7 @@ class SubgoalEnv(gym.Env):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer  # lazy: loads OpenGL, only when rendering
 
             if self.render_mode == "rgb_array" and not os.environ.get("MUJOCO_GL") and not display_available():
                 # Headless, Gymnasium's viewer would reach for GLFW and fail; EGL renders offscreen. Gymnasium reads

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from seqreach_gym.arms import get_arm
 from seqreach_gym.bases import get_base
 from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.goto import KinematicBaseMover, rotate_to_body
@@ -217,6 +218,5 @@ class WalkReachEnv(SubgoalEnv):
 
 
 def get_arm_spec(name: str):
-    from seqreach_gym.arms import get_arm
 
     return get_arm(name)

@@ -1,5 +1,6 @@
 import ast
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -261,6 +262,78 @@ def test_no_import_circles_inside_a_package(layer):
         " <-> ".join(c): [f"{a} -> {b} (line {graph[a][b]})" for a in c for b in graph[a] if b in c] for c in circles
     }
     assert shown == {}
+
+
+def _with_comment_above(lines: list[str], lineno: int) -> str:
+    """Line ``lineno`` (1-based) with the comment lines right above it, which may carry its reason."""
+    start = lineno - 1
+    while start > 0 and lines[start - 1].lstrip().startswith("#"):
+        start -= 1
+    return "\n".join(lines[start:lineno])
+
+
+def _function_level_imports(path: Path) -> list[tuple[int, str, set[str]]]:
+    """``(line, first line's text, modules)`` of every import inside a function of the file at ``path``."""
+    source = path.read_text()
+    lines = source.splitlines()
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Import):
+                    found.append((sub.lineno, _with_comment_above(lines, sub.lineno), {a.name for a in sub.names}))
+                elif isinstance(sub, ast.ImportFrom):
+                    module = "." * sub.level + (sub.module or "")
+                    found.append((sub.lineno, _with_comment_above(lines, sub.lineno), {module}))
+    return sorted(set((line, text, frozenset(modules)) for line, text, modules in found))
+
+
+def _top_level_modules(path: Path) -> set[str]:
+    """The modules the file at ``path`` imports at module level (``TYPE_CHECKING`` blocks left out)."""
+    modules, stack = set(), list(ast.parse(path.read_text()).body)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            continue
+        if isinstance(node, (ast.If, ast.Try, ast.With)):
+            stack.extend(n for block in ("body", "orelse", "finalbody", "handlers") for n in getattr(node, block, []))
+        elif isinstance(node, ast.ExceptHandler):
+            stack.extend(node.body)
+        elif isinstance(node, ast.Import):
+            modules |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            modules.add("." * node.level + (node.module or ""))
+    return modules
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_function_level_imports_say_why(layer):
+    """STYLE 20: imports sit at the top of the file; one inside a function only where it buys start-up time, its
+    first line (or a comment right above it) saying so (``# lazy: loads torch``), and never of a module the file
+    imports at its top anyway."""
+    unexplained, pointless = [], []
+    for path in sorted((ROOT / layer).rglob("*.py")):
+        top = _top_level_modules(path)
+        for line, text, modules in _function_level_imports(path):
+            where = f"{path.relative_to(ROOT)}:{line}"
+            if not re.search(r"# lazy: \S", text):
+                unexplained.append(where)
+            if modules & top:
+                pointless.append(f"{where} ({', '.join(sorted(modules & top))})")
+    assert unexplained == [] and pointless == []
+
+
+def test_the_lazy_import_check_finds_an_unexplained_one(tmp_path):
+    """The check itself: an unmarked import in a function and one the file makes at its top anyway are found."""
+    module = tmp_path / "m.py"
+    module.write_text(
+        "import json\n\ndef f():\n    import json  # lazy: loads json\n    import torch\n    # lazy: loads sklearn\n"
+        "    import sklearn\n    return json, torch, sklearn\n"
+    )
+    imports = _function_level_imports(module)
+    assert [(line, set(modules)) for line, _, modules in imports] == [(4, {"json"}), (5, {"torch"}), (7, {"sklearn"})]
+    assert [bool(re.search(r"# lazy: \S", text)) for _, text, _ in imports] == [True, False, True]
+    assert _top_level_modules(module) == {"json"}
 
 
 def test_the_circle_check_finds_a_circle(tmp_path, monkeypatch):

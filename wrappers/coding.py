@@ -166,7 +166,7 @@ def fit_latent_codebook(
     is close to the ~3-bit assignment the paper bounds rather than a soft
     code whose log-ratios give the offset back linearly.
     """
-    from scipy.cluster.vq import kmeans2
+    from scipy.cluster.vq import kmeans2  # lazy: loads SciPy
 
     offsets = _offsets_array(offsets)
     centroids, _ = kmeans2(offsets, N_LATENTS, iter=50, minit="++", seed=np.random.default_rng(seed))

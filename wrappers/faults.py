@@ -28,6 +28,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from seqreach_gym.pybullet_reach import PANDA_EE_LINK
+from wrappers.plan import ReachSubgoal
 from wrappers.skill import PlanObservation
 
 CLASSES = ("deliberation", "grounding", "environmental")
@@ -116,7 +118,6 @@ class FaultInjection(gym.Wrapper):
                 target = (
                     others[self.rng.integers(len(others))] if others else plan.active_target + self._direction() * 0.25
                 )
-                from wrappers.plan import ReachSubgoal
 
                 subgoals = list(plan.subgoals)
                 subgoals[k] = ReachSubgoal(np.array(target, dtype=np.float64), subgoals[k].threshold)
@@ -235,7 +236,6 @@ class PyBulletDisturbance:
 
     def before_step(self, action: np.ndarray) -> np.ndarray:
         f, env = self.fault, self.env
-        from seqreach_gym.pybullet_reach import PANDA_EE_LINK
 
         force = None
         if f.variant == "push" and self.kicks > 0:

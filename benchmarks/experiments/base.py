@@ -140,7 +140,7 @@ def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agen
     """
 
     def build(runner: CellRunner, cell: Cell, config: AgentConfig) -> Built:
-        from policies import DeliberativeAgent
+        from policies import DeliberativeAgent  # lazy: loads torch
 
         key = TaskKey(cell.arm, skill_depth or cell.depth, view)
         agent = DeliberativeAgent(runner.trained_for(cell, key, config))
@@ -163,7 +163,7 @@ def flat(view: str) -> Builder:
 
 def expert(runner: CellRunner, cell: Cell, config: AgentConfig) -> Built:
     """The DLS expert itself on the cell's task: what the demonstrations can possibly be."""
-    from policies import DLSExpert
+    from policies import DLSExpert  # lazy: loads torch
 
     return Built(DLSExpert, TaskKey(cell.arm, cell.depth))
 

@@ -256,7 +256,7 @@ def findings(results: Results, agg: dict) -> Finding | None:
 
 
 def fig2(results: Results):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     budgets = results.budgets("budget")
     fig, ax = plt.subplots(figsize=(5.5, 4.2))

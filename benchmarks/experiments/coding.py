@@ -31,7 +31,7 @@ def reader(view: str) -> Builder:
     (:class:`policies.expert.CodedChannelExpert`)."""
 
     def build(runner, cell: Cell, config) -> Built:
-        from policies.expert import CodedChannelExpert
+        from policies.expert import CodedChannelExpert  # lazy: loads torch
 
         return Built(functools.partial(CodedChannelExpert, coding=view), TaskKey(cell.arm, cell.depth))
 

@@ -51,7 +51,7 @@ def locomotion_skill(runner, cell, config: AgentConfig):
     key = TaskKey(QUADRUPEDS[0], SKILL_DEPTH, "BaseFrame", "Goto")
 
     def build(resume):
-        from policies import train_bc
+        from policies import train_bc  # lazy: loads torch
 
         demos = [
             d for base in QUADRUPEDS for d in runner.demos(key.with_arm(base), cell.budget, cell.seed, cell.regime)
@@ -69,7 +69,7 @@ def manipulation_skill(runner, cell, config: AgentConfig):
 
 
 def composed(runner, cell, config: AgentConfig) -> Built:
-    from policies.composition import ComposedAgent
+    from policies.composition import ComposedAgent  # lazy: loads torch
 
     key = WALKREACH.with_view("Composed")
     agent = ComposedAgent(locomotion_skill(runner, cell, config), manipulation_skill(runner, cell, config), key)
@@ -78,7 +78,7 @@ def composed(runner, cell, config: AgentConfig) -> Built:
 
 def locomotion_on_g1(runner, cell, config: AgentConfig) -> Built:
     """The quadruped-trained locomotion skill alone, on the humanoid's base (a body it never saw)."""
-    from policies import DeliberativeAgent
+    from policies import DeliberativeAgent  # lazy: loads torch
 
     key = TaskKey(BODY, cell.depth, "BaseFrame", "Goto")
     return Built(DeliberativeAgent(locomotion_skill(runner, cell, config)), key)
@@ -91,13 +91,13 @@ def monolith(runner, cell, config: AgentConfig) -> Built:
 
 
 def walkreach_expert(runner, cell, config: AgentConfig) -> Built:
-    from policies.expert import WalkReachExpert
+    from policies.expert import WalkReachExpert  # lazy: loads torch
 
     return Built(WalkReachExpert, WALKREACH)
 
 
 def arm_transfer(runner, cell, config: AgentConfig) -> Built:
-    from policies import transfer
+    from policies import transfer  # lazy: loads torch
 
     key = TaskKey(ARM, 1, "AgentPointer")
     source = runner.bc_agent(key.with_arm(ARM_SOURCE), 100, cell.seed, config, cell.regime)
@@ -116,7 +116,7 @@ def arm_scratch(runner, cell, config: AgentConfig) -> Built:
 
 
 def arm_expert(runner, cell, config: AgentConfig) -> Built:
-    from policies import DLSExpert
+    from policies import DLSExpert  # lazy: loads torch
 
     return Built(DLSExpert, TaskKey(ARM, 1))
 
@@ -278,7 +278,7 @@ def findings(results: Results, agg: dict) -> Finding | None:
 
 
 def fig3b(results: Results):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     points = [(n, list(_per_seed(results, "monolith", n).values())) for n in MONOLITH_DEMOS]
     points = [(n, v) for n, v in points if v]

@@ -19,8 +19,13 @@ import numpy as np
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.narrative import Finding
 from benchmarks.results import Results
+from policies.diagnosis import DIVERGENCE, FULL, TRIVIAL, Episode, NominalBaseline, feature_matrix, record_episodes
 from seqreach_gym.errors import InvalidArgumentError
 from seqreach_gym.keys import TaskKey
+from seqreach_gym.pybullet_reach import PyBulletReachEnv
+from seqreach_gym.registration import make
+from wrappers.faults import CLASSES
+from wrappers.skill import AgentPointerObservation
 
 if TYPE_CHECKING:
     from policies.diagnosis import Episode
@@ -61,7 +66,7 @@ class PyBulletDLSFromView:
     """DLS on PyBullet's own Panda model, fed from the plan view (qpos, target error), like the analytic skill."""
 
     def __init__(self, env):
-        from policies.bodygeneral import dls_step
+        from policies.bodygeneral import dls_step  # lazy: loads torch
 
         self.env, self._dls_step = env, dls_step
 
@@ -72,8 +77,7 @@ class PyBulletDLSFromView:
 
 def side(name: str):
     """``(make_env, agent, body type)`` of one side of an axis."""
-    from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent
-    from seqreach_gym.registration import make
+    from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent  # lazy: loads torch
 
     if name == "panda":
         key = TaskKey("panda", DEPTH, "AgentPointer")
@@ -82,9 +86,6 @@ def side(name: str):
         key = TaskKey("go2", DEPTH, "AgentPointer", "Goto")
         return (lambda: make(key)), AnalyticBaseController(), "base"
     if name == "panda_pybullet":
-        from seqreach_gym.pybullet_reach import PyBulletReachEnv
-        from wrappers.skill import AgentPointerObservation
-
         env = AgentPointerObservation(PyBulletReachEnv("panda", DEPTH))
         return (lambda: env), PyBulletDLSFromView(env.unwrapped), "arm"
     raise InvalidArgumentError(f"unknown diagnosis side {name!r}; one of panda, go2, panda_pybullet")
@@ -92,7 +93,6 @@ def side(name: str):
 
 def episodes(runner, name: str, n_per_class: int, n_nominal: int, seed: int, regime: str) -> list[Episode]:
     """Cached episodes of one side (nominal and faulted), by seed."""
-    from policies.diagnosis import Episode, record_episodes
 
     make_env, agent, body = side(name)
 
@@ -105,7 +105,7 @@ def episodes(runner, name: str, n_per_class: int, n_nominal: int, seed: int, reg
 
 
 def _classifier(seed: int):
-    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.ensemble import RandomForestClassifier  # lazy: loads scikit-learn
 
     return RandomForestClassifier(n_estimators=300, min_samples_leaf=2, random_state=seed)
 
@@ -119,7 +119,7 @@ def wilson(correct: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 def paired(a: np.ndarray, b: np.ndarray, seed: int) -> dict:
     """Accuracy gap of two classifiers on the same episodes: bootstrap CI and the exact McNemar p-value."""
-    from scipy import stats as scipy_stats
+    from scipy import stats as scipy_stats  # lazy: loads SciPy
 
     rng = np.random.default_rng(seed)
     diff = a.astype(float) - b.astype(float)
@@ -136,10 +136,7 @@ def paired(a: np.ndarray, b: np.ndarray, seed: int) -> dict:
 
 
 def compute(runner, cell, config) -> dict:
-    from sklearn.metrics import f1_score
-
-    from policies.diagnosis import DIVERGENCE, FULL, TRIVIAL, NominalBaseline, feature_matrix
-    from wrappers.faults import CLASSES
+    from sklearn.metrics import f1_score  # lazy: loads scikit-learn
 
     source, target = AXES[cell.agent]
     n_train, n_test, n_nominal = sizes(cell.n_episodes)
@@ -193,7 +190,6 @@ def cells(profile):
 
 
 def table(results: Results) -> tuple[str, dict]:
-    from wrappers.faults import CLASSES
 
     lines = [
         "| transfer axis | zero-shot | 95% CI (Wilson) | paper | trivial | Δ vs trivial [95% CI], exact p | "

@@ -22,8 +22,8 @@ PAPER = {"typed_executes": 14, "typed_refuses": 6, "unconstrained_refuses": 0, "
 
 def execute(goal, seed: int) -> float:
     """Success over ``N_EPISODES`` executions of a feasible goal through its platform's plan view."""
-    from policies import evaluate
-    from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent
+    from policies import evaluate  # lazy: loads torch
+    from policies.bodygeneral import AnalyticBaseController, AnalyticReachSkill, BodyGeneralAgent  # lazy: loads torch
 
     platform = PLATFORMS[goal.platform]
     key = TaskKey(platform.body, goal.subgoals, "AgentPointer", platform.task)

@@ -17,7 +17,9 @@ from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.narrative import Finding, compare
 from benchmarks.results import Results
 from policies.grounding import (
+    ARM_ALPHA,
     FRAME_DESIGN,
+    FRAMING_DISTANCE,
     N_FRAMES,
     PROBE_SIZES,
     VLMGrounder,
@@ -187,8 +189,6 @@ def findings(results: Results, agg: dict) -> Finding | None:
     )
     notes = ()
     if design == 2:
-        from policies.grounding import ARM_ALPHA, FRAMING_DISTANCE
-
         notes = (
             f"Frame design 2, fixed before any probe saw it: each camera looks at the end effector-target midpoint "
             f"from "

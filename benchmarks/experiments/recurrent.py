@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from benchmarks.cells import config_tag
+import dataclasses
+
+from benchmarks.cells import config_tag, record_problem
 from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
 from benchmarks.narrative import Finding, depths_text, est, excludes_zero, mean, series
 from benchmarks.results import Results, diff, estimate, fmt, paper_value
@@ -21,7 +23,7 @@ PAPER = {
 
 def matched(runner, cell, config: AgentConfig) -> Built:
     """The GRU under the shared budget: hidden = the trunk width, the shared lr and epochs."""
-    from policies import train_recurrent_bc
+    from policies import train_recurrent_bc  # lazy: loads torch
 
     key = TaskKey(cell.arm, cell.depth, "NoHint")
     agent = runner.cached_training(
@@ -59,10 +61,8 @@ def restore_tunings(runner, cells, records: dict[str, dict]) -> int:
     search is deterministic, so this is the same choice. An arm whose records
     disagree, or hold no valid choice, is not restored: its tuning runs.
     """
-    import dataclasses
 
-    from benchmarks.cells import record_problem
-    from policies.recurrent import TunedRecurrentConfig
+    from policies.recurrent import TunedRecurrentConfig  # lazy: loads torch
 
     store = runner.store
     chosen: dict[str, list] = {}
@@ -110,7 +110,7 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
     name = _tuning_name(regime, arm, n, grid)
 
     def tune() -> dict:
-        from policies import tune_recurrent_bc
+        from policies import tune_recurrent_bc  # lazy: loads torch
 
         agent, chosen = tune_recurrent_bc(
             key,
@@ -132,7 +132,7 @@ def tuned_config(runner, arm: str, n: int, grid: dict, regime: str) -> dict:
 
 def tuned(runner, cell, config: AgentConfig) -> Built:
     """The GRU with its arm's tuned config, trained at the cell's depth."""
-    from policies import train_recurrent_bc
+    from policies import train_recurrent_bc  # lazy: loads torch
 
     chosen = tuned_config(runner, cell.arm, cell.budget, dict(cell.tuning), cell.regime)
     key = TaskKey(cell.arm, cell.depth, "NoHint")

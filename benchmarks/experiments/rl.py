@@ -21,6 +21,8 @@ on the shipped RL Zoo settings; this record stays as it ran.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from benchmarks.experiments.base import EVAL_SEED_BASE, VAL_SEED_BASE, Experiment, make_cell
@@ -49,12 +51,12 @@ class SB3Agent:
 
 
 def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
-    from sb3_contrib import RecurrentPPO
-    from stable_baselines3 import PPO
+    from sb3_contrib import RecurrentPPO  # lazy: loads torch
+    from stable_baselines3 import PPO  # lazy: loads torch
 
-    from policies.network import SeqReachPolicy, policy_kwargs
-    from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs
-    from policies.rl import to_recurrent_ppo
+    from policies.network import SeqReachPolicy, policy_kwargs  # lazy: loads torch
+    from policies.recurrent import LSTMSequencePolicy, lstm_policy_kwargs  # lazy: loads torch
+    from policies.rl import to_recurrent_ppo  # lazy: loads torch
 
     common = {"n_steps": 512, "batch_size": 256, "seed": cell.seed, "verbose": 0, "device": "cpu"}
     if agent.startswith("ppo"):
@@ -66,7 +68,7 @@ def _model(agent: str, key: TaskKey, venv, runner, cell, config: AgentConfig):
 
 def sequence_bc(runner, cell, key: TaskKey, config: AgentConfig):
     """The sequence-BC LSTM a warm-started RecurrentPPO starts from: the cell's seed's 100 demos of ``key``."""
-    from policies import train_recurrent_bc
+    from policies import train_recurrent_bc  # lazy: loads torch
 
     hidden = config.trunk_sizes[0]
     return runner.cached_training(
@@ -85,11 +87,11 @@ def sequence_bc(runner, cell, key: TaskKey, config: AgentConfig):
 
 
 def compute(runner, cell, config) -> dict:
-    import torch as th
-    from stable_baselines3.common.callbacks import BaseCallback
+    import torch as th  # lazy: loads torch
+    from stable_baselines3.common.callbacks import BaseCallback  # lazy: loads torch
 
-    from policies import evaluate, make_vec_env
-    from policies.zoo import silent_logger
+    from policies import evaluate, make_vec_env  # lazy: loads torch
+    from policies.zoo import silent_logger  # lazy: loads torch
 
     th.manual_seed(cell.seed)
     steps = cell.budget
@@ -138,10 +140,9 @@ def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, 
     ``n_curve`` evenly spaced points, and success on the cell's held-out test episodes at each of ``tests`` (env
     steps), the last of which is the cell's ``success``. ``learn_s`` is the training time, the scoring left out.
     """
-    import time
 
-    from policies import evaluate
-    from policies.zoo import learn_with_checkpoints
+    from policies import evaluate  # lazy: loads torch
+    from policies.zoo import learn_with_checkpoints  # lazy: loads torch
 
     env_kwargs = {**learner.entry.env_kwargs, "target_sampling": cell.regime}
     tests = set(tests)
@@ -254,7 +255,7 @@ def findings(agg: dict) -> Finding | None:
 
 
 def fig_rl(results: Results):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     records = [r for r in results.records if r["cell"]["experiment"] == "rl" and r.get("curve")]
     if not records:

@@ -54,10 +54,10 @@ STYLES = {"rppo_scratch": "tab:purple", "rppo_bc": "tab:red", "ppo_nohint": "tab
 
 
 def compute(runner, cell, config) -> dict:
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies.recurrent import lstm_policy_kwargs
-    from policies.zoo import make_learner
+    from policies.recurrent import lstm_policy_kwargs  # lazy: loads torch
+    from policies.zoo import make_learner  # lazy: loads torch
 
     th.manual_seed(cell.seed)
     algo, view = AGENTS[cell.agent]
@@ -223,7 +223,7 @@ def findings(results: Results, agg: dict) -> Finding | None:
 
 
 def fig_rl(results: Results):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     depths = [d for d in DEPTHS if any(_runs(results, a, d) for a in AGENTS)]
     if not depths:

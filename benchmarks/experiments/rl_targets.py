@@ -63,9 +63,9 @@ def cell_grid(cell) -> tuple[int, ...]:
 
 
 def compute(runner, cell, config) -> dict:
-    import torch as th
+    import torch as th  # lazy: loads torch
 
-    from policies.zoo import make_learner
+    from policies.zoo import make_learner  # lazy: loads torch
 
     th.manual_seed(cell.seed)
     algo, view, _ = AGENTS[cell.agent]
@@ -207,7 +207,7 @@ def findings(results: Results, agg: dict) -> Finding | None:
 
 
 def fig_rl_targets(results: Results):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     panels = [(a, k) for a in AGENTS for k in AGENTS[a][2] if _records(results, a, k)]
     if not panels:

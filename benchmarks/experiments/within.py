@@ -33,6 +33,7 @@ from benchmarks.results import (
 )
 from benchmarks.stats import (
     CONTROL_MARGIN,
+    _seeded_rliable,
     probability_of_improvement,
     rliable_aggregates,
     score_distribution,
@@ -323,12 +324,10 @@ def run_scores(results: Results, experiment: str) -> tuple[dict[str, np.ndarray]
 def rliable_figure(results: Results, experiment: str):
     """rliable's performance profiles (fraction of runs above each success level, over all depths) and the
     probability that the deliberative agent beats each rival on a depth task, with stratified-bootstrap CIs."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from rliable import library as rly
-    from rliable import plot_utils
-
-    from benchmarks.stats import _seeded_rliable
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
+    from matplotlib.lines import Line2D  # lazy: loads matplotlib
+    from rliable import library as rly  # lazy: loads matplotlib
+    from rliable import plot_utils  # lazy: loads matplotlib
 
     scores, arms_run = run_scores(results, experiment)
     rivals = [a for a in AGENTS if a != "deliberative" and a in scores]

@@ -14,7 +14,7 @@ import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, make_cell
 from benchmarks.narrative import Finding, compare, depths_text, mean, series
-from benchmarks.results import Results, estimate, fmt, n_arms_text, paper_value, plot_paper, plot_series
+from benchmarks.results import Results, estimate, finish_figure, fmt, n_arms_text, paper_value, plot_paper, plot_series
 from policies.config import AgentConfig
 from seqreach_gym.arms import SOURCE_ARMS, UNSEEN_ARMS
 from seqreach_gym.keys import TaskKey
@@ -27,7 +27,7 @@ PAPER = {
 
 
 def analytic(runner, cell, config: AgentConfig) -> Built:
-    from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent
+    from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent  # lazy: loads torch
 
     key = TaskKey(cell.arm, cell.depth, "AgentPointer")
     return Built(
@@ -37,7 +37,7 @@ def analytic(runner, cell, config: AgentConfig) -> Built:
 
 def learned(runner, cell, config: AgentConfig) -> Built:
     """The graph skill of this seed, trained on the source arms' depth-4 reach segments (never an unseen arm)."""
-    from policies.bodygeneral import BodyGeneralAgent, train_graph_skill
+    from policies.bodygeneral import BodyGeneralAgent, train_graph_skill  # lazy: loads torch
 
     skill = runner.cached_agent(
         f"graph-skill-{cell.regime}-n{cell.budget}-s{cell.seed}-{runner.tag(config)}",
@@ -227,9 +227,7 @@ def _correlations(results: Results, conditioning: dict, depths: list[int]) -> di
 
 
 def fig3a(results: Results):
-    import matplotlib.pyplot as plt
-
-    from benchmarks.results import finish_figure
+    import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
     depths = results.depths("zeroshot")
     if not depths:
