@@ -23,7 +23,9 @@ from pathlib import Path
 
 import filelock
 
+from policies.config import AgentConfig
 from policies.io import regular_file_problem, write_json_atomic
+from seqreach_gym.errors import InvalidArgumentError
 
 # Bumped whenever what a cell means changes (2: per-depth matched skills, the
 # shared budget with its gradient-step floor, regimes), so a folder's old
@@ -44,7 +46,7 @@ class Cell:
         budget: Expert rollouts given to the agent (per arm it trains on).
         n_episodes: Evaluation episodes.
         source: The source arm under transfer, else None.
-        config: The shared ``AgentConfig`` as sorted (name, value) pairs (part of the key).
+        config: The shared :class:`~policies.config.AgentConfig` the cell's agents train under (part of the key).
         tuning: The recurrent tuning grid, for ``gru_tuned`` cells (part of the key).
         regime: The env's ``target_sampling`` (``near_home`` or ``workspace``).
         protocol: :data:`PROTOCOL` when the cell was made.
@@ -58,43 +60,46 @@ class Cell:
     budget: int
     n_episodes: int
     source: str | None
-    config: tuple[tuple[str, object], ...]
+    config: AgentConfig
     tuning: tuple[tuple[str, object], ...] = ()
     regime: str = "near_home"
     protocol: int = PROTOCOL
 
     @classmethod
     def from_dict(cls, data: dict) -> Cell:
-        """The cell of a record's ``cell`` dict (:meth:`to_dict`'s inverse)."""
-        fields_ = {
-            **data,
-            "config": tuple(sorted(data["config"].items())),
-            "tuning": tuple(sorted(data["tuning"].items())),
-        }
-        return cls(**fields_)
+        """The cell of a record's ``cell`` dict (:meth:`to_dict`'s inverse); :class:`InvalidArgumentError` where its
+        config is not an ``AgentConfig``'s every field (the cell would not keep its key)."""
+        config = data["config"]
+        expected = {f.name for f in fields(AgentConfig)}
+        if not isinstance(config, dict) or set(config) != expected:
+            raise InvalidArgumentError(f"a cell's config must have the fields {sorted(expected)}, got {config!r}")
+        return cls(**{**data, "config": AgentConfig(**config), "tuning": tuple(sorted(data["tuning"].items()))})
 
     def to_dict(self) -> dict:
-        out = asdict(self)
-        out["config"] = dict(self.config)
-        out["tuning"] = dict(self.tuning)
-        return out
+        """The cell as JSON-ready data, what its record keeps and its :attr:`key` hashes."""
+        return {**asdict(self), "config": self.config.to_dict(), "tuning": dict(self.tuning)}
 
     @property
     def key(self) -> str:
+        """The cell's file name: readable fields plus a digest of :meth:`to_dict` (:func:`cell_key`)."""
         return cell_key(self.to_dict())
 
 
+def digest(data, length: int) -> str:
+    """The one key derivation: the first ``length`` hex digits of the SHA-256 of ``data`` as canonical JSON (sorted
+    keys; tuples as lists)."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:length]
+
+
 def config_tag(config) -> str:
-    """A short hash of a config (an ``AgentConfig`` or its dict, a tuning grid), for cache names."""
-    data = config if isinstance(config, dict) else config.to_dict()
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:8]
+    """A short :func:`digest` of a config (an ``AgentConfig`` or its dict, a tuning grid), for cache names."""
+    return digest(config if isinstance(config, dict) else config.to_dict(), 8)
 
 
 def cell_key(cell: dict) -> str:
-    """The file name of a cell, from its dict form: readable fields plus a hash of the whole config."""
-    digest = hashlib.sha256(json.dumps(cell, sort_keys=True).encode()).hexdigest()[:16]
-    fields = f"{cell['experiment']}-{cell['agent']}-{cell['arm']}-K{cell['depth']}-s{cell['seed']}-n{cell['budget']}"
-    return f"{fields}-{digest}"
+    """The file name of a cell, from its dict form: readable fields plus a :func:`digest` of the whole cell."""
+    fields_ = f"{cell['experiment']}-{cell['agent']}-{cell['arm']}-K{cell['depth']}-s{cell['seed']}-n{cell['budget']}"
+    return f"{fields_}-{digest(cell, 16)}"
 
 
 CELL_FIELDS = tuple(f.name for f in fields(Cell))

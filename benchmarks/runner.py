@@ -184,7 +184,7 @@ class CellRunner:
         th.set_num_threads(1)  # results must not depend on how many workers share the machine
         origin = provenance()  # before the clock: a process's first call runs the math canary
         start, cpu_start = time.perf_counter(), time.process_time()
-        config = AgentConfig.from_dict(dict(cell.config))
+        config = cell.config
         experiment = get_experiment(cell.experiment)
         twin = twin_of(cell)
         if twin is not None and (done := self.store.read(twin)) is not None:

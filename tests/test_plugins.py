@@ -319,6 +319,7 @@ def test_h13_h14_an_sb3_model_serves_the_task_it_was_trained_on_not_a_view_of_th
     NoHint; a Hint model serves Hint; a model named after no task asks for --agent-env-id."""
     from benchmarks.cells import Cell
     from benchmarks.plugins import load_plugin, plugin_cells, serves
+    from policies.config import AgentConfig
     from seqreach_gym.errors import PluginError
     from seqreach_gym.keys import TaskKey
 
@@ -333,7 +334,7 @@ def test_h13_h14_an_sb3_model_serves_the_task_it_was_trained_on_not_a_view_of_th
     hint = load_plugin(f"ppo:{_tiny_ppo('SeqReach-panda-K1-Hint-v0', tmp_path / 'SeqReach-panda-K1-Hint-v0.zip')}", "h")
     assert hint.view == "Hint" and serves(hint, TaskKey("panda", 1, "Hint"))
     assert not serves(hint, TaskKey("panda", 2, "Hint")), "a flat view's shape is its depth's"
-    base = Cell("within", "reactive", "panda", 1, 0, 3, 3, None, (("n_epochs", 1),))
+    base = Cell("within", "reactive", "panda", 1, 0, 3, 3, None, AgentConfig(n_epochs=1))
     assert [c.arm for c in plugin_cells(hint, [base, base.__class__(**{**base.__dict__, "arm": "ur10e"})])] == ["panda"]
     anonymous = tmp_path / "model.zip"
     (tmp_path / "SeqReach-panda-K1-Hint-v0.zip").rename(anonymous)
@@ -505,6 +506,7 @@ def test_h5_h6_plugin_calls_get_copied_demos_and_seeded_global_streams(tmp_path)
     from benchmarks.cells import Cell
     from benchmarks.plugins import AgentPlugin, Audit, _call, protocol_demos
     from policies import collect_demos
+    from policies.config import AgentConfig
     from seqreach_gym.keys import TaskKey
 
     demos = collect_demos(TaskKey("panda", 1, "NoHint"), 2, seed=0)
@@ -522,7 +524,7 @@ def test_h5_h6_plugin_calls_get_copied_demos_and_seeded_global_streams(tmp_path)
             return obs, state
 
     plugin = AgentPlugin("p", "p.py:build", "0" * 64, "NoHint", True)
-    cell = Cell("within", "p", "panda", 1, 3, 2, 2, None, ())
+    cell = Cell("within", "p", "panda", 1, 3, 2, 2, None, AgentConfig())
     first = _call(plugin, cell, "build", Audit(), Drawn).draws
     random.random(), np.random.rand(5), torch.rand(7)  # what another cell might have drawn meanwhile
     assert _call(plugin, cell, "build", Audit(), Drawn).draws == first

@@ -269,3 +269,20 @@ def test_h44_a_users_script_prints_no_adroit_notice(tmp_path):
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert "Adroit" not in result.stderr + result.stdout
+
+
+def test_every_committed_cell_keeps_its_key_through_its_cell():
+    """A :class:`~benchmarks.cells.Cell` holds its ``AgentConfig`` (not its pairs): every committed record's cell,
+    made back into a Cell, gives the key it was stored under (the one key derivation), and a config short of an
+    ``AgentConfig``'s fields is refused, not keyed anew."""
+    from benchmarks.cells import Cell
+    from policies.config import AgentConfig
+    from seqreach_gym.errors import InvalidArgumentError
+
+    records = [r for p in sorted((ROOT / "results").rglob("summary.json")) for r in json.loads(p.read_text())["cells"]]
+    assert len(records) > 1000
+    assert [r["key"] for r in records if Cell.from_dict(r["cell"]).key != r["key"]] == []
+    cell = Cell.from_dict(records[0]["cell"])
+    assert isinstance(cell.config, AgentConfig) and Cell.from_dict(cell.to_dict()) == cell
+    with pytest.raises(InvalidArgumentError, match="n_epochs"):
+        Cell.from_dict({**records[0]["cell"], "config": {"n_epochs": 1}})

@@ -125,8 +125,9 @@ def make_cell(
     tuning: tuple = (),
 ) -> Cell:
     """A cell of ``profile`` (its episodes and shared config are part of the cell's key)."""
-    config = tuple(sorted(profile.config.to_dict().items()))
-    return Cell(experiment, agent, arm, depth, seed, budget, profile.n_episodes, source, config, tuning, profile.regime)
+    return Cell(
+        experiment, agent, arm, depth, seed, budget, profile.n_episodes, source, profile.config, tuning, profile.regime
+    )
 
 
 def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agent") -> Builder:
