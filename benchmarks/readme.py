@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from benchmarks.experiments.cross import PAPER as CROSS_PAPER
-from benchmarks.experiments.within import AGENTS, PAPER_DEPTHS
+from benchmarks.experiments.table1 import AGENTS, PAPER_DEPTHS
 from benchmarks.experiments.within import PAPER as WITHIN_PAPER
 from benchmarks.summary import SummaryError, read_summary
 from policies.io import write_text_atomic

@@ -716,7 +716,7 @@ def test_init_spread_retrains_each_view_on_the_cells_own_demos(tmp_path):
 
 def test_depth1_views_table_pairs_the_three_views_at_depth_1_over_arms():
     """The K = 1 contrasts are paired per arm (means over seeds), and a run without K = 1 has no such table."""
-    from benchmarks.experiments.within import depth1_views_table
+    from benchmarks.experiments.table1 import depth1_views_table
     from benchmarks.results import Results
 
     success = {"reactive": (0.2, 0.4), "oracle": (0.6, 0.6), "deliberative": (0.7, 0.5)}
@@ -890,7 +890,7 @@ def test_table2s_matched_vs_tuned_note_says_tuning_helped_only_when_the_ci_exclu
 
 
 def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
-    from benchmarks.experiments.within import OFFSETS_COLLAPSE, offsets_readings
+    from benchmarks.experiments.table1 import OFFSETS_COLLAPSE, offsets_readings
     from benchmarks.results import Results
     from benchmarks.stats import CONTROL_MARGIN
 
@@ -912,7 +912,7 @@ def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
 
 
 def test_the_offsets_rows_readings_reach_the_report_beside_its_row():
-    from benchmarks.experiments.within import PAPER, findings, sections
+    from benchmarks.experiments.within import WITHIN
     from benchmarks.results import Results
 
     def record(agent, arm, depth, success):
@@ -924,7 +924,7 @@ def test_the_offsets_rows_readings_reach_the_report_beside_its_row():
 
     def notes(records):
         results = Results(records)
-        return list(findings(results, sections(results, "within", PAPER)[1], "within", PAPER).notes)
+        return list(WITHIN.findings(results, WITHIN.table(results)[1]).notes)
 
     assert not any("pre-registered readings" in n for n in notes(base))  # the quick profile has no such row
     offsets = [record("nohint_offsets", arm, k, 0.58 if k == 1 else 0.2) for arm in "abc" for k in (1, 2)]

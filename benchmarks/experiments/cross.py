@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.experiments.base import Experiment, agent_sweep
-from benchmarks.experiments.within import AGENTS, EXTRA_ROWS, findings, offsets_readings, rliable_figure, sections
+from benchmarks.experiments.table1 import AGENTS, EXTRA_ROWS, block_table, findings, offsets_readings, rliable_figure
 from benchmarks.results import Results, depth_figure, diff
 from benchmarks.stats import CONTROL_MARGIN, acceptance_gate
 
@@ -68,11 +68,18 @@ CROSS = Experiment(
     title="Table 1 (lower): cross-morphology transfer",
     builders=BUILDERS,
     cells=lambda profile: agent_sweep(profile, "cross", tuple(BUILDERS), transfer=True),
-    table=lambda results: sections(results, "cross", PAPER),
+    table=lambda results: block_table(results, "cross", PAPER),
     figures={"fig1b.png": fig1b, "fig_rliable_cross.png": lambda results: rliable_figure(results, "cross")},
     gate=gate,
     paper=PAPER,
     run_order=7,
     readings=lambda results: offsets_readings(results, "cross"),
-    findings=lambda results, agg: findings(results, agg, "cross", PAPER),
+    findings=lambda results, agg: findings(
+        results,
+        agg,
+        "cross",
+        PAPER,
+        where="transferred to a new body (frozen trunk)",
+        control=f": this is the gate's depth-1 control, whose pre-registered margin is ±{CONTROL_MARGIN}.",
+    ),
 )

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 
 from benchmarks.experiments.base import Experiment, agent_sweep
-from benchmarks.experiments.within import AGENTS, EXTRA_ROWS
+from benchmarks.experiments.table1 import AGENTS, EXTRA_ROWS
 
 DEEP_DEPTHS = (6, 8)
 BUILDERS = {**AGENTS, "deliberative_k4": EXTRA_ROWS["deliberative_k4"][1], "expert": EXTRA_ROWS["expert"][1]}
