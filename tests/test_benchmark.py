@@ -932,3 +932,20 @@ def test_the_offsets_rows_readings_reach_the_report_beside_its_row():
     assert "(i) NoHintOffsets − deliberative at K = 1 is -0.020" in line and "|gap| ≤ 0.05: **holds**" in line
     assert "(ii) NoHintOffsets pooled over K = 2..4 is 0.200" in line and "≤ 0.1: **fails**" in line
     assert "within:" not in line  # gate.md's block prefix is dropped inside the within section
+
+
+COMMITTED_RUNS = sorted(p.parent.relative_to(ROOT).as_posix() for p in (ROOT / "results").rglob("summary.json"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("folder", COMMITTED_RUNS)
+def test_every_committed_report_rebuilds_from_its_summary(folder, tmp_path):
+    """The report is generated: each committed run's tables, gate, report and leaderboard are what its
+    ``summary.json`` alone gives, byte for byte (the oracle for any change to the records or the report code)."""
+    from benchmarks.report import build_report
+    from benchmarks.summary import records_from_summary
+
+    build_report(records_from_summary(ROOT / folder / "summary.json"), tmp_path)
+    for name in ("tables.md", "gate.md", "REPORT.md", "leaderboard.md"):
+        if (ROOT / folder / name).exists():
+            assert (tmp_path / name).read_text() == (ROOT / folder / name).read_text(), f"{folder}/{name}"
