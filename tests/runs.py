@@ -1,0 +1,40 @@
+"""What the run-level tests share: the repository's paths, a small run's flags, and running the benchmark CLI."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+SHARED = ROOT.parent / "shared" / "menagerie"
+
+
+SMALL = [
+    "--experiments",
+    "within",
+    "--arms",
+    "panda",
+    "--depths",
+    "1,2",
+    "--seeds",
+    "0",
+    "--episodes",
+    "2",
+    "--demos",
+    "2",
+    "--epochs",
+    "1",
+    "--min-steps",
+    "0",
+]
+
+
+def run_benchmark(out: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
