@@ -6,7 +6,7 @@ Units are arms: each arm's value is its mean over seeds, and CIs bootstrap over 
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -103,6 +103,21 @@ def fmt(e: Estimate | None, signed: bool = False) -> str:
     if e.n_units < 2:
         return f"{e.mean:{s}.3f} [{ONE_ARM}]"
     return f"{e.mean:{s}.3f} [{e.low:{s}.2f}, {e.high:{s}.2f}]"
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence]) -> str:
+    """The one markdown table form of every report table: ``header``'s cells, the rule, then each row's cells."""
+    return "\n".join([markdown_row(header), "|---" * len(header) + "|", *(markdown_row(row) for row in rows)])
+
+
+def beside_paper(ours: Sequence, theirs: Iterable) -> tuple:
+    """Our cells each followed by the paper's value for it: the ``ours | paper`` column pairs of the tables."""
+    return tuple(v for pair in zip(ours, theirs, strict=True) for v in pair)
+
+
+def markdown_row(cells: Sequence) -> str:
+    """One table row: each cell's ``str``, between pipes."""
+    return "| " + " | ".join(map(str, cells)) + " |"
 
 
 def plural(n: int, noun: str) -> str:

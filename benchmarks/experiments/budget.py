@@ -17,7 +17,18 @@ import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, deliberative, flat, make_cell
 from benchmarks.narrative import Finding, est, excludes_zero, mean, series
-from benchmarks.results import Results, diff, estimate, finish_figure, fmt, paper_value, plot_paper, plot_series
+from benchmarks.results import (
+    Results,
+    beside_paper,
+    diff,
+    estimate,
+    finish_figure,
+    fmt,
+    markdown_table,
+    paper_value,
+    plot_paper,
+    plot_series,
+)
 
 BUDGET_DEPTH = 3
 REACTIVE_UP_TO = 100
@@ -148,22 +159,18 @@ def matching_text(r: dict, lead: str) -> str:
 
 
 def table3(results: Results) -> tuple[str, dict]:
-    lines = [
-        "| rollouts | Delib. | paper | Oracle | paper | Reactive | paper | Δ delib−oracle | paper |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    aggregates = {}
+    header = ("rollouts", "Delib.", "paper", "Oracle", "paper", "Reactive", "paper", "Δ delib−oracle", "paper")
+    rows, aggregates = [], {}
     k = BUDGET_DEPTH
     for b in results.budgets("budget"):
         est = {a: estimate(results.units("budget", a, k, b).values()) for a in AGENTS}
         d = diff(*results.paired(("budget", "deliberative", k, b), ("budget", "oracle", k, b)))
         i = PAPER["budgets"].index(b) if b in PAPER["budgets"] else None
-        lines.append(
-            f"| {b} | {fmt(est['deliberative'])} | {paper_value(PAPER['deliberative'], i)} | {fmt(est['oracle'])} | "
-            f"{paper_value(PAPER['oracle'], i)} | {fmt(est['reactive'])} | {paper_value(PAPER['reactive'], i)} | "
-            f"{fmt(d, True)} | {paper_value(PAPER['delib-oracle'], i)} |"
-        )
+        ours = (fmt(est["deliberative"]), fmt(est["oracle"]), fmt(est["reactive"]), fmt(d, True))
+        theirs = (paper_value(PAPER[c], i) for c in ("deliberative", "oracle", "reactive", "delib-oracle"))
+        rows.append((b, *beside_paper(ours, theirs)))
         aggregates[f"n{b}"] = {**{a: e and e.to_dict() for a, e in est.items()}, "delib-oracle": d and d.to_dict()}
+    lines = [markdown_table(header, rows)]
     if results.has("budget"):
         lines += ["", "; ".join(f"{a}: {results.coverage('budget', a)}" for a in AGENTS) + "."]
     r = ratios(results)

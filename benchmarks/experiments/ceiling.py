@@ -25,7 +25,7 @@ import numpy as np
 from benchmarks.experiments.base import Experiment, deliberative, expert, flat, make_cell
 from benchmarks.experiments.within import PAPER as WITHIN_PAPER
 from benchmarks.narrative import Finding, series
-from benchmarks.results import Results, estimate, fmt
+from benchmarks.results import Results, estimate, fmt, markdown_table
 
 DEPTH = 1
 REGIME = "workspace"
@@ -67,10 +67,8 @@ def table(results: Results) -> tuple[str, dict]:
         f"Targets over the full joint range (`{REGIME}`), K = {DEPTH}; the expert scores {fmt(bound)} on the same "
         "held-out episodes.",
         "",
-        "| rollouts | " + " | ".join(f"{a} | {a} / expert" for a in AGENTS if a != "expert") + " |",
-        "|---" * (1 + 2 * (len(AGENTS) - 1)) + "|",
     ]
-    aggregates: dict = {"expert": bound and bound.to_dict()}
+    rows, aggregates = [], {"expert": bound and bound.to_dict()}
     for b in budgets:
         row = [str(b)]
         for agent in (a for a in AGENTS if a != "expert"):
@@ -81,8 +79,10 @@ def table(results: Results) -> tuple[str, dict]:
                 "success": e and e.to_dict(),
                 "ratio": float(np.mean(list(r.values()))) if r else None,
             }
-        lines.append("| " + " | ".join(row) + " |")
+        rows.append(row)
+    header = ("rollouts", *(c for a in AGENTS if a != "expert" for c in (a, f"{a} / expert")))
     lines += [
+        markdown_table(header, rows),
         "",
         "Ratios are each arm's agent success over its expert's, averaged over arms "
         f"({results.coverage('ceiling', 'deliberative')}).",

@@ -18,7 +18,7 @@ import numpy as np
 from benchmarks.cells import Cell
 from benchmarks.experiments.base import Builder, Built, Experiment, agent_sweep, deliberative
 from benchmarks.narrative import Finding, est, excludes_zero, mean, series
-from benchmarks.results import Results, diff, estimate, fmt, fmt_p, paper_value
+from benchmarks.results import Results, beside_paper, diff, estimate, fmt, fmt_p, markdown_table, paper_value
 from benchmarks.stats import acceptance_gate, paired_difference, sign_flip_test
 from seqreach_gym.keys import TaskKey
 
@@ -60,12 +60,14 @@ PAPER = {
 }
 
 
+def paper_p(j: int | None) -> str:
+    """The paper's exact p at its column ``j`` (K = 1..4, pooled), or a dash where it has none."""
+    return "–" if j is None else format(PAPER["p"][j], ".4f")
+
+
 def table4(results: Results) -> tuple[str, dict]:
-    lines = [
-        "| K | V1 structured | paper | V2 token | paper | V3 latent | paper | Δ V1−V2 | paper | exact p | paper |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    aggregates = {}
+    header = ("K", "V1 structured", "paper", "V2 token", "paper", "V3 latent", "paper", "Δ V1−V2", "paper")
+    table, aggregates = [], {}
     rows = [(k, {v: results.units("coding", v, k) for v in VIEWS}) for k in results.depths("coding")]
     if rows:
         rows.append(("pooled 2–4", {v: results.pooled("coding", v) for v in VIEWS}))
@@ -76,13 +78,11 @@ def table4(results: Results) -> tuple[str, dict]:
         d = diff(a, b)
         p = sign_flip_test(a - b) if len(arms) else None
         j = 4 if isinstance(k, str) else (k - 1 if k <= 4 else None)
-        lines.append(
-            f"| {k} | {fmt(est['V1'])} | {paper_value(PAPER['V1'], j)} | {fmt(est['V2'])} | "
-            f"{paper_value(PAPER['V2'], j)} | "
-            f"{fmt(est['V3'])} | {paper_value(PAPER['V3'], j)} | {fmt(d, True)} | {paper_value(PAPER['V1-V2'], j)} | "
-            f"{fmt_p(p, len(arms))} | {'–' if j is None else format(PAPER['p'][j], '.4f')} |"
-        )
+        ours = (fmt(est["V1"]), fmt(est["V2"]), fmt(est["V3"]), fmt(d, True), fmt_p(p, len(arms)))
+        theirs = (*(paper_value(PAPER[c], j) for c in ("V1", "V2", "V3", "V1-V2")), paper_p(j))
+        table.append((k, *beside_paper(ours, theirs)))
         aggregates[str(k)] = {**{v: e and e.to_dict() for v, e in est.items()}, "V1-V2": d and d.to_dict(), "p": p}
+    lines = [markdown_table((*header, "exact p", "paper"), table)]
     if rows:
         lines += [
             "",
@@ -113,14 +113,13 @@ def readers_table(results: Results) -> tuple[list[str], dict]:
             "A diagnostic, not an agent of the paper."
         ),
         "",
-        "| K | expert reading V1 | V2 | V3 | skill on V1 | V2 | V3 |",
-        "|---|---|---|---|---|---|---|",
     ]
-    aggregates = {}
+    rows, aggregates = [], {}
     for k in depths:
         est = {a: estimate(results.units("coding", a, k).values()) for a in (*READERS, *VIEWS)}
-        lines.append(f"| {k} | " + " | ".join(fmt(est[a]) for a in (*READERS, *VIEWS)) + " |")
+        rows.append((k, *(fmt(est[a]) for a in (*READERS, *VIEWS))))
         aggregates[str(k)] = {a: est[a] and est[a].to_dict() for a in READERS}
+    lines.append(markdown_table(("K", "expert reading V1", "V2", "V3", "skill on V1", "V2", "V3"), rows))
     lines += ["", "; ".join(f"{a}: {results.coverage('coding', a)}" for a in READERS) + "."]
     return lines, aggregates
 

@@ -13,7 +13,7 @@ import dataclasses
 
 from benchmarks.experiments.base import Experiment, agent_sweep, deliberative
 from benchmarks.narrative import Finding, series
-from benchmarks.results import Results, estimate, fmt, paper_value
+from benchmarks.results import Results, estimate, fmt, markdown_table, paper_value
 
 AGENTS = {"agent_side": deliberative("AgentPointer"), "env_side": deliberative("AgentPointer", pointer="env")}
 PAPER = {"identical": "72 of 72", "means": (0.631, 0.608, 0.586, 0.574)}
@@ -43,16 +43,13 @@ def table(results: Results) -> tuple[str, dict]:
         f"Identical cells (same success and the same length for every episode): **{identical} of {len(pairs)}** "
         f"(paper: {PAPER['identical']}).",
         "",
-        "| K | agent-side pointer | env-side pointer | paper (both) |",
-        "|---|---|---|---|",
     ]
-    aggregates = {"identical": identical, "cells": len(pairs)}
+    rows, aggregates = [], {"identical": identical, "cells": len(pairs)}
     for k in results.depths("pointer"):
         est = {a: estimate(results.units("pointer", a, k).values()) for a in AGENTS}
-        lines.append(
-            f"| {k} | {fmt(est['agent_side'])} | {fmt(est['env_side'])} | {paper_value(PAPER['means'], k - 1)} |"
-        )
+        rows.append((k, fmt(est["agent_side"]), fmt(est["env_side"]), paper_value(PAPER["means"], k - 1)))
         aggregates[f"K{k}"] = {a: e and e.to_dict() for a, e in est.items()}
+    lines.append(markdown_table(("K", "agent-side pointer", "env-side pointer", "paper (both)"), rows))
     differing = [k[1:] for k, v in pairs if episodes[k] != v]
     if differing:
         lines += ["", "Cells that differ (arm, K, seed): " + ", ".join(map(str, differing[:12]))]

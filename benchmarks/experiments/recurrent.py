@@ -7,7 +7,7 @@ import dataclasses
 from benchmarks.cells import config_tag, record_problem
 from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
 from benchmarks.narrative import Finding, depths_text, est, excludes_zero, mean, series
-from benchmarks.results import Results, diff, estimate, fmt, paper_value
+from benchmarks.results import Results, beside_paper, diff, estimate, fmt, markdown_table, paper_value
 from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
 
@@ -167,11 +167,18 @@ def cells(profile):
 
 
 def table2(results: Results) -> tuple[str, dict]:
-    lines = [
-        "| K | GRU (matched) | paper | GRU (tuned) | paper | Delib. (within) | paper | Δ delib−tuned | paper |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    aggregates = {}
+    header = (
+        "K",
+        "GRU (matched)",
+        "paper",
+        "GRU (tuned)",
+        "paper",
+        "Delib. (within)",
+        "paper",
+        "Δ delib−tuned",
+        "paper",
+    )
+    rows, aggregates = [], {}
     for k in results.depths("recurrent"):
         est_matched = estimate(results.units("recurrent", "gru_matched", k).values())
         est_tuned = estimate(results.units("recurrent", "gru_tuned", k).values())
@@ -179,18 +186,16 @@ def table2(results: Results) -> tuple[str, dict]:
         # seed by seed: the tuned GRU runs at --tuned-seeds only, and the deliberative mean over more seeds would
         # mix training-seed variance into the gap
         d = diff(*results.paired_by_seed(("within", "deliberative", k), ("recurrent", "gru_tuned", k)))
-        i = k - 1
-        lines.append(
-            f"| {k} | {fmt(est_matched)} | {paper_value(PAPER['gru_matched'], i)} | {fmt(est_tuned)} | "
-            f"{paper_value(PAPER['gru_tuned'], i)} | {fmt(delib)} | {paper_value(PAPER['deliberative'], i)} | "
-            f"{fmt(d, True)} | {paper_value(PAPER['delib-tuned'], i)} |"
-        )
+        ours = (fmt(est_matched), fmt(est_tuned), fmt(delib), fmt(d, True))
+        theirs = (paper_value(PAPER[c], k - 1) for c in ("gru_matched", "gru_tuned", "deliberative", "delib-tuned"))
+        rows.append((k, *beside_paper(ours, theirs)))
         aggregates[f"K{k}"] = {
             "gru_matched": est_matched and est_matched.to_dict(),
             "gru_tuned": est_tuned and est_tuned.to_dict(),
             "delib-tuned": d and d.to_dict(),
         }
-    lines += [
+    lines = [
+        markdown_table(header, rows),
         "",
         f"GRU (matched): {results.coverage('recurrent', 'gru_matched')}; "
         f"GRU (tuned): {results.coverage('recurrent', 'gru_tuned')}. Δ delib−tuned is paired seed by seed: each "
@@ -198,11 +203,11 @@ def table2(results: Results) -> tuple[str, dict]:
     ]
     chosen = {r["cell"]["arm"]: r["tuned_config"] for r in results.records if "tuned_config" in r}
     if chosen:
-        lines += ["", "| arm | tuned hidden | lr | epochs | validation success (K=1) |", "|---|---|---|---|---|"]
-        lines += [
-            f"| {arm} | {c['hidden_size']} | {c['lr']:g} | {c['epochs']} | {c['val_success']:.2f} |"
+        rows = [
+            (arm, c["hidden_size"], f"{c['lr']:g}", c["epochs"], f"{c['val_success']:.2f}")
             for arm, c in sorted(chosen.items())
         ]
+        lines += ["", markdown_table(("arm", "tuned hidden", "lr", "epochs", "validation success (K=1)"), rows)]
     return "\n".join(lines), aggregates
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from benchmarks.experiments.base import EVAL_SEED_BASE, VAL_SEED_BASE, Experiment, make_cell
 from benchmarks.narrative import Finding
-from benchmarks.results import Results, estimate, fmt
+from benchmarks.results import Results, estimate, fmt, markdown_table
 from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
 
@@ -206,10 +206,9 @@ def cells(profile):
 
 
 def table(results: Results) -> tuple[str, dict]:
-    lines = ["| agent | view | " + " | ".join(f"K={k}" for k in DEPTHS) + " |", "|---" * (len(DEPTHS) + 2) + "|"]
-    aggregates = {}
+    rows, aggregates = [], {}
     for agent, view in VIEWS.items():
-        cells_ = []
+        cells_ = [agent, view]
         for k in DEPTHS:
             values = [
                 r["success"]
@@ -219,7 +218,8 @@ def table(results: Results) -> tuple[str, dict]:
             e = estimate(values) if values else None
             cells_.append(f"{fmt(e)} (n={len(values)} seeds)" if e else "n/a")
             aggregates[f"{agent}/K{k}"] = e and e.to_dict()
-        lines.append(f"| {agent} | {view} | " + " | ".join(cells_) + " |")
+        rows.append(cells_)
+    lines = [markdown_table(("agent", "view", *(f"K={k}" for k in DEPTHS)), rows)]
     budgets = sorted({r["cell"]["budget"] for r in results.records if r["cell"]["experiment"] == "rl"})
     arms = sorted({r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == "rl"})
     lines += [

@@ -28,7 +28,7 @@ import numpy as np
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.experiments.rl import run_units, scored_run, sequence_bc, steps_label, steps_to
 from benchmarks.narrative import Finding, est
-from benchmarks.results import Results, estimate, fmt
+from benchmarks.results import Results, estimate, fmt, markdown_table
 from benchmarks.stats import paired_difference
 from seqreach_gym.keys import TaskKey
 
@@ -163,7 +163,7 @@ def table(results: Results) -> tuple[str, dict]:
     for depth in DEPTHS:
         if not any(_runs(results, a, depth) for a in AGENTS):
             continue
-        lines += [f"K = {depth}:", "", "| agent | view | runs | test success | per arm |", "|---|---|---|---|---|"]
+        rows = []
         for agent, (_, view) in AGENTS.items():
             runs = _runs(results, agent, depth)
             if not runs:
@@ -173,22 +173,26 @@ def table(results: Results) -> tuple[str, dict]:
             per_arm = ", ".join(
                 f"{arm} {np.mean([r['success'] for (a, _), r in runs.items() if a == arm]):.3f}" for arm in arms
             )
-            lines.append(f"| {agent} | {view} | {run_units(list(runs.values()))} | {fmt(e)} | {per_arm} |")
+            rows.append((agent, view, run_units(list(runs.values())), fmt(e), per_arm))
             aggregates[f"{agent}/K{depth}"] = e and e.to_dict()
-        lines += [
-            "",
-            "| paired gap | mean [95% CI] | the first agent's env steps to "
-            f"{LEVEL} on validation, against PPO-Hint's |",
-            "|---|---|---|",
-        ]
+        gaps = []
         for a, b in GAPS:
             g = gap(results, a, b, depth)
             aggregates[f"{a}-{b}/K{depth}"] = g and g.to_dict()
-            lines.append(
-                f"| {a} − {b} | {fmt(g, signed=True)} | "
-                f"{budget_multiple(results, a, depth) if b == 'ppo_hint' else ''} |"
+            gaps.append(
+                (f"{a} − {b}", fmt(g, signed=True), budget_multiple(results, a, depth) if b == "ppo_hint" else "")
             )
-        lines += ["", answer(results, depth), ""]
+        steps = f"the first agent's env steps to {LEVEL} on validation, against PPO-Hint's"
+        lines += [
+            f"K = {depth}:",
+            "",
+            markdown_table(("agent", "view", "runs", "test success", "per arm"), rows),
+            "",
+            markdown_table(("paired gap", "mean [95% CI]", steps), gaps),
+            "",
+            answer(results, depth),
+            "",
+        ]
     lines += [
         "Success on the held-out test episodes at the run's whole budget; CIs bootstrap over runs (arm x seed), "
         "gaps over runs paired by arm and seed. Learning curves: fig_rl.png."

@@ -16,9 +16,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from benchmarks.cells import TRAIN_FIELDS
 from benchmarks.experiments.base import SKILL_DEPTH, deliberative, expert, flat
 from benchmarks.narrative import Finding, compare, depths_text, est, excludes_zero, mean, series
-from benchmarks.results import AGENT_STYLES, Results, diff, estimate, fmt, fmt_p, n_arms_text, paper_value
+from benchmarks.results import (
+    AGENT_STYLES,
+    Results,
+    beside_paper,
+    diff,
+    estimate,
+    fmt,
+    fmt_p,
+    markdown_table,
+    n_arms_text,
+    paper_value,
+)
 from benchmarks.stats import (
     CONTROL_MARGIN,
     _seeded_rliable,
@@ -27,6 +39,8 @@ from benchmarks.stats import (
     sign_flip_test,
 )
 
+CONTRASTS = ("delib-reactive", "delib-oracle")  # the paired gaps Table 1 shows, as its paper values name them
+CONTRAST_TITLES = ("Δ delib−reactive", "Δ delib−oracle")
 AGENTS = {"deliberative": deliberative("AgentPointer"), "oracle": flat("Hint"), "reactive": flat("NoHint")}
 EXTRA_ROWS = {
     "deliberative_k4": ("Delib., one depth-4 skill for every K", deliberative("AgentPointer", SKILL_DEPTH)),
@@ -52,29 +66,21 @@ class Appendix:
 
 def agents_table(results: Results, experiment: str, paper: Mapping) -> tuple[str, dict]:
     """Table 1's layout: the three agents by depth and both paired contrasts, beside the paper's."""
-    lines = [
-        "| K | Delib. | paper | Oracle | paper | Reactive | paper | Δ delib−reactive | paper | Δ delib−oracle "
-        "| paper |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    aggregates = {}
+    header = ["K"] + [c for column in ("Delib.", "Oracle", "Reactive", *CONTRAST_TITLES) for c in (column, "paper")]
+    rows, aggregates = [], {}
     for k in results.depths(experiment):
         est = {a: estimate(results.units(experiment, a, k).values()) for a in AGENTS}
         d_r = diff(*results.paired((experiment, "deliberative", k), (experiment, "reactive", k)))
         d_o = diff(*results.paired((experiment, "deliberative", k), (experiment, "oracle", k)))
-        i = k - 1
-        lines.append(
-            f"| {k} | {fmt(est['deliberative'])} | {paper_value(paper['deliberative'], i)} | {fmt(est['oracle'])} | "
-            f"{paper_value(paper['oracle'], i)} | {fmt(est['reactive'])} | {paper_value(paper['reactive'], i)} | "
-            f"{fmt(d_r, True)} | {paper_value(paper['delib-reactive'], i)} | {fmt(d_o, True)} | "
-            f"{paper_value(paper['delib-oracle'], i)} |"
-        )
+        ours = (fmt(est["deliberative"]), fmt(est["oracle"]), fmt(est["reactive"]), fmt(d_r, True), fmt(d_o, True))
+        theirs = (paper_value(paper[c], k - 1) for c in ("deliberative", "oracle", "reactive", *CONTRASTS))
+        rows.append((k, *beside_paper(ours, theirs)))
         aggregates[f"K{k}"] = {
             **{a: e.to_dict() if e else None for a, e in est.items()},
             "delib-reactive": d_r.to_dict() if d_r else None,
             "delib-oracle": d_o.to_dict() if d_o else None,
         }
-    return "\n".join(lines), aggregates
+    return markdown_table(header, rows), aggregates
 
 
 def rows_table(results: Results, experiment: str, rows: Mapping[str, str]) -> tuple[str, dict]:
@@ -87,10 +93,9 @@ def rows_table(results: Results, experiment: str, rows: Mapping[str, str]) -> tu
     if not rows:
         return "", {}
     depths = results.depths(experiment)
-    lines = ["| agent | " + " | ".join(f"K={k}" for k in depths) + " |", "|---" * (len(depths) + 1) + "|"]
-    out = {}
+    lines, out = [], {}
     for agent, label in rows.items():
-        cells = []
+        cells = [label]
         for k in depths:
             e = estimate(results.units(experiment, agent, k).values())
             d = diff(*results.paired((experiment, agent, k), (experiment, "deliberative", k)))
@@ -98,8 +103,8 @@ def rows_table(results: Results, experiment: str, rows: Mapping[str, str]) -> tu
                 f"{fmt(e)}" + (f" (Δ vs delib. {d.mean:+.3f})" if d is not None and agent != "deliberative" else "")
             )
             out[f"{agent}/K{k}"] = e and e.to_dict()
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return "\n".join(lines), out
+        lines.append(cells)
+    return markdown_table(("agent", *(f"K={k}" for k in depths)), lines), out
 
 
 def supervision_table(results: Results, experiment: str) -> str:
@@ -111,17 +116,14 @@ def supervision_table(results: Results, experiment: str) -> str:
             stats[(c["agent"], c["depth"])].append(r["train"])
     if not stats:
         return ""
-    lines = ["| agent | K | trajectories | samples | epochs | gradient steps |", "|---|---|---|---|---|---|"]
+    lines = []
     for (agent, k), rows in sorted(stats.items()):
-        mean = {
-            f: np.mean([row[f] for row in rows])
-            for f in ("n_trajectories", "n_samples", "n_epochs", "n_gradient_steps")
-        }
-        lines.append(
-            f"| {agent} | {k} | {mean['n_trajectories']:.0f} | {mean['n_samples']:,.0f} | "
-            f"{mean['n_epochs']:.0f} | {mean['n_gradient_steps']:,.0f} |"
+        mean = {f: np.mean([row[f] for row in rows]) for f in TRAIN_FIELDS}
+        shown = (
+            f"{mean[f]:,.0f}" if f in ("n_samples", "n_gradient_steps") else f"{mean[f]:.0f}" for f in TRAIN_FIELDS
         )
-    return "\n".join(lines)
+        lines.append((agent, k, *shown))
+    return markdown_table(("agent", "K", "trajectories", "samples", "epochs", "gradient steps"), lines)
 
 
 def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
@@ -141,18 +143,16 @@ def depth1_views_table(results: Results, experiment: str) -> tuple[str, dict]:
     )
     if 1 not in results.depths(experiment) or not all(results.units(experiment, a, 1) for a in AGENTS):
         return "", {}
-    lines = [
-        "| contrast at K = 1 | what the first view adds | Δ [95% CI over arms] | exact sign-flip p |",
-        "|---|---|---|---|",
-    ]
-    out = {}
+    rows, out = [], {}
     n_arms = 0
     for a, b, adds in contrasts:
         x, y = results.paired((experiment, a, 1), (experiment, b, 1))
         d, p = diff(x, y), sign_flip_test(x - y) if len(x) else None
-        lines.append(f"| {a} − {b} | {adds} | {fmt(d, True)} | {fmt_p(p, len(x))} |")
+        rows.append((f"{a} − {b}", adds, fmt(d, True), fmt_p(p, len(x))))
         out[f"{a}-{b}"] = d and {**d.to_dict(), "sign_flip_p": p}
         n_arms = max(n_arms, len(x))
+    header = ("contrast at K = 1", "what the first view adds", "Δ [95% CI over arms]", "exact sign-flip p")
+    lines = [markdown_table(header, rows)]
     beyond = _gap_beyond_depth1(results, experiment)
     if beyond is not None:
         d, p = beyond

@@ -27,7 +27,7 @@ from benchmarks.experiments.table1 import (
     rliable_figure,
     run_scores,
 )
-from benchmarks.results import ONE_ARM, Results, depth_figure
+from benchmarks.results import ONE_ARM, Results, depth_figure, markdown_table
 from benchmarks.stats import probability_of_improvement, rliable_aggregates
 
 BUILDERS = {**AGENTS, **{name: build for name, (_, build) in EXTRA_ROWS.items()}}
@@ -73,17 +73,14 @@ def table_a1(results: Results, experiment: str = "within") -> tuple[str, dict]:
     depths = results.depths(experiment)
     agents = [a for a in ("expert", *AGENTS) if any(results.units(experiment, a, k) for k in depths)]
     arms = sorted({arm for k in depths for a in agents for arm in results.units(experiment, a, k)})
-    header = "| arm | agent | " + " | ".join(f"K={k}" for k in depths) + " | paper |"
-    lines = [header, "|---" * (len(depths) + 3) + "|"]
+    rows = []
     for arm in arms:
         for agent in agents:
             values = [results.units(experiment, agent, k).get(arm) for k in depths]
             ref = PAPER["A1"].get((arm, agent))
-            lines.append(
-                f"| {arm} | {agent} | "
-                + " | ".join("–" if v is None else f"{v:.2f}" for v in values)
-                + f" | {' / '.join(f'{x:.2f}' for x in ref) if ref else '–'} |"
-            )
+            shown = ("–" if v is None else f"{v:.2f}" for v in values)
+            rows.append((arm, agent, *shown, " / ".join(f"{x:.2f}" for x in ref) if ref else "–"))
+    lines = [markdown_table(("arm", "agent", *(f"K={k}" for k in depths), "paper"), rows)]
     correlations = expert_correlations(results, experiment)
     if correlations:
         lines.append("")
@@ -148,9 +145,9 @@ def rliable_section(results: Results) -> tuple[str, dict]:
     if not scores:
         return "", {}
     iqm = rliable_aggregates(scores)
-    lines = ["| agent | IQM over arm×seed runs and K tasks [95% stratified-bootstrap CI] |", "|---|---|"]
     interval = lambda v: ONE_ARM if len(arms_run) < 2 else f"{v['low']:.2f}, {v['high']:.2f}"  # noqa: E731
-    lines += [f"| {a} | {v['iqm']:.3f} [{interval(v)}] |" for a, v in iqm.items()]
+    header = ("agent", "IQM over arm×seed runs and K tasks [95% stratified-bootstrap CI]")
+    lines = [markdown_table(header, ((a, f"{v['iqm']:.3f} [{interval(v)}]") for a, v in iqm.items()))]
     out = {"iqm": iqm}
     deep = [i for i, d in enumerate(depths) if d >= 2]
     if (

@@ -14,7 +14,17 @@ import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Built, Experiment, expert, make_cell
 from benchmarks.narrative import Finding, compare, depths_text, mean, series
-from benchmarks.results import Results, estimate, finish_figure, fmt, n_arms_text, paper_value, plot_paper, plot_series
+from benchmarks.results import (
+    Results,
+    estimate,
+    finish_figure,
+    fmt,
+    markdown_table,
+    n_arms_text,
+    paper_value,
+    plot_paper,
+    plot_series,
+)
 from policies.config import AgentConfig
 from seqreach_gym.arms import SOURCE_ARMS, UNSEEN_ARMS
 from seqreach_gym.keys import TaskKey
@@ -79,18 +89,15 @@ def _conditioning(results: Results) -> dict[str, dict]:
 
 def table(results: Results) -> tuple[str, dict]:
     depths = results.depths("zeroshot")
-    lines = [
-        "| K | analytic skill | paper | learned graph skill | paper | expert (bound) | per-morphology policy |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    aggregates = {}
+    rows, aggregates = [], {}
     for k in depths:
         est = {a: estimate(results.units("zeroshot", a, k).values()) for a in AGENTS}
-        lines.append(
-            f"| {k} | {fmt(est['analytic'])} | {paper_value(PAPER['analytic'], k - 1)} | {fmt(est['learned'])} | "
-            f"{paper_value(PAPER['learned'], k - 1)} | {fmt(est['expert'])} | 0 (cannot enter) |"
-        )
+        paper = {a: paper_value(PAPER[a], k - 1) for a in ("analytic", "learned")}
+        ours = (fmt(est["analytic"]), paper["analytic"], fmt(est["learned"]), paper["learned"], fmt(est["expert"]))
+        rows.append((k, *ours, "0 (cannot enter)"))
         aggregates[f"K{k}"] = {a: e and e.to_dict() for a, e in est.items()}
+    header = ("K", "analytic skill", "paper", "learned graph skill", "paper", "expert (bound)", "per-morphology policy")
+    lines = [markdown_table(header, rows)]
     single = results.units("zeroshot", "learned", 1)
     if single:
         lines += [
@@ -104,23 +111,23 @@ def table(results: Results) -> tuple[str, dict]:
         | {a for k in depths for a in results.units("zeroshot", "learned", k)}
     )
     if arms:
-        header = (
-            "| arm | joints | cond. J(home) | manipulability | "
-            + " | ".join(f"{a} K={k}" for a in ("expert", "analytic", "learned") for k in depths)
-            + " |"
-        )
-        lines += ["", header, "|---" * (4 + 3 * len(depths)) + "|"]
+        rows = []
         for arm in arms:
             c = conditioning.get(arm, {})
             values = [
                 results.units("zeroshot", a, k).get(arm) for a in ("expert", "analytic", "learned") for k in depths
             ]
-            lines.append(
-                f"| {arm} | {c.get('n_joints', '–')} | {c.get('condition_number', float('nan')):.1f} | "
-                f"{c.get('manipulability', float('nan')):.4f} | "
-                + " | ".join("–" if v is None else f"{v:.2f}" for v in values)
-                + " |"
+            rows.append(
+                (
+                    arm,
+                    c.get("n_joints", "–"),
+                    f"{c.get('condition_number', float('nan')):.1f}",
+                    f"{c.get('manipulability', float('nan')):.4f}",
+                    *("–" if v is None else f"{v:.2f}" for v in values),
+                )
             )
+        skills = (f"{a} K={k}" for a in ("expert", "analytic", "learned") for k in depths)
+        lines += ["", markdown_table(("arm", "joints", "cond. J(home)", "manipulability", *skills), rows)]
         correlations = _correlations(results, conditioning, depths)
         if correlations:
             lines += [
