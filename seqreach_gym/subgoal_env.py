@@ -254,10 +254,10 @@ class SubgoalEnv(gym.Env):
             raise InvalidActionError(
                 f"action shape must be {self.action_space.shape} for {self._body_name()!r}, got {array.shape}"
             )
-        low, high = array.min(), array.max()  # NaN propagates through both
-        if not (-np.inf < low and high < np.inf):
+        values = array.ravel().tolist()  # one action's few numbers: Python's min and max cost less than NumPy's
+        if not all(map(math.isfinite, values)):
             raise InvalidActionError(f"action must be finite, got {array.tolist()}")
-        return np.clip(array, -1.0, 1.0) if low < -1.0 or high > 1.0 else array
+        return np.clip(array, -1.0, 1.0) if min(values) < -1.0 or max(values) > 1.0 else array
 
     def _body_name(self) -> str:
         return getattr(self, "arm", type(self).__name__)
