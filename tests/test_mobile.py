@@ -1,8 +1,6 @@
 """The mobile-body tasks: quadruped and humanoid base navigation (Goto), walk-then-reach (WalkReach), the G1 arm."""
 
 import json
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -10,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
+from runs import run_benchmark
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from sweep import sweep
 
@@ -147,29 +146,21 @@ def test_composed_agent_takes_no_composite_demonstration():
 @pytest.mark.slow
 def test_tiny_composition_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "comp"
-    result = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "benchmarks" / "run.py"),
-            "--experiments",
-            "composition",
-            "--seeds",
-            "0",
-            "--episodes",
-            "2",
-            "--demos",
-            "2",
-            "--epochs",
-            "1",
-            "--min-steps",
-            "0",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
+    result = run_benchmark(
+        out,
+        "--experiments",
+        "composition",
+        "--seeds",
+        "0",
+        "--episodes",
+        "2",
+        "--demos",
+        "2",
+        "--epochs",
+        "1",
+        "--min-steps",
+        "0",
         timeout=900,
-        cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     tables = (out / "tables.md").read_text()

@@ -2,12 +2,11 @@
 
 import functools
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from runs import run_benchmark
 
 from policies import AgentConfig, BCAgent, collect_demos, evaluate, load, save, train_bc
 from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent, train_graph_skill
@@ -92,33 +91,25 @@ def test_a_per_morphology_agent_on_an_unseen_arm_is_the_zero_line():
 @pytest.mark.slow
 def test_tiny_zeroshot_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "zs"
-    result = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "benchmarks" / "run.py"),
-            "--experiments",
-            "zeroshot",
-            "--arms",
-            "ur5e,z1",
-            "--depths",
-            "1,2",
-            "--seeds",
-            "0",
-            "--episodes",
-            "2",
-            "--demos",
-            "2",
-            "--epochs",
-            "1",
-            "--min-steps",
-            "0",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
+    result = run_benchmark(
+        out,
+        "--experiments",
+        "zeroshot",
+        "--arms",
+        "ur5e,z1",
+        "--depths",
+        "1,2",
+        "--seeds",
+        "0",
+        "--episodes",
+        "2",
+        "--demos",
+        "2",
+        "--epochs",
+        "1",
+        "--min-steps",
+        "0",
         timeout=900,
-        cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     tables = (out / "tables.md").read_text()
