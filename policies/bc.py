@@ -28,8 +28,9 @@ from imitation.data.types import Trajectory
 from imitation.util import logger as imit_logger
 
 from policies.agents import BCAgent
+from policies.bc_group import Member, fit_lean_group, group_shape
 from policies.compute import ensure_math
-from policies.config import AgentConfig, TrainStats, check_config, check_seed
+from policies.config import GROUP_SIZE, AgentConfig, TrainStats, check_config, check_seed
 from policies.demos import split_at_pointer_advances
 from policies.network import SeqReachPolicy, build_policy
 from policies.progress import bar
@@ -313,3 +314,57 @@ def train_bc(
     )
     env.close()
     return BCAgent(policy=policy, key=key, config=config, train_stats=stats)
+
+
+def train_bc_group(
+    trainings: Sequence[tuple[TaskKey | str, Sequence[Trajectory], int]],
+    *,
+    config: AgentConfig | None = None,
+    group_size: int = GROUP_SIZE,
+    on_trained: Callable[[int, BCAgent], None] | None = None,
+) -> list[BCAgent]:
+    """:func:`train_bc` of each ``(key, demos, seed)``, trained together (:mod:`policies.bc_group`): each agent has the
+    weights ``train_bc(key, demos, seed=seed, config=config)`` gives it, bit for bit.
+
+    Trainings of one shape run as stacks of up to ``group_size`` models; a training of a shape of its own runs alone
+    (a stack of one). ``on_trained(i, agent)`` is called as training ``i`` ends, so a caller can save each agent
+    before the rest are done. Returns the agents in the order given.
+    """
+    ensure_math()
+    config = check_config(config)
+    if isinstance(group_size, bool) or not isinstance(group_size, int) or group_size < 1:
+        raise InvalidArgumentError(f"group_size must be an int >= 1, got {group_size!r}")
+    members, keys = [], []
+    for key, demos, seed in trainings:
+        seed, key = check_seed(seed), TaskKey.coerce(key)
+        if key.view is None:
+            raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")
+        env = make(key)
+        check_demos(key, demos, env)
+        policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
+        env.close()
+        trajectories = training_trajectories(key.view, demos)
+        transitions = rollout.flatten_trajectories(trajectories)
+        policy.encoder.fit_normalization(transitions.obs)
+        members.append(
+            Member(policy, transitions.obs, transitions.acts, config, epochs_for(len(transitions), config), seed)
+        )
+        keys.append((key, len(trajectories)))
+    agents: list[BCAgent | None] = [None] * len(members)
+
+    def done(i: int) -> None:
+        m = members[i]
+        key, n_demos = keys[i]
+        stats = TrainStats(n_demos, len(m.obs), m.n_epochs, m.steps)
+        agents[i] = BCAgent(policy=m.policy, key=key, config=config, train_stats=stats)
+        if on_trained is not None:
+            on_trained(i, agents[i])
+
+    shapes: dict[tuple, list[int]] = {}
+    for i, member in enumerate(members):
+        shapes.setdefault(group_shape(member), []).append(i)
+    for indices in shapes.values():
+        for start in range(0, len(indices), group_size):
+            chunk = indices[start : start + group_size]
+            fit_lean_group([members[i] for i in chunk], adam, on_done=lambda k, chunk=chunk: done(chunk[k]))
+    return agents

@@ -12,6 +12,12 @@ from seqreach_gym.errors import InvalidArgumentError
 MAX_WIDTH = 8192  # the widest layer a config (and so a checkpoint) may declare
 MAX_LAYERS = 16  # trunk and critic layers together
 RECURRENT_CELL_NAMES = ("gru", "lstm")  # the sequence policies' cells (policies.recurrent.RECURRENT_CELLS)
+# BC trainings of one shape that the benchmark runner stacks (policies.bc_group): at most GROUP_SIZE models a
+# stack, and only where GROUP_MIN or more share a shape. On 2 busy cores a stack of 2 runs at 0.91-1.00 of its
+# models trained one by one, of 4 at 0.97-1.16, of 8 at 1.21-1.27 and of 16 at 1.21-1.30 (benchmarks/throughput.py
+# --only groups); smaller sets train alone, in their cells.
+GROUP_SIZE = 16
+GROUP_MIN = 8
 DEFAULT_EVERY_S = 60.0  # seconds between resume saves; SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 
 
@@ -133,6 +139,22 @@ class TrainStats:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def group_min(value: int | str | None = None) -> int:
+    """The fewest BC trainings of one shape the runner stacks: ``value``, else ``SEQREACH_GROUP_MIN``, else
+    :data:`GROUP_MIN`; :class:`InvalidArgumentError` unless it is an int >= 2."""
+    if value is None:
+        value = os.environ.get("SEQREACH_GROUP_MIN", GROUP_MIN)
+    try:
+        number = int(value)
+    except (TypeError, ValueError):
+        number = 0
+    if number < 2 or str(number) != str(value).strip():
+        raise InvalidArgumentError(
+            f"the smallest training group (SEQREACH_GROUP_MIN in the environment) must be an int >= 2, got {value!r}"
+        )
+    return number
 
 
 def resume_interval(every_s: float | str | None = None, default: float | None = None) -> float:

@@ -73,7 +73,29 @@ KNOBS: tuple[Knob, ...] = (
         "`60` (DEFAULT_EVERY_S)",
         "Seconds between a training's resume saves (`0`: after every epoch).",
     ),
+    Knob(
+        "SEQREACH_GROUP_MIN",
+        "environment",
+        "policies.config:group_min",
+        "`8` (GROUP_MIN)",
+        "The fewest BC trainings of one shape `benchmarks/run.py` trains as one stack (`policies.bc_group`); "
+        "each model is bit for bit what it gets alone, so this changes speed only.",
+    ),
     # --- tunable constants
+    Knob(
+        "GROUP_SIZE",
+        "constant",
+        "policies.config:GROUP_SIZE",
+        "16",
+        "The most BC models one stack trains (`policies.bc.train_bc_group`, the runner's training groups).",
+    ),
+    Knob(
+        "GROUP_MIN",
+        "constant",
+        "policies.config:GROUP_MIN",
+        "8",
+        "The smallest training group the runner stacks when SEQREACH_GROUP_MIN is unset.",
+    ),
     Knob(
         "DEFAULT_EVERY_S",
         "constant",
