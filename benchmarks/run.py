@@ -41,6 +41,7 @@ import json
 import shutil
 
 from benchmarks.cells import Cell, CellStore, record_problem
+from benchmarks.experiments import training_groups
 from benchmarks.plugins import LAYOUT, is_plugin_cell, load_plugin, plugin_cells
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args
 from benchmarks.provenance import export_commit, provenance_spans, spans_sentence
@@ -48,7 +49,7 @@ from benchmarks.ray_executor import address_problem, run_cells_ray
 from benchmarks.results import plural
 from benchmarks.workers import init_worker, run_claimed, schedule
 from policies.compute import export_math, pin_math
-from policies.config import resume_interval
+from policies.config import GROUP_SIZE, group_min, resume_interval
 from policies.io import regular_file_problem, sweep_stale_temporaries
 from seqreach_gym.errors import PluginError, SeqReachError
 
@@ -85,17 +86,20 @@ def run_cells(
     """Compute every unfinished cell, in a local process pool when ``workers > 1``.
 
     Cells another run is computing are put off to the end and then waited for,
-    so concurrent runs on one folder share the work. Returns how many cells
-    this run computed (``done``) and found finished by another (``skipped``).
+    so concurrent runs on one folder share the work. The BC trainings the cells rest on go first, in groups of one
+    shape trained as one stack (:func:`benchmarks.experiments.training_groups`; each model is what training it
+    alone gives, so the grouping changes no result). Returns how many cells this run computed (``done``) and found
+    finished by another (``skipped``).
     """
     from tqdm import tqdm  # lazy: loads tqdm
 
     todo = [c for c in cells if not store.is_done(c)]
+    work = [*training_groups(todo, GROUP_SIZE, group_min()), *todo]
     bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells", unit="cell", dynamic_ncols=True)
     counts = {"done": 0, "skipped": 0}
 
     def advance(outcome: str) -> str:
-        if outcome != "busy":
+        if outcome not in ("busy", "trained"):
             counts[outcome] += 1
             bar.update()
         return outcome
@@ -108,7 +112,7 @@ def run_cells(
             _init_worker(str(store.root))
             # A handle is the deferred call itself; waiting runs the first pending one, so cells run in order.
             schedule(
-                todo,
+                work,
                 lambda c, block: functools.partial(_run_in_worker, c, block),
                 lambda handles: [(handles[0], handles[0]())],
                 advance,
@@ -124,7 +128,7 @@ def run_cells(
             return [(future, future.result()) for future in done]  # result() re-raises a worker's error here
 
         try:
-            schedule(todo, lambda c, block: pool.submit(_run_in_worker, c, block), finished, advance)
+            schedule(work, lambda c, block: pool.submit(_run_in_worker, c, block), finished, advance)
         except BaseException:
             for process in list(getattr(pool, "_processes", {}).values()):  # no public terminate before 3.14
                 process.terminate()
@@ -485,6 +489,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(cells)} cells of the {args.profile} profile as flagged, in {out}:")
         stand_ins = _stand_ins(plugin, baseline, store, published, args.profile) if plugin is not None else None
         print(cost_table(cells, records, workers=args.workers, stand_ins=stand_ins))
+        if records:
+            from benchmarks.cost import cost_rows, floor_table  # lazy: loads the experiment records
+            from benchmarks.floor import floor_by_experiment  # lazy: loads torch
+
+            pin_math()  # the peak is measured on the run's math path
+            floors, peak = floor_by_experiment(cells, records)
+            print("\nAgainst the compute floor:\n" + floor_table(cost_rows(cells, records, stand_ins), floors, peak))
         if records:
             print(
                 f"\nProvenance of the {plural(len(records), 'finished cell')}: "

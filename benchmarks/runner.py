@@ -9,6 +9,7 @@ samplings never share an artifact.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections import OrderedDict
@@ -19,7 +20,7 @@ import torch as th
 
 from benchmarks.cells import Cell, CellStore, config_tag
 from benchmarks.experiments import get_experiment, twin_of
-from benchmarks.experiments.base import EVAL_SEED_BASE
+from benchmarks.experiments.base import EVAL_SEED_BASE, TrainingGroup
 from benchmarks.plugins import is_plugin_cell, run_plugin_cell
 from benchmarks.provenance import math_tag, provenance
 from policies import (
@@ -33,9 +34,11 @@ from policies import (
     train_bc,
     transfer,
 )
+from policies.bc import train_bc_group
 from policies.config import TrainStats
 from policies.demos import view_demos
 from policies.io import write_json_atomic
+from policies.resume import take_carried_cpu
 from seqreach_gym.errors import CacheFormatError, CheckpointError, DemoFormatError
 from seqreach_gym.keys import TaskKey
 
@@ -50,6 +53,7 @@ class CellRunner:
     def __init__(self, store: CellStore):
         self.store = store
         self._memo: OrderedDict[tuple, list] = OrderedDict()
+        self._charged = 0.0  # CPU seconds spent outside this cell's own process time (a group's share), for it
 
     tag = staticmethod(config_tag)  # a short hash of a config, for cache names
 
@@ -120,15 +124,28 @@ class CellRunner:
     def cached_agent(self, name: str, build: Callable, key: TaskKey | None = None):
         """The agent cached as ``name``, built and saved first if absent. With ``key``, a cached agent for
         another task (a file copied over this one's) is set aside and rebuilt like an unreadable one."""
-        path = self.store.cache / "models" / math_tag() / f"{name}.safetensors"  # never another math path's
+        path = self._model_path(name)
 
         def read(p):
             agent = load(p) if key is None else load(p, arm=key.arm)
             if key is not None and getattr(agent, "key", key) != key:
                 raise CheckpointError(f"{p} holds an agent for {agent.key}, not for {key}")
+            self._charge(_cost_path(p))
             return agent
 
         return self._cached(path, f"model-{name}", lambda: save(build(), path), read, (CheckpointError,))
+
+    def _model_path(self, name: str):
+        return self.store.cache / "models" / math_tag() / f"{name}.safetensors"  # never another math path's
+
+    def _charge(self, cost_path) -> None:
+        """Add the CPU seconds a group training left for this agent to the cell being computed, once."""
+        try:
+            seconds = float(json.loads(cost_path.read_text())["cpu_seconds"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return
+        cost_path.unlink(missing_ok=True)
+        self._charged += seconds
 
     def resume_path(self, name: str, suffix: str = ".pt"):
         """Where the training of cached artifact ``name`` keeps its resume point while it runs (built under
@@ -152,12 +169,41 @@ class CellRunner:
             path, f"json-{name}", lambda: write_json_atomic(path, build()), read, (ValueError, UnicodeDecodeError)
         )
 
+    def bc_name(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home") -> str:
+        """The cache name of the BC agent :meth:`bc_agent` trains."""
+        return f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}"
+
     def bc_agent(self, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_training(
-            f"bc-{regime}-{key.view}-{key.arm}-K{key.depth}-n{n}-s{seed}-{self.tag(config)}",
+            self.bc_name(key, n, seed, config, regime),
             lambda resume: train_bc(key, self.demos(key, n, seed, regime), seed=seed, config=config, resume=resume),
             key,
         )
+
+    def train_group(self, group: TrainingGroup) -> str:
+        """Train the group's BC agents that are not cached yet in one stack (:func:`policies.bc.train_bc_group`: the
+        same weights as each trained alone) and cache each as it ends, with its share of the group's CPU seconds
+        for the first cell that reads it (:meth:`cached_agent`). Returns ``"trained"``."""
+        th.set_num_threads(1)
+        cpu_start = time.process_time()
+        names = [self.bc_name(t.key, t.n, t.seed, t.config, t.regime) for t in group.trainings]
+        with contextlib.ExitStack() as held:
+            for name in sorted(set(names)):  # one order for every worker: no two groups wait on each other
+                held.enter_context(self.store.lock(f"model-{name}"))
+            unique = dict(zip(names, group.trainings, strict=True))
+            todo = [(t, name) for name, t in unique.items() if not self._model_path(name).is_file()]
+            if not todo:
+                return "trained"
+            given = [(t.key, self.demos(t.key, t.n, t.seed, t.regime), t.seed) for t, _ in todo]
+            ledger = _CostLedger(len(todo), cpu_start)
+
+            def trained(i: int, agent) -> None:
+                path = self._model_path(todo[i][1])
+                write_json_atomic(_cost_path(path), {"cpu_seconds": ledger.finished(i)})
+                save(agent, path)
+
+            train_bc_group(given, config=todo[0][0].config, on_trained=trained)
+        return "trained"
 
     def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
         return self.cached_training(
@@ -179,10 +225,21 @@ class CellRunner:
         return self.transferred(cell.source, key, cell.budget, cell.seed, config, cell.regime)
 
     # ------------------------------------------------------------ cells
+    def _elapsed(self, start: float, cpu_start: float) -> dict:
+        """A cell's wall seconds and CPU seconds: this process's since the cell began, plus what group trainings
+        spent on the agents it read (:meth:`train_group`) and what killed trainings it resumed had spent.
+
+        The CPU figure is what the cost estimates add up: unlike wall time, it does not
+        grow when other work shares the cores or the run is paused.
+        """
+        cpu = time.process_time() - cpu_start + self._charged + take_carried_cpu()
+        return {"seconds": time.perf_counter() - start, "cpu_seconds": cpu}
+
     def run(self, cell: Cell) -> dict:
         """Compute ``cell`` (training what is not cached) and store its result."""
         th.set_num_threads(1)  # results must not depend on how many workers share the machine
         origin = provenance()  # before the clock: a process's first call runs the math canary
+        self._charged = 0.0
         start, cpu_start = time.perf_counter(), time.process_time()
         config = cell.config
         experiment = get_experiment(cell.experiment)
@@ -190,7 +247,7 @@ class CellRunner:
         if twin is not None and (done := self.store.read(twin)) is not None:
             # the same computation, finished under another experiment's name: its record, not a second run
             kept = {k: v for k, v in done.items() if k not in ("cell", "key", "seconds", "cpu_seconds", "twin")}
-            record = {**kept, "twin": twin.key, **_elapsed(start, cpu_start)}
+            record = {**kept, "twin": twin.key, **self._elapsed(start, cpu_start)}
             self.store.write(cell, record)
             return record
         if experiment.compute is not None:
@@ -198,7 +255,7 @@ class CellRunner:
             record = {
                 **experiment.compute(self, cell, config),
                 "n_episodes": cell.n_episodes,
-                **_elapsed(start, cpu_start),
+                **self._elapsed(start, cpu_start),
                 "provenance": origin,
             }
             self.store.write(cell, record)
@@ -213,7 +270,7 @@ class CellRunner:
             "success": result.success_rate,
             "n_episodes": result.n_episodes,
             "episodes": result.to_dict(),
-            **_elapsed(start, cpu_start),
+            **self._elapsed(start, cpu_start),
             **({"train": stats} if stats is not None else {}),
             **built.extra,
             "provenance": origin,
@@ -241,10 +298,21 @@ def _train_stats(stats) -> dict | None:
     return stats.to_dict()
 
 
-def _elapsed(start: float, cpu_start: float) -> dict:
-    """A cell's wall seconds and this process's CPU seconds since the cell began.
+class _CostLedger:
+    """Shares a group training's CPU seconds among its models: each stretch between two models ending is split
+    evenly among the models still training in it (so the shares add up to the group's whole CPU time)."""
 
-    The CPU figure is what the cost estimates add up: unlike wall time, it does not
-    grow when other work shares the cores or the run is paused.
-    """
-    return {"seconds": time.perf_counter() - start, "cpu_seconds": time.process_time() - cpu_start}
+    def __init__(self, n: int, cpu_start: float):
+        self.running, self.owed, self.last = n, [0.0] * n, cpu_start
+
+    def finished(self, i: int) -> float:
+        now = time.process_time()
+        share = (now - self.last) / self.running
+        self.owed = [owed + share for owed in self.owed]
+        self.last, self.running = now, self.running - 1
+        return self.owed[i]
+
+
+def _cost_path(model_path):
+    """Where a group training leaves a cached agent's share of its CPU seconds, until a cell takes it."""
+    return model_path.with_suffix(".cpu.json")

@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
+from benchmarks.experiments.base import TrainingGroup
 from policies.io import write_json_atomic
 
 _PR_SET_PDEATHSIG = 1
@@ -57,8 +58,12 @@ def init_worker(parent: int) -> None:
 def run_claimed(runner, cell, block: bool) -> str:
     """Compute ``cell`` with ``runner`` unless it is done; ``"busy"`` if another run holds it and ``block`` is False.
 
-    The one claim-then-compute step of every executor (the local pool's workers and Ray's tasks).
+    The one claim-then-compute step of every executor (the local pool's workers and Ray's tasks). A
+    :class:`~benchmarks.experiments.base.TrainingGroup` in place of a cell is trained (``"trained"``): its models'
+    own locks keep two workers from training one twice.
     """
+    if isinstance(cell, TrainingGroup):
+        return runner.train_group(cell)
     store = runner.store
     with store.claim(cell, block) as mine:
         if not mine:

@@ -32,6 +32,17 @@ from policies.checkpoints import tensor_digest
 from policies.config import DEFAULT_EVERY_S, resume_interval
 from policies.io import atomic_path
 
+_carried = 0.0  # CPU seconds that killed trainings had spent before the points this process resumed
+
+
+def take_carried_cpu() -> float:
+    """The CPU seconds recorded in the resume points this process restored since the last call (what the killed
+    trainings had spent), so that a resumed cell counts its whole training: read once, then reset to 0."""
+    global _carried
+    seconds, _carried = _carried, 0.0
+    return seconds
+
+
 MAGIC = b"seqreach-resume-1\n"  # a resume file: this, the SHA-256 of the rest (64 hex digits), then torch's save
 
 
@@ -62,6 +73,7 @@ class ResumePoint:
         self.path, self.fingerprint = Path(path), dict(fingerprint)
         self.every_s = resume_interval(every_s, default=DEFAULT_EVERY_S)
         self._last_save = time.monotonic()
+        self._cpu_start, self._cpu_before = time.process_time(), 0.0  # this process's start, and earlier runs' CPU
 
     def restore(self, module: nn.Module, optimizer: th.optim.Optimizer) -> tuple[int, Any] | None:
         """Load a saved point into ``module`` and ``optimizer``: ``(next_epoch, rng_state)``, or None to
@@ -81,9 +93,16 @@ class ResumePoint:
                 return None
             module.load_state_dict(saved["module"])
             optimizer.load_state_dict(saved["optimizer"])
+            self._restored_cpu(float(saved.get("cpu_seconds", 0.0)))
             return int(saved["next_epoch"]), saved["rng"]
         except (OSError, RuntimeError, KeyError, ValueError, AttributeError, EOFError, pickle.UnpicklingError):
             return None  # unreadable or from another build of the module: train from the start
+
+    def _restored_cpu(self, seconds: float) -> None:
+        global _carried
+        self._cpu_before = seconds
+        self._cpu_start = time.process_time()
+        _carried += seconds
 
     def save_if_due(self, next_epoch: int, module: nn.Module, optimizer: th.optim.Optimizer, rng_state: Any) -> bool:
         """Save after a whole epoch if ``every_s`` has passed since the last save; True if it saved."""
@@ -99,6 +118,8 @@ class ResumePoint:
             "module": module.state_dict(),
             "optimizer": optimizer.state_dict(),
             "rng": rng_state,
+            # the CPU seconds this training has cost so far, over every process that ran it
+            "cpu_seconds": self._cpu_before + time.process_time() - self._cpu_start,
         }
         buffer = io.BytesIO()
         th.save(payload, buffer)

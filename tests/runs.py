@@ -1,5 +1,6 @@
 """What the run-level tests share: the repository's paths, a small run's flags, and running the benchmark CLI."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -30,11 +31,13 @@ SMALL = [
 ]
 
 
-def run_benchmark(out: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+def run_benchmark(out: Path, *args: str, timeout: int = 300, env: dict | None = None) -> subprocess.CompletedProcess:
+    """``benchmarks/run.py *args --out out``; ``env``: variables set beside this process's environment."""
     return subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=timeout,
         cwd=ROOT,
+        env=None if env is None else {**os.environ, **env},
     )

@@ -8,7 +8,7 @@ and listing it here; the runner, the report and ``--experiments`` loop over
 from __future__ import annotations
 
 from benchmarks.cells import Cell
-from benchmarks.experiments.base import Built, Experiment
+from benchmarks.experiments.base import BCTraining, Built, Experiment, TrainingGroup
 from benchmarks.experiments.budget import BUDGET
 from benchmarks.experiments.ceiling import CEILING
 from benchmarks.experiments.coding import CODING
@@ -26,6 +26,7 @@ from benchmarks.experiments.rl_targets import RL_TARGETS
 from benchmarks.experiments.within import WITHIN
 from benchmarks.experiments.zeroshot import ZEROSHOT
 from benchmarks.profiles import Profile
+from seqreach_gym.arms import get_arm
 from seqreach_gym.errors import SeqReachError
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -67,6 +68,25 @@ def twin_of(cell):
     """The cell of another experiment that computes the same thing as ``cell`` (its record is reused), or None."""
     twin = get_experiment(cell.experiment).twin
     return twin(cell) if twin is not None else None
+
+
+def training_groups(cells: list[Cell], size: int, minimum: int = 2) -> list[TrainingGroup]:
+    """The BC trainings ``cells``' agents rest on, in groups of up to ``size`` that can share a stack (one view,
+    depth, config, regime and joint count), in the order the cells first need them. Groups of fewer than
+    ``minimum`` are left out: their cells train them alone."""
+    shapes: dict[tuple, dict[BCTraining, None]] = {}
+    for cell in cells:
+        trainings = getattr(get_experiment(cell.experiment).builders.get(cell.agent), "trainings", None)
+        for training in trainings(cell) if trainings is not None else ():
+            key = training.key
+            shape = (key.view, key.depth, training.config, training.regime, get_arm(key.arm).n_joints)
+            shapes.setdefault(shape, {})[training] = None
+    groups = []
+    for trainings in shapes.values():
+        ordered = list(trainings)
+        chunks = -(-len(ordered) // size)  # as few stacks as the size allows, of sizes as even as can be
+        groups += [TrainingGroup(tuple(ordered[i::chunks])) for i in range(chunks)]
+    return [group for group in groups if len(group.trainings) >= minimum]
 
 
 def run_order() -> list[Experiment]:

@@ -130,6 +130,33 @@ def make_cell(
     )
 
 
+@dataclass(frozen=True)
+class BCTraining:
+    """One BC training a cell's agent rests on (:meth:`benchmarks.runner.CellRunner.bc_agent`'s arguments): what the
+    runner can train together with others of its shape before the cells that need them run."""
+
+    key: TaskKey
+    n: int
+    seed: int
+    config: AgentConfig
+    regime: str
+
+
+@dataclass(frozen=True)
+class TrainingGroup:
+    """BC trainings of one shape that a worker runs as one stack before the cells that need them: a unit of work
+    the executors schedule as they do a cell (:meth:`benchmarks.runner.CellRunner.train_group`)."""
+
+    trainings: tuple[BCTraining, ...]
+
+
+def bc_trainings(cell: Cell, key: TaskKey) -> list[BCTraining]:
+    """The BC training behind a cell's agent on ``key``: the arm's own, or for a transferred agent its source's (the
+    transfer itself trains after it, in the cell)."""
+    arm = cell.arm if cell.source is None else cell.source
+    return [BCTraining(key.with_arm(arm), cell.budget, cell.seed, cell.config, cell.regime)]
+
+
 def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agent") -> Builder:
     """The plan plus one skill on ``view`` (transferred from the cell's source if it has one).
 
@@ -148,6 +175,7 @@ def deliberative(view: str, skill_depth: int | None = None, pointer: str = "agen
         return Built(agent, agent.key_for(cell.depth), env_kwargs={} if pointer == "agent" else {"pointer": pointer})
 
     build.view = view  # what the agent sees, for the leaderboard
+    build.trainings = lambda cell: bc_trainings(cell, TaskKey(cell.arm, skill_depth or cell.depth, view))
     return build
 
 
@@ -159,6 +187,7 @@ def flat(view: str) -> Builder:
         return Built(runner.trained_for(cell, key, config), key)
 
     build.view = view
+    build.trainings = lambda cell: bc_trainings(cell, TaskKey(cell.arm, cell.depth, view))
     return build
 
 
