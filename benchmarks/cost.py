@@ -132,3 +132,27 @@ def cost_table(
             "shared with other work gives less).",
         ]
     return "\n".join(lines)
+
+
+def floor_table(rows: dict[str, dict], floors: dict[str, float], peak: float) -> str:
+    """The CPU the finished cells spent against their compute floor (:mod:`benchmarks.floor`), per experiment."""
+    lines = ["| experiment | CPU-h spent | floor CPU-h | spent / floor |", "|---|---|---|---|"]
+    spent_total = floor_total = 0.0
+    for name, row in rows.items():
+        floor = floors.get(name, 0.0)
+        if not row["done"]:
+            continue
+        spent_total, floor_total = spent_total + row["spent"], floor_total + floor
+        ratio = f"{row['spent'] / floor:.1f}" if floor > 0 else "–"
+        lines.append(f"| {name} | {row['spent'] / 3600:.2f} | {floor / 3600:.3f} | {ratio} |")
+    ratio = f"{spent_total / floor_total:.1f}" if floor_total > 0 else "–"
+    lines.append(f"| **total** | {spent_total / 3600:.2f} | {floor_total / 3600:.3f} | {ratio} |")
+    lines += [
+        "",
+        f"Floor: each finished cell's training products (BC, transfer and GRU FLOPs from its recorded steps and "
+        f"samples) at this machine's measured matmul peak, {peak / 1e9:.1f} GFLOP/s on one thread, plus its env steps "
+        "(RL and evaluation) at raw `mj_step`'s rate for its arm. Elementwise work, demonstrations, plugins' own "
+        "training and the humanoid's walk are not in it, so it is a lower bound; a machine busy with other work "
+        "measures a lower peak.",
+    ]
+    return "\n".join(lines)

@@ -596,6 +596,67 @@ def gru_table(arm: str, n_demos: int, n_epochs: int) -> str:
     return "\n".join(rows)
 
 
+def _group_rates(arm: str, depth: int, n_demos: int, n_epochs: int, sizes, barrier=None) -> dict[int, float]:
+    """BC samples/s of a stack of ``m`` models for each ``m`` of ``sizes`` (1: ``train_bc`` alone, model after
+    model), ``n_demos`` rollouts of ``m`` seeds; with ``barrier``, every process starts each size together."""
+    from policies import AgentConfig, collect_demos, train_bc  # lazy: loads torch
+    from policies.bc import train_bc_group  # lazy: loads torch
+    from policies.demos import view_demos  # lazy: loads torch
+
+    key = TaskKey(arm, depth, "NoHint")
+    config = AgentConfig(n_epochs=n_epochs, min_gradient_steps=0)
+    given = [(key, view_demos(collect_demos(key.bare, n_demos, seed=s), key), s) for s in range(max(sizes))]
+    train_bc(key, given[0][1], seed=0, config=AgentConfig(n_epochs=1, min_gradient_steps=0))  # a first backward
+    out = {}
+    for m in sizes:
+        if barrier is not None:
+            barrier.wait()
+        start = time.perf_counter()
+        if m == 1:
+            agents = [train_bc(k, d, seed=s, config=config) for k, d, s in given[:1]]
+        else:
+            agents = train_bc_group(given[:m], config=config, group_size=m)
+        samples = sum(a.train_stats.n_gradient_steps * min(config.batch_size, a.train_stats.n_samples) for a in agents)
+        out[m] = samples / (time.perf_counter() - start)
+    return out
+
+
+def _group_in_process(args) -> dict[int, float]:
+    return _group_rates(*args)
+
+
+def group_table(arm: str, depth: int, n_demos: int, n_epochs: int, sizes=(1, 2, 4, 8, 16)) -> str:
+    """BC samples/s of one model alone and of stacks of models (:func:`policies.bc.train_bc_group`), in one process
+    and in two at once (a run's two workers), with the fraction of the matmul peak each reaches."""
+    from benchmarks.floor import PEAK_SIZE, bc_flops_per_sample, matmul_peak  # lazy: loads torch
+    from policies import AgentConfig  # lazy: loads torch
+
+    env = make(TaskKey(arm, depth, "NoHint"))
+    flops = bc_flops_per_sample(env.observation_space.shape[0], env.action_space.shape[0], AgentConfig())
+    peak = matmul_peak()
+    one = _group_rates(arm, depth, n_demos, n_epochs, sizes)
+    context = get_context("spawn")
+    with context.Manager() as manager, ProcessPoolExecutor(2, mp_context=context) as pool:
+        barrier = manager.Barrier(2)
+        pair = list(pool.map(_group_in_process, [(arm, depth, n_demos, n_epochs, sizes, barrier)] * 2))
+    rows = [
+        f"Matmul peak {peak / 1e9:.1f} GFLOP/s (one thread, {PEAK_SIZE}³ float32 product); "
+        f"{flops / 1e6:.2f} MFLOP a sample.",
+        "",
+        "| models in the stack | 1 process: samples/s | vs alone | of the peak | 2 processes: samples/s (sum) "
+        "| vs alone |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in sizes:
+        both = pair[0][m] + pair[1][m]
+        alone_both = pair[0][1] + pair[1][1]
+        rows.append(
+            f"| {m} | {one[m]:,.0f} | {one[m] / one[1]:.2f} | {one[m] * flops / peak:.2f} | {both:,.0f} | "
+            f"{both / alone_both:.2f} |"
+        )
+    return "\n".join(rows)
+
+
 def _rl_models(key: TaskKey, n_envs: int) -> dict:
     """The learners of the RL table, each a ``venv -> model`` builder, and the envs each steps on."""
 
@@ -859,7 +920,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--arms", default=",".join(SOURCE_ARMS))
     parser.add_argument("--depth", type=int, default=3)
     parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--only", choices=("env", "agents", "rl", "scaling", "math"), help="run one group of tables")
+    parser.add_argument(
+        "--only", choices=("env", "agents", "groups", "rl", "scaling", "math"), help="run one group of tables"
+    )
     args = parser.parse_args(argv)
     if args.only in (None, "math"):
         arm = args.arms.split(",")[0]
@@ -880,10 +943,16 @@ def main(argv: list[str] | None = None) -> None:
         print(agents_table(arm, args.depth, n_demos=100, n_episodes=60))
         print(f"\nBC training samples/s against the lean limit ({arm}, K={args.depth}, Hint, 30 demos, 30 epochs):")
         print(bc_table(arm, args.depth, n_demos=30, n_epochs=30))
+        print(f"\nBC trainings stacked ({arm}, K={args.depth}, NoHint, 30 demos per seed, 20 epochs):")
+        print(group_table(arm, args.depth, n_demos=30, n_epochs=20))
         print(f"\nGRU sequence BC ({arm}, 100 demos, 3 epochs, one thread):")
         print(gru_table(arm, n_demos=100, n_epochs=3))
         print(f"\nResume points ({arm}, K=4 skill, 100 demos, 5 epochs; 20 saves):")
         print(resume_table(arm, 4, n_demos=100, n_epochs=5))
+    if args.only == "groups":
+        arm = args.arms.split(",")[0]
+        print(f"BC trainings stacked ({arm}, K={args.depth}, NoHint, 30 demos per seed, 20 epochs):")
+        print(group_table(arm, args.depth, n_demos=30, n_epochs=20))
     if args.only in (None, "rl"):
         arm = args.arms.split(",")[0]
         print(f"\nRL learn() env steps/s ({arm}, K=2, NoHint, 4 envs, n_steps 512, batch 256):")

@@ -682,7 +682,29 @@ def test_cost_flag_reports_a_finished_run_and_runs_nothing(tiny_run):
     total = next(line for line in result.stdout.splitlines() if line.startswith("| **total**"))
     n = len(make_cells_for_tiny())
     assert f"| {n} / {n} |" in total and total.split("|")[4].strip() == "0"
+    floor = result.stdout.split("Against the compute floor:")[1]
+    spent, floor_h, ratio = next(line for line in floor.splitlines() if line.startswith("| **total**")).split("|")[2:5]
+    assert float(floor_h) > 0 and float(ratio) >= 1.0  # nothing computes faster than its floor
     assert {p: p.stat().st_mtime_ns for p in (tiny_run / "cells").glob("*.json")} == stamps
+
+
+def test_the_floor_counts_a_training_once_however_many_cells_share_it():
+    from benchmarks.floor import bc_flops_per_sample, floor_by_experiment, transfer_flops_per_sample
+    from policies import AgentConfig
+
+    config = AgentConfig()  # 10 observations, 7 actions: the products of 10-256-256-256-7
+    macs, first = 10 * 256 + 2 * 256 * 256 + 256 * 7, 10 * 256
+    assert bc_flops_per_sample(10, 7, config) == 2 * (3 * macs - first)
+    assert transfer_flops_per_sample(10, 7, config) == 2 * (3 * macs - first) - 2 * 2 * 256 * 256
+
+    cells = make_cells_for_tiny()
+    skill = [c for c in cells if c.experiment == "pointer" and c.arm == "panda" and c.depth == 1]
+    assert len(skill) == 2  # the agent-side and env-side checks evaluate one skill
+    train = {"n_epochs": 1, "n_gradient_steps": 100, "n_samples": 1000, "n_trajectories": 10}
+    records = {c.key: {"seconds": 1.0, "train": train, "episodes": {"lengths": []}} for c in skill}
+    once, _ = floor_by_experiment(skill[:1], {skill[0].key: records[skill[0].key]})
+    shared, _ = floor_by_experiment(skill, records)
+    assert shared["pointer"] == pytest.approx(once["pointer"]) and once["pointer"] > 0
 
 
 def test_init_spread_retrains_each_view_on_the_cells_own_demos(tmp_path):
