@@ -299,7 +299,6 @@ PROFILES: dict[str, Profile] = {
             "diagnosis",
             "grounding",
             "feasibility",
-            "rl",
             "rl_targets",
             "rl_gap",
             "depth",
