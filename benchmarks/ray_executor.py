@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from benchmarks.cells import CellStore
-from benchmarks.experiments import training_groups
+from benchmarks.experiments import grouped_work
 from benchmarks.provenance import COMMIT_ENV
 from benchmarks.workers import run_claimed, schedule
 from policies.config import GROUP_SIZE, group_min
@@ -95,7 +95,7 @@ def run_cells_ray(cells: list, store, workers: int, address: str | None, advance
             return [(ref, ray.get(ref)) for ref in done]
 
         todo = [c for c in cells if not store.is_done(c)]
-        work = [*training_groups(todo, GROUP_SIZE, group_min()), *todo]  # as the local pool runs them
+        work = grouped_work(todo, GROUP_SIZE, group_min())  # as the local pool runs them
         schedule(work, lambda cell, block: task.remote(str(store.root), cell, block), finished, advance)
     finally:
         ray.shutdown()

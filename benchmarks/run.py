@@ -41,7 +41,7 @@ import json
 import shutil
 
 from benchmarks.cells import Cell, CellStore, record_problem
-from benchmarks.experiments import training_groups
+from benchmarks.experiments import EXPERIMENTS, grouped_work, make_cells
 from benchmarks.plugins import LAYOUT, is_plugin_cell, load_plugin, plugin_cells
 from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profile_from_args
 from benchmarks.provenance import export_commit, provenance_spans, spans_sentence
@@ -94,7 +94,7 @@ def run_cells(
     from tqdm import tqdm  # lazy: loads tqdm
 
     todo = [c for c in cells if not store.is_done(c)]
-    work = [*training_groups(todo, GROUP_SIZE, group_min()), *todo]
+    work = grouped_work(todo, GROUP_SIZE, group_min())
     bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells", unit="cell", dynamic_ncols=True)
     counts = {"done": 0, "skipped": 0}
 
@@ -326,7 +326,6 @@ def _check_out(out: Path) -> str | None:
                 pass
         except OSError as exc:
             return f"--out: cannot write to {folder} ({exc.strerror or exc})"
-    from benchmarks.experiments import EXPERIMENTS  # lazy: loads the experiment records
 
     outputs = [*REPORT_FILES, *(name for e in EXPERIMENTS.values() for name in e.figures)]
     for name in outputs:  # the report replaces each of these files; it cannot replace a folder or a FIFO
@@ -399,7 +398,6 @@ def main(argv: list[str] | None = None) -> int:
         return _fail([str(exc)])
 
     export_commit()  # each cell records the commit the run started at
-    from benchmarks.experiments import EXPERIMENTS, make_cells  # lazy: loads the experiment records
 
     problems = []
     try:

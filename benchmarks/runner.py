@@ -187,9 +187,10 @@ class CellRunner:
         th.set_num_threads(1)
         cpu_start = time.process_time()
         names = [self.bc_name(t.key, t.n, t.seed, t.config, t.regime) for t in group.trainings]
-        with contextlib.ExitStack() as held:
-            for name in sorted(set(names)):  # one order for every worker: no two groups wait on each other
-                held.enter_context(self.store.lock(f"model-{name}"))
+        locks = {name: contextlib.ExitStack() for name in sorted(set(names))}
+        try:
+            for name, lock in locks.items():  # one order for every worker: no two groups wait on each other
+                lock.enter_context(self.store.lock(f"model-{name}"))
             unique = dict(zip(names, group.trainings, strict=True))
             todo = [(t, name) for name, t in unique.items() if not self._model_path(name).is_file()]
             if not todo:
@@ -198,11 +199,22 @@ class CellRunner:
             ledger = _CostLedger(len(todo), cpu_start)
 
             def trained(i: int, agent) -> None:
-                path = self._model_path(todo[i][1])
+                name = todo[i][1]
+                path = self._model_path(name)
+                ledger.add(take_carried_cpu())  # what a killed group had spent on the points this one resumed
                 write_json_atomic(_cost_path(path), {"cpu_seconds": ledger.finished(i)})
                 save(agent, path)
+                locks[name].close()  # a cell waiting for this model goes on while the rest train
 
-            train_bc_group(given, config=todo[0][0].config, on_trained=trained)
+            train_bc_group(
+                given,
+                config=todo[0][0].config,
+                on_trained=trained,
+                resume=[self.resume_path(name) for _, name in todo],
+            )
+        finally:
+            for lock in locks.values():
+                lock.close()
         return "trained"
 
     def transferred(self, source: str, key: TaskKey, n: int, seed: int, config: AgentConfig, regime: str = "near_home"):
@@ -304,10 +316,16 @@ class _CostLedger:
 
     def __init__(self, n: int, cpu_start: float):
         self.running, self.owed, self.last = n, [0.0] * n, cpu_start
+        self.extra = 0.0
+
+    def add(self, seconds: float) -> None:
+        """CPU seconds spent outside this process (a killed group's, on the points it resumes), shared out alike."""
+        self.extra += seconds
 
     def finished(self, i: int) -> float:
         now = time.process_time()
-        share = (now - self.last) / self.running
+        share = (now - self.last + self.extra) / self.running
+        self.extra = 0.0
         self.owed = [owed + share for owed in self.owed]
         self.last, self.running = now, self.running - 1
         return self.owed[i]

@@ -322,20 +322,29 @@ def train_bc_group(
     config: AgentConfig | None = None,
     group_size: int = GROUP_SIZE,
     on_trained: Callable[[int, BCAgent], None] | None = None,
+    resume: Sequence[str | Path | None] | None = None,
 ) -> list[BCAgent]:
     """:func:`train_bc` of each ``(key, demos, seed)``, trained together (:mod:`policies.bc_group`): each agent has the
     weights ``train_bc(key, demos, seed=seed, config=config)`` gives it, bit for bit.
 
     Trainings of one shape run as stacks of up to ``group_size`` models; a training of a shape of its own runs alone
     (a stack of one). ``on_trained(i, agent)`` is called as training ``i`` ends, so a caller can save each agent
-    before the rest are done. Returns the agents in the order given.
+    before the rest are done. ``resume``: a resume file per training (or None); a killed group goes on from its last
+    saved step, each model with the same result, and each file is deleted as its training ends. Returns the agents
+    in the order given.
     """
     ensure_math()
     config = check_config(config)
     if isinstance(group_size, bool) or not isinstance(group_size, int) or group_size < 1:
         raise InvalidArgumentError(f"group_size must be an int >= 1, got {group_size!r}")
-    members, keys = [], []
-    for key, demos, seed in trainings:
+    trainings = list(trainings)
+    resume = list(resume) if resume is not None else [None] * len(trainings)
+    if len(resume) != len(trainings):
+        raise InvalidArgumentError(
+            f"resume must give one file (or None) per training: {len(resume)} for {len(trainings)}"
+        )
+    members, keys, points = [], [], []
+    for (key, demos, seed), path in zip(trainings, resume, strict=True):
         seed, key = check_seed(seed), TaskKey.coerce(key)
         if key.view is None:
             raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")
@@ -346,10 +355,18 @@ def train_bc_group(
         trajectories = training_trajectories(key.view, demos)
         transitions = rollout.flatten_trajectories(trajectories)
         policy.encoder.fit_normalization(transitions.obs)
-        members.append(
-            Member(policy, transitions.obs, transitions.acts, config, epochs_for(len(transitions), config), seed)
-        )
+        n_epochs = epochs_for(len(transitions), config)
+        members.append(Member(policy, transitions.obs, transitions.acts, config, n_epochs, seed))
         keys.append((key, len(trajectories)))
+        fingerprint = {
+            "trainer": "bc-group-member",
+            "seed": int(seed),
+            "n_epochs": n_epochs,
+            "config": config.to_dict(),
+            "data": data_digest(transitions.obs, transitions.acts),
+            "start": module_digest(policy),
+        }
+        points.append(None if path is None else ResumePoint(path, fingerprint))
     agents: list[BCAgent | None] = [None] * len(members)
 
     def done(i: int) -> None:
@@ -366,5 +383,10 @@ def train_bc_group(
     for indices in shapes.values():
         for start in range(0, len(indices), group_size):
             chunk = indices[start : start + group_size]
-            fit_lean_group([members[i] for i in chunk], adam, on_done=lambda k, chunk=chunk: done(chunk[k]))
+            fit_lean_group(
+                [members[i] for i in chunk],
+                adam,
+                on_done=lambda k, chunk=chunk: done(chunk[k]),
+                points=[points[i] for i in chunk],
+            )
     return agents

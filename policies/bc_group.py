@@ -26,6 +26,7 @@ size only).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ from torch import nn
 
 from policies.config import AgentConfig
 from policies.network import SeqReachPolicy
+from policies.resume import ResumePoint
 from seqreach_gym.errors import InvalidArgumentError
 
 _ACTIVATIONS = {nn.ReLU: th.relu, nn.Tanh: th.tanh}
@@ -161,11 +163,14 @@ class _Stack:
     def adam_state(self) -> list[dict]:
         """Each model's Adam state, per stacked parameter: its slices of ``exp_avg`` and ``exp_avg_sq``, and its
         step."""
-        out = [dict() for _ in self.members]
+        return [self.adam_state_of(k) for k in range(len(self.members))]
+
+    def adam_state_of(self, k: int) -> dict:
+        """:meth:`adam_state` of member ``k`` alone."""
+        out = {}
         for i, p in enumerate(self.parameters()):
             state = self.optimizer.state.get(p)
-            for m in range(len(self.members)):
-                out[m][i] = None if not state else {k: (v if k == "step" else v[m]).clone() for k, v in state.items()}
+            out[i] = None if not state else {n: (v if n == "step" else v[k]).clone() for n, v in state.items()}
         return out
 
     def _load_adam(self, state: list[dict]) -> None:
@@ -189,33 +194,102 @@ class _Stack:
 
 
 def fit_lean_group(
-    members: Sequence[Member], optimizer: Callable, on_done: Callable[[int], None] | None = None
+    members: Sequence[Member],
+    optimizer: Callable,
+    on_done: Callable[[int], None] | None = None,
+    points: Sequence[ResumePoint | None] | None = None,
 ) -> list[int]:
     """Train every member in place, as :func:`policies.bc.fit_bc`'s lean engine trains it alone; returns each one's
     gradient steps. ``optimizer(parameters, lr)`` is the one-model path's (:func:`policies.bc.adam`); ``on_done(i)``
     is called as member ``i``'s training ends (its policy holds its final weights). Members must share
-    :func:`group_shape`."""
+    :func:`group_shape`.
+
+    ``points``: a resume point per member (or None). While the stack trains, each member's state (weights, Adam
+    state, minibatch generator and order, step) is saved to its point when one is due; a member whose point holds
+    a state goes on from it. Members resumed at one step train as one stack, the fresh ones as another: each
+    model's result does not depend on its stack, so the resumed training gives the same weights.
+    """
     members = list(members)
     if not members:
         return []
     shapes = {group_shape(m) for m in members}
     if len(shapes) > 1:
         raise InvalidArgumentError(f"a group trains models of one shape; got {len(shapes)} shapes: {sorted(shapes)}")
-    c = members[0].config
-    batch = members[0].batch
-    data = [(th.tensor(m.obs, dtype=th.float32), th.tensor(m.acts, dtype=th.float32)) for m in members]
-    generators = [th.Generator().manual_seed(m.seed) for m in members]
-    orders: list[th.Tensor | None] = [None] * len(members)
-    for m in members:
-        m.policy.set_training_mode(True)
-    active = [i for i, m in enumerate(members) if m.steps > 0]
+    points = list(points) if points is not None else [None] * len(members)
+    restored = [None if point is None else point.restore_state() for point in points]
     for i, m in enumerate(members):
         if m.steps == 0:
             m.policy.set_training_mode(False)
             if on_done is not None:
                 on_done(i)
-    stack = _Stack([members[i] for i in active], optimizer) if active else None
-    step = 0
+    stacks: dict[int, list[int]] = {}
+    for i, m in enumerate(members):
+        if m.steps > 0:
+            stacks.setdefault(0 if restored[i] is None else int(restored[i]["step"]), []).append(i)
+    for start, indices in sorted(stacks.items(), reverse=True):  # the resumed ones first: they end soonest
+        _train_stack(members, indices, start, restored, points, optimizer, on_done)
+    return [m.steps for m in members]
+
+
+def _member_state(stack: _Stack, k: int, step: int, generator: th.Generator, order: th.Tensor | None) -> dict:
+    """What member ``k`` of ``stack`` needs to go on at ``step``: its slices, Adam state, generator and order."""
+    return {
+        "step": step,
+        "weights": [w[k].detach().clone() for w in stack.weights],
+        "biases": [b[k].detach().clone() for b in stack.biases],
+        "log_std": stack.log_std[k].detach().clone(),
+        "adam": stack.adam_state_of(k),
+        "rng": generator.get_state(),
+        "order": order,
+    }
+
+
+def _restore_member(member: Member, state: dict) -> None:
+    with th.no_grad():
+        layers = actor_layers(member.policy)
+        for (linear, _), weight, bias in zip(layers, state["weights"], state["biases"], strict=True):
+            linear.weight.copy_(weight)
+            linear.bias.copy_(bias[0])
+        member.policy.log_std.copy_(state["log_std"][0])
+
+
+def _at(members: list[Member], indices: list[int]):
+    return ((i, members[i]) for i in indices)
+
+
+def _train_stack(members, indices, start, restored, points, optimizer, on_done) -> None:
+    """Train ``members[indices]``, all at step ``start`` (their ``restored`` states where ``start`` > 0), as one
+    stack that shrinks as members end."""
+    c, batch = members[indices[0]].config, members[indices[0]].batch
+    data = {
+        i: (th.tensor(m.obs, dtype=th.float32), th.tensor(m.acts, dtype=th.float32)) for i, m in _at(members, indices)
+    }
+    generators = {i: th.Generator().manual_seed(members[i].seed) for i in indices}
+    orders: dict[int, th.Tensor | None] = dict.fromkeys(indices)
+    adam = None
+    if start:
+        for i in indices:
+            _restore_member(members[i], restored[i])
+            generators[i].set_state(restored[i]["rng"])
+            orders[i] = restored[i]["order"]
+        adam = [restored[i]["adam"] for i in indices]
+    for i in indices:
+        members[i].policy.set_training_mode(True)
+    active = list(indices)
+    stack = _Stack([members[i] for i in active], optimizer, adam)
+    step = start
+    # each member's share of the stack's CPU seconds, for its resume point (a stretch is split among the members in
+    # it), on top of what a restored point had spent
+    owed = {i: float(restored[i]["cpu_seconds"]) if start else 0.0 for i in indices}
+    clock = time.process_time()
+
+    def settle() -> None:
+        nonlocal clock
+        now = time.process_time()
+        for i in active:
+            owed[i] += (now - clock) / len(active)
+        clock = now
+
     while active:
         obs_rows, act_rows = [], []
         for i in active:
@@ -232,11 +306,15 @@ def fit_lean_group(
         step += 1
         finished = [k for k, i in enumerate(active) if members[i].steps == step]
         if finished:
-            for k in finished:
-                stack.write_back(k)
-                members[active[k]].policy.set_training_mode(False)
-                if on_done is not None:
-                    on_done(active[k])
+            settle()
+        for k in finished:
+            stack.write_back(k)
+            members[active[k]].policy.set_training_mode(False)
+            if on_done is not None:
+                on_done(active[k])
+            if points[active[k]] is not None:
+                points[active[k]].clear()
+        if finished:
             keep = [k for k in range(len(active)) if k not in finished]
             state = stack.adam_state()
             active = [active[k] for k in keep]
@@ -244,4 +322,9 @@ def fit_lean_group(
                 for k in keep:
                     stack.write_back(k)  # the survivors' weights, to restack from their policies
                 stack = _Stack([members[i] for i in active], optimizer, [state[k] for k in keep])
-    return [m.steps for m in members]
+        due = [k for k, i in enumerate(active) if points[i] is not None and points[i].due()]
+        if due:  # one member due: all are saved, so that they resume at one step, as one stack
+            settle()
+            for k, i in enumerate(active):
+                if points[i] is not None:
+                    points[i].save_state(_member_state(stack, k, step, generators[i], orders[i]), owed[i])

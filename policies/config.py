@@ -12,11 +12,11 @@ from seqreach_gym.errors import InvalidArgumentError
 MAX_WIDTH = 8192  # the widest layer a config (and so a checkpoint) may declare
 MAX_LAYERS = 16  # trunk and critic layers together
 RECURRENT_CELL_NAMES = ("gru", "lstm")  # the sequence policies' cells (policies.recurrent.RECURRENT_CELLS)
-# BC trainings of one shape that the benchmark runner stacks (policies.bc_group): at most GROUP_SIZE models a
-# stack, and only where GROUP_MIN or more share a shape. On 2 busy cores a stack of 2 runs at 0.91-1.00 of its
-# models trained one by one, of 4 at 0.97-1.16, of 8 at 1.21-1.27 and of 16 at 1.21-1.30 (benchmarks/throughput.py
-# --only groups); smaller sets train alone, in their cells.
-GROUP_SIZE = 16
+# BC trainings of one shape that the benchmark runner stacks (policies.bc_group): only where GROUP_MIN or more share
+# a shape, in stacks of at most GROUP_SIZE. On 2 busy cores a stack of 2 runs at 0.91-1.00 the speed of its models
+# trained one by one, of 4 at 0.97-1.16, of 8 at 1.21-1.27 and of 16 at 1.21-1.30 (benchmarks/throughput.py --only
+# groups); smaller sets train alone, in their cells, and stacks of 8 keep a run's workers evenly busy.
+GROUP_SIZE = 8
 GROUP_MIN = 8
 DEFAULT_EVERY_S = 60.0  # seconds between resume saves; SEQREACH_RESUME_EVERY_S overrides it (0: after every epoch)
 

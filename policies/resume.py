@@ -104,9 +104,33 @@ class ResumePoint:
         self._cpu_start = time.process_time()
         _carried += seconds
 
+    def due(self) -> bool:
+        """Whether ``every_s`` has passed since the last save."""
+        return time.monotonic() - self._last_save >= self.every_s
+
+    def restore_state(self) -> dict | None:
+        """The state a :meth:`save_state` saved for this fingerprint (None: none, another training's, or
+        unreadable); its CPU seconds count as carried over (:func:`take_carried_cpu`)."""
+        if not self.path.is_file():
+            return None
+        try:
+            saved = load_point(self.path)
+        except (OSError, RuntimeError, KeyError, ValueError, AttributeError, EOFError, pickle.UnpicklingError):
+            return None
+        if saved is None or saved.get("fingerprint") != self.fingerprint or "state" not in saved:
+            return None
+        self._restored_cpu(float(saved.get("cpu_seconds", 0.0)))
+        return {**saved["state"], "cpu_seconds": self._cpu_before}
+
+    def save_state(self, state: dict, cpu_seconds: float | None = None) -> None:
+        """Save ``state`` (tensors, numbers, lists and dicts of them), with the fingerprint and the CPU so far
+        (``cpu_seconds``: this training's share where a process trains several at once; None: the process's CPU
+        since this point was made, plus what a restored one had spent)."""
+        self._write({"fingerprint": self.fingerprint, "state": state}, cpu_seconds)
+
     def save_if_due(self, next_epoch: int, module: nn.Module, optimizer: th.optim.Optimizer, rng_state: Any) -> bool:
         """Save after a whole epoch if ``every_s`` has passed since the last save; True if it saved."""
-        if time.monotonic() - self._last_save < self.every_s:
+        if not self.due():
             return False
         self.save(next_epoch, module, optimizer, rng_state)
         return True
@@ -118,9 +142,13 @@ class ResumePoint:
             "module": module.state_dict(),
             "optimizer": optimizer.state_dict(),
             "rng": rng_state,
-            # the CPU seconds this training has cost so far, over every process that ran it
-            "cpu_seconds": self._cpu_before + time.process_time() - self._cpu_start,
         }
+        self._write(payload)
+
+    def _write(self, payload: dict, cpu_seconds: float | None = None) -> None:
+        if cpu_seconds is None:  # the CPU seconds this training has cost so far, over every process that ran it
+            cpu_seconds = self._cpu_before + time.process_time() - self._cpu_start
+        payload = {**payload, "cpu_seconds": float(cpu_seconds)}
         buffer = io.BytesIO()
         th.save(payload, buffer)
         body = buffer.getvalue()

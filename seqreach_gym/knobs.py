@@ -86,7 +86,7 @@ KNOBS: tuple[Knob, ...] = (
         "GROUP_SIZE",
         "constant",
         "policies.config:GROUP_SIZE",
-        "16",
+        "8",
         "The most BC models one stack trains (`policies.bc.train_bc_group`, the runner's training groups).",
     ),
     Knob(

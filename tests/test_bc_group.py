@@ -105,7 +105,7 @@ GROUPED_RUN = [
 
 
 def test_training_groups_stack_one_shape_and_leave_small_sets_to_their_cells():
-    from benchmarks.experiments import EXPERIMENTS, make_cells, training_groups
+    from benchmarks.experiments import EXPERIMENTS, grouped_work, make_cells, training_groups
     from benchmarks.profiles import PROFILES, profile_from_args
     from benchmarks.run import build_parser
 
@@ -121,6 +121,8 @@ def test_training_groups_stack_one_shape_and_leave_small_sets_to_their_cells():
     trained = [t for g in groups for t in g.trainings]
     assert len(trained) == len(set(trained))  # cross's sources are within's trainings, listed once
     assert not training_groups(cells, size=16, minimum=8)  # two 7-joint arms: never 8 of a shape
+    work = grouped_work(cells, size=3, minimum=2)
+    assert work[: len(groups)] == groups and sorted(work[len(groups) :], key=str) == sorted(cells, key=str)
 
 
 @pytest.mark.parametrize("value", ["1", "0", "two", "2.5", ""])
@@ -168,3 +170,25 @@ def test_a_grouped_run_gives_the_cells_of_an_ungrouped_one_and_counts_its_cpu(tm
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     k = _cells(killed_out)
     assert k.keys() == a.keys() and all(a[key]["episodes"] == k[key]["episodes"] for key in a)
+
+
+def test_a_killed_group_resumes_each_model_to_the_weights_it_gets_alone(tmp_path, monkeypatch):
+    monkeypatch.setenv("SEQREACH_RESUME_EVERY_S", "0")  # a point after every step
+    given = [(key, demos(key.arm, key.depth, key.view, n, seed), seed) for key, n, seed in TRAININGS[:3]]
+    files = [tmp_path / f"member{i}.pt" for i in range(len(given))]
+
+    class Killed(Exception):
+        pass
+
+    def kill(i, agent):
+        raise Killed  # as the first model ends: the others are mid-training, with their points saved
+
+    with pytest.raises(Killed):
+        train_bc_group(given, config=CONFIG, on_trained=kill, resume=files)
+    assert all(f.is_file() for f in files)
+    resumed = train_bc_group(given, config=CONFIG, resume=files)
+    assert not any(f.is_file() for f in files)  # each deleted as its training ended
+    for (key, data, seed), agent in zip(given, resumed, strict=True):
+        alone = train_bc(key, data, seed=seed, config=CONFIG)
+        a, b = _weights(alone), _weights(agent)
+        assert all(th.equal(a[name], b[name]) for name in a), (key, seed)

@@ -141,7 +141,8 @@ def test_cell_keys_are_unique_and_stable():
     keys = [c.key for c in cells]
     assert len(set(keys)) == len(keys)
     assert keys == [c.key for c in make_cells(PROFILES["paper"])]
-    assert {c.experiment for c in cells} == set(EXPERIMENTS) - {"depth"}  # the depth record's cells are within cells
+    # the depth record's cells are within cells; the rl record left the paper profile (issue 50)
+    assert {c.experiment for c in cells} == set(EXPERIMENTS) - {"depth", "rl"}
 
 
 def test_neighbouring_cells_use_different_arms():
@@ -211,14 +212,21 @@ def test_paper_profile_cell_keys_are_pinned():
     order stayed as it was. Then issue 32 item 3 trained the tuned GRU at all three seeds, with the matched
     configuration in its grid and 60 validation episodes: 72 tuned cells, all with new keys, in place of 24. The
     digests of the earlier steps below leave the tuned cells out; every other key and its order stayed as it was.
+    Then issue 50 took the rl record's 24 cells out; the digests below are of the profile with them put back, and
+    the profile is that list without them.
     """
+    import dataclasses
     import hashlib
 
     def digest(kept):
         return hashlib.sha256("\n".join(c.key for c in kept).encode()).hexdigest()[:16]
 
-    cells = make_cells(PROFILES["paper"])
-    assert len(cells) == 2474
+    paper = PROFILES["paper"]
+    names = list(paper.experiments)
+    names.insert(names.index("rl_targets"), "rl")
+    cells = make_cells(dataclasses.replace(paper, experiments=tuple(names)))
+    assert [c.key for c in make_cells(paper)] == [c.key for c in cells if c.experiment != "rl"]
+    assert len(cells) == 2474 and len(make_cells(paper)) == 2450
     assert sum(c.experiment == "ceiling" for c in cells) == 30
     assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 69
     assert sum(c.agent == "nohint_offsets" for c in cells) == 144
@@ -236,7 +244,7 @@ def test_paper_profile_cell_keys_are_pinned():
 
 
 def test_every_experiment_is_in_the_paper_profile_and_builds_each_of_its_agents():
-    assert set(PROFILES["paper"].experiments) == set(EXPERIMENTS)
+    assert set(PROFILES["paper"].experiments) == set(EXPERIMENTS) - {"rl"}  # superseded (issue 50); --experiments rl
     for name, experiment in EXPERIMENTS.items():
         cells = list(experiment.cells(PROFILES["paper"]))
         assert {c.agent for c in cells} == set(experiment.builders), name

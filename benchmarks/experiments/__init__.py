@@ -70,23 +70,43 @@ def twin_of(cell):
     return twin(cell) if twin is not None else None
 
 
+def _trainings(cell: Cell) -> list[BCTraining]:
+    trainings = getattr(get_experiment(cell.experiment).builders.get(cell.agent), "trainings", None)
+    return trainings(cell) if trainings is not None else []
+
+
 def training_groups(cells: list[Cell], size: int, minimum: int = 2) -> list[TrainingGroup]:
-    """The BC trainings ``cells``' agents rest on, in groups of up to ``size`` that can share a stack (one view,
-    depth, config, regime and joint count), in the order the cells first need them. Groups of fewer than
-    ``minimum`` are left out: their cells train them alone."""
+    """The BC trainings ``cells``' agents rest on, grouped where they can share a stack (one view, depth, config,
+    regime and joint count) and at least ``minimum`` do, in stacks of at most ``size`` and sizes as even as can be
+    (so that two workers get work of a size), in the order the cells first need them. The rest are left to their
+    cells, which train them alone."""
     shapes: dict[tuple, dict[BCTraining, None]] = {}
     for cell in cells:
-        trainings = getattr(get_experiment(cell.experiment).builders.get(cell.agent), "trainings", None)
-        for training in trainings(cell) if trainings is not None else ():
+        for training in _trainings(cell):
             key = training.key
             shape = (key.view, key.depth, training.config, training.regime, get_arm(key.arm).n_joints)
             shapes.setdefault(shape, {})[training] = None
     groups = []
     for trainings in shapes.values():
+        if len(trainings) < minimum:
+            continue
         ordered = list(trainings)
-        chunks = -(-len(ordered) // size)  # as few stacks as the size allows, of sizes as even as can be
+        chunks = -(-len(ordered) // size)
         groups += [TrainingGroup(tuple(ordered[i::chunks])) for i in range(chunks)]
-    return [group for group in groups if len(group.trainings) >= minimum]
+    return groups
+
+
+def grouped_work(cells: list[Cell], size: int, minimum: int = 2) -> list:
+    """What a run submits: the :func:`training_groups` first, then the cells whose trainings no group holds (they
+    need nothing being trained), then the others in the order their groups run (a worker that finds its
+    cell's model still in training waits for it)."""
+    groups = training_groups(cells, size, minimum)
+    where = {training: i for i, group in enumerate(groups) for training in group.trainings}
+
+    def after(cell: Cell) -> int:
+        return max((where.get(t, -1) for t in _trainings(cell)), default=-1)
+
+    return [*groups, *sorted(cells, key=after)]  # sorted() is stable: the run order holds within each group
 
 
 def run_order() -> list[Experiment]:
