@@ -31,10 +31,15 @@ SMALL = [
 ]
 
 
+def benchmark_command(out: Path, *args: str) -> list[str]:
+    """The command line of ``benchmarks/run.py *args --out out``, in this interpreter."""
+    return [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)]
+
+
 def run_benchmark(out: Path, *args: str, timeout: int = 300, env: dict | None = None) -> subprocess.CompletedProcess:
     """``benchmarks/run.py *args --out out``; ``env``: variables set beside this process's environment."""
     return subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "run.py"), *args, "--out", str(out)],
+        benchmark_command(out, *args),
         capture_output=True,
         text=True,
         timeout=timeout,

@@ -5,12 +5,11 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 import torch as th
-from runs import ROOT, run_benchmark
+from runs import ROOT, SMALL, benchmark_command, run_benchmark
 
 from policies import AgentConfig, collect_demos, save, train_bc
 from policies.bc import train_bc_group
@@ -82,25 +81,11 @@ def _cells(out):
     return {p.name: json.loads(p.read_text()) for p in sorted((out / "cells").glob("*.json"))}
 
 
+# SMALL's flags, later ones winning: three arms (two of 7 joints, ur10e of 6), the budget sweep beside within and cross
 GROUPED_RUN = [
-    "--experiments",
-    "within,cross,budget",
-    "--arms",
-    "panda,kinova_gen3,ur10e",
-    "--depths",
-    "1,2",
-    "--seeds",
-    "0",
-    "--episodes",
-    "3",
-    "--demos",
-    "4",
-    "--budgets",
-    "2,4",
-    "--epochs",
-    "2",
-    "--min-steps",
-    "0",
+    *SMALL,
+    *("--experiments", "within,cross,budget", "--arms", "panda,kinova_gen3,ur10e"),
+    *("--episodes", "3", "--demos", "4", "--budgets", "2,4", "--epochs", "2"),
 ]
 
 
@@ -149,17 +134,13 @@ def test_a_grouped_run_gives_the_cells_of_an_ungrouped_one_and_counts_its_cpu(tm
     assert all(s > 0 for s in spent.values())
 
     killed_out = tmp_path / "killed"
-    args = [
-        sys.executable,
-        str(ROOT / "benchmarks" / "run.py"),
-        *GROUPED_RUN,
-        "--workers",
-        "2",
-        "--out",
-        str(killed_out),
-    ]
-    env = {**os.environ, "SEQREACH_GROUP_MIN": "2"}
-    main = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    main = subprocess.Popen(
+        benchmark_command(killed_out, *GROUPED_RUN, "--workers", "2"),
+        cwd=ROOT,
+        env={**os.environ, "SEQREACH_GROUP_MIN": "2"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 300
     while time.time() < deadline and not list((killed_out / "cache").rglob("models/*/*.safetensors")):
         time.sleep(0.05)
