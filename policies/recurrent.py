@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import json
 import shutil
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,7 +42,7 @@ from policies.network import (
     with_foreach_optimizer,
 )
 from policies.progress import bar
-from policies.resume import ResumePoint, data_digest, module_digest
+from policies.resume import ResumePoint, carry_cpu, data_digest, module_digest
 from seqreach_gym.errors import (
     AgentEnvMismatchError,
     InvalidArgumentError,
@@ -486,13 +487,18 @@ class _SearchRecord:
 
     def __init__(self, folder: Path, fingerprint: dict):
         self.folder, self.fingerprint = folder, json.loads(json.dumps(fingerprint))
+        self._cpu_start, self._cpu_before = time.process_time(), 0.0
 
     def restore(self, best: dict) -> set[tuple[int, float]]:
-        """Fill ``best`` from the record and return the finished configurations (none for another search's record)."""
+        """Fill ``best`` from the record and return the finished configurations (none for another search's record).
+        The CPU seconds the killed search had spent on them count as carried over (:func:`take_carried_cpu`)."""
         try:
             record = json.loads((self.folder / "search.json").read_text())
             if record["fingerprint"] != self.fingerprint:
                 return set()
+            self._cpu_before = float(record.get("cpu_seconds", 0.0))
+            self._cpu_start = time.process_time()
+            carry_cpu(self._cpu_before)
             if record["best"] is not None:
                 agent = load(self.folder / record["best"]["file"], kind="recurrent")
                 best.update(score=float(record["best"]["score"]), agent=agent, config=tuple(record["best"]["config"]))
@@ -510,8 +516,10 @@ class _SearchRecord:
             if not (self.folder / name).is_file():
                 save(best["agent"], self.folder / name)
             entry = {"file": name, "score": best["score"], "config": list(best["config"])}
+        spent = self._cpu_before + time.process_time() - self._cpu_start  # over every process the search ran in
         write_json_atomic(
-            self.folder / "search.json", {"fingerprint": self.fingerprint, "done": sorted(done), "best": entry}
+            self.folder / "search.json",
+            {"fingerprint": self.fingerprint, "done": sorted(done), "best": entry, "cpu_seconds": spent},
         )
 
     def clear(self) -> None:

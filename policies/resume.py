@@ -35,6 +35,12 @@ from policies.io import atomic_path
 _carried = 0.0  # CPU seconds that killed trainings had spent before the points this process resumed
 
 
+def carry_cpu(seconds: float) -> None:
+    """Count ``seconds`` that a killed process spent on work this one goes on with (:func:`take_carried_cpu`)."""
+    global _carried
+    _carried += seconds
+
+
 def take_carried_cpu() -> float:
     """The CPU seconds recorded in the resume points this process restored since the last call (what the killed
     trainings had spent), so that a resumed cell counts its whole training: read once, then reset to 0."""
@@ -99,10 +105,9 @@ class ResumePoint:
             return None  # unreadable or from another build of the module: train from the start
 
     def _restored_cpu(self, seconds: float) -> None:
-        global _carried
         self._cpu_before = seconds
         self._cpu_start = time.process_time()
-        _carried += seconds
+        carry_cpu(seconds)
 
     def due(self) -> bool:
         """Whether ``every_s`` has passed since the last save."""

@@ -1,4 +1,5 @@
 import functools
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -554,6 +555,7 @@ def test_a_resume_point_of_another_training_is_not_resumed(tmp_path, monkeypatch
 def test_a_killed_gru_tuning_skips_the_configurations_it_finished_and_chooses_the_same(tmp_path, monkeypatch):
     import policies.recurrent
     from policies.recurrent import tune_recurrent_bc
+    from policies.resume import take_carried_cpu
 
     nohint = env_id("panda", 1, "NoHint")
     grid = {"hidden_sizes": (16, 32), "lrs": (1e-3, 3e-4), "epochs": 4, "select_every": 2, "n_val_episodes": 3}
@@ -572,11 +574,15 @@ def test_a_killed_gru_tuning_skips_the_configurations_it_finished_and_chooses_th
     with pytest.raises(_Killed):
         tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, resume=folder, **grid)
     assert (folder / "search.json").is_file() and trained == [(16, 1e-3), (16, 3e-4)]
+    spent = json.loads((folder / "search.json").read_text())["cpu_seconds"]
+    assert spent > 0  # what the killed search had spent, for the cell that goes on with it
+    take_carried_cpu()
     monkeypatch.setattr(
         policies.recurrent, "train_recurrent_bc", lambda *a, **kw: trained.append(kw["hidden_size"]) or train(*a, **kw)
     )
     resumed, again = tune_recurrent_bc(nohint, list(demos(nohint, 4)), val_seed=77, seed=0, resume=folder, **grid)
     assert again == chosen and not folder.exists()
+    assert take_carried_cpu() >= spent
     assert trained[2:] == ([32, 32] if chosen.val_success < 1.0 else []), (
         "the finished configurations are not trained again"
     )
