@@ -64,24 +64,19 @@ def matmul_peak(repeats: int = 5) -> float:
 
 @functools.cache
 def physics_seconds_per_step(arm: str, depth: int = 1, n_steps: int = 500) -> float:
-    """Seconds of raw ``mj_step`` per control step of ``arm`` (``frame_skip`` physics steps each), best of 3."""
-    import mujoco  # lazy: loads MuJoCo
+    """Seconds of raw ``mj_step`` per control step of ``arm`` (``frame_skip`` physics steps each), holding the
+    reset's command; best of 3 (:func:`benchmarks.throughput.raw_physics_rate`)."""
+    import numpy as np  # lazy: goes with the throughput tools below
 
+    from benchmarks.throughput import raw_physics_rate  # lazy: loads MuJoCo and the agent views
     from seqreach_gym.env import SeqReachEnv  # lazy: loads MuJoCo
 
     env = SeqReachEnv(arm, depth)
     env.reset(seed=0)
-    model, data, hold = env.model, mujoco.MjData(env.model), env.data.ctrl.copy()  # the reset's command, held
-    best = float("inf")
-    for _ in range(3):
-        data.qpos[:] = env.arm_model.home_qpos
-        data.ctrl[:] = hold
-        start = time.perf_counter()
-        for _ in range(n_steps):
-            mujoco.mj_step(model, data, nstep=env.frame_skip)
-        best = min(best, time.perf_counter() - start)
+    commands = np.tile(env.data.ctrl, (n_steps, 1))
+    rate = max(raw_physics_rate(env, commands) for _ in range(3))
     env.close()
-    return best / n_steps
+    return 1.0 / rate
 
 
 def transfer_flops_per_sample(n_obs: int, n_act: int, config: AgentConfig) -> float:
@@ -130,7 +125,7 @@ def cell_floor(cell, record: dict, view: str | None, peak: float) -> float:
     return seconds
 
 
-def trained_view(cell) -> tuple[str | None, tuple | None]:
+def training_of(cell) -> tuple[str | None, tuple | None]:
     """The view a cell's own training saw and what identifies that training among cells (its cached model), or
     ``(None, None)``: it trains nothing of ours (the expert, analyses, a plugin)."""
     from benchmarks.experiments import get_experiment  # lazy: loads the experiment records
@@ -155,7 +150,7 @@ def floor_by_experiment(cells, records: dict[str, dict]) -> tuple[dict[str, floa
         record = records.get(cell.key)
         if record is None or "twin" in record:
             continue
-        view, training = trained_view(cell)
+        view, training = training_of(cell)
         if training is not None and training in counted:
             view = None  # its training is in another cell's floor
         counted.add(training)

@@ -84,7 +84,8 @@ def _record_commands(env: SeqReachEnv, actions: np.ndarray) -> np.ndarray:
     return commands
 
 
-def _raw_physics_rate(env: SeqReachEnv, commands: np.ndarray) -> float:
+def raw_physics_rate(env: SeqReachEnv, commands: np.ndarray) -> float:
+    """Control steps/s of bare ``mj_step`` (``frame_skip`` each) sending ``commands`` from the arm's home."""
     model, data = env.model, mujoco.MjData(env.model)
     data.qpos[:] = env.arm_model.home_qpos
     start = time.perf_counter()
@@ -117,7 +118,7 @@ def throughput_table(arms: list[str], depth: int, n_steps: int, repeats: int = 5
         commands = _record_commands(bare, actions)
         raw = env = wrapped = 0.0
         for _ in range(repeats):  # interleaved so that machine noise hits all three alike
-            raw = max(raw, _raw_physics_rate(bare, commands))
+            raw = max(raw, raw_physics_rate(bare, commands))
             env = max(env, _env_rate(bare, actions))
             wrapped = max(wrapped, _env_rate(made, actions))
         lines.append(

@@ -276,6 +276,16 @@ def fit_bc(
     return TrainStats(len(demos), len(transitions), n_epochs, steps)
 
 
+def _fresh_policy(key: TaskKey | str, demos: Sequence[Trajectory], config: AgentConfig, seed: int):
+    """The checked key, its env and the freshly initialized policy that BC trains on ``demos`` from ``seed``."""
+    key = TaskKey.coerce(key)
+    if key.view is None:
+        raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")
+    env = make(key)
+    check_demos(key, demos, env)
+    return key, env, build_policy(env.observation_space, env.action_space, config, seed=seed)
+
+
 def train_bc(
     key: TaskKey | str,
     demos: Sequence[Trajectory],
@@ -296,12 +306,7 @@ def train_bc(
     """
     ensure_math()
     config, seed = check_config(config), check_seed(seed)
-    key = TaskKey.coerce(key)
-    if key.view is None:
-        raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")
-    env = make(key)
-    check_demos(key, demos, env)
-    policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
+    key, env, policy = _fresh_policy(key, demos, config, seed)
     stats = fit_bc(
         policy,
         env,
@@ -345,12 +350,8 @@ def train_bc_group(
         )
     members, keys, points = [], [], []
     for (key, demos, seed), path in zip(trainings, resume, strict=True):
-        seed, key = check_seed(seed), TaskKey.coerce(key)
-        if key.view is None:
-            raise DemoMismatchError(f"{key} is the bare task; train on an agent view such as {key.with_view('NoHint')}")
-        env = make(key)
-        check_demos(key, demos, env)
-        policy = build_policy(env.observation_space, env.action_space, config, seed=seed)
+        seed = check_seed(seed)
+        key, env, policy = _fresh_policy(key, demos, config, seed)
         env.close()
         trajectories = training_trajectories(key.view, demos)
         transitions = rollout.flatten_trajectories(trajectories)

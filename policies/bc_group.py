@@ -253,16 +253,12 @@ def _restore_member(member: Member, state: dict) -> None:
         member.policy.log_std.copy_(state["log_std"][0])
 
 
-def _at(members: list[Member], indices: list[int]):
-    return ((i, members[i]) for i in indices)
-
-
 def _train_stack(members, indices, start, restored, points, optimizer, on_done) -> None:
     """Train ``members[indices]``, all at step ``start`` (their ``restored`` states where ``start`` > 0), as one
     stack that shrinks as members end."""
     c, batch = members[indices[0]].config, members[indices[0]].batch
     data = {
-        i: (th.tensor(m.obs, dtype=th.float32), th.tensor(m.acts, dtype=th.float32)) for i, m in _at(members, indices)
+        i: (th.tensor(members[i].obs, dtype=th.float32), th.tensor(members[i].acts, dtype=th.float32)) for i in indices
     }
     generators = {i: th.Generator().manual_seed(members[i].seed) for i in indices}
     orders: dict[int, th.Tensor | None] = dict.fromkeys(indices)

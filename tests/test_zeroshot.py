@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from runs import run_benchmark
+from runs import SMALL, run_benchmark
 
 from policies import AgentConfig, BCAgent, collect_demos, evaluate, load, save, train_bc
 from policies.bodygeneral import AnalyticReachSkill, BodyGeneralAgent, train_graph_skill
@@ -93,22 +93,8 @@ def test_tiny_zeroshot_run_writes_its_table_and_figure(tmp_path):
     out = tmp_path / "zs"
     result = run_benchmark(
         out,
-        "--experiments",
-        "zeroshot",
-        "--arms",
-        "ur5e,z1",
-        "--depths",
-        "1,2",
-        "--seeds",
-        "0",
-        "--episodes",
-        "2",
-        "--demos",
-        "2",
-        "--epochs",
-        "1",
-        "--min-steps",
-        "0",
+        *SMALL,  # its depths, seed, episodes, demos and budget; later flags win
+        *("--experiments", "zeroshot", "--arms", "ur5e,z1"),
         timeout=900,
     )
     assert result.returncode == 0, result.stderr[-2000:]
