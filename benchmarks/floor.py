@@ -62,13 +62,25 @@ def matmul_peak(repeats: int = 5) -> float:
     return 2.0 * PEAK_SIZE**3 / best
 
 
+def raw_physics_rate(env, commands) -> float:
+    """Control steps/s of bare ``mj_step`` (``frame_skip`` each) sending ``commands`` from ``env``'s arm's home."""
+    import mujoco  # lazy: loads MuJoCo
+
+    model, data = env.model, mujoco.MjData(env.model)
+    data.qpos[:] = env.arm_model.home_qpos
+    start = time.perf_counter()
+    for command in commands:
+        data.ctrl[:] = command
+        mujoco.mj_step(model, data, nstep=env.frame_skip)
+    return len(commands) / (time.perf_counter() - start)
+
+
 @functools.cache
 def physics_seconds_per_step(arm: str, depth: int = 1, n_steps: int = 500) -> float:
     """Seconds of raw ``mj_step`` per control step of ``arm`` (``frame_skip`` physics steps each), holding the
-    reset's command; best of 3 (:func:`benchmarks.throughput.raw_physics_rate`)."""
-    import numpy as np  # lazy: goes with the throughput tools below
+    reset's command; best of 3 (:func:`raw_physics_rate`)."""
+    import numpy as np  # lazy: goes with MuJoCo here
 
-    from benchmarks.throughput import raw_physics_rate  # lazy: loads MuJoCo and the agent views
     from seqreach_gym.env import SeqReachEnv  # lazy: loads MuJoCo
 
     env = SeqReachEnv(arm, depth)

@@ -59,6 +59,7 @@ import mujoco
 import numpy as np
 
 import wrappers.batch
+from benchmarks.floor import PEAK_SIZE, bc_flops_per_sample, matmul_peak, raw_physics_rate
 from policies.compute import pin_math
 from seqreach_gym import SOURCE_ARMS, SeqReachEnv, TaskKey, env_id
 from seqreach_gym.keys import ARM_VIEWS
@@ -82,17 +83,6 @@ def _record_commands(env: SeqReachEnv, actions: np.ndarray) -> np.ndarray:
         if terminated or truncated:
             env.reset()
     return commands
-
-
-def raw_physics_rate(env: SeqReachEnv, commands: np.ndarray) -> float:
-    """Control steps/s of bare ``mj_step`` (``frame_skip`` each) sending ``commands`` from the arm's home."""
-    model, data = env.model, mujoco.MjData(env.model)
-    data.qpos[:] = env.arm_model.home_qpos
-    start = time.perf_counter()
-    for command in commands:
-        data.ctrl[:] = command
-        mujoco.mj_step(model, data, nstep=env.frame_skip)
-    return len(commands) / (time.perf_counter() - start)
 
 
 def _env_rate(env: gym.Env, actions: np.ndarray) -> float:
@@ -629,7 +619,6 @@ def _group_in_process(args) -> dict[int, float]:
 def group_table(arm: str, depth: int, n_demos: int, n_epochs: int, sizes=(1, 2, 4, 8, 16)) -> str:
     """BC samples/s of one model alone and of stacks of models (:func:`policies.bc.train_bc_group`), in one process
     and in two at once (a run's two workers), with the fraction of the matmul peak each reaches."""
-    from benchmarks.floor import PEAK_SIZE, bc_flops_per_sample, matmul_peak  # lazy: loads torch
     from policies import AgentConfig  # lazy: loads torch
 
     env = make(TaskKey(arm, depth, "NoHint"))
