@@ -344,7 +344,6 @@ class SeqReachBatch:
             distance_before=kernel.distance(before, desired),
             reached_now=reached_now,
             reached=reached,
-            terminated=terminated,
         )
         return active, reached, distance, reached_now, terminated, truncated, elapsed, reward, terms, desired
 

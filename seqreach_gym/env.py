@@ -86,8 +86,10 @@ class SeqReachEnv(SubgoalEnv):
     step that reaches a subgoal, plus the step's progress towards the subgoal
     active after it (its distance from the end effector before the step minus
     after). An episode's return is the bonus per subgoal reached plus the distance
-    closed, so finishing pays most. ``"sparse"``: -1 on every step until the
-    last subgoal is reached, 0 on that step (Fetch's sparse reward at K = 1).
+    closed, so finishing pays most. ``"sparse"``: Fetch's sparse reward on the
+    active subgoal, 0 on a step that reaches it and -1 on every other step (the
+    default of the registered bare ids, :class:`SeqReachGoalEnv`, whose
+    ``compute_reward`` HER relabels from the two goals alone).
     ``"cumulative"``: ``-distance + subgoal_bonus * subgoals_reached``, the reward
     of the first releases, which pays an agent to stall before the last target
     for K >= 2 (kept for results recorded with it). The terms are in ``info``
@@ -298,44 +300,66 @@ def _info_column(infos: list[dict], name: str, shape: tuple) -> np.ndarray:
 class SeqReachGoalEnv(SeqReachEnv, GoalEnv):
     """:class:`SeqReachEnv` with gymnasium-robotics' goal-env API, so SB3's HER can relabel goals.
 
-    ``compute_reward(achieved_goal, desired_goal, info)`` is the reward for any
-    goal under the env's ``reward_type``; for the step's own goals it equals the
-    step reward. What it needs beyond the two goals comes from ``info``: the
-    end effector before the step (``info["previous_achieved_goal"]``, which only
-    this env adds) and the step's subgoal counts, so HER relabels the distance
-    and progress terms and keeps the transition's own reach bonus (``"dense"``)
-    and progress count (``"cumulative"``). ``info`` may be one dict or an array
-    of them (SB3 passes a batch). The agent wrappers wrap the plain
-    :class:`SeqReachEnv`: their flat views are not goal envs.
+    The registered bare ids (``SeqReach-<arm>-K<n>-v0``) make this env, with
+    ``reward_type="sparse"`` by default: Fetch's sparse reward on the active
+    subgoal, so SB3's documented recipe (``SAC("MultiInputPolicy", env,
+    replay_buffer_class=HerReplayBuffer)``) runs on a bare id unchanged, at any K.
+
+    A step's reward is ``compute_reward(achieved_goal, desired_goal, info)`` with
+    the end effector after the step and the goal of the observation the action
+    was taken from, the form HER relabels (SB3's ``HerReplayBuffer`` passes the
+    next observation's achieved goal and the sampled goal). After a step that
+    reaches a subgoal, the new observation's ``desired_goal`` is already the next
+    one; only on such a step does the new observation's pair give a different
+    reward. ``info`` may be one dict or an array of them (SB3 passes a batch).
+
+    What each reward type needs, and where it raises (:class:`InvalidArgumentError`,
+    never a guess):
+
+    * ``"sparse"``: the two goals alone, at any K; ``info`` is not read (HER with or
+      without ``copy_info_dict``).
+    * ``"dense"`` and ``"cumulative"`` follow the subgoal active *after* the step,
+      which neither goal says once a step moves the pointer on, so from K = 2 they
+      cannot be relabeled and ``compute_reward`` raises. At K = 1, ``"cumulative"``
+      needs the goals alone, and ``"dense"`` the end effector before the step
+      (``info["previous_achieved_goal"]``, which only this env adds and HER keeps
+      only with ``copy_info_dict``).
+
+    The agent wrappers wrap the plain :class:`SeqReachEnv`: their flat views are
+    not goal envs.
     """
 
     reports_previous_achieved = True  # info["previous_achieved_goal"], which compute_reward's progress term reads
 
+    def __init__(self, arm: str = "panda", depth: int = 1, *, reward_type: str = "sparse", **kwargs):
+        super().__init__(arm, depth, reward_type=reward_type, **kwargs)
+
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray | float:
         distance = goal_distance(achieved_goal, desired_goal)
         infos = _infos(info, np.shape(distance))
-
-        def column(name):
-            return _info_column(infos, name, np.shape(distance))
-
-        if self.reward_type == "dense":
+        reached = rules.within(distance, self.success_threshold)  # the goal, the subgoal active before the step
+        if self.reward_type != "sparse" and self.depth > 1:
+            raise InvalidArgumentError(
+                f"compute_reward cannot relabel reward_type={self.reward_type!r} at K = {self.depth}: its terms follow "
+                "the subgoal active after the step, which the goals do not say once a step reaches one; make the "
+                "env with reward_type='sparse' (the bare ids' default), a function of the two goals alone"
+            )
+        if self.reward_type == "sparse":
+            terms = {"reached_now": reached}
+        elif self.reward_type == "dense":
             if any("previous_achieved_goal" not in i for i in infos):
                 raise InvalidArgumentError(
-                    "compute_reward under reward_type='dense' reads info['previous_achieved_goal'] (the "
-                    "progress term), "
-                    "and these infos lack it; SB3's HerReplayBuffer keeps infos only with "
+                    "compute_reward under reward_type='dense' reads info['previous_achieved_goal'] (the progress "
+                    "term), and these infos lack it; SB3's HerReplayBuffer keeps infos only with "
                     "replay_buffer_kwargs={'copy_info_dict': True}, or make the env with reward_type='sparse' "
-                    "(a function of the two goals alone, as Fetch's)"
+                    "(the bare ids' default, a function of the two goals alone, as Fetch's)"
                 )
             previous = np.array([i["previous_achieved_goal"] for i in infos], dtype=np.float64).reshape(
                 np.shape(achieved_goal)
             )
-            terms = {"distance_before": goal_distance(previous, desired_goal), "reached_now": column("subgoal_reached")}
-        elif self.reward_type == "sparse":
-            before = self._subgoals_before(infos, np.shape(distance))
-            terms = {"terminated": rules.within(distance, self.success_threshold) & (before == self.depth - 1)}
+            terms = {"distance_before": goal_distance(previous, desired_goal), "reached_now": reached}
         else:
-            terms = {"reached": column("subgoals_reached")}
+            terms = {"reached": reached}  # at K = 1 the subgoals reached after the step: this one or none
         reward, _ = rules.reward_terms(self.reward_type, self.subgoal_bonus, distance=distance, **terms)
         return reward if np.ndim(reward) else float(reward)
 

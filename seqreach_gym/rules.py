@@ -42,17 +42,16 @@ def reward_terms(
     distance_before=None,
     reached_now=None,
     reached=None,
-    terminated=None,
 ) -> tuple:
     """A step's reward under ``reward_type`` and its named terms (what ``info`` carries).
 
     ``distance`` is the achieved point's distance to the subgoal active after the step, ``distance_before`` the
     distance to that subgoal of the point before the step; ``reached_now`` whether the step reached a subgoal,
-    ``reached`` the subgoals reached after it, ``terminated`` whether it completed the task. Each reward type reads
+    ``reached`` the subgoals reached after it. Each reward type reads
     only its own terms (see :class:`~seqreach_gym.subgoal_env.SubgoalEnv` for their meaning):
 
     * ``"dense"``: ``distance_before - distance`` plus ``subgoal_bonus`` if ``reached_now``;
-    * ``"sparse"``: 0 if ``terminated``, else -1;
+    * ``"sparse"``: 0 if ``reached_now``, else -1 (Fetch's sparse reward, on the active subgoal);
     * ``"cumulative"``: ``-distance + subgoal_bonus * reached``.
     """
     if reward_type == "dense":
@@ -60,7 +59,7 @@ def reward_terms(
         subgoal = subgoal_bonus * reached_now  # a bool (or bool array) times a float: the bonus or 0.0
         return progress + subgoal, {"reward_progress": progress, "reward_subgoal": subgoal}
     if reward_type == "sparse":
-        sparse = -1.0 + terminated  # -1.0, or 0.0 (+0.0) on the step that completes the task
+        sparse = -1.0 + reached_now  # -1.0, or 0.0 (+0.0) on a step that reaches the active subgoal
         return sparse, {"reward_sparse": sparse}
     reward_distance = -distance
     reward_subgoal = subgoal_bonus * reached

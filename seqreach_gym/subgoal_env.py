@@ -106,8 +106,11 @@ class SubgoalEnv(gym.Env):
       plus the distance it closed: stalling earns nothing and finishing pays most
       (tested for K up to 8). At K = 1 this is potential-based shaping (Ng, Harada
       and Russell, 1999) of a sparse bonus on reaching the target.
-    * ``"sparse"``: -1 on every step that does not complete the task, 0 on the step
-      that does (``info["reward_sparse"]``); at K = 1 this is Fetch's sparse reward.
+    * ``"sparse"``: Fetch's sparse reward on the active subgoal: 0 on a step that
+      reaches it, -1 on every other step (``info["reward_sparse"]``). It is a
+      function of the point after the step and the subgoal active before it alone,
+      so HER relabels it from the two goals at any K (the goal envs' default); the
+      sequence is carried by the observation (``active_index``, ``desired_goal``).
     * ``"cumulative"``: ``-distance + subgoal_bonus * subgoals_reached``, the
       reward of the first releases (``info["reward_distance"]``,
       ``info["reward_subgoal"]``). Each reached subgoal raises every later step's
@@ -298,7 +301,6 @@ class SubgoalEnv(gym.Env):
             distance_before=point_distance(previous, self.active_target),
             reached_now=reached,
             reached=self.subgoals_reached,
-            terminated=terminated,
         )
 
         info = self._get_info(distance)

@@ -43,11 +43,17 @@ def test_h20_set_attr_validates_and_keeps_one_reward_for_steps_and_compute_rewar
         venv.set_attr("reward_type", "sparse", indices=[0])
     with pytest.raises(InvalidArgumentError, match="fixed when the envs are made"):
         venv.set_attr("success_threshold", 0.1)
-    venv.set_attr("reward_type", "sparse")
-    venv.reset()
-    observation, reward, _, infos = venv.step(np.zeros((2, 7), np.float32))
     env = venv.venv.envs[0]  # under VecMonitor
-    relabeled = env.compute_reward(observation["achieved_goal"], observation["desired_goal"], np.array(infos))
+    venv.set_attr("reward_type", "dense")
+    desired = venv.reset()["desired_goal"]
+    observation, reward, _, infos = venv.step(np.zeros((2, 7), np.float32))
+    assert "reward_progress" in infos[0] and "reward_sparse" not in infos[0]
+    with pytest.raises(InvalidArgumentError, match="cannot relabel reward_type='dense' at K = 2"):
+        env.compute_reward(observation["achieved_goal"], desired, np.array(infos))
+    venv.set_attr("reward_type", "sparse")
+    desired = venv.reset()["desired_goal"]
+    observation, reward, _, infos = venv.step(np.zeros((2, 7), np.float32))
+    relabeled = env.compute_reward(observation["achieved_goal"], desired, np.array(infos))
     np.testing.assert_array_equal(reward, relabeled.astype(np.float32))
     assert set(reward.tolist()) == {-1.0}
 
@@ -71,7 +77,7 @@ def test_h22_compute_reward_and_terminated_read_their_arguments_in_any_batch_sha
     goals = np.zeros((3, 3))
     info = {"subgoals_reached": 2, "subgoal_reached": 1, "previous_achieved_goal": np.zeros(3)}
     infos = np.array([info] * 3, dtype=object).reshape(3, 1)
-    np.testing.assert_array_equal(env.compute_reward(goals, goals, infos), [1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(env.compute_reward(goals, goals, infos), [0.0, 0.0, 0.0])
     np.testing.assert_array_equal(env.compute_terminated(goals, goals, infos), [True, True, True])
     first = dict(info, subgoals_reached=1)
     assert env.compute_terminated(goals[0], goals[0], first) is False, "reaching the first of two ends nothing"

@@ -50,7 +50,7 @@ def test_reset_restores_full_physics_state():
 
 
 def test_observation_layout_and_subgoal_advance():
-    env = SeqReachGoalEnv("kinova_gen3", 3)
+    env = SeqReachGoalEnv("kinova_gen3", 3, reward_type="dense")
     obs, info = env.reset(seed=0)
     n = env.arm_model.n_joints
     np.testing.assert_array_equal(obs["observation"][2 * n :], obs["achieved_goal"])
@@ -68,36 +68,81 @@ def test_observation_layout_and_subgoal_advance():
     np.testing.assert_array_equal(obs["desired_goal"], env.targets[1])
     assert info["reward_subgoal"] == env.subgoal_bonus
     assert reward == info["reward_progress"] + info["reward_subgoal"]
-    assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
     assert not terminated
 
 
-@pytest.mark.parametrize("reward_type", REWARD_TYPES)
-def test_compute_reward_matches_step_reward_and_batches(reward_type):
-    """For the step's own goals compute_reward is the step reward, bit for bit, advances and the last reach included;
-    a batch of infos gives each one's reward."""
+def _her_transitions(reward_type: str, depth: int, seed: int) -> tuple:
+    """A noisy expert's finished episode on the goal env as HER stores it: per step the achieved goal after it, the
+    desired goal of the observation the action was taken from, the step's info and its reward."""
     from policies.expert import DLSExpert
 
-    assert isinstance(gym.make(env_id("panda", 1)).unwrapped, SeqReachGoalEnv)
-    rng = np.random.default_rng(0)
-    for depth in (1, 2):
-        env, seen = SeqReachGoalEnv("panda", depth, reward_type=reward_type), []
-        obs, _ = env.reset(seed=depth)
-        expert, done = DLSExpert(env), False
-        while not done:
-            action = np.clip(expert.predict(obs)[0] + rng.normal(0, 0.2, 7), -1, 1).astype(np.float32)
-            obs, reward, terminated, truncated, info = env.step(action)
-            assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
-            seen.append((obs["achieved_goal"], obs["desired_goal"], info, reward))
-            done = terminated or truncated
-        assert terminated, "the noisy expert finishes"
-        achieved, desired, infos, rewards = (np.array(column) for column in zip(*seen, strict=True))
-        np.testing.assert_array_equal(env.compute_reward(achieved, desired, infos), rewards)
-    if reward_type == "cumulative":
-        batch = env.compute_reward(
-            np.zeros((5, 3)), np.zeros((5, 3)), np.array([{"subgoals_reached": k} for k in range(5)])
-        )
-        np.testing.assert_array_equal(batch, np.arange(5.0))
+    env = SeqReachGoalEnv("panda", depth, reward_type=reward_type)
+    obs, _ = env.reset(seed=seed)
+    expert, rng, seen, done = DLSExpert(env), np.random.default_rng(seed), [], False
+    while not done:
+        action = np.clip(expert.predict(obs)[0] + rng.normal(0, 0.2, 7), -1, 1).astype(np.float32)
+        desired = obs["desired_goal"]
+        obs, reward, terminated, truncated, info = env.step(action)
+        seen.append((obs["achieved_goal"], desired, info, reward))
+        done = terminated or truncated
+    assert terminated, "the noisy expert finishes"
+    return env, *(np.array(column) for column in zip(*seen, strict=True))
+
+
+# What each reward type's compute_reward gives on HER's inputs: "exact" (the step reward) or "raises".
+HER_READS = {
+    ("sparse", False): "exact",
+    ("sparse", True): "exact",
+    ("cumulative", False): "exact",
+    ("cumulative", True): "exact",
+    ("dense", True): "exact",
+    ("dense", False): "raises",
+}
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3, 4])
+@pytest.mark.parametrize("reward_type", REWARD_TYPES)
+def test_compute_reward_on_her_inputs_is_the_step_reward_or_raises(reward_type, depth):
+    """On the inputs SB3's HerReplayBuffer hands it (the achieved goal after each step, the goal the action was
+    taken toward, batched; the step's infos with copy_info_dict, empty dicts without), compute_reward is the step
+    reward bit for bit, or raises a typed error: never a silent default. From K = 2 only "sparse" relabels."""
+    from seqreach_gym.errors import InvalidArgumentError
+
+    env, achieved, desired, infos, rewards = _her_transitions(reward_type, depth, seed=depth)
+    for copy_info_dict in (True, False):
+        given = infos if copy_info_dict else np.array([{} for _ in infos])
+        expected = HER_READS[reward_type, copy_info_dict] if depth == 1 or reward_type == "sparse" else "raises"
+        if expected == "raises":
+            with pytest.raises(InvalidArgumentError, match="reward_type='sparse'"):
+                env.compute_reward(achieved, desired, given)
+            continue
+        np.testing.assert_array_equal(env.compute_reward(achieved, desired, given), rewards)
+        for i in range(len(rewards)):  # one goal at a time (a dict), as a user calls it
+            assert env.compute_reward(achieved[i], desired[i], given[i]) == rewards[i]
+
+
+@pytest.mark.parametrize("depth", [2, 3])
+def test_relabeled_sparse_rewards_follow_the_relabeled_goal(depth):
+    """HER's 'future' goals (points the episode later reached) get 0 exactly where the achieved goal lies within
+    the success radius of them: not a constant -1 (the defect of the completion-only sparse reward from K = 2)."""
+    env, achieved, _, _, _ = _her_transitions("sparse", depth, seed=10 + depth)
+    rng = np.random.default_rng(depth)
+    picks = rng.integers(0, len(achieved), 2000)
+    future = np.array([rng.integers(i, len(achieved)) for i in picks])
+    relabeled = env.compute_reward(achieved[picks], achieved[future], [{} for _ in picks])
+    within = np.linalg.norm(achieved[picks] - achieved[future], axis=-1) < env.success_threshold
+    np.testing.assert_array_equal(relabeled, np.where(within, 0.0, -1.0))
+    assert 0 < within.sum() < len(picks)
+
+
+def test_sparse_pays_each_subgoal_and_is_the_bare_ids_default():
+    """The bare ids' default reward is "sparse": 0 on the K steps that reach a subgoal, -1 on every other."""
+    assert gym.make(env_id("panda", 3)).unwrapped.reward_type == "sparse"
+    assert SeqReachEnv("panda", 3).reward_type == "dense", "the views' plain env keeps the dense default"
+    _, _, _, infos, rewards = _her_transitions("sparse", 3, seed=0)
+    reached = np.array([info["subgoal_reached"] for info in infos])
+    assert reached.sum() == 3
+    np.testing.assert_array_equal(rewards, np.where(reached, 0.0, -1.0))
 
 
 def test_truncates_at_90_steps_per_subgoal():
@@ -167,6 +212,24 @@ def test_missing_model_says_how_to_get_it(monkeypatch, tmp_path):
             models.load_arm_model("panda")
     finally:
         models.load_arm_model.cache_clear()
+
+
+def test_sb3_documented_her_recipe_runs_on_a_bare_id_and_relabels_per_goal():
+    """SB3's HER recipe, as its documentation writes it, on a bare id's default reward at K = 2: it trains, and a
+    sampled batch's relabeled rewards are 0 exactly where the achieved goal lies within reach of the relabeled one."""
+    import torch as th
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    th.manual_seed(0)
+    env = gym.make("SeqReach-panda-K2-v0")
+    model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer, learning_starts=200, seed=0)
+    model.learn(400)
+    batch = model.replay_buffer.sample(2000)
+    achieved = batch.next_observations["achieved_goal"].numpy()
+    goal = batch.observations["desired_goal"].numpy()
+    within = np.linalg.norm(achieved - goal, axis=-1) < env.unwrapped.success_threshold
+    np.testing.assert_array_equal(batch.rewards.numpy().ravel(), np.where(within, 0.0, -1.0))
+    assert within.any(), "HER's future goals include reachable ones"
 
 
 @pytest.mark.parametrize("reward_type, copy_info_dict", [("sparse", False), ("dense", True), ("dense", False)])

@@ -106,11 +106,16 @@ def test_budget_multiple_compares_steps_to_the_level_with_the_informed_controls(
     assert "6 of 6 runs never do" in budget_multiple(never, "rppo_scratch", 2)
 
 
-def test_rl_targets_budget_is_the_first_grid_point_whose_mean_meets_the_target():
-    records = [{"grid": [(250, 0.8), (500, 0.95), (1000, 1.0)]}, {"grid": [(250, 1.0), (500, 0.85), (1000, 0.9)]}]
-    assert smallest_budget(records, (250, 500, 1000), 0.9) == 250  # means 0.9, 0.9, 0.95
+def test_rl_targets_budget_is_the_first_grid_point_whose_validation_mean_meets_the_target():
+    """Validation chooses the budget; the test success at the grid's budgets never does (here it says otherwise)."""
+    curves = [[(125, 0.1), (250, 0.8), (500, 0.95), (1000, 1.0)], [(125, 0.2), (250, 1.0), (500, 0.85), (1000, 0.9)]]
+    records = [{"curve": c, "grid": [(250, 0.0), (500, 0.0), (1000, 1.0)]} for c in curves]
+    assert smallest_budget(records, (250, 500, 1000), 0.9) == 250  # validation means 0.9, 0.9, 0.95
     assert smallest_budget(records, (250, 500, 1000), 0.95) == 1000
     assert smallest_budget(records, (250, 500, 1000), 0.99) is None
+    fractions = [{"curve": [(10, v)], "grid": []} for v in (0.85, 0.95, 0.9, 0.9, 0.9, 0.85, 0.95)]
+    assert smallest_budget(fractions, (10,), 0.9) == 10, "a mean equal to the target in exact arithmetic meets it"
+    assert smallest_budget([{"curve": [(5, 1.0)], "grid": []}], (10,), 0.9) is None, "a curve short of the budget"
     assert steps_to([(10, 0.2), (20, 0.9), (30, 0.5)], 0.9) == 20 and steps_to([(10, 0.2)], 0.9) is None
     assert cell_grid(Cellish("ppo_hint", 2, 1_000_000)) == (250_000, 500_000, 1_000_000)
     assert cell_grid(Cellish("ppo_hint", 2, 1000)) == (250, 500, 1000)  # --rl-scale 1000

@@ -62,19 +62,22 @@ def test_shipped_learners_build_as_the_zoo_would_and_train():
 
 @pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 is installed --no-deps by .ci/run")
-def test_the_rl_zoo_cli_trains_and_saves_with_the_shipped_file(tmp_path):
+@pytest.mark.parametrize("algo", ["sac", "tqc"])
+def test_the_rl_zoo_cli_trains_and_saves_with_the_shipped_file_at_k2(tmp_path, algo):
+    """The shipped HER files through RL Zoo's CLI at K = 2: past learning_starts, so HER relabels (on the bare id's
+    sparse reward, from the goals alone) and the learner updates."""
     command = [
         sys.executable,
         "-m",
         "rl_zoo3.train",
         "--algo",
-        "sac",
+        algo,
         "--env",
-        "SeqReach-panda-K1-v0",
+        "SeqReach-panda-K2-v0",
         "--gym-packages",
         "seqreach_gym",
         "-conf",
-        str(HYPERPARAMS / "sac.yml"),
+        str(HYPERPARAMS / f"{algo}.yml"),
         "-n",
         "1200",
         "-f",
@@ -90,7 +93,7 @@ def test_the_rl_zoo_cli_trains_and_saves_with_the_shipped_file(tmp_path):
         command, capture_output=True, text=True, cwd=ROOT, timeout=600, env={**os.environ, "PYTHONPATH": str(ROOT)}
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    assert list(tmp_path.glob("sac/SeqReach-panda-K1-v0_1/SeqReach-panda-K1-v0.zip"))
+    assert list(tmp_path.glob(f"{algo}/SeqReach-panda-K2-v0_1/SeqReach-panda-K2-v0.zip"))
 
 
 def test_a_learner_leaves_no_empty_sb3_folder_in_the_temporary_directory(tmp_path, monkeypatch):

@@ -16,14 +16,18 @@ The targets, over three seeds on the profile's first three arms:
 * ``ppo_hint`` (PPO on ``Hint``): K = 1 >= 0.95 within 200k env steps; K = 2 >= 0.9
   within 1M, at the smallest budget of the grid 0.25M / 0.5M / 1M; K = 3 and 4 at
   their own smallest budgets of that grid;
-* the off-policy learner with HER on the K = 1 goal view: >= 0.9 within 100k (its runs
-  stop at 50k, on a grid of 10k / 25k / 50k).
+* the off-policy learner with HER on the goal view (the bare ids, their ``sparse``
+  reward): K = 1 >= 0.9 within 100k env steps (grid 25k / 50k / 100k); K = 2 >= 0.8
+  within 300k (grid 75k / 150k / 300k).
 
-A target is met at a budget when the mean test success over the runs reaches it.
+A target is met at the smallest budget of its grid where the runs' mean
+*validation* success reaches it; the test success there is what the table
+reports (validation chooses, test reports).
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -46,9 +50,11 @@ AGENTS = {
         "Hint",
         {1: ((50_000, 100_000, 200_000), 0.95), **{k: ((250_000, 500_000, 1_000_000), 0.9) for k in (2, 3, 4)}},
     ),
-    # Off-policy runs stop at 50k, half the target's allowance (the search's SAC held 1.00 from 20k to 30k on panda);
-    # where the mean falls short at 50k, the target is not shown met, and a 100k grid would be the next run.
-    f"{OFF_POLICY}_her": (OFF_POLICY, None, {1: ((10_000, 25_000, 50_000), 0.9)}),
+    f"{OFF_POLICY}_her": (
+        OFF_POLICY,
+        None,
+        {1: ((25_000, 50_000, 100_000), 0.9), 2: ((75_000, 150_000, 300_000), 0.8)},
+    ),
 }
 
 
@@ -102,7 +108,7 @@ def cells(profile):
                         )
 
 
-def _records(results: Results, agent: str, depth: int) -> list[dict]:
+def _all_records(results: Results, agent: str, depth: int) -> list[dict]:
     return [
         r
         for r in results.records
@@ -110,20 +116,55 @@ def _records(results: Results, agent: str, depth: int) -> list[dict]:
     ]
 
 
+def _records(results: Results, agent: str, depth: int) -> list[dict]:
+    """The runs a row rests on: those of the largest budget recorded for ``agent`` at ``depth`` (one grid per row;
+    a summary may still hold runs of an earlier, shorter grid, read on their own grid, see :func:`record_grid`)."""
+    records = _all_records(results, agent, depth)
+    if not records:
+        return []
+    top = max(r["cell"]["budget"] for r in records)
+    return [r for r in records if r["cell"]["budget"] == top]
+
+
+def record_grid(records: list[dict]) -> tuple[int, ...]:
+    """The budgets the runs were scored at (their own grid, as recorded: a checkpoint's true step count)."""
+    return tuple(int(steps) for steps, _ in records[0]["grid"])
+
+
+def earlier_grid(records: list[dict], agent: str, depth: int) -> bool:
+    """Whether the runs were scored on another grid than the one :data:`AGENTS` now asks for (scaled to their
+    budget): runs of an earlier grid, which a row reads on their own grid and marks."""
+    return bool(records) and record_grid(records) != cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
+
+
+def validation_at(record: dict, budget: int) -> float | None:
+    """A run's validation success at ``budget`` env steps: its curve's first point on or past it (None: the curve
+    stops short of it). The grid's budgets are points of every curve (:func:`~benchmarks.experiments.rl.scored_run`)."""
+    return next((float(value) for steps, value in record["curve"] if steps >= budget), None)
+
+
 def smallest_budget(records: list[dict], budgets, target: float) -> int | None:
-    """The smallest grid budget at which the runs' mean test success reaches ``target`` (None: none does)."""
-    for i, budget in enumerate(budgets):
-        values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
-        if len(values) == len(records) and values and np.mean(values) >= target:
+    """The smallest grid budget at which the runs' mean *validation* success reaches ``target`` (None: none does).
+
+    Validation episodes (:data:`~benchmarks.experiments.rl.RL_VAL_SEED`) choose the budget, and every budget derived
+    from it (``--rl-gap-steps``); the held-out test episodes are only reported at it, never read to pick it."""
+    for budget in budgets:
+        values = [validation_at(r, budget) for r in records]
+        if values and None not in values and _reaches(float(np.mean(values)), target):
             return budget
     return None
 
 
+def _reaches(mean: float, target: float) -> bool:
+    """``mean >= target``, a mean of success fractions that equals the target in exact arithmetic included."""
+    return mean >= target or math.isclose(mean, target, rel_tol=1e-12)
+
+
 def table(results: Results) -> tuple[str, dict]:
     lines = [
-        "| agent | K | runs | test success at each budget of the grid | target | smallest budget meeting it | "
-        "validation env steps to 0.8 / 0.9 (median over runs) |",
-        "|---|---|---|---|---|---|---|",
+        "| agent | K | runs | validation success (mean) at each budget of the grid | test success at each budget | "
+        "target | smallest budget meeting it on validation | validation env steps to 0.8 / 0.9 (median over runs) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     aggregates = {}
     for agent in AGENTS:
@@ -131,12 +172,16 @@ def table(results: Results) -> tuple[str, dict]:
             records = _records(results, agent, depth)
             if not records:
                 if results.has("rl_targets"):  # a partial run says what it lacks
-                    lines.append(f"| {agent} | {depth} | 0 | not run yet | {grid(agent, depth)[1]} | | |")
+                    lines.append(f"| {agent} | {depth} | 0 | not run yet | | {grid(agent, depth)[1]} | | |")
                 continue
             _, target = grid(agent, depth)
-            budgets = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
-            at = []
+            budgets = record_grid(records)
+            at, val = [], []
             for i, budget in enumerate(budgets):
+                on_validation = [validation_at(r, budget) for r in records]
+                if None not in on_validation:
+                    val.append(f"{steps_label(budget)}: {np.mean(on_validation):.3f}")
+                    aggregates[f"{agent}/K{depth}/{budget}/validation"] = float(np.mean(on_validation))
                 values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
                 e = estimate(values)
                 at.append(f"{steps_label(budget)}: {fmt(e)}")
@@ -155,14 +200,17 @@ def table(results: Results) -> tuple[str, dict]:
                     else f"{len(done)} of {len(reached)} runs reach it"
                 )
             aggregates[f"{agent}/K{depth}/smallest_budget"] = best
+            earlier = " (an earlier grid; this one not run yet)" if earlier_grid(records, agent, depth) else ""
             lines.append(
-                f"| {agent} | {depth} | {run_units(records)} | {'; '.join(at)} | {target} | "
-                f"{steps_label(best) if best else 'not met'} | {' / '.join(medians)} |"
+                f"| {agent}{earlier} | {depth} | {run_units(records)} | {'; '.join(val)} | {'; '.join(at)} | "
+                f"{target} | {steps_label(best) if best else 'not met'} | {' / '.join(medians)} |"
             )
     lines += [
         "",
-        "Success on each run's held-out test episodes; CIs bootstrap over runs (arm x seed). The budget is met "
-        "where the runs' mean reaches the target. Curves: fig_rl_targets.png (validation episodes).",
+        f"Validation: {N_VALIDATION} episodes per run, never the test seeds; test: each run's held-out episodes, "
+        "CIs bootstrap over runs (arm x seed). A target is met at the smallest budget where the runs' mean "
+        "validation success reaches it; the test success there is reported, never read to choose it. "
+        "Curves: fig_rl_targets.png (validation episodes).",
     ]
     return "\n".join(lines), aggregates
 
@@ -176,14 +224,20 @@ def findings(results: Results, agg: dict) -> Finding | None:
             if not records:
                 missing.append(f"{agent} at K = {depth}")
                 continue
-            scaled = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
+            scaled = record_grid(records)
+            if earlier_grid(records, agent, depth):
+                missing.append(
+                    f"{agent} at K = {depth} on its grid to {steps_label(grid(agent, depth)[0][-1])} (the row reads "
+                    f"runs of an earlier grid, to {steps_label(scaled[-1])})"
+                )
             best = agg.get(f"{agent}/K{depth}/smallest_budget")
             last = agg.get(f"{agent}/K{depth}/{scaled[-1]}")
             to = agg.get(f"{agent}/K{depth}/steps_to_0.9")
             rows.append(
                 f"{agent} at K = {depth}, runs {run_units(records)}: "
                 + (
-                    f"target {target} met at {steps_label(best)} env steps ({est(agg.get(f'{agent}/K{depth}/{best}'))})"
+                    f"target {target} met on validation at {steps_label(best)} env steps (test there: "
+                    f"{est(agg.get(f'{agent}/K{depth}/{best}'))})"
                     if best
                     else f"target {target} not met within {steps_label(scaled[-1])} ({est(last)} there)"
                 )
@@ -191,7 +245,7 @@ def findings(results: Results, agg: dict) -> Finding | None:
             )
     if not rows:
         return None
-    met = sum("met at" in r for r in rows)
+    met = sum("met on validation at" in r for r in rows)
     targets = "; ".join(
         f"{agent} ≥ {target} at K = {depth} within {steps_label(budgets[-1])} env steps"
         for agent, (_, _, depths) in AGENTS.items()
@@ -227,7 +281,7 @@ def fig_rl_targets(results: Results):
             label="validation, mean",
         )
         _, target = grid(agent, depth)
-        budgets = cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
+        budgets = record_grid(records)
         for i, budget in enumerate(budgets):
             values = [r["grid"][i][1] for r in records if len(r["grid"]) > i]
             if values:

@@ -1,7 +1,8 @@
 # TQC with HER on the SeqReach goal view (the bare ids), in RL Baselines3 Zoo's format:
-#   python -m rl_zoo3.train --algo tqc --env SeqReach-panda-K1-v0 --gym-packages seqreach_gym -conf hyperparams/tqc.yml
-# The Zoo's own settings for FetchReach and PandaReach, on the env's sparse reward (Fetch's at K = 1,
-# a function of the two goals alone, so HER needs no infos). The search on validation episodes,
+#   python -m rl_zoo3.train --algo tqc --env SeqReach-panda-K2-v0 --gym-packages seqreach_gym -conf hyperparams/tqc.yml
+# The Zoo's own settings for FetchReach and PandaReach, on the env's sparse reward (Fetch's, on the
+# active subgoal: a function of the two goals alone, so HER needs no infos at any K). The search on
+# validation episodes at K = 1,
 # benchmarks/rl_search.py (results/rl-search/search.md), chose SAC over it for the rl_targets rows.
 default:
   policy: 'MultiInputPolicy'
