@@ -12,15 +12,24 @@ The search, stated before any of its runs:
    16 envs of 128 steps (the same 2048 transitions a rollout, cheaper per step on
    the batched envs). Off-policy: the Zoo's FetchReach/PandaReach settings (HER
    ``future`` with 4 goals, gamma 0.95, lr 1e-3, ``[64, 64]``, ``VecNormalize``, the
-   ``sparse`` reward) for TQC and for SAC. Nothing else is tried.
+   ``sparse`` reward) for TQC and for SAC. Added later, for the recurrent gap
+   (issue 51), searched the same way on ``NoHint`` at K = 2, where the memory is
+   tested, with PPO's budget and checkpoints and five configurations each:
+   RecurrentPPO (``ppo_lstm``, the ``dense`` reward, ``VecNormalize``): sb3-contrib's
+   ``MlpLstmPolicy`` network (LSTMs of 256 for actor and critic) in 16 envs of 128
+   steps and in 4 envs of 512, one LSTM shared by actor and critic, and LSTMs of
+   128 and of 64; and PPO on the last four observations (``frame_stack: 4``, the
+   Zoo's ``VecFrameStack``), the cheapest memory there is, with PPO's own five
+   candidates. Nothing else is tried.
 3. Score. Success on ``N_VALIDATION`` validation episodes (seeds
    ``VALIDATION_SEED`` on; never a test seed) at checkpoints through a fixed
    budget; a candidate's score is its mean over the last three checkpoints.
 4. Choice. Per group, the fastest candidate (env steps per second, measured in the
    run) among those within ``TIE`` of the group's best score.
 
-RecurrentPPO is not searched: ``ppo_lstm.yml`` takes PPO's choice, so the recurrent
-agent differs from the feed-forward one by its memory alone.
+The shipped files follow the choices: ``ppo.yml`` (group ``ppo``), ``sac.yml``
+(``off-policy``), ``ppo_lstm.yml`` (``recurrent``) and ``ppo_framestack.yml``
+(``frame-stack``). ``tqc.yml`` is the candidate the search did not choose.
 
     python benchmarks/rl_search.py              # writes results/rl-search/{search.md,search.json}
 """
@@ -69,6 +78,54 @@ CANDIDATES = {
     "tqc-her": ("off-policy", "tqc", None, 1, {}, {}),
     "sac-her": ("off-policy", "sac", None, 1, {}, {}),
 }
+# The recurrent learner and the frame-stacked control (issue 51), each stating what it runs.
+SIXTEEN = {"n_envs": 16, "n_steps": 128, "normalize": True}
+DENSE = {"reward_type": "dense"}
+CANDIDATES.update(
+    {
+        "rppo-stock-16x128": ("recurrent", "ppo_lstm", "NoHint", 2, {**SIXTEEN, "policy_kwargs": {}}, DENSE),
+        "rppo-stock-4x512": (
+            "recurrent",
+            "ppo_lstm",
+            "NoHint",
+            2,
+            {**FOUR, "normalize": True, "policy_kwargs": {}},
+            DENSE,
+        ),
+        "rppo-shared-16x128": (
+            "recurrent",
+            "ppo_lstm",
+            "NoHint",
+            2,
+            {**SIXTEEN, "policy_kwargs": {"shared_lstm": True, "enable_critic_lstm": False}},
+            DENSE,
+        ),
+        "rppo-h128-16x128": (
+            "recurrent",
+            "ppo_lstm",
+            "NoHint",
+            2,
+            {**SIXTEEN, "policy_kwargs": {"lstm_hidden_size": 128}},
+            DENSE,
+        ),
+        "rppo-h64-16x128": (
+            "recurrent",
+            "ppo_lstm",
+            "NoHint",
+            2,
+            {**SIXTEEN, "policy_kwargs": {"lstm_hidden_size": 64}},
+            DENSE,
+        ),
+    }
+)
+CANDIDATES.update(
+    {
+        name.replace("ppo-", "stack4-"): ("frame-stack", "ppo", "NoHint", 2, {**overrides, "frame_stack": 4}, env)
+        for name, (group, _, _, _, overrides, env) in list(CANDIDATES.items())
+        if group == "ppo"
+    }
+)
+SEARCHED_LIKE_PPO = frozenset({"ppo", "recurrent", "frame-stack"})  # PPO's budget and checkpoints
 
 
 def run_candidate(name: str) -> dict:
@@ -81,7 +138,7 @@ def run_candidate(name: str) -> dict:
     th.set_num_threads(1)
     group, algo, view, depth, overrides, env_kwargs = CANDIDATES[name]
     key = TaskKey(ARM, depth, view)
-    steps, every = (PPO_STEPS, PPO_EVERY) if group == "ppo" else (OFF_STEPS, OFF_EVERY)
+    steps, every = (PPO_STEPS, PPO_EVERY) if group in SEARCHED_LIKE_PPO else (OFF_STEPS, OFF_EVERY)
     learner = make_learner(algo, key, seed=TRAIN_SEED, env_kwargs=env_kwargs, **overrides)
     scored_kwargs = {**learner.entry.env_kwargs, **env_kwargs}
     evaluation_s = []
@@ -121,7 +178,7 @@ def choose(results: list[dict]) -> dict[str, str]:
 
 
 def report(results: list[dict], chosen: dict[str, str]) -> str:
-    rule = __doc__.split("The search, stated before any of its runs:")[1].split("RecurrentPPO is not")[0].strip()
+    rule = __doc__.split("The search, stated before any of its runs:")[1].split("The shipped files follow")[0].strip()
     for name, value in (("N_VALIDATION", N_VALIDATION), ("VALIDATION_SEED", VALIDATION_SEED), ("TIE", TIE)):
         rule = rule.replace(f"``{name}``", str(value))
     lines = [

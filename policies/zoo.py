@@ -28,12 +28,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import yaml
 from stable_baselines3 import PPO, SAC, TD3, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecNormalize
 from torch import nn
 
 from policies.compute import RL_TORCH_THREADS, set_rl_threads
@@ -48,7 +49,6 @@ UNSUPPORTED_KEYS = (
     "env_wrapper",
     "vec_env_wrapper",
     "callback",
-    "frame_stack",
     "noise_type",
     "noise_std",
     "monitor_kwargs",
@@ -148,6 +148,16 @@ class ZooEntry:
     def env_kwargs(self) -> dict:
         return dict(self.hyperparams.get("env_kwargs") or {})
 
+    @property
+    def frame_stack(self) -> int | None:
+        """The Zoo's ``frame_stack``: how many observations a ``VecFrameStack`` stacks (None: none)."""
+        n = self.hyperparams.get("frame_stack")
+        if n is None:
+            return None
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise HyperparamsError(f"{self.source}: frame_stack must be an int >= 1, got {n!r}")
+        return n
+
     def normalize_kwargs(self) -> dict | None:
         """``VecNormalize``'s arguments, or None without normalization (the Zoo passes ``gamma`` on)."""
         normalize = _evaluated(self.hyperparams.get("normalize", False), "normalize")
@@ -160,7 +170,7 @@ class ZooEntry:
 
     def algorithm_kwargs(self) -> dict:
         """The algorithm's own arguments: the entry less the Zoo's keys, expressions read, schedules made."""
-        zoo_keys = {"policy", "n_envs", "n_timesteps", "normalize", "env_kwargs"}
+        zoo_keys = {"policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "frame_stack"}
         kwargs = {}
         for name, value in self.hyperparams.items():
             if name in zoo_keys:
@@ -227,7 +237,9 @@ class Learner:
 
     @property
     def normalizer(self) -> VecNormalize | None:
-        return self.venv if isinstance(self.venv, VecNormalize) else None
+        """The training envs' ``VecNormalize``, under a ``VecFrameStack`` where there is one (the Zoo's order)."""
+        venv = self.venv.venv if isinstance(self.venv, VecFrameStack) else self.venv
+        return venv if isinstance(venv, VecNormalize) else None
 
     def predict(
         self,
@@ -238,7 +250,26 @@ class Learner:
     ) -> tuple[np.ndarray, Any]:
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
-        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        if self.entry.frame_stack is None:
+            return self.model.predict(
+                observation, state=state, episode_start=episode_start, deterministic=deterministic
+            )
+        stacked = self._stack(np.asarray(observation), state, episode_start)
+        actions, _ = self.model.predict(stacked[0], deterministic=deterministic)
+        return actions, stacked
+
+    def _stack(self, observation: np.ndarray, state: Any, episode_start: np.ndarray | None) -> np.ndarray:
+        """``VecFrameStack``'s stack of the last ``frame_stack`` (normalized) observations as a recurrent state in
+        SB3's layout, ``(1, n, frame_stack * dim)``: zeros at an episode's start, the newest observation last."""
+        single = observation.ndim == 1
+        observation = observation[None] if single else observation
+        n, dim = observation.shape
+        if state is None:
+            state = np.zeros((1, n, self.entry.frame_stack * dim), dtype=observation.dtype)
+        state = np.array(state, copy=True)
+        if episode_start is not None:
+            state[:, np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
+        return np.concatenate((state[:, :, dim:], observation[None].astype(state.dtype)), axis=-1)
 
 
 def learn_with_checkpoints(learner: Learner, total_timesteps: int, checkpoints, score) -> list[tuple[int, Any]]:
@@ -298,6 +329,13 @@ def make_learner(
     normalize = entry.normalize_kwargs()
     if normalize is not None:
         venv = VecNormalize(venv, **normalize)
+    if entry.frame_stack is not None:
+        if not isinstance(venv.observation_space, gym.spaces.Box) or len(venv.observation_space.shape) != 1:
+            raise HyperparamsError(
+                f"{entry.source}: frame_stack stacks flat observations (a view's Box), and {entry.key.env_id()} "
+                f"observes {venv.observation_space}"
+            )
+        venv = VecFrameStack(venv, entry.frame_stack)  # after VecNormalize, as the Zoo stacks
     policy = _policy(entry)
     model = algorithms()[algo](policy, venv, seed=int(seed), device="cpu", verbose=0, **entry.algorithm_kwargs())
     if "tensorboard_log" not in entry.algorithm_kwargs():

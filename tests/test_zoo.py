@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -106,3 +107,30 @@ def test_a_learner_leaves_no_empty_sb3_folder_in_the_temporary_directory(tmp_pat
     learner = make_learner("ppo", "SeqReach-panda-K1-Hint-v0", seed=0, n_envs=2)
     learner.model.learn(64)
     assert not list(tmp_path.glob("SB3-*"))
+
+
+def test_a_frame_stacked_learner_predicts_on_the_stack_it_trained_on():
+    """frame_stack (the Zoo's VecFrameStack, after VecNormalize): predict keeps the last observations as its state,
+    zeroed at an episode's start, so evaluate's policy sees what the training envs gave the model."""
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    from policies.zoo import make_learner
+
+    learner = make_learner(
+        "ppo", "SeqReach-panda-K2-NoHint-v0", seed=0, n_envs=2, frame_stack=4, normalize=False, n_steps=64, batch_size=64
+    )
+    assert isinstance(learner.venv, VecFrameStack) and learner.normalizer is None
+    stacked, state = learner.venv.reset(), None
+    dim = stacked.shape[1] // 4
+    starts, ends = np.ones(2, dtype=bool), 0
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # through episode ends: the envs truncate at 180 steps
+        _, state = learner.predict(stacked[:, -dim:], state=state, episode_start=starts)
+        np.testing.assert_array_equal(state[0], stacked)
+        stacked, _, dones, _ = learner.venv.step(rng.uniform(-1, 1, (2, 7)).astype(np.float32))
+        starts, ends = dones, ends + int(dones.sum())
+    assert ends == 2, "both envs crossed an episode end"
+    with pytest.raises(HyperparamsError, match="frame_stack stacks flat observations"):
+        make_learner("sac", "SeqReach-panda-K1-v0", seed=0, frame_stack=4)
+    with pytest.raises(HyperparamsError, match="frame_stack must be an int >= 1"):
+        make_learner("ppo", "SeqReach-panda-K1-NoHint-v0", seed=0, frame_stack=0)
