@@ -30,12 +30,15 @@ class Finding:
     """One section of the report: the paper's claim, our measurement beside it, and what it means.
 
     ``notes`` are caveats that qualify the measurement (how it was made, what it shares with another row).
+    ``differs`` lists, each in one sentence computed from the data, the claims whose direction our measurement
+    reverses, with what we measured that explains it (or "Not explained."); the report gathers them near its top.
     """
 
     claim: str
     ours: str
     reading: str
     notes: tuple[str, ...] = ()
+    differs: tuple[str, ...] = ()
 
 
 def est(d: Mapping | None, signed: bool = False) -> str:
@@ -55,6 +58,20 @@ def mean(d: Mapping | None) -> float | None:
 
 def excludes_zero(d: Mapping | None) -> bool:
     return d is not None and d.get("n_units", 2) >= 2 and (d["low"] > 0 or d["high"] < 0)
+
+
+EQUIVALENT, DIFFERENT, UNRESOLVED = "equivalent", "different", "unresolved"
+
+
+def equivalence(d: Mapping | None, margin: float) -> str:
+    """How a gap reads against the margin ``± margin``, on its CI, never its mean alone: :data:`EQUIVALENT` where
+    the whole CI lies inside the margin, :data:`DIFFERENT` where it excludes 0 (and reaches past the margin),
+    :data:`UNRESOLVED` otherwise (it includes 0 but reaches past the margin, or rests on fewer than two units)."""
+    if d is None or d.get("n_units", 2) < 2:
+        return UNRESOLVED
+    if -margin <= d["low"] and d["high"] <= margin:
+        return EQUIVALENT
+    return DIFFERENT if d["low"] > 0 or d["high"] < 0 else UNRESOLVED
 
 
 def series(values: Sequence[float | None], digits: int = 3) -> str:
@@ -86,8 +103,22 @@ def section(title: str, finding: Finding, figures: Sequence[str] = ()) -> list[s
     return lines
 
 
+def differs_section(sections: list[tuple[str, Finding, list[str]]]) -> list[str]:
+    """Where our results go the other way from the paper's, in one place: every finding's ``differs``, by section."""
+    found = [(title, line) for title, finding, _ in sections for line in finding.differs]
+    lines = ["## Where our results go the other way", ""]
+    if not found:
+        return [*lines, "No claim measured here goes the other way from the paper's.", ""]
+    lines.append(
+        "Each claim below is one whose direction our measurement reverses, with what we measured beside it that "
+        "explains it, or not; the sections further down give the numbers."
+    )
+    lines.append("")
+    return [*lines, *(f"- **{title}.** {line}" for title, line in found), ""]
+
+
 def report_markdown(sections: list[tuple[str, Finding, list[str]]], preamble: list[str], closing: list[str]) -> str:
-    lines = list(HEADER) + preamble
+    lines = list(HEADER) + preamble + differs_section(sections)
     for title, finding, figures in sections:
         lines += section(title, finding, figures)
     return "\n".join(lines + closing).rstrip("\n") + "\n"

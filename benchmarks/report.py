@@ -79,11 +79,18 @@ def run_preamble(records: list[dict], gates) -> list[str]:
     arms = sorted({c["arm"] for c in cells})
     seeds = sorted({c["seed"] for c in cells})
     cpu_h = sum(spent_seconds(r) for r in records) / 3600
+    wall_only = [r for r in records if "cpu_seconds" not in r]
     lines = [
         f"The run: {len(records)} cells of {plural(len({c['experiment'] for c in cells}), 'experiment')} over "
         f"{len(arms)} bodies, training seeds {', '.join(map(str, seeds))}, "
         f"{', '.join(map(str, sorted({c['n_episodes'] for c in cells})))} held-out episodes a cell; "
-        f"{cpu_h:.1f} CPU-hours inside the cells.",
+        f"{cpu_h:.1f} CPU-hours inside the cells"
+        + (
+            f" ({len(wall_only)} older records hold wall seconds only, counted as CPU: "
+            f"{sum(spent_seconds(r) for r in wall_only) / 3600:.1f} of those hours)."
+            if wall_only
+            else "."
+        ),
         "",
         "**Provenance:** " + spans_sentence(provenance_spans(records)),
         "",
@@ -99,20 +106,28 @@ def run_preamble(records: list[dict], gates) -> list[str]:
     return lines
 
 
-def run_closing(records: list[dict]) -> list[str]:
-    """The caveats every section shares: what the seeds vary, and the training budget."""
+def shared_episodes_line(records: list[dict]) -> str | None:
+    """What the seeds vary, said beside every table whose CI a reader might take for seed variation too: the
+    training seeds share most held-out episodes (None where the records have one seed)."""
     cells = [r["cell"] for r in records]
     seeds = sorted({c["seed"] for c in cells})
-    lines = ["## What every section shares", ""]
     episodes = max((c["n_episodes"] for c in cells), default=0)
-    if len(seeds) > 1 and episodes:
-        spread = seeds[-1] - seeds[0]
-        lines.append(
-            f"- Seed s evaluates the held-out episodes {EVAL_SEED_BASE:,} + s onwards, so training seeds "
-            f"{', '.join(map(str, seeds))} share {episodes - spread} to {episodes - 1} of their {episodes} test "
-            "episodes: the seeds vary the training (demos, initialisation, batches), hardly the test. The CIs are over "
-            "arms, the independent units."
-        )
+    if len(seeds) < 2 or not episodes:
+        return None
+    spread = seeds[-1] - seeds[0]
+    return (
+        f"Seed s evaluates the held-out episodes {EVAL_SEED_BASE:,} + s onwards, so training seeds "
+        f"{', '.join(map(str, seeds))} share {episodes - spread} to {episodes - 1} of their {episodes} test "
+        "episodes: the seeds vary the training (demos, initialisation, batches), hardly the test. The CIs are over "
+        "arms, the independent units, not seed variation."
+    )
+
+
+def run_closing(records: list[dict]) -> list[str]:
+    """The caveats every section shares: what the seeds vary, and the training budget."""
+    lines = ["## What every section shares", ""]
+    if (shared := shared_episodes_line(records)) is not None:
+        lines.append(f"- {shared}")
     spent: dict[str, float] = {}
     for r in records:
         spent[r["cell"]["experiment"]] = spent.get(r["cell"]["experiment"], 0.0) + spent_seconds(r)
@@ -127,8 +142,10 @@ def run_closing(records: list[dict]) -> list[str]:
     return lines
 
 
-def gate_markdown(rows, readings: list[str] = ()) -> str:
+def gate_markdown(rows, readings: list[str] = (), shared: str | None = None) -> str:
     lines = list(GATE_HEADER)
+    if shared:  # before the table: the gate's CIs are over arms
+        lines[lines.index("") + 1 : lines.index("") + 1] = [shared, ""]
     for r in rows:
         cv = (
             "n/a" if r.control_value is None else fmt(r.control_ci, True) if r.control_ci else f"{r.control_value:+.3f}"
@@ -175,7 +192,9 @@ def build_report(records: list[dict], out: Path) -> dict:
     matplotlib.use("Agg")
     out.mkdir(parents=True, exist_ok=True)
     results = Results(records)
-    sections, aggregates, gates, written = ["# SeqReach results (ours beside the paper's)", ""], {}, [], []
+    shared = shared_episodes_line(records)
+    sections = ["# SeqReach results (ours beside the paper's)", "", *([shared, ""] if shared else [])]
+    aggregates, gates, written = {}, [], []
     readings: list[str] = []
     findings: list[tuple[str, Finding, list[str]]] = []
     for experiment in EXPERIMENTS.values():
@@ -208,7 +227,7 @@ def build_report(records: list[dict], out: Path) -> dict:
         "",
     ]
     write_text_atomic(out / "tables.md", "\n".join(sections))
-    write_text_atomic(out / "gate.md", gate_markdown(gates, readings))
+    write_text_atomic(out / "gate.md", gate_markdown(gates, readings, shared))
     write_text_atomic(out / "leaderboard.md", leaderboard_markdown(records))
     write_text_atomic(out / "REPORT.md", report_markdown(findings, run_preamble(records, gates), run_closing(records)))
     summary = {

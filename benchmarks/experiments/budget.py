@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 from benchmarks.experiments.base import SKILL_DEPTH, Experiment, deliberative, flat, make_cell
-from benchmarks.narrative import Finding, est, excludes_zero, mean, series
+from benchmarks.narrative import DIFFERENT, EQUIVALENT, Finding, equivalence, est, excludes_zero, mean, series
 from benchmarks.results import (
     Results,
     beside_paper,
@@ -29,6 +29,7 @@ from benchmarks.results import (
     plot_paper,
     plot_series,
 )
+from benchmarks.stats import CONTROL_MARGIN
 
 BUDGET_DEPTH = 3
 REACTIVE_UP_TO = 100
@@ -206,6 +207,38 @@ def table3(results: Results) -> tuple[str, dict]:
     return "\n".join(lines), aggregates
 
 
+FLOOR = 0.05  # success at most this is the floor: a gap between two agents there says nothing of catching up
+
+
+def catch_up_readings(agg: dict, budgets: list[int]) -> list[str]:
+    """Whether the oracle-flat agent catches up, read only at budgets where either agent is off the floor
+    (:data:`FLOOR`), and only where the deliberative − oracle CI lies inside ``± CONTROL_MARGIN``."""
+    swept = [b for b in budgets if agg[f"n{b}"].get("delib-oracle") and agg[f"n{b}"].get("oracle")]
+    off = [b for b in swept if max(mean(agg[f"n{b}"].get("deliberative")) or 0, mean(agg[f"n{b}"]["oracle"])) > FLOOR]
+    floor = [b for b in swept if b not in off]
+    lines = []
+    caught = [b for b in off if equivalence(agg[f"n{b}"]["delib-oracle"], CONTROL_MARGIN) == EQUIVALENT]
+    if caught:
+        lines.append(
+            f"The oracle-flat agent catches up at {caught[0]} rollouts: deliberative − oracle "
+            f"{est(agg[f'n{caught[0]}']['delib-oracle'], True)}, its CI inside ±{CONTROL_MARGIN} (paper: at "
+            f"{PAPER['budgets'][-1]})."
+        )
+    elif off:
+        last = off[-1]
+        lines.append(
+            f"The oracle-flat agent does not catch up at any budget off the floor ({', '.join(map(str, off))} "
+            f"rollouts): at {last}, deliberative − oracle is {est(agg[f'n{last}']['delib-oracle'], True)} (paper: "
+            f"it catches up at {PAPER['budgets'][-1]})."
+        )
+    if floor:
+        lines.append(
+            f"At {', '.join(map(str, floor))} rollouts both agents sit at the floor (success ≤ {FLOOR}), where a gap "
+            "cannot show catching up."
+        )
+    return lines
+
+
 def findings(results: Results, agg: dict) -> Finding | None:
     """Table 3's section of ``REPORT.md``."""
     grid = [b for b in PAPER["budgets"] if f"n{b}" in agg and agg[f"n{b}"].get("deliberative")]
@@ -246,20 +279,55 @@ def findings(results: Results, agg: dict) -> Finding | None:
             f"{r['oracle_best_budget']} rollouts, which the deliberative agent reaches within {REACH_TOLERANCE} at "
             f"{r['delib_budget']} ({r['raw']:.1f} times fewer)."
         )
-    swept = [b for b in results.budgets("budget") if f"n{b}" in agg and agg[f"n{b}"].get("delib-oracle")]
-    caught = [b for b in swept if not excludes_zero(agg[f"n{b}"]["delib-oracle"])]
-    if caught:
-        readings.append(
-            f"The oracle-flat agent catches up (deliberative − oracle CI includes 0) at {caught[0]} rollouts: "
-            f"{est(agg[f'n{caught[0]}']['delib-oracle'], True)} (paper: at {PAPER['budgets'][-1]})."
-        )
+    readings += catch_up_readings(agg, [b for b in results.budgets("budget") if f"n{b}" in agg])
     if r.get("at10") is not None:
         (nd, total_d), (no, total_o) = r["at10_successes"]["deliberative"], r["at10_successes"]["oracle"]
         readings.append(
             f"At 10 rollouts the success ratio is {r['at10']:.1f}, resting on {no} oracle successes in {total_o:,} "
             f"episodes (deliberative {nd} in {total_d:,}): a ratio of small counts."
         )
-    return Finding(claim, ours, " ".join(readings))
+    return Finding(claim, ours, " ".join(readings), differs=tuple(budget_differs(agg, grid)))
+
+
+def budget_differs(agg: dict, grid: list[int]) -> list[str]:
+    """Table 3's claims our sweep reverses: the deliberative lead at the smallest budget, and the catch-up at 100."""
+    lines = []
+    first = grid[0]
+    gap = agg[f"n{first}"].get("delib-oracle")
+    paper_gap = PAPER["deliberative"][0] - PAPER["oracle"][0]
+    if gap and paper_gap > CONTROL_MARGIN and not (excludes_zero(gap) and gap["mean"] > 0):
+        floor = max(mean(agg[f"n{first}"].get("deliberative")) or 0, mean(agg[f"n{first}"].get("oracle")) or 0)
+        lines.append(
+            f"The lead at {first} rollouts: the paper's deliberative agent leads the oracle-flat one by "
+            f"{paper_gap:+.3f}; ours, deliberative − oracle {est(gap, True)}, has no clear lead. "
+            + (
+                f"Measured beside it: both of ours sit at the floor there (success ≤ {FLOOR}), so no agent learns "
+                f"from {first} rollouts."
+                if floor <= FLOOR
+                else "Not explained."
+            )
+        )
+    last = PAPER["budgets"][-1]
+    at_last = agg.get(f"n{last}", {}).get("delib-oracle")
+    if at_last and equivalence(at_last, CONTROL_MARGIN) == DIFFERENT:
+        later = sorted(
+            int(k[1:])
+            for k in agg
+            if k.startswith("n")
+            and int(k[1:]) > last
+            and agg[k].get("delib-oracle")
+            and equivalence(agg[k]["delib-oracle"], CONTROL_MARGIN) == EQUIVALENT
+        )
+        lines.append(
+            f"The catch-up at {last} rollouts: the paper's oracle-flat agent catches up there; ours does not, "
+            f"deliberative − oracle {est(at_last, True)}, its CI excluding 0. "
+            + (
+                f"Measured beside it: ours catches up at {later[0]} rollouts (CI inside ±{CONTROL_MARGIN})."
+                if later
+                else "Not explained."
+            )
+        )
+    return lines
 
 
 def fig2(results: Results):

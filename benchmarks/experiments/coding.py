@@ -220,7 +220,23 @@ def findings(results: Results, agg: dict) -> Finding | None:
             f"The expert reading V1 is the within expert itself (a twin cell): the same success in {same} of "
             f"{total} cells."
         )
-    return Finding(claim, ours, reading, tuple(notes))
+    differs = []
+    if not (excludes_zero(gap) and gap["mean"] > 0):
+        deep = sorted((k for k in readers if int(k) >= 2), key=int)
+        explained = (
+            "Measured beside it: a scripted reader (the DLS expert steering on the decoded offset) scores "
+            + series([mean(readers[k].get("expert_V1")) for k in deep])
+            + " on V1 and "
+            + series([mean(readers[k].get("expert_V2")) for k in deep])
+            + f" on V2 at K = {', '.join(deep)}: the 78-way token keeps what a controller needs."
+            if deep and all(readers[k].get("expert_V1") and readers[k].get("expert_V2") for k in deep)
+            else "Not explained."
+        )
+        differs.append(
+            f"V1 against V2: the paper's structured coordinates lead the 78-way token by {PAPER['V1-V2'][4]} pooled "
+            f"over K = 2..4; ours V1 − V2 is {est(gap, True)}, no lead. " + explained
+        )
+    return Finding(claim, ours, reading, tuple(notes), tuple(differs))
 
 
 CODING = Experiment(

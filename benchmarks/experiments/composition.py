@@ -260,8 +260,15 @@ def findings(results: Results, agg: dict) -> Finding | None:
             f"Our monolith is {'weaker than' if weaker else 'not uniformly weaker than'} the paper's at every shared "
             "demo count (" + ", ".join(f"{monolith[n]:.3f} vs {PAPER['monolith'][n]}" for n in shared) + ")."
         )
+    differs = []
     if arm:
         gains = [g for _, a in arm for g in a["gains"]]
+        if sum(g < 0 for g in gains) > len(gains) / 2 and PAPER["arm_gain"][0] > 0:
+            differs.append(
+                f"The G1 arm transfer: the paper's panda skill transferred to the G1's arm gains "
+                f"{PAPER['arm_gain'][0]:+.3f} over scratch; ours is below scratch in {sum(g < 0 for g in gains)} of "
+                f"{len(gains)} seed pairs (mean {np.mean(gains):+.3f}). Not explained."
+            )
         readings.append(
             "The arm subsystem does not reproduce: the transferred skill is below scratch in "
             f"{sum(g < 0 for g in gains)} of {len(gains)} seed pairs."
@@ -274,7 +281,7 @@ def findings(results: Results, agg: dict) -> Finding | None:
             f"The quadruped-trained locomotion skill alone on the G1's base, a body it never saw: "
             f"{avg(agg['locomotion_on_g1']):.3f}.",
         )
-    return Finding(claim, ours + ".", " ".join(readings), notes)
+    return Finding(claim, ours + ".", " ".join(readings), notes, tuple(differs))
 
 
 def fig3b(results: Results):

@@ -36,11 +36,16 @@ PAPER = {
 
 
 def gate(results: Results) -> list:
-    """Cross pooled K = 2..4: deliberative against the reactive agent, with the depth-1 control."""
+    """Cross pooled K = 2..4: deliberative against the stronger of the reactive and oracle-flat agents (the gate's
+    strongest baseline; the oracle where its cells are in), with the depth-1 control."""
     delib, reactive = results.pooled("cross", "deliberative"), results.pooled("cross", "reactive")
+    oracle = results.pooled("cross", "oracle")
     arms = sorted(set(delib) & set(reactive))
     if not arms:
         return []
+    baselines = {"reactive": np.array([reactive[a] for a in arms])}
+    if set(arms) <= set(oracle):
+        baselines["oracle"] = np.array([oracle[a] for a in arms])
     c1, r1 = results.paired(("cross", "deliberative", 1), ("cross", "reactive", 1))
     control_ci = diff(c1, r1)
     control = control_ci.mean if control_ci else None
@@ -48,7 +53,7 @@ def gate(results: Results) -> list:
         acceptance_gate(
             "cross-morphology deliberative, pooled K=2..4",
             [delib[a] for a in arms],
-            {"reactive": np.array([reactive[a] for a in arms])},
+            baselines,
             control=f"depth-1 gap delib−reactive within ±{CONTROL_MARGIN} (our pre-registration)",
             control_value=control,
             control_holds=control is not None and abs(control) <= CONTROL_MARGIN,

@@ -33,6 +33,27 @@ from policies.grounding import (
     stage_frames,
 )
 
+# Frame design 1's record (the target alone, the arm's default view), which design 2 replaced: its one cell,
+# grounding-frames-panda-K1-s0-n96-887b22253e55d520, in results/paper/summary.json at commit 75449422155c
+# (`git show 75449422155c:results/paper/summary.json`), on the same 96-frame protocol (48 near).
+DESIGN_1 = {"random_forest": 35 / 96, "logistic_regression": 39 / 96, "colour_heuristic": 40 / 96}
+DESIGN_1_SOURCE = "results/paper/summary.json at commit 75449422155c"
+
+
+def chance(record: dict) -> float:
+    """The accuracy of always answering the frames' more common label: chance, from the labels themselves."""
+    near = record["n_near"]
+    return max(near, record["n_frames"] - near) / record["n_frames"]
+
+
+def clopper_pearson(accuracy: float, n: int) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) 95% CI of an accuracy over ``n`` frames."""
+    from scipy.stats import binomtest  # lazy: scipy loads in a fraction of a second, only for the report
+
+    ci = binomtest(round(accuracy * n), n).proportion_ci(confidence_level=0.95, method="exact")
+    return float(ci.low), float(ci.high)
+
+
 PAPER = {
     "Qwen3.6-27B, one view": (0.854, 0.851, 0.944),
     "Qwen3.6-27B, two views": (0.823, 0.809, 0.875),
@@ -107,7 +128,7 @@ def cells(profile):
 
 def table(results: Results) -> tuple[str, dict]:
     lines = [
-        "| model or comparator | accuracy | F1 | clear-case accuracy | paper (acc / F1 / clear) |",
+        "| model or comparator | accuracy [exact 95% CI] | F1 | clear-case accuracy | paper (acc / F1 / clear) |",
         "|---|---|---|---|---|",
     ]
     aggregates = {}
@@ -140,11 +161,16 @@ def table(results: Results) -> tuple[str, dict]:
                 continue
             s, ref = rows[name], PAPER.get(name, (None, None, None))
             paper = " / ".join("–" if v is None else f"{v:.3f}" for v in ref)
-            lines.append(f"| {label} | {s['accuracy']:.3f} | {s['f1']:.3f} | {s['clear_accuracy']:.3f} | {paper} |")
+            low, high = clopper_pearson(s["accuracy"], r["n_frames"])
+            lines.append(
+                f"| {label} | {s['accuracy']:.3f} [{low:.2f}, {high:.2f}] | {s['f1']:.3f} | "
+                f"{s['clear_accuracy']:.3f} | {paper} |"
+            )
         lines += [
             "",
             f"{r['n_frames']} frames ({r['n_near']} near, {r['n_clear']} clear), frame design "
-            f"{dict(r['cell'].get('tuning', {})).get('frame_design', 1)} (docs/grounding_frames.png); chance 0.50. "
+            f"{dict(r['cell'].get('tuning', {})).get('frame_design', 1)} (docs/grounding_frames.png); chance "
+            f"{chance(r):.2f} (the more common label's share). Accuracy CIs: Clopper-Pearson over the frames. "
             "VLM rows are measured only with --vlm-endpoint (an OpenAI-compatible server: vLLM, Ollama); none can be "
             "downloaded here.",
         ]
@@ -159,6 +185,11 @@ def findings(results: Results, agg: dict) -> Finding | None:
     record = next(r for r in results.records if r["cell"]["experiment"] == "grounding")
     design = dict(record["cell"].get("tuning", {})).get("frame_design", 1)
     acc = {name: agg[name]["accuracy"] for name in agg if "accuracy" in agg[name]}
+
+    def with_ci(value: float) -> str:
+        low, high = clopper_pearson(value, record["n_frames"])
+        return f"{value:.3f} [{low:.2f}, {high:.2f}]"
+
     claim = (
         f"The predicate 'the end effector is within 0.1 m of the target' is grounded from 16x16 pixels by trained "
         f"probes (random forest {PAPER['random_forest'][0]}, logistic regression {PAPER['logistic_regression'][0]}) "
@@ -167,14 +198,15 @@ def findings(results: Results, agg: dict) -> Finding | None:
     )
     sizes = [("16x16", ""), ("64x64", "_64")]
     ours = (
-        f"On {record['n_frames']} frames of design {design} (chance 0.50): "
+        f"On {record['n_frames']} frames of design {design} (chance {chance(record):.2f}, the more common label's "
+        "share; exact 95% CIs over the frames): "
         + "; ".join(
-            f"at {size}, random forest {acc['random_forest' + tag]:.3f}, logistic regression "
-            f"{acc['logistic_regression' + tag]:.3f}"
+            f"at {size}, random forest {with_ci(acc['random_forest' + tag])}, logistic regression "
+            f"{with_ci(acc['logistic_regression' + tag])}"
             for size, tag in sizes
             if "random_forest" + tag in acc
         )
-        + f"; the colour heuristic {acc['colour_heuristic']:.3f}."
+        + f"; the colour heuristic {with_ci(acc['colour_heuristic'])}."
     )
     measured = [k for k in agg if ", " in k]
     reading = (
@@ -190,13 +222,31 @@ def findings(results: Results, agg: dict) -> Finding | None:
     notes = ()
     if design == 2:
         notes = (
-            f"Frame design 2, fixed before any probe saw it: each camera looks at the end effector-target midpoint "
-            f"from "
+            "This is the second frame design. The first (the target alone, in the arm's default view) scored, on "
+            f"the same {record['n_frames']}-frame protocol, random forest {DESIGN_1['random_forest']:.3f}, "
+            f"logistic regression {DESIGN_1['logistic_regression']:.3f} and the colour heuristic "
+            f"{DESIGN_1['colour_heuristic']:.3f}: at chance or below ({DESIGN_1_SOURCE}). Design 2 followed, "
+            "fixed before any probe saw its frames: each camera looks at the end effector-target midpoint from "
             f"{FRAMING_DISTANCE} m, the target drawn red and the end effector green, the arm at alpha {ARM_ALPHA}; "
             "contact sheets at full size and 16x16: [docs/grounding_frames.png](../../docs/grounding_frames.png), "
             "[docs/grounding_frames_16x16.png](../../docs/grounding_frames_16x16.png).",
         )
-    return Finding(claim, ours, reading, notes)
+    differs = ()
+    probes = [acc[name] for name in ("random_forest", "logistic_regression") if name in acc]
+    paper_probes = [PAPER[name][0] for name in ("random_forest", "logistic_regression")]
+    if probes and acc["colour_heuristic"] > max(probes) and PAPER["colour_heuristic"][0] < min(paper_probes):
+        differs = (
+            f"The colour heuristic against the probes: the paper's untrained heuristic scores "
+            f"{PAPER['colour_heuristic'][0]:.3f}, below both trained probes; ours scores "
+            f"{with_ci(acc['colour_heuristic'])}, above them (random forest {with_ci(acc['random_forest'])}). "
+            + (
+                "Measured beside it: our frames (design 2) draw the target red and the end effector green, markers "
+                "a colour rule reads directly; the paper's frames are not described to that level."
+                if design == 2
+                else "Not explained."
+            ),
+        )
+    return Finding(claim, ours, reading, notes, differs)
 
 
 GROUNDING = Experiment(

@@ -6,8 +6,20 @@ import dataclasses
 
 from benchmarks.cells import config_tag, record_problem
 from benchmarks.experiments.base import VAL_SEED_BASE, Built, Experiment, make_cell
-from benchmarks.narrative import Finding, depths_text, est, excludes_zero, mean, series
+from benchmarks.narrative import (
+    DIFFERENT,
+    EQUIVALENT,
+    UNRESOLVED,
+    Finding,
+    depths_text,
+    equivalence,
+    est,
+    excludes_zero,
+    mean,
+    series,
+)
 from benchmarks.results import Results, beside_paper, diff, estimate, fmt, markdown_table, paper_value
+from benchmarks.stats import CONTROL_MARGIN
 from policies.config import AgentConfig
 from seqreach_gym.keys import TaskKey
 
@@ -249,11 +261,14 @@ def findings(results: Results, agg: dict) -> Finding | None:
         else f"The tuned GRU holds up to {worst:.3f} from K = 2 on."
         if worst is not None
         else ""
-    ) + (
-        " At K = 1 it does not reach parity with the deliberative agent (the paired gap's CI excludes 0)."
-        if excludes_zero(agg[f"K{depths[0]}"]["delib-tuned"])
-        else " At K = 1 it is at parity with the deliberative agent (the paired gap's CI includes 0)."
-    )
+    ) + {
+        EQUIVALENT: f" At K = {depths[0]} it is at parity with the deliberative agent (the paired gap's CI lies inside "
+        f"the protocol's ±{CONTROL_MARGIN} margin).",
+        DIFFERENT: f" At K = {depths[0]} it does not reach parity with the deliberative agent (the paired gap's CI "
+        "excludes 0).",
+        UNRESOLVED: f" At K = {depths[0]} parity with the deliberative agent is unresolved: the paired gap's CI "
+        f"includes 0 but reaches past the protocol's ±{CONTROL_MARGIN} margin.",
+    }[equivalence(agg[f"K{depths[0]}"]["delib-tuned"], CONTROL_MARGIN)]
     notes = []
     first = depths[0]
     matched_vs_tuned = diff(

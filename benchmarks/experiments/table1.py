@@ -18,7 +18,18 @@ import numpy as np
 
 from benchmarks.cells import TRAIN_FIELDS
 from benchmarks.experiments.base import SKILL_DEPTH, deliberative, expert, flat
-from benchmarks.narrative import Finding, compare, depths_text, est, excludes_zero, mean, series
+from benchmarks.narrative import (
+    DIFFERENT,
+    EQUIVALENT,
+    UNRESOLVED,
+    Finding,
+    compare,
+    depths_text,
+    equivalence,
+    est,
+    mean,
+    series,
+)
 from benchmarks.results import (
     AGENT_STYLES,
     Results,
@@ -320,20 +331,12 @@ def findings(
             f"The reactive collapse {'reproduces' if collapsed else 'does not reproduce'}: "
             f"{at('reactive', shown[0]):.3f} at K = {shown[0]}, at most {worst:.3f} from K = {deep[0]} on."
         )
-        ties = [k for k in deep if not excludes_zero(agg[f"K{k}"]["delib-oracle"])]
-        if ties == deep:
-            readings.append("The oracle tie reproduces: no deliberative − oracle CI at K ≥ 2 excludes 0.")
-        else:
-            gaps = [mean(agg[f"K{k}"]["delib-oracle"]) for k in deep if k not in ties]
-            readings.append(
-                f"The oracle tie does not reproduce: at {len(deep) - len(ties)} of {len(deep)} depths from K = 2 "
-                f"the deliberative agent is ahead by {min(gaps):+.3f} to {max(gaps):+.3f}, each CI excluding 0."
-            )
+        readings.append(oracle_tie_reading({k: agg[f"K{k}"]["delib-oracle"] for k in deep}))
     level = float(np.mean(ours["deliberative"]))
     paper_level = float(np.mean(theirs["deliberative"]))
     readings.append(
-        f"The deliberative agent's mean over these depths, {level:.3f}, is {compare(level, paper_level)} the "
-        f"paper's {paper_level:.3f}."
+        f"The deliberative agent's mean over {depths_text(shown)}, {level:.3f}, is {compare(level, paper_level)} "
+        f"the paper's {paper_level:.3f}."
     )
     notes = []
     expert = [agg.get("rows", {}).get(f"expert/K{k}") for k in shown]
@@ -397,13 +400,110 @@ def findings(
             f"rliable IQM over arm × seed runs and K tasks: {iqm}"
             + (f"; P(deliberative > reactive) at K ≥ 2 = {poi['probability']:.3f}." if poi else ".")
         )
-    return Finding(claim, text, " ".join(readings), tuple(notes))
+    differs = tuple(table1_differs(results, agg, experiment, paper))
+    return Finding(claim, text, " ".join(readings), tuple(notes), differs)
+
+
+def table1_differs(results: Results, agg: Mapping, experiment: str, paper: Mapping) -> list[str]:
+    """The Table 1 claims our block reverses (see :class:`~benchmarks.narrative.Finding`), each with what we
+    measured beside it: the oracle tie, success falling with K, and (cross) the depth-1 control."""
+    depths = [k for k in PAPER_DEPTHS if agg.get(f"K{k}") and all(agg[f"K{k}"].get(a) for a in AGENTS)]
+    rows, views = agg.get("rows", {}), agg.get("depth1_views", {})
+    lines = []
+    deep = [k for k in depths if k >= 2]
+    apart = [k for k in deep if equivalence(agg[f"K{k}"]["delib-oracle"], CONTROL_MARGIN) == DIFFERENT]
+    if apart:
+        gaps = [agg[f"K{k}"]["delib-oracle"]["mean"] for k in apart]
+        budget = {b: results.units("budget", "oracle", 3, b) for b in results.budgets("budget")}
+        budget = {b: float(np.mean(list(u.values()))) for b, u in budget.items() if u}
+        shared = 100 if 100 in budget else None
+        explained = (
+            f"Measured beside it: at K = 3 the oracle-flat agent scores {budget[shared]:.3f} at the shared "
+            f"{shared} rollouts and {budget[max(budget)]:.3f} at {max(budget)} (Table 3's sweep, within morphology): "
+            "it needs more data than the shared budget gives."
+            if shared and max(budget) > shared
+            else "Not explained."
+        )
+        lines.append(
+            f"The oracle tie: the paper's oracle-flat agent ties the deliberative one at K ≥ 2; our deliberative "
+            f"agent leads it by {min(gaps):+.3f} to {max(gaps):+.3f} at K = {', '.join(map(str, apart))}, each CI "
+            "excluding 0. " + explained
+        )
+    if len(depths) >= 2:
+        ours = [agg[f"K{k}"]["deliberative"]["mean"] for k in (depths[0], depths[-1])]
+        theirs = [paper["deliberative"][k - 1] for k in (depths[0], depths[-1])]
+        if (ours[1] - ours[0]) * (theirs[1] - theirs[0]) < 0:
+            k4 = [rows.get(f"deliberative_k4/K{k}") for k in (depths[0], depths[-1])]
+            explained = (
+                f"Measured beside it: the skill trained on depth-{depths[-1]} rollouts (K segments a rollout) scores "
+                f"{k4[0]['mean']:.3f} at K = {depths[0]}, against {ours[0]:.3f} for the K = {depths[0]} skill: "
+                "the depth-K skill sees K times the reach segments of the same 100 rollouts."
+                if all(k4)
+                else "Not explained."
+            )
+            lines.append(
+                f"Success against depth: the paper's deliberative agent goes {theirs[0]:.3f} → {theirs[1]:.3f} from "
+                f"K = {depths[0]} to {depths[-1]}; ours goes {ours[0]:.3f} → {ours[1]:.3f}. " + explained
+            )
+    gap = views.get("deliberative-reactive")
+    if experiment == "cross" and gap and equivalence(gap, CONTROL_MARGIN) == DIFFERENT:
+        offsets, reactive = rows.get("nohint_offsets/K1"), agg.get("K1", {}).get("reactive")
+        delib = agg.get("K1", {}).get("deliberative")
+        share = (
+            (offsets["mean"] - reactive["mean"]) / (delib["mean"] - reactive["mean"])
+            if offsets and reactive and delib and delib["mean"] != reactive["mean"]
+            else None
+        )
+        explained = (
+            f"Measured beside it: the reactive view plus the targets' offsets (NoHintOffsets) scores "
+            f"{offsets['mean']:.3f} at K = 1, closing {share:.0%} of the gap from the reactive "
+            f"{reactive['mean']:.3f} to the deliberative {delib['mean']:.3f}: much of the gap is the offset's "
+            "feature form."
+            if share is not None
+            else "Not explained."
+        )
+        lines.append(
+            f"The depth-1 control: the paper's K = 1 gap deliberative − reactive after transfer is "
+            f"{paper['delib-reactive'][0]}; ours is {est(gap, True)}, its CI excluding 0. " + explained
+        )
+    return lines
+
+
+def oracle_tie_reading(gaps: dict[int, dict]) -> str:
+    """The oracle tie on the deliberative − oracle CIs at K >= 2 (``gaps`` by depth), by :func:`equivalence`: it
+    reproduces only where every CI lies inside ``± CONTROL_MARGIN``; where one excludes 0 it does not; else it is
+    unresolved at the depths between."""
+    reads = {k: equivalence(g, CONTROL_MARGIN) for k, g in gaps.items()}
+    apart = [k for k, r in reads.items() if r == DIFFERENT]
+    if all(r == EQUIVALENT for r in reads.values()):
+        return f"The oracle tie reproduces: every deliberative − oracle CI at K ≥ 2 lies inside ±{CONTROL_MARGIN}."
+    if apart:
+        values = [gaps[k]["mean"] for k in apart]
+        return (
+            f"The oracle tie does not reproduce: at {len(apart)} of {len(gaps)} depths from K = 2 the "
+            f"deliberative − oracle gap is {min(values):+.3f} to {max(values):+.3f}, each CI excluding 0."
+        )
+    open_ = [k for k, r in reads.items() if r == UNRESOLVED]
+    return (
+        f"The oracle tie is unresolved: at K = {', '.join(map(str, open_))} the deliberative − oracle CI includes 0 "
+        f"but reaches past ±{CONTROL_MARGIN}."
+    )
 
 
 # What the failed depth-1 control measures (issue 32), fixed before the nohint_offsets cells ran: NoHintOffsets
 # holds the skill's K = 1 features and no progress state, so if the control's gap is the offset's feature form,
 # (i) its K = 1 gap to the deliberative agent lies within the control's margin and (ii) it still collapses at K >= 2.
 OFFSETS_COLLAPSE = 0.10  # "collapses": pooled K = 2..4 success at most this
+
+
+def offsets_held(gap: dict) -> str:
+    """Prediction (i) on the gap's CI: "holds" where the CI lies inside ``± CONTROL_MARGIN``, "fails" where it lies
+    wholly outside, "unresolved" where it straddles an edge (its mean alone never decides)."""
+    if equivalence(gap, CONTROL_MARGIN) == EQUIVALENT:
+        return "holds"
+    if gap["low"] > CONTROL_MARGIN or gap["high"] < -CONTROL_MARGIN:
+        return "fails"
+    return "unresolved"
 
 
 def offsets_readings(results: Results, experiment: str) -> list[str]:
@@ -416,11 +516,11 @@ def offsets_readings(results: Results, experiment: str) -> list[str]:
     if gap is None:
         lines.append("(i) needs K = 1 cells of both nohint_offsets and deliberative.")
     else:
-        held = "holds" if abs(gap.mean) <= CONTROL_MARGIN else "fails"
+        held = offsets_held(gap.to_dict())
         lines.append(
             f"(i) NoHintOffsets − deliberative at K = 1 is {fmt(gap, True)} over "
             f"{n_arms_text(gap.n_units)}; "
-            f"prediction |gap| ≤ {CONTROL_MARGIN}: **{held}**."
+            f"prediction |gap| ≤ {CONTROL_MARGIN}, read on the CI: **{held}**."
         )
     pooled = results.pooled(experiment, "nohint_offsets")
     if not pooled:
