@@ -119,10 +119,10 @@ class Profile:
     )
     # RL runs of the recurrent-gap experiment: 100k env steps each (16 runs take about an hour of CPU).
     rl_steps: int = field(default=100_000, metadata=_flag("--rl-steps", int, "env-step budget of each RL run"))
-    # rl_gap's runs: the smallest budget of rl_targets' grid at which PPO on Hint meets its K = 2 target
-    # (a test holds this equal to the committed rl_targets row).
+    # rl_gap's runs: rl_gap.BUDGET_MULTIPLE (4) times the smallest budget of rl_targets' grid at which PPO on Hint
+    # meets its K = 2 target on validation, 250k (a test holds this equal to the committed rl_targets rows).
     rl_gap_steps: int = field(
-        default=250_000, metadata=_flag("--rl-gap-steps", int, "env-step budget of each rl_gap run")
+        default=1_000_000, metadata=_flag("--rl-gap-steps", int, "env-step budget of each rl_gap run")
     )
     rl_scale: int = field(
         default=1, metadata=_flag("--rl-scale", int, "divide every rl_targets and rl_gap budget by this (a smoke run)")

@@ -768,6 +768,62 @@ def rl_table(arm: str, depth: int, n_steps: int, n_envs: int = 4, repeats: int =
     return "\n".join(lines)
 
 
+# The learners of the shipped RL Zoo files and the recurrent search's candidates, as make_learner builds them on
+# NoHint: (Zoo algo, file (None: the algo's own), overrides of its entry).
+ZOO_LEARNERS = {
+    "PPO, `ppo.yml`": ("ppo", None, {}),
+    "PPO on 4 stacked frames, `ppo_framestack.yml`": ("ppo", "ppo_framestack.yml", {}),
+    "RecurrentPPO, `ppo_lstm.yml` (shipped)": ("ppo_lstm", None, {}),
+    "RecurrentPPO, MlpLstmPolicy's network (LSTMs of 256; `ppo_lstm.yml` before issue 51)": (
+        "ppo_lstm",
+        None,
+        {"policy_kwargs": {}, "n_envs": 16, "n_steps": 128},
+    ),
+    "RecurrentPPO, one LSTM of 256 shared by actor and critic": (
+        "ppo_lstm",
+        None,
+        {"policy_kwargs": {"shared_lstm": True, "enable_critic_lstm": False}, "n_envs": 16, "n_steps": 128},
+    ),
+    "RecurrentPPO, LSTMs of 128": ("ppo_lstm", None, {"policy_kwargs": {"lstm_hidden_size": 128}, "n_envs": 16}),
+    "RecurrentPPO, LSTMs of 64": ("ppo_lstm", None, {"policy_kwargs": {"lstm_hidden_size": 64}, "n_envs": 16}),
+}
+
+
+def zoo_rl_table(arm: str, depth: int, n_steps: int, repeats: int = 2) -> str:
+    """Env steps/s of ``learn`` for the shipped Zoo files' learners (``make_learner``: their envs, VecNormalize,
+    rollout and update) against their envs stepped alone, in one run; each keeps its best of ``repeats``."""
+    import torch as th  # lazy: loads torch
+
+    from policies.zoo import HYPERPARAMS, make_learner  # lazy: loads torch
+
+    th.set_num_threads(1)
+    key = TaskKey(arm, depth, "NoHint")
+    rates, envs = dict.fromkeys(ZOO_LEARNERS, 0.0), {}
+    limits: dict[int, float] = {}
+    for _ in range(repeats):
+        for name, (algo, file, overrides) in ZOO_LEARNERS.items():
+            learner = make_learner(
+                algo, key, seed=0, path=HYPERPARAMS / file if file else None, env_kwargs={}, **overrides
+            )
+            n = envs[name] = learner.entry.n_envs
+            learner.model.learn(n * learner.model.n_steps)  # the first rollout and update, before the clock
+            start, before = time.perf_counter(), learner.model.num_timesteps
+            learner.model.learn(n_steps, reset_num_timesteps=False)
+            rates[name] = max(rates[name], (learner.model.num_timesteps - before) / (time.perf_counter() - start))
+            learner.venv.close()
+        for n in set(envs.values()):  # the limits, in the same run: the learners' envs stepped alone
+            limits[n] = max(limits.get(n, 0.0), _stepped_alone(_venv(key, n, "batched"), n_steps))
+    lines = [
+        f"| learner ({n_steps:,} env steps; best of {repeats}) | envs | env steps/s | its envs stepped alone | ratio |",
+        "|---|---|---|---|---|",
+    ]
+    for name, rate in rates.items():
+        lines.append(
+            f"| {name} | {envs[name]} | {rate:,.0f} | {limits[envs[name]]:,.0f} | {rate / limits[envs[name]]:.3f} |"
+        )
+    return "\n".join(lines)
+
+
 def rl_parts(arm: str, depth: int, n_steps: int, n_envs: int = 4) -> str:
     """Where an env step of PPO's and RecurrentPPO's ``learn`` goes: the envs' step, the rest of the rollout
     (the policy's forward, SB3's buffer), and the update, each timed around the algorithm's own calls."""
@@ -949,6 +1005,8 @@ def main(argv: list[str] | None = None) -> None:
         print(rl_table(arm, 2, 4096))
         print("\nWhere a learner's env step goes (the same settings, 8,192 steps):")
         print(rl_parts(arm, 2, 8192))
+        print(f"\nThe shipped RL Zoo files' learners ({arm}, K=2, NoHint, make_learner's envs and VecNormalize):")
+        print(zoo_rl_table(arm, 2, 8192))
     if args.only in (None, "scaling"):
         arm = args.arms.split(",")[0]
         print(f"\nTwo worker processes against one ({arm}):")

@@ -213,7 +213,9 @@ def test_paper_profile_cell_keys_are_pinned():
     configuration in its grid and 60 validation episodes: 72 tuned cells, all with new keys, in place of 24. The
     digests of the earlier steps below leave the tuned cells out; every other key and its order stayed as it was.
     Then issue 50 took the rl record's 24 cells out; the digests below are of the profile with them put back, and
-    the profile is that list without them.
+    the profile is that list without them. Then issue 51 gave SAC+HER its 100k grid at K = 1 and a K = 2 row (18
+    cells in place of 9) and rl_gap its frame-stacked agent, a third arm and 4x the budget (45 cells in place of
+    24); every key outside rl_targets and rl_gap stayed as it was.
     """
     import dataclasses
     import hashlib
@@ -226,14 +228,15 @@ def test_paper_profile_cell_keys_are_pinned():
     names.insert(names.index("rl_targets"), "rl")
     cells = make_cells(dataclasses.replace(paper, experiments=tuple(names)))
     assert [c.key for c in make_cells(paper)] == [c.key for c in cells if c.experiment != "rl"]
-    assert len(cells) == 2474 and len(make_cells(paper)) == 2450
+    assert len(cells) == 2504 and len(make_cells(paper)) == 2480
     assert sum(c.experiment == "ceiling" for c in cells) == 30
-    assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 69
+    assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 99
     assert sum(c.agent == "nohint_offsets" for c in cells) == 144
     tuned = [c for c in cells if c.agent == "gru_tuned"]
     assert len(tuned) == 72 and digest(tuned) == "8800e60e6a3b5e7b"
     cells = [c for c in cells if c.agent != "gru_tuned"]
-    assert digest(cells) == "7245160299f77ca7"  # as before item 3
+    assert digest(cells) == "ee8c7d1113cecaef"
+    assert digest([c for c in cells if c.experiment not in ("rl_targets", "rl_gap")]) == "90ce86cd0d7b81a4"
     later = ("rl_targets", "rl_gap", "ceiling")
     cells = [c for c in cells if c.experiment not in later and c.agent != "nohint_offsets"]
     assert digest(cells) == "dcd0ce038b2f803d"
@@ -919,7 +922,7 @@ def test_table2s_matched_vs_tuned_note_says_tuning_helped_only_when_the_ci_exclu
     assert note([0.8, 0.3, 0.6]).endswith("does not resolve whether tuning helped.")
 
 
-def test_the_offsets_rows_readings_are_fixed_and_read_the_means():
+def test_the_offsets_rows_readings_are_fixed_and_read_the_cis():
     from benchmarks.experiments.table1 import OFFSETS_COLLAPSE, offsets_readings
     from benchmarks.results import Results
     from benchmarks.stats import CONTROL_MARGIN
@@ -959,7 +962,7 @@ def test_the_offsets_rows_readings_reach_the_report_beside_its_row():
     assert not any("pre-registered readings" in n for n in notes(base))  # the quick profile has no such row
     offsets = [record("nohint_offsets", arm, k, 0.58 if k == 1 else 0.2) for arm in "abc" for k in (1, 2)]
     (line,) = [n for n in notes(base + offsets) if "pre-registered readings" in n]
-    assert "(i) NoHintOffsets − deliberative at K = 1 is -0.020" in line and "|gap| ≤ 0.05: **holds**" in line
+    assert "(i) NoHintOffsets − deliberative at K = 1 is -0.020" in line and "read on the CI: **holds**" in line
     assert "(ii) NoHintOffsets pooled over K = 2..4 is 0.200" in line and "≤ 0.1: **fails**" in line
     assert "within:" not in line  # gate.md's block prefix is dropped inside the within section
 

@@ -51,15 +51,22 @@ def test_tiny_rl_gap_grid_runs_end_to_end(tmp_path):
     result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     records = json.loads((out / "summary.json").read_text())["cells"]
-    assert {r["cell"]["agent"] for r in records} == {"rppo_scratch", "rppo_bc", "ppo_nohint", "ppo_hint"}
+    assert {r["cell"]["agent"] for r in records} == {"rppo_scratch", "rppo_bc", "ppo_stack", "ppo_nohint", "ppo_hint"}
     for r in records:
         assert r["cell"]["budget"] == PROFILES["paper"].rl_gap_steps // 1000
         budget = r["cell"]["budget"]
         points = {budget * i // 10 for i in range(1, 11)} | {budget // 4, budget // 2, budget}  # tenths and the tests
         assert r["env_steps"] >= budget and len(r["curve"]) == len(points) and len(r["tests"]) == 3
-        assert r["tests"][-1][1] == r["success"] == np.mean(np.array(r["episodes"]["subgoals_reached"]) == 2)
+        reached = np.array(r["episodes"]["subgoals_reached"])
+        assert r["tests"][-1][1] == r["success"] == np.mean(reached == 2)
+        assert len(r["first_subgoal"]) == 3 and r["first_subgoal"][-1][1] == np.mean(reached >= 1)
         assert r["hyperparams"].startswith("hyperparams/") and r["hyperparams"].endswith(
-            ("ppo.yml [default]", "ppo_lstm.yml [default] with normalize, policy_kwargs", "ppo_lstm.yml [default]")
+            (
+                "ppo.yml [default]",
+                "ppo_framestack.yml [default]",
+                "ppo_lstm.yml [default] with normalize, policy_kwargs",
+                "ppo_lstm.yml [default]",
+            )
         )
     assert (out / "fig_rl.png").is_file()
     assert "The answer at K = 2" in (out / "tables.md").read_text()
@@ -122,7 +129,8 @@ def test_rl_targets_budget_is_the_first_grid_point_whose_validation_mean_meets_t
     assert cell_grid(Cellish("ppo_hint", 1, 200)) == (50, 100, 200)
 
 
-def test_the_rl_gap_budget_is_rl_targets_smallest_k2_budget():
+def test_the_rl_gap_budget_is_four_times_rl_targets_smallest_k2_budget_on_validation():
+    from benchmarks.experiments.rl_gap import BUDGET_MULTIPLE
     from benchmarks.experiments.rl_targets import grid
 
     published = json.loads((ROOT / "results" / "paper" / "summary.json").read_text())
@@ -134,7 +142,8 @@ def test_the_rl_gap_budget_is_rl_targets_smallest_k2_budget():
     if len(records) < 9:
         pytest.skip(f"the committed summary has {len(records)} of rl_targets' 9 PPO K = 2 runs")
     budgets, target = grid("ppo_hint", 2)
-    assert PROFILES["paper"].rl_gap_steps == (smallest_budget(records, budgets, target) or budgets[-1])
+    assert smallest_budget(records, budgets, target) == 250_000
+    assert PROFILES["paper"].rl_gap_steps == BUDGET_MULTIPLE * smallest_budget(records, budgets, target)
 
 
 def test_checkpoints_score_along_the_way_without_changing_what_is_learned():

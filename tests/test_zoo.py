@@ -18,16 +18,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_every_shipped_file_has_an_entry_for_the_tasks_it_serves():
-    for algo, key in (
-        ("ppo", "SeqReach-ur10e-K3-Hint-v0"),
-        ("ppo_lstm", "SeqReach-panda-K2-NoHint-v0"),
-        ("tqc", "SeqReach-kinova_gen3-K1-v0"),
-        ("sac", "SeqReach-panda-K1-v0"),
+    for algo, key, name in (
+        ("ppo", "SeqReach-ur10e-K3-Hint-v0", "ppo"),
+        ("ppo", "SeqReach-panda-K2-NoHint-v0", "ppo_framestack"),
+        ("ppo_lstm", "SeqReach-panda-K2-NoHint-v0", "ppo_lstm"),
+        ("tqc", "SeqReach-kinova_gen3-K2-v0", "tqc"),
+        ("sac", "SeqReach-panda-K2-v0", "sac"),
     ):
-        entry = read_entry(algo, key)
+        entry = read_entry(algo, key, HYPERPARAMS / f"{name}.yml")
         assert entry.n_timesteps > 0 and entry.env_kwargs["reward_type"] in ("dense", "sparse"), entry
-        assert entry.source == f"hyperparams/{algo}.yml [default]"
-    assert sorted(p.stem for p in HYPERPARAMS.glob("*.yml")) == ["ppo", "ppo_lstm", "sac", "tqc"]
+        assert entry.source == f"hyperparams/{name}.yml [default]"
+    assert read_entry("ppo", "SeqReach-panda-K2-NoHint-v0", HYPERPARAMS / "ppo_framestack.yml").frame_stack == 4
+    assert sorted(p.stem for p in HYPERPARAMS.glob("*.yml")) == ["ppo", "ppo_framestack", "ppo_lstm", "sac", "tqc"]
 
 
 def test_bad_files_and_names_are_typed_errors(tmp_path):
@@ -40,8 +42,8 @@ def test_bad_files_and_names_are_typed_errors(tmp_path):
     with pytest.raises(HyperparamsError, match="no entry for SeqReach-panda-K1-v0 and no 'default'"):
         read_entry("ppo", "SeqReach-panda-K1-v0", listed)
     wrapped = tmp_path / "wrapped.yml"
-    wrapped.write_text("default:\n  policy: MlpPolicy\n  n_timesteps: 10\n  frame_stack: 4\n")
-    with pytest.raises(HyperparamsError, match="frame_stack"):
+    wrapped.write_text("default:\n  policy: MlpPolicy\n  n_timesteps: 10\n  env_wrapper: x.Y\n")
+    with pytest.raises(HyperparamsError, match="env_wrapper"):
         read_entry("ppo", "SeqReach-panda-K1-v0", wrapped)
 
 
@@ -53,7 +55,7 @@ def test_shipped_learners_build_as_the_zoo_would_and_train():
     ppo.model.learn(2048)
     assert 0 <= evaluate(ppo, "SeqReach-panda-K1-Hint-v0", n_episodes=3, seed=7).success_rate <= 1
     recurrent = make_learner("ppo_lstm", "SeqReach-panda-K1-NoHint-v0", seed=0, n_steps=64, batch_size=64)
-    assert isinstance(recurrent.model.policy, LSTMSequencePolicy)
+    assert isinstance(recurrent.model.policy, LSTMSequencePolicy) and recurrent.model.policy.hidden_size == 64
     recurrent.model.learn(256)
     tqc = make_learner("tqc", "SeqReach-panda-K1-v0", seed=0, learning_starts=100)
     assert tqc.model.replay_buffer_class.__name__ == "HerReplayBuffer" and tqc.model.gamma == 0.95
@@ -117,7 +119,14 @@ def test_a_frame_stacked_learner_predicts_on_the_stack_it_trained_on():
     from policies.zoo import make_learner
 
     learner = make_learner(
-        "ppo", "SeqReach-panda-K2-NoHint-v0", seed=0, n_envs=2, frame_stack=4, normalize=False, n_steps=64, batch_size=64
+        "ppo",
+        "SeqReach-panda-K2-NoHint-v0",
+        seed=0,
+        n_envs=2,
+        frame_stack=4,
+        normalize=False,
+        n_steps=64,
+        batch_size=64,
     )
     assert isinstance(learner.venv, VecFrameStack) and learner.normalizer is None
     stacked, state = learner.venv.reset(), None

@@ -137,8 +137,9 @@ def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, 
     """Train a Zoo ``learner`` for ``cell.budget`` env steps, scoring it along the way; a cell record's fields.
 
     Validation success (``n_validation`` episodes from :data:`RL_VAL_SEED`, at most the cell's episode count) at
-    ``n_curve`` evenly spaced points, and success on the cell's held-out test episodes at each of ``tests`` (env
-    steps), the last of which is the cell's ``success``. ``learn_s`` is the training time, the scoring left out.
+    ``n_curve`` evenly spaced points, and success and the first-subgoal rate on the cell's held-out test episodes at
+    each of ``tests`` (env steps), the last of which is the cell's ``success``. ``learn_s`` is the training time,
+    the scoring left out.
     """
 
     from policies import evaluate  # lazy: loads torch
@@ -172,6 +173,8 @@ def scored_run(learner, key: TaskKey, cell, *, n_curve: int, n_validation: int, 
         "success": test_points[-1][1]["success_rate"],
         "curve": [(steps, s["validation"]) for steps, s in scored],
         "tests": [(steps, t["success_rate"]) for steps, t in test_points],
+        # the test episodes that reach at least the first target, at each test point: the reach before the sequence
+        "first_subgoal": [(steps, float(np.mean(np.asarray(t["subgoals_reached"]) >= 1))) for steps, t in test_points],
         "episodes": test_points[-1][1],
         "env_steps": int(learner.model.num_timesteps),
         "hyperparams": learner.entry.source,

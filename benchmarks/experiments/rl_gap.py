@@ -3,28 +3,45 @@
 "A recurrent policy trained by reinforcement learning could in principle
 recover progress tracking through exploration." The ``rl`` record asked this
 at 100k env steps on a reward that paid agents never to finish, where nothing
-learned, the informed control included. This experiment asks it again with
-the shipped RL Zoo settings (``hyperparams/ppo.yml``, ``ppo_lstm.yml``: the
-``dense`` reward, ``VecNormalize``) at the budget where PPO on ``Hint`` meets
-its K = 2 target in ``rl_targets`` (``--rl-gap-steps``):
+learned, the informed control included. This experiment asks it with the
+shipped RL Zoo settings, each chosen by the same search on validation episodes
+(``benchmarks/rl_search.py``: ``hyperparams/ppo.yml``, ``ppo_lstm.yml``,
+``ppo_framestack.yml``; the ``dense`` reward, ``VecNormalize``), at
+``--rl-gap-steps``: :data:`BUDGET_MULTIPLE` times the budget where PPO on ``Hint``
+meets its K = 2 target in ``rl_targets`` on validation (a test holds the two
+equal to the committed rows):
 
-* ``rppo_scratch``: RecurrentPPO with sb3-contrib's MlpLstmPolicy network on ``NoHint``;
+* ``rppo_scratch``: RecurrentPPO (``ppo_lstm.yml``) on ``NoHint``;
 * ``rppo_bc``: RecurrentPPO warm-started from the sequence-BC LSTM (the runner's
   100 demos of the cell's seed). Its encoder normalizes with the demos'
   statistics, so ``VecNormalize`` normalizes rewards only;
+* ``ppo_stack``: feed-forward PPO on the last four ``NoHint`` observations
+  (``ppo_framestack.yml``), the cheapest memory there is;
 * ``ppo_nohint``: feed-forward PPO on ``NoHint``, the memoryless control;
 * ``ppo_hint``: feed-forward PPO on ``Hint``, the informed control.
 
-Each run records validation success every tenth of its budget and test success
-(the protocol's held-out episodes) at a quarter, a half and all of it. Units
-are runs (arm x seed); gaps pair runs of the same arm and seed, which are
-scored on the same test episodes.
+All of them run at K = 2 on the first :data:`N_ARMS` source arms; the agents of
+:data:`K3_AGENTS` also at K = 3 (the recurrent variant of the higher mean
+validation success at the end of the K = 2 runs, with its controls, named there
+once those runs are in). Each run records validation success every tenth of its
+budget, and test success and the first-subgoal rate (episodes that reach at
+least the first target: the reach, before any sequencing) on the protocol's
+held-out episodes at a quarter, a half and all of it. Units are runs (arm x
+seed); gaps pair runs of the same arm and seed, which are scored on the same
+test episodes. A summary may still hold runs of an earlier, shorter budget: the
+tables read the largest budget recorded at each depth.
+
+The rule, fixed before the runs (:func:`answer`): a recurrent variant recovers
+progress tracking where its gap to PPO-NoHint excludes zero upwards and its gap
+to PPO-Hint does not exclude zero downwards; in part where only the first
+holds; not where the first does not hold.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from benchmarks.experiments import rl_targets
 from benchmarks.experiments.base import Experiment, make_cell
 from benchmarks.experiments.rl import run_units, scored_run, sequence_bc, steps_label, steps_to
 from benchmarks.narrative import Finding, est
@@ -32,25 +49,32 @@ from benchmarks.results import Results, estimate, fmt, markdown_table
 from benchmarks.stats import paired_difference
 from seqreach_gym.keys import TaskKey
 
-DEPTHS = (2,)
-N_ARMS = 2
+DEPTHS = (2, 3)
+N_ARMS = 3
+BUDGET_MULTIPLE = 4  # --rl-gap-steps over the informed control's K = 2 budget (rl_targets, on validation)
+# The agents that also run at K = 3: none until the K = 2 runs name the better recurrent variant (see the docstring).
+K3_AGENTS: tuple[str, ...] = ()
 N_CURVE = 10
 N_VALIDATION = 20
 TEST_FRACTIONS = (4, 2, 1)  # test success at budget / 4, budget / 2 and the budget
 LEVEL = 0.8  # the validation level whose steps the budget multiple compares
+# agent: (Zoo algo, view, hyperparameter file (None: the algo's own))
 AGENTS = {
-    "rppo_scratch": ("ppo_lstm", "NoHint"),
-    "rppo_bc": ("ppo_lstm", "NoHint"),
-    "ppo_nohint": ("ppo", "NoHint"),
-    "ppo_hint": ("ppo", "Hint"),
+    "rppo_scratch": ("ppo_lstm", "NoHint", None),
+    "rppo_bc": ("ppo_lstm", "NoHint", None),
+    "ppo_stack": ("ppo", "NoHint", "ppo_framestack.yml"),
+    "ppo_nohint": ("ppo", "NoHint", None),
+    "ppo_hint": ("ppo", "Hint", None),
 }
-GAPS = (
-    ("rppo_scratch", "ppo_hint"),
-    ("rppo_scratch", "ppo_nohint"),
-    ("rppo_bc", "ppo_hint"),
-    ("rppo_bc", "ppo_nohint"),
-)
-STYLES = {"rppo_scratch": "tab:purple", "rppo_bc": "tab:red", "ppo_nohint": "tab:gray", "ppo_hint": "tab:green"}
+MEMORIES = ("rppo_scratch", "rppo_bc", "ppo_stack")  # the agents with memory, each read against both controls
+GAPS = tuple((a, b) for a in MEMORIES for b in ("ppo_hint", "ppo_nohint"))
+STYLES = {
+    "rppo_scratch": "tab:purple",
+    "rppo_bc": "tab:red",
+    "ppo_stack": "tab:orange",
+    "ppo_nohint": "tab:gray",
+    "ppo_hint": "tab:green",
+}
 
 
 def compute(runner, cell, config) -> dict:
@@ -60,13 +84,18 @@ def compute(runner, cell, config) -> dict:
     from policies.zoo import make_learner  # lazy: loads torch
 
     th.manual_seed(cell.seed)
-    algo, view = AGENTS[cell.agent]
+    from policies.zoo import HYPERPARAMS  # lazy: loads torch
+
+    algo, view, file = AGENTS[cell.agent]
     key = TaskKey(cell.arm, cell.depth, view)
     overrides, bc = {}, None
     if cell.agent == "rppo_bc":
         bc = sequence_bc(runner, cell, key, config)
         overrides = {"policy_kwargs": lstm_policy_kwargs(bc.hidden_size), "normalize": {"norm_obs": False}}
-    learner = make_learner(algo, key, seed=cell.seed, env_kwargs={"target_sampling": cell.regime}, **overrides)
+    path = HYPERPARAMS / file if file else None
+    learner = make_learner(
+        algo, key, seed=cell.seed, path=path, env_kwargs={"target_sampling": cell.regime}, **overrides
+    )
     if bc is not None:
         learner.model.policy.load_state_dict(bc.module.state_dict())
     return scored_run(
@@ -85,15 +114,36 @@ def cells(profile):
         for arm in profile.arms[:N_ARMS]:
             for agent in AGENTS:
                 for depth in DEPTHS:
-                    yield make_cell(profile, "rl_gap", agent, arm, depth, seed, budget)
+                    if depth == 2 or agent in K3_AGENTS:
+                        yield make_cell(profile, "rl_gap", agent, arm, depth, seed, budget)
+
+
+def _budget(results: Results, depth: int) -> int | None:
+    """The largest budget of the runs recorded at ``depth`` (the one the tables read)."""
+    budgets = [
+        r["cell"]["budget"]
+        for r in results.records
+        if r["cell"]["experiment"] == "rl_gap" and r["cell"]["depth"] == depth
+    ]
+    return max(budgets, default=None)
 
 
 def _runs(results: Results, agent: str, depth: int) -> dict[tuple[str, int], dict]:
+    """``agent``'s runs at ``depth`` and at the depth's largest recorded budget, by (arm, seed)."""
+    budget = _budget(results, depth)
     return {
         (r["cell"]["arm"], r["cell"]["seed"]): r
         for r in results.records
-        if r["cell"]["experiment"] == "rl_gap" and r["cell"]["agent"] == agent and r["cell"]["depth"] == depth
+        if r["cell"]["experiment"] == "rl_gap"
+        and r["cell"]["agent"] == agent
+        and r["cell"]["depth"] == depth
+        and r["cell"]["budget"] == budget
     }
+
+
+def first_subgoal(record: dict) -> float:
+    """The share of a run's test episodes (at its whole budget) that reach at least the first target."""
+    return float(np.mean(np.asarray(record["episodes"]["subgoals_reached"]) >= 1))
 
 
 def gap(results: Results, a: str, b: str, depth: int):
@@ -135,7 +185,7 @@ def answer(results: Results, depth: int) -> str:
         return ""
     budget = steps_label(max(r["cell"]["budget"] for r in runs.values()))
     parts = []
-    for agent in ("rppo_scratch", "rppo_bc"):
+    for agent in MEMORIES:
         to_hint, to_nohint = gap(results, agent, "ppo_hint", depth), gap(results, agent, "ppo_nohint", depth)
         if to_hint is None or to_nohint is None:
             continue
@@ -151,10 +201,27 @@ def answer(results: Results, depth: int) -> str:
         )
     if not parts:
         return ""
+    arms = sorted({arm for arm, _ in runs})
     return (
         f"**The answer at K = {depth}, {budget} env steps per run.** " + "; ".join(parts) + ". "
-        "The rule: recovers where the gap to PPO-NoHint excludes zero upwards and the gap to PPO-Hint does not "
-        "exclude zero downwards; in part where only the first holds."
+        f"Its scope: K = {depth}, arms {', '.join(arms)}, {len(runs)} runs of each agent, "
+        f"{scope_budget(results, max(r['cell']['budget'] for r in runs.values()))}. "
+        "The rule, fixed before the runs: recovers where the gap to PPO-NoHint excludes zero upwards and the gap to "
+        "PPO-Hint does not exclude zero downwards; in part where only the first holds."
+    )
+
+
+def scope_budget(results: Results, budget: int) -> str:
+    """``budget`` as a multiple of the informed control's K = 2 budget in ``rl_targets`` (read on validation),
+    where the results hold those runs."""
+    records = rl_targets.rows_records(results, "ppo_hint", 2)
+    target = rl_targets.grid("ppo_hint", 2)[1]
+    informed = records and rl_targets.smallest_budget(records, rl_targets.record_grid(records), target)
+    if not informed:
+        return f"{steps_label(budget)} env steps a run"
+    return (
+        f"{steps_label(budget)} env steps a run, {budget / informed:g}x the {steps_label(informed)} at which PPO on "
+        "Hint meets its K = 2 target on validation"
     )
 
 
@@ -164,17 +231,19 @@ def table(results: Results) -> tuple[str, dict]:
         if not any(_runs(results, a, depth) for a in AGENTS):
             continue
         rows = []
-        for agent, (_, view) in AGENTS.items():
+        for agent, (_, view, _) in AGENTS.items():
             runs = _runs(results, agent, depth)
             if not runs:
                 continue
             e = estimate(r["success"] for r in runs.values())
+            first = estimate(first_subgoal(r) for r in runs.values())
             arms = sorted({arm for arm, _ in runs})
             per_arm = ", ".join(
                 f"{arm} {np.mean([r['success'] for (a, _), r in runs.items() if a == arm]):.3f}" for arm in arms
             )
-            rows.append((agent, view, run_units(list(runs.values())), fmt(e), per_arm))
+            rows.append((agent, view, run_units(list(runs.values())), fmt(first), fmt(e), per_arm))
             aggregates[f"{agent}/K{depth}"] = e and e.to_dict()
+            aggregates[f"{agent}/K{depth}/first_subgoal"] = first and first.to_dict()
         gaps = []
         for a, b in GAPS:
             g = gap(results, a, b, depth)
@@ -183,10 +252,30 @@ def table(results: Results) -> tuple[str, dict]:
                 (f"{a} − {b}", fmt(g, signed=True), budget_multiple(results, a, depth) if b == "ppo_hint" else "")
             )
         steps = f"the first agent's env steps to {LEVEL} on validation, against PPO-Hint's"
+        budget = _budget(results, depth)
         lines += [
-            f"K = {depth}:",
+            f"K = {depth}, {steps_label(budget)} env steps a run:",
             "",
-            markdown_table(("agent", "view", "runs", "test success", "per arm"), rows),
+            markdown_table(
+                ("agent", "view", "runs", "first subgoal reached", "test success (all K)", "success per arm"), rows
+            ),
+            "",
+            "Per run (arm, seed: first subgoal / full success on the test episodes):",
+            "",
+            markdown_table(
+                ("agent", "runs"),
+                [
+                    (
+                        agent,
+                        "; ".join(
+                            f"{arm} s{seed}: {first_subgoal(r):.2f} / {r['success']:.2f}"
+                            for (arm, seed), r in sorted(_runs(results, agent, depth).items())
+                        ),
+                    )
+                    for agent in AGENTS
+                    if _runs(results, agent, depth)
+                ],
+            ),
             "",
             markdown_table(("paired gap", "mean [95% CI]", steps), gaps),
             "",

@@ -116,9 +116,9 @@ def _all_records(results: Results, agent: str, depth: int) -> list[dict]:
     ]
 
 
-def _records(results: Results, agent: str, depth: int) -> list[dict]:
-    """The runs a row rests on: those of the largest budget recorded for ``agent`` at ``depth`` (one grid per row;
-    a summary may still hold runs of an earlier, shorter grid, read on their own grid, see :func:`record_grid`)."""
+def rows_records(results: Results, agent: str, depth: int) -> list[dict]:
+    """The runs a row rests on: those of the largest budget recorded for ``agent`` at ``depth`` (one grid per row,
+    read as the runs recorded it, :func:`record_grid`)."""
     records = _all_records(results, agent, depth)
     if not records:
         return []
@@ -129,12 +129,6 @@ def _records(results: Results, agent: str, depth: int) -> list[dict]:
 def record_grid(records: list[dict]) -> tuple[int, ...]:
     """The budgets the runs were scored at (their own grid, as recorded: a checkpoint's true step count)."""
     return tuple(int(steps) for steps, _ in records[0]["grid"])
-
-
-def earlier_grid(records: list[dict], agent: str, depth: int) -> bool:
-    """Whether the runs were scored on another grid than the one :data:`AGENTS` now asks for (scaled to their
-    budget): runs of an earlier grid, which a row reads on their own grid and marks."""
-    return bool(records) and record_grid(records) != cell_grid(Cellish(agent, depth, records[0]["cell"]["budget"]))
 
 
 def validation_at(record: dict, budget: int) -> float | None:
@@ -169,7 +163,7 @@ def table(results: Results) -> tuple[str, dict]:
     aggregates = {}
     for agent in AGENTS:
         for depth in AGENTS[agent][2]:
-            records = _records(results, agent, depth)
+            records = rows_records(results, agent, depth)
             if not records:
                 if results.has("rl_targets"):  # a partial run says what it lacks
                     lines.append(f"| {agent} | {depth} | 0 | not run yet | | {grid(agent, depth)[1]} | | |")
@@ -200,9 +194,8 @@ def table(results: Results) -> tuple[str, dict]:
                     else f"{len(done)} of {len(reached)} runs reach it"
                 )
             aggregates[f"{agent}/K{depth}/smallest_budget"] = best
-            earlier = " (an earlier grid; this one not run yet)" if earlier_grid(records, agent, depth) else ""
             lines.append(
-                f"| {agent}{earlier} | {depth} | {run_units(records)} | {'; '.join(val)} | {'; '.join(at)} | "
+                f"| {agent} | {depth} | {run_units(records)} | {'; '.join(val)} | {'; '.join(at)} | "
                 f"{target} | {steps_label(best) if best else 'not met'} | {' / '.join(medians)} |"
             )
     lines += [
@@ -220,16 +213,11 @@ def findings(results: Results, agg: dict) -> Finding | None:
     rows, missing = [], []
     for agent, (_, _, depths) in AGENTS.items():
         for depth, (_, target) in depths.items():
-            records = _records(results, agent, depth)
+            records = rows_records(results, agent, depth)
             if not records:
                 missing.append(f"{agent} at K = {depth}")
                 continue
             scaled = record_grid(records)
-            if earlier_grid(records, agent, depth):
-                missing.append(
-                    f"{agent} at K = {depth} on its grid to {steps_label(grid(agent, depth)[0][-1])} (the row reads "
-                    f"runs of an earlier grid, to {steps_label(scaled[-1])})"
-                )
             best = agg.get(f"{agent}/K{depth}/smallest_budget")
             last = agg.get(f"{agent}/K{depth}/{scaled[-1]}")
             to = agg.get(f"{agent}/K{depth}/steps_to_0.9")
@@ -263,12 +251,12 @@ def findings(results: Results, agg: dict) -> Finding | None:
 def fig_rl_targets(results: Results):
     import matplotlib.pyplot as plt  # lazy: loads matplotlib
 
-    panels = [(a, k) for a in AGENTS for k in AGENTS[a][2] if _records(results, a, k)]
+    panels = [(a, k) for a in AGENTS for k in AGENTS[a][2] if rows_records(results, a, k)]
     if not panels:
         return None
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
     for ax, (agent, depth) in zip(axes[0], panels, strict=True):
-        records = _records(results, agent, depth)
+        records = rows_records(results, agent, depth)
         for r in records:
             steps, values = np.array(r["curve"]).T
             ax.plot(steps, values, color="tab:gray", alpha=0.35, linewidth=0.8)
