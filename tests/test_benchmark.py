@@ -215,7 +215,8 @@ def test_paper_profile_cell_keys_are_pinned():
     Then issue 50 took the rl record's 24 cells out; the digests below are of the profile with them put back, and
     the profile is that list without them. Then issue 51 gave SAC+HER its 100k grid at K = 1 and a K = 2 row (18
     cells in place of 9) and rl_gap its frame-stacked agent, a third arm and 4x the budget (45 cells in place of
-    24); every key outside rl_targets and rl_gap stayed as it was.
+    24); every key outside rl_targets and rl_gap stayed as it was. Then issue 52 ran the ceiling sweep at every
+    seed (90 cells in place of 30): its seed-0 cells keep their keys and order.
     """
     import dataclasses
     import hashlib
@@ -228,15 +229,16 @@ def test_paper_profile_cell_keys_are_pinned():
     names.insert(names.index("rl_targets"), "rl")
     cells = make_cells(dataclasses.replace(paper, experiments=tuple(names)))
     assert [c.key for c in make_cells(paper)] == [c.key for c in cells if c.experiment != "rl"]
-    assert len(cells) == 2504 and len(make_cells(paper)) == 2480
-    assert sum(c.experiment == "ceiling" for c in cells) == 30
+    assert len(cells) == 2564 and len(make_cells(paper)) == 2540
+    assert sum(c.experiment == "ceiling" for c in cells) == 90
+    assert digest([c for c in cells if c.experiment == "ceiling" and c.seed == 0]) == "4c30467f1f96ef91"  # as before
     assert sum(c.experiment in ("rl_targets", "rl_gap") for c in cells) == 99
     assert sum(c.agent == "nohint_offsets" for c in cells) == 144
     tuned = [c for c in cells if c.agent == "gru_tuned"]
     assert len(tuned) == 72 and digest(tuned) == "8800e60e6a3b5e7b"
     cells = [c for c in cells if c.agent != "gru_tuned"]
-    assert digest(cells) == "ee8c7d1113cecaef"
-    assert digest([c for c in cells if c.experiment not in ("rl_targets", "rl_gap")]) == "90ce86cd0d7b81a4"
+    assert digest(cells) == "981a4edc8ca1124d"
+    assert digest([c for c in cells if c.experiment not in ("rl_targets", "rl_gap", "ceiling")]) == "de3273a44bfa11df"
     later = ("rl_targets", "rl_gap", "ceiling")
     cells = [c for c in cells if c.experiment not in later and c.agent != "nohint_offsets"]
     assert digest(cells) == "dcd0ce038b2f803d"

@@ -210,21 +210,27 @@ def table(results: Results) -> tuple[str, dict]:
 
 def findings(results: Results, agg: dict) -> Finding | None:
     """The RL targets' section of ``REPORT.md``: each target, met or not, at the smallest budget of its grid."""
-    rows, missing = [], []
+    rows, missing, partial = [], [], []
+    seeds = {r["cell"]["seed"] for r in results.records if r["cell"]["experiment"] == "rl_targets"}
+    arms = {r["cell"]["arm"] for r in results.records if r["cell"]["experiment"] == "rl_targets"}
+    expected = min(N_ARMS, len(arms)) * len(seeds)  # the runs a target rests on: the run's arms x seeds
     for agent, (_, _, depths) in AGENTS.items():
         for depth, (_, target) in depths.items():
             records = rows_records(results, agent, depth)
             if not records:
                 missing.append(f"{agent} at K = {depth}")
                 continue
+            if len(records) < expected:  # a target is read on all of its runs, never on the first ones in
+                partial.append(f"{agent} at K = {depth} ({len(records)} of {expected} runs so far)")
             scaled = record_grid(records)
             best = agg.get(f"{agent}/K{depth}/smallest_budget")
             last = agg.get(f"{agent}/K{depth}/{scaled[-1]}")
             to = agg.get(f"{agent}/K{depth}/steps_to_0.9")
+            verdict = "met" if len(records) >= expected else "reached so far"
             rows.append(
                 f"{agent} at K = {depth}, runs {run_units(records)}: "
                 + (
-                    f"target {target} met on validation at {steps_label(best)} env steps (test there: "
+                    f"target {target} {verdict} on validation at {steps_label(best)} env steps (test there: "
                     f"{est(agg.get(f'{agent}/K{depth}/{best}'))})"
                     if best
                     else f"target {target} not met within {steps_label(scaled[-1])} ({est(last)} there)"
@@ -243,8 +249,16 @@ def findings(results: Results, agg: dict) -> Finding | None:
         f"Not in the paper (beyond it): the suite's shipped RL settings must learn, against targets fixed before the "
         f"runs, over 3 seeds on the first {N_ARMS} source arms: {targets}.",
         "; ".join(rows) + ".",
-        f"{met} of {len(rows)} targets run are met, with the shipped `hyperparams/` settings.",
-        (f"Not run yet: {', '.join(missing)}.",) if missing else (),
+        f"{met} of {len(rows) - len(partial)} targets with all their runs are met, with the shipped `hyperparams/` "
+        "settings" + (f"; {len(partial)} {'is' if len(partial) == 1 else 'are'} not read yet." if partial else "."),
+        tuple(
+            note
+            for note in (
+                f"Runs still to come: {', '.join(partial)}." if partial else None,
+                f"Not run yet: {', '.join(missing)}." if missing else None,
+            )
+            if note
+        ),
     )
 
 
