@@ -543,7 +543,7 @@ def plugin_of(cell: Cell) -> AgentPlugin:
 def protocol_demos(demos: list) -> list:
     """The demonstrations as a plugin receives them: copies (a plugin that changes them changes nothing else), with
     the env's own progress removed from every info."""
-    from imitation.data.types import DictObs  # lazy: loads torch
+    from policies._imitation import DictObs  # lazy: loads torch
 
     out = []
     for traj in demos:

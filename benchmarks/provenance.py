@@ -11,6 +11,7 @@ and is counted as "unrecorded".
 from __future__ import annotations
 
 import functools
+import importlib.metadata
 import os
 import platform
 import subprocess
@@ -40,8 +41,8 @@ def cpu() -> dict:
 
 
 def versions() -> dict:
-    """The versions of what computes a cell: Python, torch (and its MKL), numpy, mujoco, SB3, imitation."""
-    import imitation  # lazy: loads imitation
+    """The versions of what computes a cell: Python, torch (and its MKL), numpy, mujoco, gymnasium, SB3, imitation
+    (None where it is not installed: it is an extra)."""
     import mujoco  # lazy: loads MuJoCo
     import numpy  # lazy: loads NumPy
     import stable_baselines3  # lazy: loads torch
@@ -58,8 +59,16 @@ def versions() -> dict:
         "numpy": numpy.__version__,
         "mujoco": mujoco.__version__,
         "stable_baselines3": stable_baselines3.__version__,
-        "imitation": imitation.__version__,
+        "gymnasium": importlib.metadata.version("gymnasium"),
+        "imitation": _installed_version("imitation"),
     }
+
+
+def _installed_version(package: str) -> str | None:
+    try:
+        return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:
+        return None
 
 
 def commit() -> str | None:

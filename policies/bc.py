@@ -22,11 +22,9 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import torch as th
-from imitation.algorithms import bc
-from imitation.data import rollout
-from imitation.data.types import Trajectory
-from imitation.util import logger as imit_logger
 
+from policies._imitation import Trajectory, bc, rollout
+from policies._imitation import logger as imit_logger
 from policies.agents import BCAgent
 from policies.bc_group import Member, fit_lean_group, group_shape
 from policies.compute import ensure_math

@@ -31,9 +31,9 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 import torch as th
-from imitation.data.types import Trajectory
 from torch import nn
 
+from policies._imitation import Trajectory
 from policies.agents import BatchPredictor
 from policies.config import AgentConfig, TrainStats
 from policies.demos import split_at_pointer_advances

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from imitation.data.types import DictObs, Trajectory
 
+from policies._imitation import DictObs, Trajectory
 from policies.config import check_seed
 from policies.evaluation import EpisodeBatch
 from policies.expert import EXPERTS

@@ -18,8 +18,8 @@ import argparse
 import sys
 
 import numpy as np
-from imitation.data.types import DictObs, Trajectory
 
+from policies._imitation import DictObs, Trajectory
 from policies.demos import KEPT_INFO_KEYS, collect_indexed_demos, episode_seed
 from seqreach_gym.errors import InvalidArgumentError, SeqReachError
 from seqreach_gym.keys import TaskKey

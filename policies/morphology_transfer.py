@@ -5,8 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from imitation.data.types import Trajectory
-
+from policies._imitation import Trajectory
 from policies.agents import BCAgent, DeliberativeAgent
 from policies.bc import check_demos, fit_bc, training_trajectories
 from policies.config import check_seed

@@ -25,10 +25,10 @@ from typing import Any, ClassVar, Protocol
 import gymnasium as gym
 import numpy as np
 import torch as th
-from imitation.data.types import Trajectory
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from torch import nn
 
+from policies._imitation import Trajectory
 from policies.agents import BatchPredictor
 from policies.bc import adam, check_demos
 from policies.checkpoints import load, save

@@ -122,3 +122,7 @@ class ExpertFailureError(SeqReachError, RuntimeError):
 
 class PluginError(SeqReachError, RuntimeError):
     """An outside agent plugin that cannot be loaded, raised, returned no agent, or acted wrongly in a cell."""
+
+
+class MissingDependencyError(SeqReachError, ImportError):
+    """An optional package a feature needs is not installed; the message gives the install line for this stack."""

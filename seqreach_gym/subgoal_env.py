@@ -21,7 +21,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from seqreach_gym import rules
+from seqreach_gym import compat, rules
 from seqreach_gym._spec import check_caller_time_limit
 from seqreach_gym.distance import point_distance
 from seqreach_gym.errors import InvalidActionError, InvalidArgumentError, RenderUnavailableError, ResetNeededError
@@ -314,27 +314,31 @@ class SubgoalEnv(gym.Env):
     def render(self):
         if self.render_mode is None:
             return None
+        sizes = self.model.vis.global_
+        default = (sizes.offwidth, sizes.offheight)
+        size = (getattr(self, "width", None) or default[0], getattr(self, "height", None) or default[1])
         if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer  # lazy: loads OpenGL, only when rendering
-
             if self.render_mode == "rgb_array" and not os.environ.get("MUJOCO_GL") and not display_available():
                 # Headless, Gymnasium's viewer would reach for GLFW and fail; EGL renders offscreen. Gymnasium reads
                 # the variable when a viewer is made, so this sets it for the process (as a user would have to).
                 os.environ["MUJOCO_GL"] = "egl"
-            self._renderer = MujocoRenderer(self.model, self.data, self._default_camera())
-        sizes = self.model.vis.global_
-        default = (sizes.offwidth, sizes.offheight)
+            camera = {"camera_id": getattr(self, "camera_id", None), "camera_name": getattr(self, "camera_name", None)}
+            if camera["camera_id"] is None and camera["camera_name"] is None:
+                # the free camera at the env's default view (Gymnasium would look for "track")
+                camera = {"camera_id": -1}
+            self._renderer = compat.mujoco_renderer(
+                self.model, self.data, self._default_camera(), width=size[0], height=size[1], **camera
+            )
         try:
             # The offscreen buffer's size, as Gymnasium's MujocoEnv sets it. The viewer reads it once, when it is
             # made, and the model is shared by every env of this arm in the process, so it is put back at once.
-            sizes.offwidth = getattr(self, "width", None) or default[0]
-            sizes.offheight = getattr(self, "height", None) or default[1]
+            sizes.offwidth, sizes.offheight = size
             viewer = self._renderer._get_viewer(self.render_mode)
         except mujoco.FatalError as exc:
             raise RenderUnavailableError(_render_advice(exc)) from exc
         finally:
             sizes.offwidth, sizes.offheight = default
-        # Gymnasium 0.29 fills marker geoms field by field and leaves fields MuJoCo 4 added
+        # Gymnasium (0.29 and 1.x) fills marker geoms field by field and leaves fields MuJoCo 4 added
         # (e.g. matid) as whatever the scene slot held, which can crash mjr_render;
         # mjv_initGeom initializes every field.
         # A partial over the scene alone: a lambda naming the viewer would make a cycle that keeps the
@@ -343,11 +347,8 @@ class SubgoalEnv(gym.Env):
         viewer._markers.clear()  # the offscreen viewer never clears its markers itself
         for position, radius, rgba in self._markers():
             viewer.add_marker(pos=position, radius=radius, rgba=rgba)
-        camera = {"camera_id": getattr(self, "camera_id", None), "camera_name": getattr(self, "camera_name", None)}
-        if camera["camera_id"] is None and camera["camera_name"] is None:
-            camera = {"camera_id": -1}  # the free camera at the env's default view (Gymnasium would look for "track")
         try:
-            return self._renderer.render(self.render_mode, **camera)
+            return compat.render_frame(self._renderer, self.render_mode)
         except mujoco.FatalError as exc:
             raise RenderUnavailableError(_render_advice(exc)) from exc
 

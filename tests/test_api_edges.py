@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from policies import AgentConfig, collect_demos, make_vec_env, train_bc
-from seqreach_gym import TaskKey
+from seqreach_gym import TaskKey, compat
 from seqreach_gym.errors import DemoMismatchError, InvalidArgumentError, InvalidDepthError, RegisteredDepthError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,6 +89,10 @@ def test_h22_compute_reward_and_terminated_read_their_arguments_in_any_batch_sha
 
 @pytest.mark.parametrize("steps", [0, -3, "7", 2.5, True])
 def test_h23_gym_make_refuses_a_time_limit_that_is_not_a_positive_int(steps):
+    if compat.GYMNASIUM_1 and not isinstance(steps, bool):
+        with pytest.raises((TypeError, ValueError), match="max_episode_steps"):  # 1.x's TimeLimit refuses it itself
+            gym.make("SeqReach-panda-K1-Hint-v0", max_episode_steps=steps)
+        return
     env = gym.make("SeqReach-panda-K1-Hint-v0", max_episode_steps=steps)
     with pytest.raises(InvalidArgumentError, match="max_episode_steps must be an int >= 1"):
         env.reset(seed=0)

@@ -1,4 +1,5 @@
 import ast
+import json
 import os
 import re
 import subprocess
@@ -13,7 +14,17 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from sweep import sweep
 
 import seqreach_gym
-from seqreach_gym import ARMS, MAX_DEPTH, REGISTERED_DEPTHS, VIEW_NAMES, TaskKey, base_env_ids, env_id, generic_env_ids
+from seqreach_gym import (
+    ARMS,
+    MAX_DEPTH,
+    REGISTERED_DEPTHS,
+    VIEW_NAMES,
+    TaskKey,
+    base_env_ids,
+    compat,
+    env_id,
+    generic_env_ids,
+)
 from seqreach_gym.errors import (
     InvalidDepthError,
     RegisteredDepthError,
@@ -119,25 +130,52 @@ def test_view_name_list_equals_the_wrapper_table():
     assert VIEW_NAMES == tuple(WRAPPER_SPECS)
 
 
-def test_plain_gymnasium_import_finds_ids_and_imports_nothing_above_the_task():
+def _run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ, timeout=120)
+
+
+@pytest.mark.parametrize("prefix", ["", "seqreach_gym:"])
+def test_gym_make_in_a_fresh_process_finds_ids_and_imports_nothing_above_the_task(prefix):
+    """On gymnasium 0.29 ``import gymnasium`` registers the ids (its plugin hook); on 1.x, which has none, the
+    ``seqreach_gym:`` prefix does (as it does on 0.29), and a bare id is gymnasium's own NameNotFound."""
+    name = prefix + env_id("panda", 3)
+    if compat.GYMNASIUM_1 and not prefix:
+        result = _run(
+            f"import gymnasium as gym\ntry:\n    gym.make({name!r})\nexcept gym.error.NameNotFound:\n    print('ok')"
+        )
+        assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
+        return
     code = (
         "import sys, warnings; warnings.simplefilter('error');"
         "import gymnasium as gym;"
+        f"env = gym.make({name!r}); obs, info = env.reset(seed=0);"
         "assert not {'wrappers', 'policies', 'benchmarks'} & set(sys.modules), sorted(sys.modules);"
-        "assert 'seqreach_gym.env' not in sys.modules;"
-        f"env = gym.make({env_id('panda', 3)!r}); obs, info = env.reset(seed=0);"
         "assert env.unwrapped.depth == 3; print('ok')"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ, timeout=120)
+    result = _run(code)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().endswith("ok")
+
+
+def test_plain_gymnasium_import_loads_no_env_module():
+    """What the plugin hook (0.29) runs in every process that imports gymnasium: the arm table, keys and
+    registration, never the env modules (on 1.x, importing gymnasium runs nothing of ours at all)."""
+    result = _run(
+        "import json, sys, gymnasium; print(json.dumps([m for m in sys.modules if m.split('.')[0] in "
+        "('seqreach_gym', 'wrappers', 'policies', 'benchmarks')]))"
+    )
+    assert result.returncode == 0, result.stderr
+    loaded = set(json.loads(result.stdout))
+    assert "seqreach_gym.env" not in loaded and not {"wrappers", "policies", "benchmarks"} & loaded
+    assert ("seqreach_gym.registration" in loaded) == compat.PLUGIN_HOOK
 
 
 def test_import_gymnasium_beside_a_users_own_wrappers_and_policies(tmp_path):
     (tmp_path / "wrappers.py").write_text("raise RuntimeError('the user\\'s own wrappers.py was imported')\n")
     (tmp_path / "policies.py").write_text("raise RuntimeError('the user\\'s own policies.py was imported')\n")
+    first = "" if compat.PLUGIN_HOOK else "import seqreach_gym\n"  # 1.x: as its env packages ask
     (tmp_path / "script.py").write_text(
-        f"import gymnasium as gym\nenv = gym.make({env_id('sawyer', 2)!r})\nenv.reset(seed=0)\nprint('ok')\n"
+        f"import gymnasium as gym\n{first}env = gym.make({env_id('sawyer', 2)!r})\nenv.reset(seed=0)\nprint('ok')\n"
     )
     result = subprocess.run(
         [sys.executable, "script.py"], capture_output=True, text=True, cwd=tmp_path, env=os.environ, timeout=120

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from seqreach_gym import compat
+
 ROOT = Path(__file__).resolve().parents[1]
 # issue 47's slice: one arm, K = 1, seed 0, two episodes and demos, one epoch, one worker
 F = "--experiments within --arms panda --depths 1 --seeds 0 --episodes 2 --demos 2 --epochs 1 --min-steps 0".split()
@@ -261,11 +263,13 @@ def test_h37_ci_runs_the_slow_tests_too():
 
 
 def test_h44_a_users_script_prints_no_adroit_notice(tmp_path):
-    """H44: gymnasium-robotics' Adroit notice is dropped in a user's process too, whatever it imports first."""
-    code = (
-        "import gymnasium_robotics, gymnasium as gym, seqreach_gym\n"
-        "gym.make('SeqReach-panda-K1-NoHint-v0').reset(seed=0)\n"
+    """H44: gymnasium-robotics' Adroit notice is dropped in a user's process too: whatever it imports first on 0.29
+    (the plugin hook runs ours before gymnasium-robotics prints), and on 1.x where it imports seqreach_gym first as
+    1.x asks (a gymnasium-robotics imported before it has printed its notice before any code of ours runs)."""
+    first = (
+        "gymnasium_robotics, gymnasium as gym, seqreach_gym" if compat.PLUGIN_HOOK else "seqreach_gym, gymnasium as gym"
     )
+    code = f"import {first}\ngym.make('SeqReach-panda-K1-NoHint-v0').reset(seed=0)\n"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert "Adroit" not in result.stderr + result.stdout
