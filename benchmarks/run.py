@@ -47,8 +47,9 @@ from benchmarks.profiles import PROFILES, ProfileError, add_profile_flags, profi
 from benchmarks.provenance import export_commit, provenance_spans, spans_sentence
 from benchmarks.ray_executor import address_problem, run_cells_ray
 from benchmarks.results import plural
+from benchmarks.verify import verify, verify_problems
 from benchmarks.workers import init_worker, run_claimed, schedule
-from policies.compute import export_math, pin_math
+from policies.compute import export_math, math_path, pin_math
 from policies.config import GROUP_SIZE, group_min, resume_interval
 from policies.io import regular_file_problem, sweep_stale_temporaries
 from seqreach_gym.errors import PluginError, SeqReachError
@@ -380,7 +381,35 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="print the CPU time the profile's finished cells took and an estimate of what is left; runs nothing",
     )
+    parser.add_argument(
+        "--verify",
+        nargs="+",
+        metavar="KEY",
+        help="recompute these cells of <out>/summary.json from nothing in a scratch folder and say, per cell, whether "
+        "it comes out identical (and which episodes differ); writes nothing in <out>; exit status 1 if any differs",
+    )
     return parser
+
+
+def _verify(keys: list[str], out: Path, args: argparse.Namespace) -> int:
+    """``--verify``: recompute ``keys`` of ``<out>/summary.json`` in a scratch folder and compare them."""
+    records = summary_records(out, keep_copy=False)
+    if problems := verify_problems(keys, records, out / "summary.json"):
+        return _fail(problems)
+    print(
+        f"verifying {plural(len(keys), 'cell')} of {out / 'summary.json'}: each recomputed from nothing in a scratch "
+        f"folder on math path {math_path()}; {out} is not written"
+    )
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+    try:
+        different = verify(keys, records, lambda cells, store: run_cells(cells, store, args.workers, args.executor))
+    except (KeyboardInterrupt, Interrupted):
+        print("\ninterrupted: nothing was written; the scratch folder is removed", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(f"{len(keys) - different} of {len(keys)} identical")
+    return 1 if different else 0
 
 
 def _fail(lines: list[str]) -> int:
@@ -440,6 +469,12 @@ def main(argv: list[str] | None = None) -> int:
     elif args.agent_env_id is not None or args.agent_vecnormalize is not None:
         problems.append("--agent-env-id and --agent-vecnormalize go with --agent-plugin ALGO:PATH.zip")
     out = args.out or Path("results") / args.profile
+    if args.verify is not None:
+        if args.report_only or args.cost or plugin is not None:
+            problems.append("--verify recomputes committed cells alone: not with --report-only, --cost or a plugin")
+        if problems:
+            return _fail(problems)
+        return _verify(args.verify, out, args)
     if args.report_only or (args.cost and plugin is None):  # a plugin's cost reads the committed paper cells
         if not (out / "cells").is_dir() and not (out / "summary.json").is_file():
             flag = "--cost" if args.cost else "--report-only"
