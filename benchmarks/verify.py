@@ -2,8 +2,9 @@
 
 Each named cell is recomputed from its own description (the record's ``cell``)
 in a scratch folder, from nothing (demos, trainings and tunings included), on
-the run's math path, and compared with its record field by field: success, every
-episode's outcome, and every other result the record holds. What only says how
+the run's math path, and compared with its record field by field as
+``summary.json`` keeps it: success, every episode's outcome (length and subgoals
+reached), and every other result the record holds. What only says how
 long it took or where it ran (:data:`UNCOMPARED`) is left out. Nothing in the
 results folder is written; the scratch folder is removed afterwards.
 """
@@ -18,6 +19,7 @@ from pathlib import Path
 from benchmarks.cells import Cell, CellStore
 from benchmarks.plugins import is_plugin_cell
 from benchmarks.results import plural
+from benchmarks.summary import summary_record
 
 UNCOMPARED = frozenset({"seconds", "cpu_seconds", "learn_s", "provenance"})
 """Record fields that say how long a cell took and where, not what it computed."""
@@ -127,12 +129,12 @@ def verify(
         compute(cells, store)
         different = 0
         for key, cell in zip(keys, cells, strict=True):
-            fresh = store.read(cell)
+            fresh = store.read(cell)  # the cell file: compared as the summary keeps it
             if fresh is None:
                 echo(f"{key}: NOT RECOMPUTED")
                 different += 1
                 continue
-            lines = compare_records(records[key], fresh)
+            lines = compare_records(records[key], summary_record(fresh))
             n = records[key].get("n_episodes")
             if not lines:
                 echo(f"{key}: identical" + (f" ({plural(n, 'episode')})" if isinstance(n, int) else ""))
