@@ -259,6 +259,9 @@ def test_h37_ci_runs_the_slow_tests_too():
     """H37: ``.ci/run`` runs the default tests and then the slow ones (pyproject's default deselects them)."""
     steps = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert "python -m pytest -q" in steps and "python -m pytest -q -m slow" in steps
+    # issue 53: the default tests again on the gymnasium 1.x stack, installed as the README says
+    assert steps.count("python -m pytest -q") == 2 and 'pip install -q -e ".[gymnasium1,test]"' in steps
+    assert 'pip install -q --no-deps "imitation==1.0.0"' in steps
     assert "every test" not in (ROOT / "pyproject.toml").read_text()
 
 
