@@ -11,6 +11,7 @@ and is counted as "unrecorded".
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib.metadata
 import os
 import platform
@@ -100,15 +101,26 @@ def export_commit() -> str | None:
     return value
 
 
+def host() -> str:
+    """This machine, as a short opaque id: SHA-256 of its ``/etc/machine-id`` (else its host name), 12 hex digits;
+    it counts the hosts a set of cells came from without naming them."""
+    try:
+        identity = Path("/etc/machine-id").read_text().strip()
+    except OSError:
+        identity = ""
+    return hashlib.sha256((identity or platform.node()).encode()).hexdigest()[:12]
+
+
 @functools.lru_cache(maxsize=1)
 def provenance() -> dict:
-    """This process's provenance (computed once): ``cpu``, ``versions``, ``math`` (the math path, its variables and
-    canary: :func:`policies.compute.math_state`) and ``commit``."""
+    """This process's provenance (computed once): ``cpu``, ``host`` (:func:`host`), ``versions``, ``math`` (the math
+    path, its variables and canary: :func:`policies.compute.math_state`) and ``commit``."""
     from policies.compute import math_state  # lazy: loads gymnasium-robotics
 
     math = math_state()
     return {
         "cpu": cpu(),
+        "host": host(),
         "versions": versions(),
         "math": {k: math[k] for k in ("path", "variables", "torch_threads", "cpu_capability", "canary")},
         "commit": commit(),
@@ -131,12 +143,15 @@ def _math_name(math: dict) -> str:
     return f"{math.get('path')} (canary {str(math.get('canary'))[:12]})"
 
 
+UNKNOWN_HOST = "unknown"  # records from before provenance named the host
+
+
 def provenance_spans(records) -> dict:
-    """What ``records`` (cell records) span: for each of ``cpus``, ``commits``, ``math`` and ``versions``, the
-    distinct values with their cell counts (largest first), and ``unrecorded``, the records without provenance
-    (twins count as their source's). ``mixed`` is True when any of them has more than one value, or some records
+    """What ``records`` (cell records) span: for each of ``cpus``, ``hosts``, ``commits``, ``math`` and ``versions``,
+    the distinct values with their cell counts (largest first), and ``unrecorded``, the records without provenance
+    (twins count as their source's). ``mixed`` is True when any but ``hosts`` has more than one value, or some records
     are unrecorded beside recorded ones."""
-    counts: dict[str, dict[str, int]] = {"cpus": {}, "commits": {}, "math": {}, "versions": {}}
+    counts: dict[str, dict[str, int]] = {"cpus": {}, "hosts": {}, "commits": {}, "math": {}, "versions": {}}
     unrecorded = 0
     for record in records:
         given = record.get("provenance")
@@ -145,6 +160,7 @@ def provenance_spans(records) -> dict:
             continue
         names = {
             "cpus": _cpu_name(given.get("cpu") or {}),
+            "hosts": str(given.get("host") or UNKNOWN_HOST),
             "commits": str(given.get("commit")),
             "math": _math_name(given.get("math") or {}),
             "versions": ", ".join(f"{k} {v}" for k, v in sorted((given.get("versions") or {}).items())),
@@ -153,16 +169,58 @@ def provenance_spans(records) -> dict:
             counts[field][name] = counts[field].get(name, 0) + 1
     spans = {field: dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0]))) for field, c in counts.items()}
     recorded = any(counts["cpus"].values())
-    mixed = any(len(c) > 1 for c in spans.values()) or (unrecorded > 0 and recorded)
+    mixed = any(len(c) > 1 for f, c in spans.items() if f != "hosts") or (unrecorded > 0 and recorded)
     return {**spans, "unrecorded": unrecorded, "mixed": mixed}
 
 
+def pin_problems(spans: dict) -> list[str]:
+    """Why the cells of ``spans`` (:func:`provenance_spans`) are not "one commit, one pin"; none where they are:
+    every cell records its provenance, at one commit with nothing uncommitted, on one pinned math path with one
+    canary, under one set of library versions. Hosts and CPUs may be many: that is what the pin is for."""
+    from benchmarks.results import plural  # lazy: loads gymnasium-robotics
+    from policies.compute import MATH_PINS  # lazy: loads gymnasium-robotics
+
+    problems = []
+    if spans["unrecorded"]:
+        problems.append(f"{plural(spans['unrecorded'], 'cell')} without provenance")
+    commits, maths = list(spans["commits"]), list(spans["math"])
+    if len(commits) > 1:
+        problems.append(f"they span {len(commits)} commits")
+    elif commits and commits[0] in ("None", ""):
+        problems.append("no commit is recorded")
+    elif commits and commits[0].endswith("+dirty"):
+        problems.append(f"commit {commits[0][:12]} was computed with uncommitted changes (+dirty)")
+    if len(maths) > 1:
+        problems.append(f"they span {len(maths)} math paths")
+    elif maths and not MATH_PINS.get(maths[0].split(" ")[0]):  # a path that sets no variable ("native") pins nothing
+        problems.append(f"the math path {maths[0]} is not a pin")
+    if len(spans["versions"]) > 1:
+        problems.append(f"they span {len(spans['versions'])} sets of library versions")
+    if not commits and not spans["unrecorded"]:
+        problems.append("there are no cells")
+    return problems
+
+
 def spans_sentence(spans: dict) -> str:
-    """One sentence on what a set of cells spans, for the report's first lines and ``--cost``."""
+    """One sentence on what a set of cells spans, for the report's first lines and ``--cost``: "**one commit, one
+    pin**" only where :func:`pin_problems` finds none."""
     from benchmarks.results import plural  # lazy: loads gymnasium-robotics
 
     recorded = sum(spans["cpus"].values())
     total = spans["unrecorded"] + recorded
+    if recorded and not pin_problems(spans):
+        known = sum(host != UNKNOWN_HOST for host in spans["hosts"])
+        unnamed = spans["hosts"].get(UNKNOWN_HOST, 0)
+        host_count = " and ".join(
+            ([plural(known, "host")] if known else [])
+            + ([f"{plural(unnamed, 'cell')} whose host is not recorded"] if unnamed else [])
+        )
+        cpus = "; ".join(f"{name}: {n}" for name, n in spans["cpus"].items())
+        return (
+            f"**one commit, one pin**: all {plural(total, 'cell')} were computed at commit "
+            f"{next(iter(spans['commits']))[:12]} on the {next(iter(spans['math']))} math pin, with one set of "
+            f"library versions ({next(iter(spans['versions']))}), on {host_count} ({cpus})."
+        )
     if not recorded:
         return (
             f"none of the {plural(total, 'cell')} records where it was computed (they predate provenance): their "
@@ -177,8 +235,9 @@ def spans_sentence(spans: dict) -> str:
         return f"{plural(len(values), noun)} ({shown}{'; ...' if len(values) > 3 else ''})"
 
     parts = f"{named('cpus', 'CPU')}, {named('commits', 'commit')} and {named('math', 'math path')}"
+    not_pinned = f' Not "one commit, one pin": {"; ".join(pin_problems(spans))}.'
     if not spans["mixed"]:
-        return f"every cell was computed on {parts}."
+        return f"every cell was computed on {parts}.{not_pinned}"
     sentence = f"**mixed**: the {plural(recorded, 'recorded cell')} span {parts}"
     if len(spans["versions"]) > 1:
         sentence += f", with {plural(len(spans['versions']), 'set')} of library versions"
@@ -186,4 +245,5 @@ def spans_sentence(spans: dict) -> str:
         sentence += f"; {spans['unrecorded']} of the {total} cells record no provenance"
     return sentence + (
         ". Trained cells computed apart need not agree bit for bit; docs/protocol.md gives the spread to expect."
+        + not_pinned
     )

@@ -164,12 +164,47 @@ def _record(cpu_model: str, commit: str, path: str = "avx2") -> dict:
     }
 
 
+def _with(record: dict, **given) -> dict:
+    return {"provenance": {**record["provenance"], **given}}
+
+
+def test_the_report_says_one_commit_one_pin_only_where_every_record_agrees():
+    """Issue 54: one commit (nothing uncommitted), one pinned math path and canary, one set of versions, every record
+    with provenance; hosts and CPUs may differ (the pin is what makes them agree), and are counted."""
+    from benchmarks.provenance import pin_problems, provenance_spans, spans_sentence
+
+    base = _with(_record("EPYC", "c0ffee"), host="aaa")
+    agreed = [base, _with(_record("Xeon", "c0ffee"), host="bbb"), base]
+    sentence = spans_sentence(provenance_spans(agreed))
+    assert sentence.startswith("**one commit, one pin**: all 3 cells were computed at commit c0ffee on the avx2")
+    assert "on 2 hosts (EPYC [avx2 fma]: 2; Xeon [avx2 fma]: 1)" in sentence
+    apart = {
+        "another commit": [base, _with(base, commit="d00d")],
+        "uncommitted changes": [base, _with(base, commit="c0ffee+dirty")],
+        "no commit": [_with(base, commit=None)],
+        "no provenance": [base, {"success": 1.0}],
+        "another canary": [base, _with(base, math={"path": "avx2", "canary": "0000"})],
+        "an unpinned path": [_with(base, math={"path": "native", "canary": "fd9645ef1d0f0ff6"})],
+        "other versions": [base, _with(base, versions={"torch": "2.14.0+cpu"})],
+    }
+    for why, records in apart.items():
+        spans = provenance_spans(records)
+        assert pin_problems(spans), why
+        assert "one commit, one pin**" not in spans_sentence(spans), why
+        assert 'Not "one commit, one pin": ' in spans_sentence(spans), why
+
+
 def test_provenance_spans_and_the_reports_first_lines_say_when_they_are_mixed():
     from benchmarks.provenance import provenance_spans, spans_sentence
     from benchmarks.report import run_preamble
 
     one = provenance_spans([_record("EPYC", "abc"), _record("EPYC", "abc")])
-    assert not one["mixed"] and spans_sentence(one).startswith("every cell was computed on one CPU (EPYC [avx2 fma])")
+    assert not one["mixed"] and spans_sentence(one).startswith("**one commit, one pin**: all 2 cells")
+    dirty = spans_sentence(provenance_spans([_record("EPYC", "abc+dirty"), _record("EPYC", "abc+dirty")]))
+    assert (
+        dirty.startswith("every cell was computed on one CPU (EPYC [avx2 fma])")
+        and "one commit, one pin**" not in dirty
+    )
     mixed = provenance_spans([_record("EPYC", "abc"), _record("Xeon", "def", "native"), {"success": 1.0}])
     assert mixed["mixed"] and mixed["unrecorded"] == 1 and len(mixed["cpus"]) == 2
     sentence = spans_sentence(mixed)
@@ -182,13 +217,17 @@ def test_provenance_spans_and_the_reports_first_lines_say_when_they_are_mixed():
     records = summary["cells"][:2]
     records = [{**records[0], **_record("EPYC", "abc")}, {**records[1], **_record("Xeon", "abc")}]
     preamble = run_preamble(records, [])
-    assert preamble[2].startswith("**Provenance:** **mixed**: the 2 recorded cells span 2 CPUs")
+    # two CPUs at one commit and one pin: the pin is what makes them agree, so the report counts them
+    assert preamble[2].startswith("**Provenance:** **one commit, one pin**: all 2 cells")
+    assert "(EPYC [avx2 fma]: 1; Xeon [avx2 fma]: 1)" in preamble[2]
+    records[1] = {**records[1], **_record("Xeon", "def")}
+    assert run_preamble(records, [])[2].startswith("**Provenance:** **mixed**: the 2 recorded cells span 2 CPUs")
 
 
 @pytest.mark.slow
 def test_a_cell_records_its_provenance_and_its_models_are_cached_per_math_path(tmp_path):
     """A computed cell's record names the CPU, versions, math path and commit; its models sit under the path's tag."""
-    from benchmarks.provenance import math_tag
+    from benchmarks.provenance import host, math_tag
 
     out = tmp_path / "run"
     grid = "--experiments within --arms panda --depths 1 --seeds 0 --episodes 2 --demos 2 --epochs 1 --min-steps 0"
@@ -207,7 +246,11 @@ def test_a_cell_records_its_provenance_and_its_models_are_cached_per_math_path(t
     assert origin["commit"] and origin["cpu"]["model"]
     assert summary["provenance"]["mixed"] is False and summary["provenance"]["unrecorded"] == 0
     assert list((out / "cache" / "models").iterdir()) == [out / "cache" / "models" / math_tag()]
-    assert "**Provenance:** every cell was computed on one CPU" in (out / "REPORT.md").read_text()
+    report = (out / "REPORT.md").read_text()
+    clean = not summary["cells"][0]["provenance"]["commit"].endswith("+dirty")
+    assert ("**Provenance:** **one commit, one pin**: all 1 cell" in report) == clean
+    assert clean or "**Provenance:** every cell was computed on one CPU" in report
+    assert origin["host"] == host() and "gymnasium" in origin["versions"]
 
 
 def test_a_host_whose_pinned_math_differs_is_warned_not_stopped():
