@@ -15,7 +15,7 @@ import multiprocessing
 import os
 
 if multiprocessing.current_process().name != "MainProcess":  # a spawned child, still preparing
-    from benchmarks.workers import die_with_parent
+    from benchmarks.lifeline import die_with_parent  # the standard library only: it ties the worker at once
 
     die_with_parent(os.getppid())
 

@@ -2,43 +2,16 @@
 
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import threading
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
 from benchmarks.experiments.base import TrainingGroup
+from benchmarks.lifeline import die_with_parent
 from policies.io import write_json_atomic
-
-_PR_SET_PDEATHSIG = 1
-_TIED_TO: set[int] = set()  # the parents this process already dies with (one watchdog each)
-
-
-def die_with_parent(parent: int) -> None:
-    """End this worker when ``parent`` ends, however it ends (SIGKILL included).
-
-    Linux: the kernel sends SIGKILL when the parent goes (``PR_SET_PDEATHSIG``);
-    anywhere: a watchdog thread exits once the parent pid changes. A second call
-    for the same parent does nothing.
-    """
-    if parent in _TIED_TO:
-        return
-    _TIED_TO.add(parent)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
 
 
 def init_worker(parent: int) -> None:

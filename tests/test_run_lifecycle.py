@@ -34,6 +34,14 @@ def _alive(pid: int) -> bool:
     return "State:\tZ" not in status
 
 
+def _maps(pid: int, library: str) -> bool:
+    """Whether ``pid`` has a shared object named ``library`` mapped (False once it is gone)."""
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
 def _children(pid: int) -> set[int]:
     out = set()
     for task in Path(f"/proc/{pid}/task").glob("*"):
@@ -204,7 +212,13 @@ def test_d21_a_worker_stopped_early_in_its_start_still_dies_with_the_main_proces
                 c for c in _children(main.pid) if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text(errors="replace")
             }
         assert workers, "the pool did not start"
-        time.sleep(1.5)  # still importing torch and the runner: the old initializer set PDEATHSIG only after that
+        # Stopped while it re-imports run.py, once NumPy is loaded (after `import benchmarks`, before the pool's
+        # initializer, which ties it too): a worker tied only by the initializer outlives the run here. A fixed
+        # sleep read a worker the loaded host had not yet let reach `import benchmarks` as one that outlived it.
+        deadline = time.time() + 60
+        while time.time() < deadline and not all(_maps(w, "_multiarray_umath") for w in workers):
+            time.sleep(0.005)
+        assert all(_maps(w, "_multiarray_umath") for w in workers), "a worker never loaded NumPy"
         for w in workers:
             os.kill(w, signal.SIGSTOP)
         main.kill()
