@@ -4,9 +4,10 @@ Each named cell is recomputed from its own description (the record's ``cell``)
 in a scratch folder, from nothing (demos, trainings and tunings included), on
 the run's math path, and compared with its record field by field as
 ``summary.json`` keeps it: success, every episode's outcome (length and subgoals
-reached), and every other result the record holds. What only says how
-long it took or where it ran (:data:`UNCOMPARED`) is left out. Nothing in the
-results folder is written; the scratch folder is removed afterwards.
+reached), and every other result the record holds. What only says how long
+it took, where it ran or which twin it copied (:data:`UNCOMPARED`) is left
+out. Nothing in the results folder is written; the scratch folder is removed
+afterwards.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from benchmarks.plugins import is_plugin_cell
 from benchmarks.results import plural
 from benchmarks.summary import summary_record
 
-UNCOMPARED = frozenset({"seconds", "cpu_seconds", "learn_s", "provenance"})
-"""Record fields that say how long a cell took and where, not what it computed."""
+UNCOMPARED = frozenset({"seconds", "cpu_seconds", "learn_s", "provenance", "twin"})
+"""Record fields that say how long a cell took, where, and whether it copied a twin's result (a cell recomputed alone
+has no twin to copy), not what it computed."""
 
 _SHOWN = 5  # differing episodes (and fields) named per cell
 

@@ -100,7 +100,7 @@ def test_compare_records_names_fields_and_episodes_and_ignores_timing():
         "train": {"n_gradient_steps": 10},
         "episodes": {"lengths": [90, 20, 30], "subgoals_reached": [0, 1, 1]},
     }
-    same = {**stored, "seconds": 9.0, "provenance": {"commit": "b"}, "cpu_seconds": 1.0}
+    same = {**stored, "seconds": 9.0, "provenance": {"commit": "b"}, "cpu_seconds": 1.0, "twin": "within-..."}
     assert compare_records(stored, same) == []
     moved = {
         **stored,
